@@ -1,0 +1,95 @@
+"""The `manip` command."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from .errors import InputError
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2 (argparse's default prints usage too)
+        raise InputError(message)
+
+
+def _nonneg_int(s):
+    try:
+        v = int(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {s!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {s!r}")
+    return v
+
+
+def _pos_int(s):
+    v = _nonneg_int(s)
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {s!r}")
+    return v
+
+
+def _pos_float(s):
+    try:
+        v = float(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {s!r}") from None
+    if not (v > 0 and v < float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {s!r}")
+    return v
+
+
+def _cmd_verify(args) -> int:
+    from . import verify
+
+    r = verify.run(args.states, args.seed)
+    print(json.dumps(r, indent=2) if args.json else verify.format_table(r))
+    return 0 if r["ok"] else 1
+
+
+def _cmd_simulate(args) -> int:
+    from .payloads import parse_objects
+    from .simulate import SimulateConfig, simulate
+
+    cfg = SimulateConfig(model=args.model, objects=parse_objects(args.object), seconds=args.seconds,
+                         seed=args.seed, model_file=args.model_file)
+    out = simulate(cfg, args.out)
+    print(f"wrote {out}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="manip", description="Gomi & Kawato (1993) on MuJoCo: modular networks that learn "
+                                            "to recognise and control manipulated objects.")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    v = sub.add_parser("verify", help="check eqns 10-17 (Psi) and the cart's dynamics against mj_inverse")
+    v.add_argument("--states", type=_pos_int, default=1000, help="random states to check (default 1000)")
+    v.add_argument("--seed", type=_nonneg_int, default=0, help="seed of the random states (default 0)")
+    v.add_argument("--json", action="store_true", help="print one JSON object")
+    v.set_defaults(func=_cmd_verify)
+
+    s = sub.add_parser("simulate", help="feedback-only control of one plant; writes a run folder with Fig. 3")
+    s.add_argument("--model", default="cart", help="cart | arm (default cart)")
+    s.add_argument("--object", action="append", metavar="NAME[=M,B,K]", required=True,
+                   help="object to hold (repeatable: they take turns, 1 s each); a paper name "
+                        "(alpha, beta, gamma, alpha*, beta*, alpha', beta', gamma') or NAME=M,B,K in kg, N s/m, N/m")
+    s.add_argument("--seconds", type=_pos_float, default=10.0, help="simulated time [s] (default 10)")
+    s.add_argument("--seed", type=_nonneg_int, default=0, help="root seed (default 0)")
+    s.add_argument("--out", help="run folder to create (default runs/simulate-<model>-<time>)")
+    s.add_argument("--model-file", help="use this MJCF file instead of the packaged model")
+    s.set_defaults(func=_cmd_simulate)
+    return p
+
+
+def main(argv=None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        return args.func(args)
+    except InputError as exc:
+        print(f"manip: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("manip: interrupted", file=sys.stderr)
+        return 130
