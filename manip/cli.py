@@ -59,6 +59,58 @@ def _cmd_simulate(args) -> int:
     return 0
 
 
+def _experiments() -> dict:
+    from .scheme1 import EXPERIMENTS
+
+    return dict(EXPERIMENTS)
+
+
+def _cmd_train(args) -> int:
+    import dataclasses
+
+    from .config import apply_overrides
+    from .payloads import parse_objects
+
+    if args.resume:
+        if args.experiment or args.object or args.set or args.out:
+            raise InputError("--resume RUN continues a run as it was configured: give no experiment, --object, --set or --out")
+        from .scheme1 import train
+
+        out = train(resume=args.resume, quiet=args.quiet)
+    else:
+        exps = _experiments()
+        if args.experiment not in exps:
+            raise InputError(f"unknown experiment {args.experiment!r}: expected one of {', '.join(exps)}")
+        cfg = apply_overrides(exps[args.experiment], args.set)
+        changes = {k: v for k, v in (("seeds", args.seeds), ("seed", args.seed), ("sim_seconds", args.sim_seconds))
+                   if v is not None}
+        if args.object:
+            changes["objects"] = parse_objects(args.object)
+        cfg = dataclasses.replace(cfg, **changes)
+        from .scheme1 import train
+
+        out = train(cfg, args.out, quiet=args.quiet)
+    summary = __import__("json").loads((out / "summary.json").read_text())
+    print(f"wrote {out} ({summary['status']}; success rate {summary['success_rate']})")
+    return 0 if summary["status"] == "complete" else 130
+
+
+def _cmd_eval(args) -> int:
+    from .payloads import object_set, parse_objects
+    from .scheme1 import evaluate
+
+    if args.object:
+        objs, name = parse_objects(args.object), "custom"
+    else:
+        name = {"unknown": "fig12"}.get(args.objects, args.objects)
+        objs = object_set(name)
+        name = "unknown" if name == "fig12" else name
+    out = evaluate(args.run, objs, name, args.out, args.test_seconds, quiet=args.quiet)
+    summary = __import__("json").loads((out / "summary.json").read_text())
+    print(f"wrote {out} (nearest-expert rate {summary['nearest_rate']}, success rate {summary['success_rate']})")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="manip", description="Gomi & Kawato (1993) on MuJoCo: modular networks that learn "
                                             "to recognise and control manipulated objects.")
@@ -80,6 +132,27 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", help="run folder to create (default runs/simulate-<model>-<time>)")
     s.add_argument("--model-file", help="use this MJCF file instead of the packaged model")
     s.set_defaults(func=_cmd_simulate)
+
+    t = sub.add_parser("train", help="train an experiment (gating-somatic, gating-visual, gating-both) into a run folder")
+    t.add_argument("experiment", nargs="?", help="experiment name")
+    t.add_argument("--seeds", type=_pos_int, help="independent seeds batched in one process (default 16)")
+    t.add_argument("--seed", type=_nonneg_int, help="root seed (default 0)")
+    t.add_argument("--sim-seconds", type=_pos_float, help="learning phase length [s]")
+    t.add_argument("--object", action="append", metavar="NAME[=M,B,K]", help="replaces the default object set (repeatable)")
+    t.add_argument("--set", action="append", metavar="FIELD=VALUE", help="set any config field (repeatable)")
+    t.add_argument("--out", help="run folder to create (default runs/<experiment>-<time>)")
+    t.add_argument("--resume", metavar="RUN", help="continue an interrupted run exactly where it stopped")
+    t.add_argument("--quiet", action="store_true", help="no progress bar")
+    t.set_defaults(func=_cmd_train)
+
+    e = sub.add_parser("eval", help="test phase of a trained run on another object set (Section 4.4)")
+    e.add_argument("run", help="a trained run folder")
+    e.add_argument("--objects", default="unknown", help="object set: unknown (alpha' beta' gamma', Fig. 12), fig6, fig8, fig10")
+    e.add_argument("--object", action="append", metavar="NAME[=M,B,K]", help="custom objects instead (repeatable)")
+    e.add_argument("--test-seconds", type=_pos_float, help="test phase length [s] (default: the run's)")
+    e.add_argument("--out", help="folder to create (default RUN/eval-<set>)")
+    e.add_argument("--quiet", action="store_true", help="no progress bar")
+    e.set_defaults(func=_cmd_eval)
     return p
 
 

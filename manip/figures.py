@@ -57,3 +57,140 @@ def temporal_patterns(sig, object_names, model: str, path: Path, title: str, win
     ax[-1].set_xlabel("time [s]")
     fig.suptitle(title, fontsize=10)
     _save(fig, path)
+
+
+def _order_experts(expert_of: dict, object_names, n_experts: int) -> list[int]:
+    """Experts renumbered by the object they serve (in object order), unused ones last, so that
+    seeds, whose expert numbering is arbitrary, can be averaged."""
+    order = []
+    for name in object_names:
+        i = expert_of.get(name)
+        if i is not None and i not in order:
+            order.append(i)
+    return order + [i for i in range(n_experts) if i not in order]
+
+
+def learning_curves(metrics: dict, path: Path, title: str) -> None:
+    """Fig. 4: moving average (over each metrics window) of u_fb^2 and u_ff^2 during learning;
+    median over seeds with the 10-90 % band."""
+    t = metrics["window_end_s"]
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    for key, label in (("uff_ms", "u_ff²"), ("ufb_ms", "u_fb²")):
+        v = metrics[key]
+        lo, med, hi = np.nanpercentile(v, [10, 50, 90], axis=1)
+        ax.plot(t, med, label=f"{label} (median over {v.shape[1]} seeds)")
+        ax.fill_between(t, lo, hi, alpha=0.25)
+    ax.set_yscale("log")
+    ax.set_xlabel("learning time [s]")
+    ax.set_ylabel("mean square command [N²]")
+    ax.legend()
+    ax.set_title(title, fontsize=10)
+    _save(fig, path)
+
+
+def expert_weight_curves(metrics: dict, objects: dict, member: int, path: Path, title: str) -> None:
+    """Fig. 5: each expert's weights (x_d'', x_d', x_d) over learning for one seed, with the
+    objects' (M, B, K) as dotted lines."""
+    t, w = metrics["window_end_s"], metrics["expert_weights"][:, member]
+    E = w.shape[1]
+    fig, ax = plt.subplots(1, E, figsize=(3.3 * E, 3.2), sharey=True)
+    ax = np.atleast_1d(ax)
+    for e in range(E):
+        for p, (lab, c) in enumerate(zip(("x_d'' (M)", "x_d' (B)", "x_d (K)"), ("C0", "C1", "C2"))):
+            ax[e].plot(t, w[:, e, p], color=c, label=lab)
+            for v in {o[("M", "B", "K")[p]] for o in objects.values()}:
+                ax[e].axhline(v, color=c, ls=":", lw=0.7)
+        ax[e].set_title(f"expert {e + 1}", fontsize=9)
+        ax[e].set_xlabel("learning time [s]")
+    ax[0].set_ylabel("weight")
+    ax[0].legend(fontsize=7)
+    fig.suptitle(title, fontsize=10)
+    _save(fig, path)
+
+
+def gating_table(summary: dict, paper: dict | None, path: Path, title: str) -> None:
+    """Figs 6/8/10/12: per object, its (M, B, K), the weights of the expert it went to (mean and
+    sd over seeds; the paper's beside them) and the mean gating output of each expert (bars),
+    experts renumbered by the object they serve."""
+    names = list(summary["objects"])
+    rows = [r for r in summary["per_seed"] if r["status"] == "ok" and r.get("assessment")]
+    E = len(rows[0]["expert_weights"]) if rows else 3
+    bars = np.full((len(rows), len(names), E), np.nan)
+    own = np.full((len(rows), len(names), 3), np.nan)
+    for s, r in enumerate(rows):
+        order = _order_experts(r["assessment"]["expert_of"], names, E)
+        for i, nm in enumerate(names):
+            if nm in r["gating_mean"]:
+                bars[s, i] = np.array(r["gating_mean"][nm])[order]
+                own[s, i] = r["expert_weights"][r["assessment"]["expert_of"][nm]]
+    fig = plt.figure(figsize=(10, 1.2 + 1.1 * len(names)))
+    gs = fig.add_gridspec(len(names), 2, width_ratios=[2.2, 1])
+    for i, nm in enumerate(names):
+        o = summary["objects"][nm]
+        ax = fig.add_subplot(gs[i, 0])
+        ax.axis("off")
+        ours = "  ".join(f"{np.nanmean(own[:, i, p]):.2f}±{np.nanstd(own[:, i, p]):.2f}" for p in range(3)) \
+            if rows else "n/a"
+        txt = f"{nm:8s}  M B K = {o['M']:g} {o['B']:g} {o['K']:g}\n  ours ({len(rows)} seeds): {ours}"
+        if paper and nm in paper.get("expert_of", {}):
+            pw = paper["weights"][paper["expert_of"][nm] - 1]
+            txt += f"\n  paper ({paper['figure']}, expert {paper['expert_of'][nm]}): " + "  ".join(f"{v:g}" for v in pw)
+        ax.text(0, 0.5, txt, va="center", family="monospace", fontsize=8.5)
+        bx = fig.add_subplot(gs[i, 1])
+        mean = np.nanmean(bars[:, i], axis=0) if rows else np.zeros(E)
+        sd = np.nanstd(bars[:, i], axis=0) if rows else np.zeros(E)
+        bx.bar(np.arange(E) + 1, mean, yerr=sd, color="0.4", capsize=3)
+        bx.set_ylim(0, 1.05)
+        bx.set_xticks(np.arange(E) + 1)
+        bx.tick_params(labelsize=7)
+        if i == len(names) - 1:
+            bx.set_xlabel("expert (renumbered by object served)", fontsize=8)
+    fig.suptitle(title, fontsize=10)
+    _save(fig, path)
+
+
+def scheme1_figures(run: Path) -> list[Path]:
+    """All scheme-1 figures of a run (or eval) folder, from its files alone."""
+    import json
+
+    from .scheme1 import PAPER, FIGURE_NUMBERS
+    from .simulate import Signals
+
+    run = Path(run)
+    summary = json.loads((run / "summary.json").read_text())
+    names = list(summary["objects"])
+    kind = summary.get("evaluated_on", summary["experiment"])
+    figs = FIGURE_NUMBERS.get(kind, FIGURE_NUMBERS["custom"])
+    paper = PAPER.get(kind)
+    written = []
+    for key, label in (("learn", "first 10 s of learning"), ("test", "test phase, learning frozen")):
+        f = run / f"trace_{key}.npz"
+        if not f.exists():
+            continue
+        with np.load(f) as z:
+            tr, xd, obj, dt = z["trace"][0], z["desired"][0], z["obj"][0], float(z["dt"])
+        T = tr.shape[0]
+        per = T // len(obj)
+        actual = np.zeros((T, 1, 3))
+        actual[:, 0, 1], actual[:, 0, 2] = tr[:, 3], tr[:, 2]
+        sig = Signals(np.arange(T) * dt, np.repeat(obj, per), xd[:, None, :], actual, tr[:, :1], tr[:, 1:2],
+                      extra={"gate": tr[:, 4:]})
+        num = figs[0] if key == "learn" else figs[1]
+        if num is None:
+            continue
+        p = run / f"fig{num}.png"
+        temporal_patterns(sig, names, "cart", p, f"Fig. {num} layout: {summary['experiment']}, seed 0, {label}")
+        written.append(p)
+    mf = run / "metrics.npz"
+    if mf.exists() and figs[2]:
+        with np.load(mf) as z:
+            metrics = {k: z[k] for k in z.files}
+        if np.isfinite(metrics["window_end_s"]).any():
+            learning_curves(metrics, run / "fig4.png", f"Fig. 4 layout: {summary['experiment']}")
+            expert_weight_curves(metrics, summary["objects"], 0, run / "fig5.png",
+                                 f"Fig. 5 layout: {summary['experiment']}, seed 0")
+            written += [run / "fig4.png", run / "fig5.png"]
+    p = run / f"fig{figs[3]}.png"
+    gating_table(summary, paper, p, f"Fig. {figs[3]} layout: {summary['experiment']}"
+                 + (f" on {kind}" if "evaluated_on" in summary else ""))
+    return written + [p]

@@ -129,7 +129,7 @@ class Plant:
 
         One payload for all members is broadcast. The simulation state is kept:
         ``mj_setConst`` (needed for a changed body mass to take effect) resets qpos, so the
-        state is saved and restored around it.
+        state (and the last step's qacc) is saved and restored around it.
         """
         p = np.array([x.params if isinstance(x, Payload) else x for x in np.atleast_1d(payloads)]
                      if not isinstance(payloads, np.ndarray) else payloads, dtype=float)
@@ -156,8 +156,10 @@ class Plant:
         spec = mujoco.mjtState.mjSTATE_INTEGRATION
         state = np.empty(mujoco.mj_stateSize(m, spec))
         mujoco.mj_getState(m, self.data, state, spec)
+        qacc = self.data.qacc.copy()  # the last step's acceleration: part of the somatic signal
         mujoco.mj_setConst(m, self.data)
         mujoco.mj_setState(m, self.data, state, spec)
+        self.data.qacc[:] = qacc
 
     def payloads(self) -> np.ndarray:
         """The payload each member has now, read back from the model: (N, 3) of (M, B, K)."""

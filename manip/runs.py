@@ -115,3 +115,55 @@ def metadata() -> dict:
     return {"manip": __version__, "git_commit": commit, "mujoco": mujoco.__version__, "numpy": np.__version__,
             "python": platform.python_version(), "machine": platform.machine(),
             "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+
+
+class StopRequest:
+    """While active, SIGINT and SIGTERM set ``requested`` instead of killing the process, so a
+    long run can write a checkpoint and a valid partial run folder before it exits."""
+
+    def __init__(self):
+        self.requested = None  # the signal number once one arrived
+
+    def __enter__(self):
+        import signal
+
+        self._old = {s: signal.signal(s, self._handle) for s in (signal.SIGINT, signal.SIGTERM)}
+        return self
+
+    def _handle(self, signum, frame):
+        if self.requested is not None:  # a second signal: give up at once
+            raise KeyboardInterrupt
+        self.requested = signum
+
+    def __exit__(self, *exc):
+        import signal
+
+        for s, h in self._old.items():
+            signal.signal(s, h)
+        return False
+
+
+def save_checkpoint(path: Path, obj: dict) -> None:
+    """torch.save, atomically."""
+    import torch
+
+    _atomic(path, lambda f: torch.save(obj, f))
+
+
+def load_checkpoint(path: Path) -> dict:
+    import torch
+
+    try:
+        return torch.load(path, weights_only=True)
+    except FileNotFoundError:
+        raise InputError(f"{path}: no checkpoint here (is this a run folder?)") from None
+    except Exception as exc:
+        raise InputError(f"{path}: not a readable checkpoint ({type(exc).__name__}: {exc})") from None
+
+
+def progress(total: float, initial: float, desc: str, quiet: bool = False):
+    """A progress bar over simulated seconds (stderr)."""
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=initial, desc=desc, unit="sim s", dynamic_ncols=True, mininterval=1.0,
+                smoothing=0.1, disable=quiet)

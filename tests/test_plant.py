@@ -54,10 +54,10 @@ def test_set_payload_keeps_state(model):
     plant = Plant(model, 2)
     for _ in range(50):
         plant.step(np.full((2, plant.ndof), 3.0))
-    before = (plant.qpos.copy(), plant.qvel.copy())
+    before = (plant.qpos.copy(), plant.qvel.copy(), plant.qacc.copy())
     plant.set_payloads([[2.0, 1.0, 3.0], [4.0, 0.0, 0.0]])
-    np.testing.assert_array_equal(plant.qpos, before[0])
-    np.testing.assert_array_equal(plant.qvel, before[1])
+    for now, then in zip((plant.qpos, plant.qvel, plant.qacc), before):
+        np.testing.assert_array_equal(now, then)
 
 
 @pytest.mark.parametrize("model", ["cart", "arm"])

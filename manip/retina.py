@@ -1,0 +1,26 @@
+"""The 4x4 retina of Section 4.2: one of three 3x3 cues at one of four positions (eqn 8).
+
+Black pixels are 1, white 0. The paper shows its cues only as pictures (Fig. 8); ours are
+three distinct 3x3 patterns with different pixel counts, so no cue is a shifted copy of another.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+CUES = np.array([
+    [[0, 1, 0], [1, 1, 1], [0, 1, 0]],  # 0: plus
+    [[1, 0, 1], [0, 1, 0], [1, 0, 1]],  # 1: cross
+    [[1, 1, 1], [1, 0, 1], [1, 1, 1]],  # 2: ring
+], dtype=float)
+POSITIONS = ((0, 0), (0, 1), (1, 0), (1, 1))  # top-left corner of the cue on the 4x4 retina
+SIZE = 4
+
+
+def retina_image(cue: int, position: int) -> np.ndarray:
+    """V: the 4x4 retinal matrix (flattened to 16 values) showing ``cue`` at ``position``."""
+    if not 0 <= cue < len(CUES):
+        raise ValueError(f"cue {cue}: expected 0..{len(CUES) - 1} (there are {len(CUES)} visual cues)")
+    img = np.zeros((SIZE, SIZE))
+    r, c = POSITIONS[position]
+    img[r : r + 3, c : c + 3] = CUES[cue]
+    return img.ravel()
