@@ -73,14 +73,14 @@ def fel_step(j, k, xd, qpos, qvel, qacc, ctrl, soma, last, retina, W1, b1, W2, b
     last (N, 3) the (x, x', u) of the step just taken, waiting for its x'' (= qacc now);
     retina (N, 16); W1 b1 W2 b2 gate and We be expert weights (updated in place);
     hp = [Kp, Kd, sigma, eta_gate, eta_expert, scale x'', scale x', scale x, scale u];
-    flags = [learn, target reading, gate input, expert bias, have a previous step];
+    flags = [learn, target reading, gate input, expert bias];
     status (N, 3) int: [alive, step of divergence, cause]; trace (N, T, 4 + E) receives
     u_ff, u_fb, x, x', g_1..g_E.
     """
     n_seeds, n_exp, n_hid, n_in = xd.shape[0], W2.shape[1], W2.shape[2], W1.shape[2]
     kp, kd, sigma2 = hp[0], hp[1], hp[2] * hp[2]
     eta_g, eta_e = hp[3], hp[4]
-    learn, reading, gate_input, bias, have_last = flags[0], flags[1], flags[2], flags[3], flags[4]
+    learn, reading, gate_input, bias = flags[0], flags[1], flags[2], flags[3]
     x = np.empty(n_in)
     h = np.empty(n_hid)
     d1 = np.empty(n_hid)
@@ -95,7 +95,7 @@ def fel_step(j, k, xd, qpos, qvel, qacc, ctrl, soma, last, retina, W1, b1, W2, b
             qvel[m, 0] = 0.0
             continue
         # the step just taken is now complete: push (x'', x', x, u) into the somatic buffer (eqn 7)
-        if have_last:
+        if k > 0:
             for r in range(N_SOMATIC - 1, 0, -1):
                 for c in range(4):
                     soma[m, r, c] = soma[m, r - 1, c]
@@ -195,4 +195,34 @@ def fel_step(j, k, xd, qpos, qvel, qacc, ctrl, soma, last, retina, W1, b1, W2, b
             We[m, e, 2] += c * zx
             if bias:
                 be[m, e] += c
-    flags[4] = 1
+
+
+def mujoco_step_function():
+    """MuJoCo's C ``mj_step(const mjModel*, mjData*)`` as a ctypes function, so compiled code can
+    step the plant without returning to Python. It comes from the shared library that the
+    ``mujoco`` bindings themselves load, so it acts on the same MjModel/MjData (their
+    ``_address``)."""
+    import ctypes
+    import glob
+    import os
+
+    import mujoco
+
+    libs = sorted(glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco*.so*")) +
+                  glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco*.dylib")))
+    if not libs:
+        return None
+    step = ctypes.CDLL(libs[0]).mj_step
+    step.argtypes, step.restype = [ctypes.c_void_p, ctypes.c_void_p], None
+    return step
+
+
+@numba.njit(nogil=True, cache=True)
+def fel_epoch(mj_step, model_ptr, data_ptr, k0, xd, qpos, qvel, qacc, ctrl, soma, last, retina, W1, b1, W2, b2,
+              We, be, hp, flags, status, trace):
+    """A whole epoch of ``fel_step`` and ``mj_step``, compiled and without the GIL: the same
+    arithmetic in the same order as the Python loop over the two (tests/test_fel.py)."""
+    for j in range(xd.shape[1]):
+        fel_step(j, k0 + j, xd, qpos, qvel, qacc, ctrl, soma, last, retina, W1, b1, W2, b2, We, be, hp, flags,
+                 status, trace)
+        mj_step(model_ptr, data_ptr)

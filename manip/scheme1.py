@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -55,9 +57,11 @@ class GatingConfig:
     kp: float = 100.0                   # feedback gains [N/m], [N s/m] (manip.feedback)
     kd: float = 20.0
     somatic_scale: tuple[float, ...] = ()  # divisors of (x'', x', x, u) in the gate input; () = auto
+    retina_gain: float = 1.0            # value of a black retina pixel in the gate input (paper: 1)
     metric_every: float = 10.0          # metrics window [s]
     trace_seconds: float = 10.0         # full-rate signals kept at the start of learning and of test [s]
     checkpoint_every: float = 500.0     # [s] of simulated time
+    threads: int = 0                    # parallel groups of seeds; 0 = one per core (never changes results)
 
     def resolved(self) -> "GatingConfig":
         """Validate, and fill the automatic somatic scale (recorded in config.json)."""
@@ -66,7 +70,7 @@ class GatingConfig:
         if self.quasi_target not in READINGS:
             raise InputError(f"quasi_target {self.quasi_target!r}: expected one of {', '.join(READINGS)}")
         for name in ("sigma", "epoch", "traj_lam", "traj_std", "sim_seconds", "test_seconds", "metric_every",
-                     "trace_seconds", "checkpoint_every"):
+                     "trace_seconds", "checkpoint_every", "retina_gain"):
             if not getattr(self, name) > 0:
                 raise InputError(f"{name}={getattr(self, name)!r}: expected > 0")
         for name in ("eta_gate", "eta_expert", "expert_init_std", "kp", "kd"):
@@ -134,14 +138,25 @@ PAPER = {
 
 class Scheme1:
     """The closed loop of Fig. 1 for N seeds: MuJoCo cart, OU desired trajectory, feedback
-    controller, gate and experts. Holds every piece of state needed to resume exactly."""
+    controller, gate and experts. Holds every piece of state needed to resume exactly.
 
-    def __init__(self, cfg: GatingConfig, seed_seqs: list[np.random.SeedSequence]):
+    The seeds are split into ``threads`` groups, each its own MuJoCo model of n/threads carts,
+    stepped in parallel; grouping never changes a result (seeds are independent).
+    ``compiled=False`` runs the plain Python loop over fel_step and mj_step instead of the
+    compiled epoch (the reference path; same arithmetic)."""
+
+    def __init__(self, cfg: GatingConfig, seed_seqs: list[np.random.SeedSequence], threads: int | None = None,
+                 compiled: bool = True):
         self.cfg = cfg
         n = len(seed_seqs)
+        threads = threads or cfg.threads or os.cpu_count() or 1
+        bounds = np.linspace(0, n, min(threads, n) + 1).round().astype(int)
+        self.groups = [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
+        self.plants = [Plant("cart", g.stop - g.start) for g in self.groups]
+        self._step_fn = fel.mujoco_step_function() if compiled else None
+        self._pool = None
         streams = [s.spawn(3) for s in seed_seqs]  # per seed: trajectory, task (objects, cues), init
-        self.plant = Plant("cart", n)
-        dt = self.plant.dt
+        dt = self.plants[0].dt
         self.T = cfg.steps_per_epoch(dt)
         self.traj = OUTrajectory(OUSpec(cfg.traj_lam, (cfg.traj_std,), (0.0,)), dt,
                                  [np.random.default_rng(s[0]) for s in streams])
@@ -152,7 +167,7 @@ class Scheme1:
         eta_scale = 1.0 if cfg.eta_per_sample else dt
         self.hp = np.array([cfg.kp, cfg.kd, cfg.sigma, cfg.eta_gate * eta_scale, cfg.eta_expert * eta_scale,
                             *cfg.somatic_scale])
-        self.flags = np.array([1, READINGS[cfg.quasi_target], GATE_INPUTS[cfg.gate_input], int(cfg.expert_bias), 0],
+        self.flags = np.array([1, READINGS[cfg.quasi_target], GATE_INPUTS[cfg.gate_input], int(cfg.expert_bias)],
                               dtype=np.int64)
         self.soma = np.zeros((n, fel.N_SOMATIC, 4))
         self.last = np.zeros((n, 3))
@@ -162,76 +177,83 @@ class Scheme1:
         self.trace = np.zeros((n, self.T, 4 + cfg.n_experts))
         self.step_count = 0
         self.epochs_done = 0
-        self._views = [p.detach().numpy() for p in (self.gate.W1, self.gate.b1, self.gate.W2, self.gate.b2,
-                                                    self.experts.W, self.experts.c)]
+        self.weights = [p.detach().numpy() for p in (self.gate.W1, self.gate.b1, self.gate.W2, self.gate.b2,
+                                                     self.experts.W, self.experts.c)]
         self.warnings: list[tuple[int, str]] = []
 
     @property
     def n(self) -> int:
-        return self.plant.n
+        return len(self.status)
 
     def run_epoch(self, objects: tuple[Payload, ...], learn: bool):
         """Hold one object per seed (drawn at random) for one epoch; returns (objects drawn (N,),
         desired trajectory (N, T, 3)). Gate outputs and commands are left in ``self.trace``."""
-        n, plant = self.n, self.plant
         obj = np.array([rng.integers(len(objects)) for rng in self.task_rngs])
         where = np.array([rng.integers(len(POSITIONS)) for rng in self.task_rngs])
-        plant.set_payloads(np.array([objects[i].params for i in obj]))
+        params = np.array([objects[i].params for i in obj])
+        for g, plant in zip(self.groups, self.plants):
+            plant.set_payloads(params[g])
         if self.cfg.gate_input != "somatic":
-            self.retina[:] = [retina_image(objects[i].cue, w) for i, w in zip(obj, where)]
+            self.retina[:] = [self.cfg.retina_gain * retina_image(objects[i].cue, w) for i, w in zip(obj, where)]
         xd = self.traj.sample(self.T)[:, :, 0, :]
         if self.step_count == 0:
-            plant.reset(qpos=xd[:, 0, 2:3], qvel=xd[:, 0, 1:2])
+            for g, plant in zip(self.groups, self.plants):
+                plant.reset(qpos=xd[g, 0, 2:3], qvel=xd[g, 0, 1:2])
         self.flags[0] = int(learn)
         self.trace.fill(np.nan)
-        m, d = plant.model, plant.data
-        qpos, qvel, qacc, ctrl = plant.qpos, plant.qvel, plant.qacc, plant.ctrl
-        W1, b1, W2, b2, We, be = self._views
-        hp, flags, soma, last, retina, status, trace = (self.hp, self.flags, self.soma, self.last, self.retina,
-                                                        self.status, self.trace)
-        k0 = self.step_count
-        for j in range(self.T):
-            fel.fel_step(j, k0 + j, xd, qpos, qvel, qacc, ctrl, soma, last, retina, W1, b1, W2, b2, We, be, hp,
-                         flags, status, trace)
-            mujoco.mj_step(m, d)
+        if len(self.plants) == 1:
+            self._run_group(0, xd)
+        else:
+            if self._pool is None:
+                self._pool = ThreadPoolExecutor(len(self.plants))
+            list(self._pool.map(lambda i: self._run_group(i, xd), range(len(self.plants))))
         self.step_count += self.T
         self.epochs_done += 1
         self._check_warnings()
         return obj, xd
 
+    def _run_group(self, i: int, xd: np.ndarray) -> None:
+        g, plant = self.groups[i], self.plants[i]
+        args = (xd[g], plant.qpos, plant.qvel, plant.qacc, plant.ctrl, self.soma[g], self.last[g], self.retina[g],
+                *(w[g] for w in self.weights), self.hp, self.flags, self.status[g], self.trace[g])
+        if self._step_fn is not None:
+            fel.fel_epoch(self._step_fn, plant.model._address, plant.data._address, self.step_count, *args)
+        else:
+            m, d = plant.model, plant.data
+            for j in range(self.T):
+                fel.fel_step(j, self.step_count + j, *args)
+                mujoco.mj_step(m, d)
+
     def _check_warnings(self) -> None:
         """A MuJoCo warning marks the seed it names (via lastinfo) diverged; counters reset."""
-        for i, w in enumerate(self.plant.data.warning):
-            if w.number:
-                member = min(int(w.lastinfo), self.n - 1) if w.lastinfo >= 0 else 0
-                if self.status[member, 0]:
-                    self.status[member] = (0, self.step_count, 3)
-                self.warnings.append((member, mujoco.mjtWarning(i).name))
-                w.number = 0
+        for g, plant in zip(self.groups, self.plants):
+            for i, w in enumerate(plant.data.warning):
+                if w.number:
+                    member = g.start + min(max(int(w.lastinfo), 0), plant.n - 1)
+                    if self.status[member, 0]:
+                        self.status[member] = (0, self.step_count, 3)
+                    self.warnings.append((member, mujoco.mjtWarning(i).name))
+                    w.number = 0
 
     # ---- exact resume ----------------------------------------------------------------------
     def state_dict(self) -> dict:
-        d = self.plant.data
+        cat = lambda f: torch.from_numpy(np.concatenate([getattr(p.data, f) for p in self.plants]))  # noqa: E731
         return {
             "gate": self.gate.state_dict(), "experts": self.experts.state_dict(),
-            "qpos": torch.from_numpy(d.qpos.copy()), "qvel": torch.from_numpy(d.qvel.copy()),
-            "qacc": torch.from_numpy(d.qacc.copy()), "time": float(d.time),
+            "qpos": cat("qpos"), "qvel": cat("qvel"), "qacc": cat("qacc"), "time": float(self.plants[0].data.time),
             "soma": torch.from_numpy(self.soma.copy()), "last": torch.from_numpy(self.last.copy()),
-            "flags": torch.from_numpy(self.flags.copy()), "status": torch.from_numpy(self.status.copy()),
-            "traj_state": torch.from_numpy(self.traj.state.copy()),
+            "status": torch.from_numpy(self.status.copy()), "traj_state": torch.from_numpy(self.traj.state.copy()),
             "rngs": json.dumps([r.bit_generator.state for r in (*self.traj.rngs, *self.task_rngs)]),
             "step_count": self.step_count, "epochs_done": self.epochs_done,
         }
 
     def load_state_dict(self, s: dict) -> None:
-        self.gate.load_state_dict(s["gate"])
+        self.gate.load_state_dict(s["gate"])  # copies into the same memory: self.weights stay valid
         self.experts.load_state_dict(s["experts"])
-        self._views = [p.detach().numpy() for p in (self.gate.W1, self.gate.b1, self.gate.W2, self.gate.b2,
-                                                    self.experts.W, self.experts.c)]
-        d = self.plant.data
-        d.qpos[:], d.qvel[:], d.qacc[:], d.time = s["qpos"].numpy(), s["qvel"].numpy(), s["qacc"].numpy(), s["time"]
-        self.soma[:], self.last[:] = s["soma"].numpy(), s["last"].numpy()
-        self.flags[:], self.status[:] = s["flags"].numpy(), s["status"].numpy()
+        for g, p in zip(self.groups, self.plants):
+            p.data.qpos[:], p.data.qvel[:], p.data.qacc[:] = (s[k].numpy()[g] for k in ("qpos", "qvel", "qacc"))
+            p.data.time = s["time"]
+        self.soma[:], self.last[:], self.status[:] = s["soma"].numpy(), s["last"].numpy(), s["status"].numpy()
         self.traj.state[:] = s["traj_state"].numpy()
         for r, st in zip((*self.traj.rngs, *self.task_rngs), json.loads(s["rngs"])):
             r.bit_generator.state = st

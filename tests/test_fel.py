@@ -31,7 +31,7 @@ def _kernel_inputs(n, gate_input, rng):
 def _call(inp, hp, flags, j=2):
     views = [p.detach().numpy() for p in (inp["gate"].W1, inp["gate"].b1, inp["gate"].W2, inp["gate"].b2,
                                           inp["experts"].W, inp["experts"].c)]
-    fel.fel_step(j, 0, inp["xd"], inp["qpos"], inp["qvel"], inp["qacc"], inp["ctrl"], inp["soma"], inp["last"],
+    fel.fel_step(j, 1, inp["xd"], inp["qpos"], inp["qvel"], inp["qacc"], inp["ctrl"], inp["soma"], inp["last"],
                  inp["retina"], *views, hp, flags, inp["status"], inp["trace"])
 
 
@@ -44,7 +44,7 @@ def test_closed_form_update_equals_autograd_of_eqn2(gate_input, reading, bias):
     inp["experts"].c.requires_grad_(bias)
     kp, kd, sigma, eta_g, eta_e = 100.0, 20.0, 0.8, 1e-2, 1e-3
     hp = np.array([kp, kd, sigma, eta_g, eta_e, *SCALE])
-    flags = np.array([1, READINGS[reading], GATE_INPUTS[gate_input], int(bias), 1])
+    flags = np.array([1, READINGS[reading], GATE_INPUTS[gate_input], int(bias)])
     # reference inputs, built the way the kernel is documented to build them
     soma = inp["soma"].copy()
     soma[:, 1:] = inp["soma"][:, :-1]
@@ -96,12 +96,12 @@ def _small_cfg(**kw):
 def test_somatic_buffer_is_causal_and_u_is_uff_plus_ufb():
     """At sample t the gate sees only completed samples t-1..t-4, each (x'', x', x, u)."""
     cfg = _small_cfg(seeds=2)
-    sim = Scheme1(cfg, runs.seed_sequences(0, 2)[0])
-    plant = sim.plant
+    sim = Scheme1(cfg, runs.seed_sequences(0, 2)[0], threads=1)
+    plant = sim.plants[0]
     plant.set_payloads([[5.0, 7.0, 4.0], [1.0, 2.0, 8.0]])
     xd = sim.traj.sample(sim.T)[:, :, 0, :]
     plant.reset(qpos=xd[:, 0, 2:3], qvel=xd[:, 0, 1:2])
-    views = sim._views
+    views = sim.weights
     history = []
     for j in range(12):
         before = (plant.qpos[:, 0].copy(), plant.qvel[:, 0].copy())
@@ -150,7 +150,7 @@ def test_a_diverging_seed_is_marked_and_the_others_go_on_untouched():
     assert both.status[0, 0] == 1
     np.testing.assert_array_equal(both.trace[0], single.trace[0])
     np.testing.assert_array_equal(both.experts.W[0].detach().numpy(), single.experts.W[0].detach().numpy())
-    assert both.plant.warnings() == {}
+    assert all(p.warnings() == {} for p in both.plants)
 
 
 def test_learning_frozen_in_test_phase():
@@ -163,3 +163,18 @@ def test_learning_frozen_in_test_phase():
     np.testing.assert_array_equal(sim.gate.W1.detach().numpy(), g)
     sim.run_epoch(cfg.objects, learn=True)
     assert not np.array_equal(sim.experts.W.detach().numpy(), w)
+
+
+def test_compiled_epoch_and_threads_equal_the_plain_loop_bit_for_bit():
+    cfg = _small_cfg(seeds=3, gate_input="both", hidden=8)
+    runs_ = [Scheme1(cfg, runs.seed_sequences(2, 3)[0], threads=t, compiled=c) for t, c in ((1, False), (1, True), (2, True))]
+    assert len(runs_[2].plants) == 2 and runs_[1]._step_fn is not None
+    for e in range(3):
+        for sim in runs_:
+            sim.run_epoch(cfg.objects, learn=True)
+        for sim in runs_[1:]:
+            np.testing.assert_array_equal(sim.trace, runs_[0].trace)
+    for sim in runs_[1:]:
+        for a, b in zip(sim.weights, runs_[0].weights):
+            np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(sim.soma, runs_[0].soma)
