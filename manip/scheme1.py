@@ -9,21 +9,19 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 import time
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
-import mujoco
 import numpy as np
 import torch
 
 from . import fel, runs
 from .errors import InputError
+from .loop import BatchedPlants, Kind, load_rng_states, rng_states
+from .loop import train as loop_train
 from .networks import GatingNetwork, LinearExperts
 from .payloads import Payload, object_set
-from .plant import Plant
 from .retina import CUES, POSITIONS, retina_image
 from .trajectory import OUSpec, OUTrajectory
 
@@ -57,7 +55,6 @@ class GatingConfig:
     kp: float = 100.0                   # feedback gains [N/m], [N s/m] (manip.feedback)
     kd: float = 20.0
     somatic_scale: tuple[float, ...] = ()  # divisors of (x'', x', x, u) in the gate input; () = auto
-    retina_gain: float = 1.0            # value of a black retina pixel in the gate input (paper: 1)
     metric_every: float = 10.0          # metrics window [s]
     trace_seconds: float = 10.0         # full-rate signals kept at the start of learning and of test [s]
     checkpoint_every: float = 500.0     # [s] of simulated time
@@ -70,7 +67,7 @@ class GatingConfig:
         if self.quasi_target not in READINGS:
             raise InputError(f"quasi_target {self.quasi_target!r}: expected one of {', '.join(READINGS)}")
         for name in ("sigma", "epoch", "traj_lam", "traj_std", "sim_seconds", "test_seconds", "metric_every",
-                     "trace_seconds", "checkpoint_every", "retina_gain"):
+                     "trace_seconds", "checkpoint_every"):
             if not getattr(self, name) > 0:
                 raise InputError(f"{name}={getattr(self, name)!r}: expected > 0")
         for name in ("eta_gate", "eta_expert", "expert_init_std", "kp", "kd"):
@@ -136,35 +133,24 @@ PAPER = {
 }
 
 
-class Scheme1:
+class Scheme1(BatchedPlants):
     """The closed loop of Fig. 1 for N seeds: MuJoCo cart, OU desired trajectory, feedback
-    controller, gate and experts. Holds every piece of state needed to resume exactly.
-
-    The seeds are split into ``threads`` groups, each its own MuJoCo model of n/threads carts,
-    stepped in parallel; grouping never changes a result (seeds are independent).
-    ``compiled=False`` runs the plain Python loop over fel_step and mj_step instead of the
-    compiled epoch (the reference path; same arithmetic)."""
+    controller, gate and experts. Holds every piece of state needed to resume exactly."""
 
     def __init__(self, cfg: GatingConfig, seed_seqs: list[np.random.SeedSequence], threads: int | None = None,
                  compiled: bool = True):
-        self.cfg = cfg
         n = len(seed_seqs)
-        threads = threads or cfg.threads or os.cpu_count() or 1
-        bounds = np.linspace(0, n, min(threads, n) + 1).round().astype(int)
-        self.groups = [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
-        self.plants = [Plant("cart", g.stop - g.start) for g in self.groups]
-        self._step_fn = fel.mujoco_step_function() if compiled else None
-        self._pool = None
+        super().__init__("cart", n, threads if threads is not None else cfg.threads, compiled)
+        self.cfg = cfg
         streams = [s.spawn(3) for s in seed_seqs]  # per seed: trajectory, task (objects, cues), init
-        dt = self.plants[0].dt
-        self.T = cfg.steps_per_epoch(dt)
-        self.traj = OUTrajectory(OUSpec(cfg.traj_lam, (cfg.traj_std,), (0.0,)), dt,
+        self.T = cfg.steps_per_epoch(self.dt)
+        self.traj = OUTrajectory(OUSpec(cfg.traj_lam, (cfg.traj_std,), (0.0,)), self.dt,
                                  [np.random.default_rng(s[0]) for s in streams])
         self.task_rngs = [np.random.default_rng(s[1]) for s in streams]
         init = [np.random.default_rng(s[2]) for s in streams]
         self.gate = GatingNetwork(n, cfg.n_inputs, cfg.hidden, cfg.n_experts).init_(init)
         self.experts = LinearExperts(n, cfg.n_experts, cfg.expert_bias).init_(init, cfg.expert_init_std)
-        eta_scale = 1.0 if cfg.eta_per_sample else dt
+        eta_scale = 1.0 if cfg.eta_per_sample else self.dt
         self.hp = np.array([cfg.kp, cfg.kd, cfg.sigma, cfg.eta_gate * eta_scale, cfg.eta_expert * eta_scale,
                             *cfg.somatic_scale])
         self.flags = np.array([1, READINGS[cfg.quasi_target], GATE_INPUTS[cfg.gate_input], int(cfg.expert_bias)],
@@ -172,92 +158,43 @@ class Scheme1:
         self.soma = np.zeros((n, fel.N_SOMATIC, 4))
         self.last = np.zeros((n, 3))
         self.retina = np.zeros((n, 16))
-        self.status = np.zeros((n, 3), dtype=np.int64)
-        self.status[:, 0] = 1
         self.trace = np.zeros((n, self.T, 4 + cfg.n_experts))
-        self.step_count = 0
-        self.epochs_done = 0
         self.weights = [p.detach().numpy() for p in (self.gate.W1, self.gate.b1, self.gate.W2, self.gate.b2,
                                                      self.experts.W, self.experts.c)]
-        self.warnings: list[tuple[int, str]] = []
-
-    @property
-    def n(self) -> int:
-        return len(self.status)
 
     def run_epoch(self, objects: tuple[Payload, ...], learn: bool):
         """Hold one object per seed (drawn at random) for one epoch; returns (objects drawn (N,),
         desired trajectory (N, T, 3)). Gate outputs and commands are left in ``self.trace``."""
         obj = np.array([rng.integers(len(objects)) for rng in self.task_rngs])
         where = np.array([rng.integers(len(POSITIONS)) for rng in self.task_rngs])
-        params = np.array([objects[i].params for i in obj])
-        for g, plant in zip(self.groups, self.plants):
-            plant.set_payloads(params[g])
+        self.set_payloads(np.array([objects[i].params for i in obj]))
         if self.cfg.gate_input != "somatic":
-            self.retina[:] = [self.cfg.retina_gain * retina_image(objects[i].cue, w) for i, w in zip(obj, where)]
+            self.retina[:] = [retina_image(objects[i].cue, w) for i, w in zip(obj, where)]
         xd = self.traj.sample(self.T)[:, :, 0, :]
         if self.step_count == 0:
-            for g, plant in zip(self.groups, self.plants):
-                plant.reset(qpos=xd[g, 0, 2:3], qvel=xd[g, 0, 1:2])
+            self.reset(xd[:, 0, 2:3], xd[:, 0, 1:2])
         self.flags[0] = int(learn)
         self.trace.fill(np.nan)
-        if len(self.plants) == 1:
-            self._run_group(0, xd)
-        else:
-            if self._pool is None:
-                self._pool = ThreadPoolExecutor(len(self.plants))
-            list(self._pool.map(lambda i: self._run_group(i, xd), range(len(self.plants))))
-        self.step_count += self.T
+        self.run(fel.fel_epoch, fel.fel_step, lambda g, p: (
+            xd[g], p.qpos, p.qvel, p.qacc, p.ctrl, self.soma[g], self.last[g], self.retina[g],
+            *(w[g] for w in self.weights), self.hp, self.flags, self.status[g], self.trace[g]), self.T)
         self.epochs_done += 1
-        self._check_warnings()
         return obj, xd
-
-    def _run_group(self, i: int, xd: np.ndarray) -> None:
-        g, plant = self.groups[i], self.plants[i]
-        args = (xd[g], plant.qpos, plant.qvel, plant.qacc, plant.ctrl, self.soma[g], self.last[g], self.retina[g],
-                *(w[g] for w in self.weights), self.hp, self.flags, self.status[g], self.trace[g])
-        if self._step_fn is not None:
-            fel.fel_epoch(self._step_fn, plant.model._address, plant.data._address, self.step_count, *args)
-        else:
-            m, d = plant.model, plant.data
-            for j in range(self.T):
-                fel.fel_step(j, self.step_count + j, *args)
-                mujoco.mj_step(m, d)
-
-    def _check_warnings(self) -> None:
-        """A MuJoCo warning marks the seed it names (via lastinfo) diverged; counters reset."""
-        for g, plant in zip(self.groups, self.plants):
-            for i, w in enumerate(plant.data.warning):
-                if w.number:
-                    member = g.start + min(max(int(w.lastinfo), 0), plant.n - 1)
-                    if self.status[member, 0]:
-                        self.status[member] = (0, self.step_count, 3)
-                    self.warnings.append((member, mujoco.mjtWarning(i).name))
-                    w.number = 0
 
     # ---- exact resume ----------------------------------------------------------------------
     def state_dict(self) -> dict:
-        cat = lambda f: torch.from_numpy(np.concatenate([getattr(p.data, f) for p in self.plants]))  # noqa: E731
-        return {
-            "gate": self.gate.state_dict(), "experts": self.experts.state_dict(),
-            "qpos": cat("qpos"), "qvel": cat("qvel"), "qacc": cat("qacc"), "time": float(self.plants[0].data.time),
-            "soma": torch.from_numpy(self.soma.copy()), "last": torch.from_numpy(self.last.copy()),
-            "status": torch.from_numpy(self.status.copy()), "traj_state": torch.from_numpy(self.traj.state.copy()),
-            "rngs": json.dumps([r.bit_generator.state for r in (*self.traj.rngs, *self.task_rngs)]),
-            "step_count": self.step_count, "epochs_done": self.epochs_done,
-        }
+        return {**super().state_dict(), "gate": self.gate.state_dict(), "experts": self.experts.state_dict(),
+                "soma": torch.from_numpy(self.soma.copy()), "last": torch.from_numpy(self.last.copy()),
+                "traj_state": torch.from_numpy(self.traj.state.copy()),
+                "rngs": rng_states((*self.traj.rngs, *self.task_rngs))}
 
     def load_state_dict(self, s: dict) -> None:
+        super().load_state_dict(s)
         self.gate.load_state_dict(s["gate"])  # copies into the same memory: self.weights stay valid
         self.experts.load_state_dict(s["experts"])
-        for g, p in zip(self.groups, self.plants):
-            p.data.qpos[:], p.data.qvel[:], p.data.qacc[:] = (s[k].numpy()[g] for k in ("qpos", "qvel", "qacc"))
-            p.data.time = s["time"]
-        self.soma[:], self.last[:], self.status[:] = s["soma"].numpy(), s["last"].numpy(), s["status"].numpy()
+        self.soma[:], self.last[:] = s["soma"].numpy(), s["last"].numpy()
         self.traj.state[:] = s["traj_state"].numpy()
-        for r, st in zip((*self.traj.rngs, *self.task_rngs), json.loads(s["rngs"])):
-            r.bit_generator.state = st
-        self.step_count, self.epochs_done = s["step_count"], s["epochs_done"]
+        load_rng_states((*self.traj.rngs, *self.task_rngs), s["rngs"])
 
 
 class Recorder:
@@ -396,70 +333,34 @@ def summarise(cfg: GatingConfig, sim: Scheme1, rec: Recorder, objects, wall: flo
     }
 
 
-def _checkpoint(out: Path, cfg, sim, rec, extra: dict) -> None:
-    runs.save_checkpoint(out / "checkpoint.pt", {"config": json.dumps(config_to_json(cfg)), "sim": sim.state_dict(),
-                                                 "recorder": rec.state_dict(), **extra})
-    rec.save(out)
+def _build(cfg: GatingConfig):
+    sim = Scheme1(cfg, runs.seed_sequences(cfg.seed, cfg.seeds)[0])
+    n_learn, n_test = int(round(cfg.sim_seconds / cfg.epoch)), int(round(cfg.test_seconds / cfg.epoch))
+    return sim, Recorder(cfg, sim.n, sim.T, len(cfg.objects), n_learn, n_test), n_learn, n_test
+
+
+def _epoch(cfg: GatingConfig, sim: Scheme1, rec: Recorder, e: int, n_learn: int) -> str:
+    obj, xd = sim.run_epoch(cfg.objects, learn=e < n_learn)
+    rec.epoch(e, obj, xd, sim)
+    return f"{'learn' if e < n_learn else 'test'} u_fb^2 {np.nanmedian((sim.trace[:, :, 1] ** 2).mean(1)):.3g}"
+
+
+def _figures(out: Path):
+    from . import figures
+
+    return figures.scheme1_figures(out)
+
+
+KIND = Kind(config_to_json, config_from_json, _build, _epoch,
+            lambda cfg, sim, rec, wall, status, secs: summarise(cfg, sim, rec, cfg.objects, wall, status, secs),
+            _figures)
 
 
 def train(cfg: GatingConfig | None = None, out: Path | None = None, resume: Path | None = None,
           stop_after_epochs: int | None = None, quiet: bool = False) -> Path:
-    """Run (or resume) a scheme-1 experiment into a run folder; returns the folder.
+    """Run (or resume) a scheme-1 experiment into a run folder (manip.loop.train)."""
+    return loop_train(KIND, cfg, out, resume, stop_after_epochs, quiet)
 
-    ``stop_after_epochs`` stops as an interruption would (checkpoint, partial summary)."""
-    if resume is not None:
-        out = Path(resume)
-        ckpt = runs.load_checkpoint(out / "checkpoint.pt")
-        cfg = config_from_json(json.loads(ckpt["config"]))
-        wall0 = ckpt["wall_seconds"]
-    else:
-        cfg = cfg.resolved()
-        out = runs.check_new_run_dir(Path(out) if out else runs.default_run_dir(cfg.experiment))
-        out.mkdir(parents=True, exist_ok=True)
-        runs.write_json(out / "config.json", {"command": "train", **config_to_json(cfg), **runs.metadata()})
-        ckpt, wall0 = None, 0.0
-    seed_seqs, seed_record = runs.seed_sequences(cfg.seed, cfg.seeds)
-    runs.write_json(out / "seeds.json", seed_record)
-    sim = Scheme1(cfg, seed_seqs)
-    n_learn = int(round(cfg.sim_seconds / cfg.epoch))
-    n_test = int(round(cfg.test_seconds / cfg.epoch))
-    rec = Recorder(cfg, sim.n, sim.T, len(cfg.objects), n_learn, n_test)
-    if ckpt is not None:
-        sim.load_state_dict(ckpt["sim"])
-        rec.load_state_dict(ckpt["recorder"])
-    per_ckpt = max(1, int(round(cfg.checkpoint_every / cfg.epoch)))
-    t0 = time.perf_counter()
-    total = n_learn + n_test
-    status = "complete"
-    with runs.StopRequest() as stop, runs.progress(total * cfg.epoch, sim.epochs_done * cfg.epoch,
-                                                    cfg.experiment, quiet) as bar:
-        for e in range(sim.epochs_done, total):
-            obj, xd = sim.run_epoch(cfg.objects, learn=e < n_learn)
-            rec.epoch(e, obj, xd, sim)
-            bar.update(cfg.epoch)
-            if e % 10 == 0:
-                bar.set_postfix_str(f"{'learn' if e < n_learn else 'test'} u_fb^2 {np.nanmedian(rec_ufb(sim)):.3g}")
-            last = e + 1 == total
-            interrupted = stop.requested is not None or (stop_after_epochs is not None and e + 1 >= stop_after_epochs)
-            if last or interrupted or (e + 1) % per_ckpt == 0:
-                wall = wall0 + time.perf_counter() - t0
-                _checkpoint(out, cfg, sim, rec, {"wall_seconds": wall})
-                if interrupted and not last:
-                    status = "interrupted"
-                    break
-    wall = wall0 + time.perf_counter() - t0
-    runs.write_json(out / "summary.json", summarise(cfg, sim, rec, cfg.objects, wall, status,
-                                                    min(sim.epochs_done, n_learn) * cfg.epoch))
-    if status == "complete":
-        from . import figures
-
-        figures.scheme1_figures(out)
-    return out
-
-
-def rec_ufb(sim: Scheme1) -> np.ndarray:
-    """Mean square of u_fb in the epoch just run, per seed."""
-    return (sim.trace[:, :, 1] ** 2).mean(1)
 
 # Figure numbers per experiment: (before learning, after learning, Figs 4-5 exist, table).
 FIGURE_NUMBERS = {

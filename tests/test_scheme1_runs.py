@@ -20,7 +20,7 @@ TINY = dict(seeds=2, sim_seconds=12.0, test_seconds=4.0, metric_every=2.0, trace
 def _final(run):
     ck = torch.load(run / "checkpoint.pt", weights_only=True)
     summary = json.loads((run / "summary.json").read_text())
-    summary.pop("wall_seconds")
+    summary.pop("wall_seconds"), summary.pop("setup_seconds")
     with np.load(run / "metrics.npz") as z:
         metrics = {k: z[k] for k in z.files}
     return ck, summary, metrics
