@@ -61,7 +61,10 @@ def reference_step(gate, experts, x, z, target, sigma, eta_gate, eta_expert):
 
 
 # ---- fast path (compiled) ----------------------------------------------------------------
-@numba.njit(nogil=True, cache=True)
+FAST = {"reassoc", "contract", "nsz", "arcp"}  # lets LLVM vectorise sums; keeps NaN/inf semantics
+
+
+@numba.njit(nogil=True, cache=True, fastmath=FAST)
 def fel_step(j, k, xd, qpos, qvel, qacc, ctrl, soma, last, retina, W1, b1, W2, b2, We, be, hp, flags,
              status, trace):
     """One 2 ms sample of scheme 1 for every seed: gate and experts forward (eqns 3, 4),

@@ -47,11 +47,11 @@ class GatingConfig:
     expert_init_std: float = 0.1        # initial expert weights ~ N(0, std^2) [kg, N s/m, N/m]
     seeds: int = 16                     # independent seeds, batched in one process
     seed: int = 0                       # root seed
-    sim_seconds: float = 10000.0        # learning phase [s]
+    sim_seconds: float = 6000.0         # learning phase [s]
     test_seconds: float = 100.0         # test phase, learning frozen [s]
     epoch: float = 1.0                  # an object is held this long [s]
     traj_lam: float = 3.0               # OU desired trajectory pole [1/s]
-    traj_std: float = 1.0               # OU desired position std [m]
+    traj_std: float = 1.6               # OU desired position std [m] (sets the command scale: README)
     kp: float = 100.0                   # feedback gains [N/m], [N s/m] (manip.feedback)
     kd: float = 20.0
     somatic_scale: tuple[float, ...] = ()  # divisors of (x'', x', x, u) in the gate input; () = auto
@@ -116,7 +116,7 @@ EXPERIMENTS: dict[str, GatingConfig] = {
     "gating-visual": GatingConfig(experiment="gating-visual", objects=object_set("fig8"), gate_input="visual",
                                   sigma=0.7),
     "gating-both": GatingConfig(experiment="gating-both", objects=object_set("fig10"), gate_input="both",
-                                hidden=50, sigma=1.0),
+                                hidden=50, sigma=1.0, sim_seconds=12000.0),
 }
 
 # What the paper reports (Figs 6, 8, 10, 12): expert weights (x_d'', x_d', x_d) after learning,

@@ -64,18 +64,18 @@ def transition(lam: float, dt: float):
 def _propagate(phi, chol, state, noise, out):
     """s_{k+1} = Phi s_k + L xi_k for every member and dof; out[..., k, :] = s_k."""
     n, steps, ndof, order = noise.shape
+    nxt = np.empty(order)
     for m in range(n):
         for d in range(ndof):
+            s = state[m, d]
             for k in range(steps):
-                s = state[m, d]
                 out[m, k, d, :] = s
-                nxt = np.zeros(order)
                 for i in range(order):
                     acc = 0.0
                     for j in range(order):
                         acc += phi[i, j] * s[j] + chol[i, j] * noise[m, k, d, j]
                     nxt[i] = acc
-                state[m, d, :] = nxt
+                s[:] = nxt
 
 
 class OUTrajectory:
@@ -95,8 +95,10 @@ class OUTrajectory:
 
     def sample(self, n_steps: int) -> np.ndarray:
         """The next ``n_steps`` samples, shape (N, n_steps, ndof, 3), last axis (x'', x', x)."""
-        noise = np.stack([rng.standard_normal((n_steps, self.ndof, ORDER)) for rng in self.rngs])
-        s = np.empty((len(self.rngs), n_steps, self.ndof, ORDER))
+        noise = np.empty((len(self.rngs), n_steps, self.ndof, ORDER))
+        for rng, buf in zip(self.rngs, noise):
+            rng.standard_normal(out=buf)
+        s = np.empty_like(noise)
         _propagate(self.phi, self.chol, self.state, noise, s)
         std, center = np.asarray(self.spec.std), np.asarray(self.spec.center)
         out = s[..., 2::-1] * std[:, None]  # (x'', x', x) in units

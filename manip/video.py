@@ -26,8 +26,8 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import sys  # noqa: E402
-import tempfile  # noqa: E402
 import time  # noqa: E402
+import uuid  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import mujoco  # noqa: E402
@@ -41,7 +41,7 @@ PALETTE = np.array([
     (0.122, 0.467, 0.706), (1.000, 0.498, 0.055), (0.173, 0.627, 0.173), (0.839, 0.153, 0.157),
     (0.580, 0.404, 0.741), (0.549, 0.337, 0.294), (0.890, 0.467, 0.761), (0.498, 0.498, 0.498),
     (0.737, 0.741, 0.133), (0.090, 0.745, 0.812)])
-GHOST_RGBA = (0.85, 0.95, 1.0, 0.3)  # the desired trajectory: a translucent, slightly larger copy
+GHOST_RGBA = (1.0, 0.85, 0.1, 0.35)  # the desired trajectory: a translucent, slightly larger copy
 GHOST_SCALE = 1.25                    # ghost geom size / plant geom size
 GHOST_PREFIX = "ghost/"
 
@@ -89,6 +89,11 @@ class _Scene:
             g.size = np.asarray(g.size) * GHOST_SCALE
         spec.copy_during_attach = True
         spec.attach(ghost, prefix=GHOST_PREFIX, frame=spec.worldbody.add_frame())
+        if model == "cart":  # a tick every metre along the rail, to read positions off the video
+            for x in range(-int(half_extent), int(half_extent) + 1):
+                spec.worldbody.add_geom(name=f"video_tick{x:+d}", type=mujoco.mjtGeom.mjGEOM_BOX,
+                                        size=(0.008, 0.03, 0.05), pos=(x, 0, -0.12), rgba=(0.6, 0.6, 0.6, 1),
+                                        contype=0, conaffinity=0)
 
         # Speed and framing, set here rather than in the XML.
         spec.visual.quality.shadowsize = 0
@@ -245,7 +250,9 @@ def write_video(model: str, out: Path, qpos, qpos_desired, obj, object_names, ca
         raise InputError(f"object_names {object_names!r}: expected a non-empty list of strings")
     o = np.asarray(obj)
     if o.shape != (T,) or not np.issubdtype(o.dtype, np.integer) or o.min() < 0 or o.max() >= len(names):
-        got = f"shape {o.shape}, dtype {o.dtype}" + (f", range {o.min()}..{o.max()}" if o.size and o.dtype.kind in "iuf" else "")
+        got = f"shape {o.shape}, dtype {o.dtype}"
+        if o.size and o.dtype.kind in "iuf":
+            got += f", range {o.min()}..{o.max()}"
         raise InputError(f"obj: expected ({T},) integers in 0..{len(names) - 1} (index into object_names), got {got}")
     if captions is not None:
         captions = list(captions)
@@ -258,8 +265,8 @@ def write_video(model: str, out: Path, qpos, qpos_desired, obj, object_names, ca
     n = max(1, math.ceil(duration * fps - 1e-9))
     idx = np.minimum(np.rint(np.arange(n) / (fps * sample_dt)).astype(int), T - 1)
 
-    if model == "cart":  # the rail spans +-3 m; widen when the run goes further
-        half = max(3.3, float(np.abs(np.concatenate([q, qd])).max()) + 0.35)
+    if model == "cart":  # the rail spans +-3 m; widen when the run goes further (to 100 m: zfar)
+        half = min(100.0, max(3.3, float(np.abs(np.concatenate([q, qd])).max()) + 0.35))
     else:  # the arm reaches 0.65 m plus the payload ball
         half = 0.75
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -267,8 +274,8 @@ def write_video(model: str, out: Path, qpos, qpos_desired, obj, object_names, ca
     from tqdm import tqdm
 
     scene = _Scene(model, w, h, half)
-    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.stem}.", suffix=".tmp.mp4")
-    os.close(fd)
+    # Not mkstemp: its mode 0600 would stay on the video; ffmpeg creates the file (umask).
+    tmp = str(out.with_name(f".{out.stem}.{os.getpid()}-{uuid.uuid4().hex[:8]}.tmp.mp4"))
     render_time = 0.0
     try:
         writer = imageio.get_writer(tmp, format="FFMPEG", mode="I", fps=fps, codec="libx264",
