@@ -60,9 +60,20 @@ def _cmd_simulate(args) -> int:
 
 
 def _experiments() -> dict:
-    from .scheme1 import EXPERIMENTS
+    """Experiment name -> (config, the scheme's module)."""
+    from . import scheme1, scheme2
 
-    return dict(EXPERIMENTS)
+    return {**{k: (v, scheme1) for k, v in scheme1.EXPERIMENTS.items()},
+            **{k: (v, scheme2) for k, v in scheme2.EXPERIMENTS.items()}}
+
+
+def _scheme_of_run(run) -> object:
+    from pathlib import Path
+
+    from . import runs, scheme1, scheme2
+
+    cfg = runs.read_json(Path(run) / "config.json")
+    return scheme1 if "gate_input" in cfg else scheme2
 
 
 def _cmd_train(args) -> int:
@@ -72,26 +83,24 @@ def _cmd_train(args) -> int:
     from .payloads import parse_objects
 
     if args.resume:
-        if args.experiment or args.object or args.set or args.out:
-            raise InputError("--resume RUN continues a run as it was configured: give no experiment, --object, --set or --out")
-        from .scheme1 import train
-
-        out = train(resume=args.resume, quiet=args.quiet)
+        if args.experiment or args.object or args.set or args.out or args.seeds or args.seed is not None \
+                or args.sim_seconds:
+            raise InputError("--resume RUN continues a run as it was configured: give it no other option")
+        out = _scheme_of_run(args.resume).train(resume=args.resume, quiet=args.quiet)
     else:
         exps = _experiments()
         if args.experiment not in exps:
             raise InputError(f"unknown experiment {args.experiment!r}: expected one of {', '.join(exps)}")
-        cfg = apply_overrides(exps[args.experiment], args.set)
+        cfg, scheme = exps[args.experiment]
+        cfg = apply_overrides(cfg, args.set)
         changes = {k: v for k, v in (("seeds", args.seeds), ("seed", args.seed), ("sim_seconds", args.sim_seconds))
                    if v is not None}
         if args.object:
             changes["objects"] = parse_objects(args.object)
-        cfg = dataclasses.replace(cfg, **changes)
-        from .scheme1 import train
-
-        out = train(cfg, args.out, quiet=args.quiet)
+        out = scheme.train(dataclasses.replace(cfg, **changes), args.out, quiet=args.quiet)
     summary = __import__("json").loads((out / "summary.json").read_text())
-    print(f"wrote {out} ({summary['status']}; success rate {summary['success_rate']})")
+    extra = f"; success rate {summary['success_rate']}" if "success_rate" in summary else ""
+    print(f"wrote {out} ({summary['status']}{extra})")
     return 0 if summary["status"] == "complete" else 130
 
 
@@ -133,7 +142,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--model-file", help="use this MJCF file instead of the packaged model")
     s.set_defaults(func=_cmd_simulate)
 
-    t = sub.add_parser("train", help="train an experiment (gating-somatic, gating-visual, gating-both) into a run folder")
+    t = sub.add_parser("train", help="train an experiment into a run folder: gating-somatic, gating-visual, "
+                                     "gating-both (scheme 1), estimation-cart, estimation-arm, "
+                                     "estimation-arm-learned (scheme 2)")
     t.add_argument("experiment", nargs="?", help="experiment name")
     t.add_argument("--seeds", type=_pos_int, help="independent seeds batched in one process (default 16)")
     t.add_argument("--seed", type=_nonneg_int, help="root seed (default 0)")

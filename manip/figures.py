@@ -194,3 +194,73 @@ def scheme1_figures(run: Path) -> list[Path]:
     gating_table(summary, paper, p, f"Fig. {figs[3]} layout: {summary['experiment']}"
                  + (f" on {kind}" if "evaluated_on" in summary else ""))
     return written + [p]
+
+
+def scheme2_figures(run: Path) -> list[Path]:
+    """Fig. 16 layout (estimated vs actual parameters over the test phase; desired vs actual
+    trajectory), learning curves, and estimates against the truth over all seeds."""
+    import json
+
+    run = Path(run)
+    summary = json.loads((run / "summary.json").read_text())
+    est = summary["estimate"]
+    unit = {"M": "kg", "B": "N s/m", "K": "N/m"}
+    written = []
+    with np.load(run / "trace_test.npz") as z:
+        tr, xd, dt, true = z["trace"], z["desired"], float(z["dt"]), z["true"]
+    n_obj, T1, C = tr.shape
+    nd = xd.shape[2]
+    t = np.arange(n_obj * T1) * dt
+    fig, ax = plt.subplots(len(est) + 1, 1, figsize=(9, 2.1 * (len(est) + 1) + 0.5), sharex=True)
+    for p, name in enumerate(est):
+        j = "MBK".index(name)
+        ax[p].step(t, np.repeat(true[:, j], T1), where="post", color="k", label=f"actual {name}")
+        ax[p].plot(t, tr[:, :, 3 * nd + p].ravel(), lw=0.8, label=f"estimated {name}")
+        ax[p].set_ylabel(f"({'abcd'[p]}) {name} [{unit[name]}]")
+        ax[p].legend(loc="upper left", fontsize=8)
+    for d in range(nd):
+        sfx = f" joint {d + 1}" if nd > 1 else ""
+        ax[-1].plot(t, xd[:, :, d, POS].ravel(), ls="--", lw=1.2, label="desired" + sfx)
+        ax[-1].plot(t, tr[:, :, 2 * nd + d].ravel(), lw=0.8, label="actual" + sfx)
+    ax[-1].set_ylabel(f"({'abcd'[len(est)]}) position [{UNITS[summary['model']][1]}]")
+    ax[-1].legend(loc="upper left", fontsize=8, ncol=2)
+    ax[-1].set_xlabel("test time [s] (test objects in turn, seed 0, learning frozen)")
+    for i, name in enumerate(summary["objects"]):
+        ax[0].text((i + 0.5) * T1 * dt, ax[0].get_ylim()[1], name, ha="center", va="bottom", fontsize=7)
+    fig.suptitle(f"Fig. 16 layout: {summary['experiment']}", fontsize=10)
+    _save(fig, run / "fig16.png")
+    written.append(run / "fig16.png")
+
+    with np.load(run / "metrics.npz") as z:
+        tw, ufb, err = z["window_end_s"], z["ufb_ms"], z["est_rel_err"]
+    fig, ax = plt.subplots(1, 2, figsize=(10, 3.4))
+    ax[0].plot(tw, np.nanmedian(ufb, axis=1))
+    ax[0].set_yscale("log")
+    ax[0].set_ylabel("u_fb mean square (median over seeds)")
+    for p, name in enumerate(est):
+        ax[1].plot(tw, np.nanmedian(err[:, :, p], axis=1), label=name)
+    ax[1].set_yscale("log")
+    ax[1].set_ylabel("|p_hat - p| / p (median over seeds)")
+    ax[1].legend()
+    for a in ax:
+        a.set_xlabel("learning time [s]")
+    fig.suptitle(f"Learning: {summary['experiment']}", fontsize=10)
+    _save(fig, run / "learning.png")
+    written.append(run / "learning.png")
+
+    rows = [r for r in summary["per_seed"] if r["status"] == "ok" and r["test"]]
+    fig, ax = plt.subplots(1, len(est), figsize=(3.6 * len(est), 3.4))
+    ax = np.atleast_1d(ax)
+    key = "estimated_rescaled" if summary["psi"] == "learned" else "estimated"
+    for p, name in enumerate(est):
+        for t_ in (rows[0]["test"] if rows else []):
+            xs = [t_["true"][name]] * len(rows)
+            ys = [next(x for x in r["test"] if x["object"] == t_["object"])[key][name] for r in rows]
+            ax[p].plot(xs, ys, "o" if t_["in_range"] else "x", ms=4, color="C0" if t_["in_range"] else "C3")
+        lim = ax[p].get_xlim()
+        ax[p].plot(lim, lim, "k:", lw=0.8)
+        ax[p].set_xlabel(f"true {name} [{unit[name]}]")
+        ax[p].set_ylabel(f"{'rescaled ' if key != 'estimated' else ''}estimate")
+    fig.suptitle(f"Estimates over {len(rows)} seeds (o inside the training range, x outside)", fontsize=10)
+    _save(fig, run / "estimates.png")
+    return written + [run / "estimates.png"]
