@@ -120,6 +120,52 @@ def _cmd_eval(args) -> int:
     return 0
 
 
+def _size(s):
+    try:
+        w, h = (int(v) for v in s.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT such as 640x480, got {s!r}") from None
+    return (w, h)
+
+
+def _cmd_render(args) -> int:
+    from .render import render_feedback, render_run
+
+    if args.run:
+        if args.model or args.object:
+            raise InputError("give either RUN or --model/--object, not both")
+        out, info = render_run(args.run, args.out, args.seconds, args.fps, args.size, progress=not args.quiet)
+    else:
+        from .payloads import parse_objects
+        from .plant import model_info
+
+        if not (args.model and args.object):
+            raise InputError("give a RUN folder, or --model cart|arm and --object NAME[=M,B,K]")
+        model_info(args.model)
+        out = args.out or f"runs/feedback-{args.model}.mp4"
+        out, info = render_feedback(args.model, parse_objects(args.object), args.seconds or 10.0, args.seed, out,
+                                    args.fps, args.size, progress=not args.quiet)
+    print(f"wrote {out}: {info['frames']} frames, {info['width']}x{info['height']}, {info['fps']} fps, "
+          f"{info['seconds']:.2f} s; rendered at {info['render_fps']:.0f} frames/s")
+    return 0
+
+
+def _cmd_bench(args) -> int:
+    from . import bench
+
+    r = bench.run(quick=args.quick)
+    print(json.dumps(r, indent=2) if args.json else bench.format_table(r))
+    return 0
+
+
+def _cmd_plot(args) -> int:
+    from . import figures
+
+    written = figures.run_figures(args.run)
+    print("wrote " + ", ".join(str(p) for p in written))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="manip", description="Gomi & Kawato (1993) on MuJoCo: modular networks that learn "
                                             "to recognise and control manipulated objects.")
@@ -164,6 +210,27 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--out", help="folder to create (default RUN/eval-<set>)")
     e.add_argument("--quiet", action="store_true", help="no progress bar")
     e.set_defaults(func=_cmd_eval)
+
+    r = sub.add_parser("render", help="MP4 of a run's test phase, or of feedback control of one payload (EGL)")
+    r.add_argument("run", nargs="?", help="a run folder (trained with manip train)")
+    r.add_argument("--out", help="MP4 file (default RUN/test.mp4)")
+    r.add_argument("--seconds", type=_pos_float, help="length [s] (default: all the run recorded)")
+    r.add_argument("--fps", type=_pos_int, default=30, help="frames per second (default 30)")
+    r.add_argument("--size", type=_size, default=(640, 480), help="WIDTHxHEIGHT (default 640x480)")
+    r.add_argument("--model", help="without RUN: cart | arm under feedback control only")
+    r.add_argument("--object", action="append", metavar="NAME[=M,B,K]", help="without RUN: object(s), 1 s each")
+    r.add_argument("--seed", type=_nonneg_int, default=0, help="without RUN: trajectory seed")
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.set_defaults(func=_cmd_render)
+
+    b = sub.add_parser("bench", help="speed of the training loops against the physics (prints its figures)")
+    b.add_argument("--json", action="store_true", help="print one JSON object")
+    b.add_argument("--quick", action="store_true", help="short measurements (less precise)")
+    b.set_defaults(func=_cmd_bench)
+
+    pl = sub.add_parser("plot", help="redraw a run folder's figures from its files")
+    pl.add_argument("run")
+    pl.set_defaults(func=_cmd_plot)
     return p
 
 

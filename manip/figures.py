@@ -264,3 +264,23 @@ def scheme2_figures(run: Path) -> list[Path]:
     fig.suptitle(f"Estimates over {len(rows)} seeds (o inside the training range, x outside)", fontsize=10)
     _save(fig, run / "estimates.png")
     return written + [run / "estimates.png"]
+
+
+def run_figures(run: Path) -> list[Path]:
+    """Redraw the figures of any run folder (simulate, train or eval) from its files."""
+    import json
+
+    run = Path(run)
+    try:
+        cfg = json.loads((run / "config.json").read_text())
+    except FileNotFoundError:
+        from .errors import InputError
+
+        raise InputError(f"{run}: no config.json (is this a run folder?)") from None
+    if cfg.get("command") == "simulate":
+        from .simulate import load_signals
+
+        temporal_patterns(load_signals(run / "signals.npz"), [o["name"] for o in cfg["objects"]], cfg["model"],
+                          run / "fig3.png", "Fig. 3 layout: feedback control only (before learning)")
+        return [run / "fig3.png"]
+    return scheme1_figures(run) if "gate_input" in cfg else scheme2_figures(run)

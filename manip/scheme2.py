@@ -51,7 +51,6 @@ class EstimationConfig:
     psi_hidden: int = 32                        # hidden units of each learned Psi expert
     eta_est: float = 1e-3                       # learning rate of the estimation network, per sample
     eta_psi: float = 1e-3                       # learning rate of the Psi experts, per sample
-    eta_slow: float = 0.0                       # pull of each estimate towards the previous sample's (not in the paper)
     seeds: int = 8
     seed: int = 0
     sim_seconds: float = 2000.0                 # learning phase [s]
@@ -165,7 +164,7 @@ def psi_features(xd: np.ndarray, scale: np.ndarray, center: np.ndarray) -> np.nd
 
 # ---- the compiled step -------------------------------------------------------------------
 @numba.njit(nogil=True, cache=True, fastmath=FAST)
-def est_step(j, k, k_reset, xd, psi, tau_known, feat, qpos, qvel, qacc, ctrl, soma, last, prev, V1, c1, V2, c2,
+def est_step(j, k, k_reset, xd, psi, tau_known, feat, qpos, qvel, qacc, ctrl, soma, last, V1, c1, V2, c2,
              A1, a1, A2, a2, top, kp, kd, scale, center, rates, flags, status, trace):
     """One 2 ms sample of scheme 2 for every seed: estimation network (and Psi experts)
     forward, u = u_ff + u_fb written to ctrl, then, when learning, the feedback-error-learning
@@ -174,7 +173,7 @@ def est_step(j, k, k_reset, xd, psi, tau_known, feat, qpos, qvel, qacc, ctrl, so
     xd (N, T, ndof, 3); psi (N, T, P, ndof) analytic Psi of the estimated parameters;
     tau_known (N, T, ndof); feat (N, T, F) Psi-expert inputs; soma (N, 4, ndof, 4) samples
     newest first of (x'', x', x, u) per dof, of steps after k_reset; last (N, ndof, 3) (x, x', u)
-    of the step just taken; prev (N, P) the previous sample's estimate; V1 c1 V2 c2 estimation network; A1 a1 A2 a2 Psi experts; top (P) the
+    of the step just taken; V1 c1 V2 c2 estimation network; A1 a1 A2 a2 Psi experts; top (P) the
     bound of each estimate;
     scale (ndof, 4); center (ndof); rates = [eta_est, eta_psi]; flags = [learn, use u_ff,
     learned Psi]; status (N, 3); trace (N, T, 3 ndof + P) receives u_ff, u_fb, x, p_hat.
@@ -275,29 +274,25 @@ def est_step(j, k, k_reset, xd, psi, tau_known, feat, qpos, qvel, qacc, ctrl, so
         for p in range(P):
             trace[m, j, 3 * nd + p] = o[p]
         if not learn:
-            for p in range(P):
-                prev[m, p] = o[p]
             continue
-        # estimation network: d u_ff / d s_p = Psi_p p_hat_p (1 - p_hat_p / top_p), error u_fb;
-        # plus, with rates[2] > 0, a pull towards the previous sample's estimate (slowness)
+        # estimation network: d u_ff / d s_p = Psi_p p_hat_p (1 - p_hat_p / top_p), error u_fb
         for p in range(P):
             gp = 0.0
             for d in range(nd):
                 gp += u_fb[d] * ps[p, d]
-            pull = (prev[m, p] - o[p]) if k > k_reset else 0.0
-            gs[p] = (rates[0] * gp + rates[2] * pull) * o[p] * (1.0 - o[p] / top[p])
+            gs[p] = gp * o[p] * (1.0 - o[p] / top[p])
         for i in range(n_hid):
             back = 0.0
             for p in range(P):
                 back += V2[m, p, i] * gs[p]
-            dh = back * (1.0 - h[i] * h[i])
+            dh = rates[0] * back * (1.0 - h[i] * h[i])
             c1[m, i] += dh
             for q in range(n_in):
                 V1[m, i, q] += dh * x[q]
         for p in range(P):
-            c2[m, p] += gs[p]
+            c2[m, p] += rates[0] * gs[p]
             for i in range(n_hid):
-                V2[m, p, i] += gs[p] * h[i]
+                V2[m, p, i] += rates[0] * gs[p] * h[i]
         if learned:  # Psi experts: d u_ff / d Psi_p,d = p_hat_p
             for p in range(P):
                 ph = o[p]
@@ -314,37 +309,31 @@ def est_step(j, k, k_reset, xd, psi, tau_known, feat, qpos, qvel, qacc, ctrl, so
                     a2[m, p, d] += g
                     for i in range(He):
                         A2[m, p, d, i] += g * hh[p, i]
-        for p in range(P):
-            prev[m, p] = o[p]
 
 
 @numba.njit(nogil=True, cache=True)
 def est_epoch(mj_step, model_ptr, data_ptr, k0, k_reset, xd, psi, tau_known, feat, qpos, qvel, qacc, ctrl, soma,
-              last, prev, V1, c1, V2, c2, A1, a1, A2, a2, top, kp, kd, scale, center, rates, flags, status, trace):
+              last, V1, c1, V2, c2, A1, a1, A2, a2, top, kp, kd, scale, center, rates, flags, status, trace):
     """A whole epoch of est_step and mj_step, compiled and without the GIL."""
     for j in range(xd.shape[1]):
-        est_step(j, k0 + j, k_reset, xd, psi, tau_known, feat, qpos, qvel, qacc, ctrl, soma, last, prev, V1, c1, V2, c2,
+        est_step(j, k0 + j, k_reset, xd, psi, tau_known, feat, qpos, qvel, qacc, ctrl, soma, last, V1, c1, V2, c2,
                  A1, a1, A2, a2, top, kp, kd, scale, center, rates, flags, status, trace)
         mj_step(model_ptr, data_ptr)
 
 
-def reference_update(est: EstimationNetwork, experts: PsiExperts | None, x, psi, tau_known, u_fb, prev, eta_est,
-                     eta_psi, eta_slow=0.0):
+def reference_update(est: EstimationNetwork, experts: PsiExperts | None, x, psi, tau_known, u_fb, eta_est, eta_psi):
     """The same update by autograd: gradient descent on 1/2 |u_target - u_ff|^2 with the fixed
-    target u_target = u_ff + u_fb (feedback-error-learning, i.e. d w = eta u_fb . d u_ff/d w),
-    and with rate eta_slow on 1/2 |p_hat - prev|^2 (prev: the previous sample's estimate).
+    target u_target = u_ff + u_fb (feedback-error-learning), i.e. d w = eta u_fb . d u_ff/d w.
     ``psi`` is the analytic Psi (N, P, ndof), or the Psi experts' features (N, F) when learned."""
     p_hat = est(x)
     ps = experts(psi) if experts is not None else psi
     u_ff = tau_known + torch.einsum("np,npi->ni", p_hat, ps)
-    fel_loss = 0.5 * (((u_ff + u_fb).detach() - u_ff) ** 2).sum()
-    slow_loss = 0.5 * ((p_hat - prev) ** 2).sum()
+    loss = 0.5 * (((u_ff + u_fb).detach() - u_ff) ** 2).sum()
     params = [est.V1, est.c1, est.V2, est.c2] + ([experts.A1, experts.a1, experts.A2, experts.a2] if experts else [])
-    grads = torch.autograd.grad(fel_loss, params, retain_graph=True)
-    slow = torch.autograd.grad(slow_loss, params[:4])
+    grads = torch.autograd.grad(loss, params)
     with torch.no_grad():
         for i, (p, g) in enumerate(zip(params, grads)):
-            p -= (eta_est if i < 4 else eta_psi) * g + (eta_slow * slow[i] if i < 4 else 0.0)
+            p -= (eta_est if i < 4 else eta_psi) * g
 
 
 # ---- the closed loop -----------------------------------------------------------------------
@@ -373,11 +362,10 @@ class Scheme2(BatchedPlants):
         self.scale = np.array(cfg.somatic_scale, dtype=float).reshape(nd, 4)
         self.center = np.array(cfg.traj_center, dtype=float)
         self.kp, self.kd = np.array(cfg.kp, float), np.array(cfg.kd, float)
-        self.rates = np.array([cfg.eta_est, cfg.eta_psi, cfg.eta_slow])
+        self.rates = np.array([cfg.eta_est, cfg.eta_psi])
         self.flags = np.array([1, 1, int(cfg.psi == "learned")], dtype=np.int64)
         self.soma = np.zeros((n, N_SOMATIC, nd, 4))
         self.last = np.zeros((n, nd, 3))
-        self.prev = np.zeros((n, len(est)))
         self.trace = np.zeros((n, self.T, 3 * nd + len(est)))
         self.k_reset = 0
         self.test_traj: OUTrajectory | None = None
@@ -415,7 +403,7 @@ class Scheme2(BatchedPlants):
         k_reset = self.k_reset
         self.run(lambda *a: est_epoch(*a[:4], k_reset, *a[4:]), lambda j, k, *a: est_step(j, k, k_reset, *a),
                  lambda g, p: (xd[g], psi[g], tau_known[g], feat[g], p.qpos, p.qvel, p.qacc, p.ctrl, self.soma[g],
-                               self.last[g], self.prev[g], *(w[g] for w in self.weights), self.top, self.kp, self.kd, self.scale,
+                               self.last[g], *(w[g] for w in self.weights), self.top, self.kp, self.kd, self.scale,
                                self.center, self.rates, self.flags, self.status[g], self.trace[g]), self.T)
         self.epochs_done += 1
 
@@ -431,7 +419,7 @@ class Scheme2(BatchedPlants):
     def state_dict(self) -> dict:
         s = {**super().state_dict(), "est": self.est.state_dict(), "experts": self.experts.state_dict(),
              "soma": torch.from_numpy(self.soma.copy()), "last": torch.from_numpy(self.last.copy()),
-             "prev": torch.from_numpy(self.prev.copy()), "k_reset": self.k_reset, "traj_state": torch.from_numpy(self.traj.state.copy()),
+             "k_reset": self.k_reset, "traj_state": torch.from_numpy(self.traj.state.copy()),
              "rngs": rng_states((*self.traj.rngs, *self.task_rngs))}
         if self.test_traj is not None:
             s["test_traj_state"] = torch.from_numpy(self.test_traj.state.copy())
@@ -442,8 +430,7 @@ class Scheme2(BatchedPlants):
         super().load_state_dict(s)
         self.est.load_state_dict(s["est"])
         self.experts.load_state_dict(s["experts"])
-        self.soma[:], self.last[:], self.prev[:] = s["soma"].numpy(), s["last"].numpy(), s["prev"].numpy()
-        self.k_reset = s["k_reset"]
+        self.soma[:], self.last[:], self.k_reset = s["soma"].numpy(), s["last"].numpy(), s["k_reset"]
         self.traj.state[:] = s["traj_state"].numpy()
         load_rng_states((*self.traj.rngs, *self.task_rngs), s["rngs"])
         if "test_traj_state" in s:
