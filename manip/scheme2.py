@@ -62,6 +62,7 @@ class EstimationConfig:
     kp: tuple[float, ...] = (100.0,)            # feedback gains per dof (manip.feedback)
     kd: tuple[float, ...] = (20.0,)
     somatic_scale: tuple[float, ...] = ()       # divisors of (x'', x', x, u) per dof; () = auto
+    normalize_samples: bool = False             # each somatic sample (x'', x', x, u) scaled to unit length
     metric_every: float = 10.0                  # [s]
     trace_seconds: float = 10.0                 # full-rate signals kept at the end of learning [s]
     checkpoint_every: float = 500.0             # [s]
@@ -176,7 +177,7 @@ def est_step(j, k, k_reset, xd, psi, tau_known, feat, qpos, qvel, qacc, ctrl, so
     of the step just taken; V1 c1 V2 c2 estimation network; A1 a1 A2 a2 Psi experts; top (P) the
     bound of each estimate;
     scale (ndof, 4); center (ndof); rates = [eta_est, eta_psi]; flags = [learn, use u_ff,
-    learned Psi]; status (N, 3); trace (N, T, 3 ndof + P) receives u_ff, u_fb, x, p_hat.
+    learned Psi, normalise each somatic sample]; status (N, 3); trace (N, T, 3 ndof + P) receives u_ff, u_fb, x, p_hat.
     """
     n_seeds, nd, P = xd.shape[0], xd.shape[2], V2.shape[1]
     n_hid, n_in = V1.shape[1], V1.shape[2]
@@ -220,12 +221,21 @@ def est_step(j, k, k_reset, xd, psi, tau_known, feat, qpos, qvel, qacc, ctrl, so
             continue
         n = 0
         for r in range(N_SOMATIC):
+            n0 = n
             for d in range(nd):
                 x[n] = soma[m, r, d, 0] / scale[d, 0]
                 x[n + 1] = soma[m, r, d, 1] / scale[d, 1]
                 x[n + 2] = (soma[m, r, d, 2] - center[d]) / scale[d, 2]
                 x[n + 3] = soma[m, r, d, 3] / scale[d, 3]
                 n += 4
+            if flags[3]:  # each sample to unit length (README: the equation of motion is homogeneous)
+                norm = 0.0
+                for q in range(n0, n):
+                    norm += x[q] * x[q]
+                if norm > 0.0:
+                    norm = 1.0 / math.sqrt(norm)
+                    for q in range(n0, n):
+                        x[q] *= norm
         for i in range(n_hid):
             a = c1[m, i]
             for q in range(n_in):
@@ -363,7 +373,7 @@ class Scheme2(BatchedPlants):
         self.center = np.array(cfg.traj_center, dtype=float)
         self.kp, self.kd = np.array(cfg.kp, float), np.array(cfg.kd, float)
         self.rates = np.array([cfg.eta_est, cfg.eta_psi])
-        self.flags = np.array([1, 1, int(cfg.psi == "learned")], dtype=np.int64)
+        self.flags = np.array([1, 1, int(cfg.psi == "learned"), int(cfg.normalize_samples)], dtype=np.int64)
         self.soma = np.zeros((n, N_SOMATIC, nd, 4))
         self.last = np.zeros((n, nd, 3))
         self.trace = np.zeros((n, self.T, 3 * nd + len(est)))
