@@ -63,6 +63,7 @@ class EstimationConfig:
     kd: tuple[float, ...] = (20.0,)
     somatic_scale: tuple[float, ...] = ()       # divisors of (x'', x', x, u) per dof; () = auto
     normalize_samples: bool = False             # each somatic sample (x'', x', x, u) scaled to unit length
+    hold: float = 0.0                           # hold each estimate where |Psi_j| < hold * its RMS; 0 = off
     metric_every: float = 10.0                  # [s]
     trace_seconds: float = 10.0                 # full-rate signals kept at the end of learning [s]
     checkpoint_every: float = 500.0             # [s]
@@ -156,6 +157,12 @@ def known_and_psi(model: str, xd: np.ndarray, known: np.ndarray, est: list[int],
     return tau_known, np.ascontiguousarray(psi[:, :, est])
 
 
+def psi_rms(cfg: "EstimationConfig", spec: OUSpec, known, arm) -> np.ndarray:
+    """RMS of each estimated parameter's Psi_j over 20 s of desired trajectory (P,)."""
+    xd = OUTrajectory(spec, 0.002, [np.random.default_rng(54321)]).sample(10000)
+    return np.sqrt((known_and_psi(cfg.model, xd, known, cfg.est_index, arm)[1] ** 2).sum(-1).mean(axis=(0, 1)))
+
+
 def psi_features(xd: np.ndarray, scale: np.ndarray, center: np.ndarray) -> np.ndarray:
     """Inputs of the learned Psi experts: scaled desired (x'', x', x - center) per dof, (N, T, 3 ndof)."""
     f = xd.copy()
@@ -165,8 +172,8 @@ def psi_features(xd: np.ndarray, scale: np.ndarray, center: np.ndarray) -> np.nd
 
 # ---- the compiled step -------------------------------------------------------------------
 @numba.njit(nogil=True, cache=True, fastmath=FAST)
-def est_step(j, k, k_reset, xd, psi, tau_known, feat, qpos, qvel, qacc, ctrl, soma, last, V1, c1, V2, c2,
-             A1, a1, A2, a2, top, kp, kd, scale, center, rates, flags, status, trace):
+def est_step(j, k, k_reset, xd, psi, tau_known, feat, qpos, qvel, qacc, ctrl, soma, last, held, V1, c1, V2, c2,
+             A1, a1, A2, a2, top, hold2, kp, kd, scale, center, rates, flags, status, trace):
     """One 2 ms sample of scheme 2 for every seed: estimation network (and Psi experts)
     forward, u = u_ff + u_fb written to ctrl, then, when learning, the feedback-error-learning
     rule with u_fb as the error of u_ff: dw = eta u_fb . d u_ff / d w.
@@ -174,8 +181,8 @@ def est_step(j, k, k_reset, xd, psi, tau_known, feat, qpos, qvel, qacc, ctrl, so
     xd (N, T, ndof, 3); psi (N, T, P, ndof) analytic Psi of the estimated parameters;
     tau_known (N, T, ndof); feat (N, T, F) Psi-expert inputs; soma (N, 4, ndof, 4) samples
     newest first of (x'', x', x, u) per dof, of steps after k_reset; last (N, ndof, 3) (x, x', u)
-    of the step just taken; V1 c1 V2 c2 estimation network; A1 a1 A2 a2 Psi experts; top (P) the
-    bound of each estimate;
+    of the step just taken; held (N, P) the estimate used at the previous sample; V1 c1 V2 c2 estimation network; A1 a1 A2 a2 Psi experts; top (P) the
+    bound of each estimate; hold2 (P) squared hold threshold (0: the network's output is used as is);
     scale (ndof, 4); center (ndof); rates = [eta_est, eta_psi]; flags = [learn, use u_ff,
     learned Psi, normalise each somatic sample]; status (N, 3); trace (N, T, 3 ndof + P) receives u_ff, u_fb, x, p_hat.
     """
@@ -186,6 +193,8 @@ def est_step(j, k, k_reset, xd, psi, tau_known, feat, qpos, qvel, qacc, ctrl, so
     x = np.empty(n_in)
     h = np.empty(n_hid)
     o = np.empty(P)
+    est = np.empty(P)
+    beta = np.empty(P)
     gs = np.empty(P)
     ps = np.empty((P, nd))
     hh = np.empty((P, He))
@@ -245,7 +254,7 @@ def est_step(j, k, k_reset, xd, psi, tau_known, feat, qpos, qvel, qacc, ctrl, so
             a = c2[m, p]
             for i in range(n_hid):
                 a += V2[m, p, i] * h[i]
-            o[p] = top[p] / (1.0 + math.exp(-a))  # p_hat, bounded to (0, top)
+            o[p] = top[p] / (1.0 + math.exp(-a))  # the network's estimate, bounded to (0, top)
         if learned:
             for p in range(P):
                 for i in range(He):
@@ -262,11 +271,21 @@ def est_step(j, k, k_reset, xd, psi, tau_known, feat, qpos, qvel, qacc, ctrl, so
             for p in range(P):
                 for d in range(nd):
                     ps[p, d] = psi[m, j, p, d]
+        for p in range(P):  # the estimate used: held where the command hardly depends on it
+            beta[p] = 1.0
+            if hold2[p] > 0.0:
+                psi2 = 0.0
+                for d in range(nd):
+                    psi2 += ps[p, d] * ps[p, d]
+                beta[p] = psi2 / (psi2 + hold2[p])
+                if k <= k_reset:
+                    held[m, p] = o[p]
+            est[p] = held[m, p] + beta[p] * (o[p] - held[m, p]) if hold2[p] > 0.0 else o[p]
         bad = False
         for d in range(nd):
             a = tau_known[m, j, d]
             for p in range(P):
-                a += o[p] * ps[p, d]
+                a += est[p] * ps[p, d]
             u_ff[d] = a if use_ff else 0.0
             u_fb[d] = kp[d] * (xd[m, j, d, 2] - qpos[m, d]) + kd[d] * (xd[m, j, d, 1] - qvel[m, d])
             if not abs(u_ff[d] + u_fb[d]) < COMMAND_BOUND:
@@ -282,15 +301,16 @@ def est_step(j, k, k_reset, xd, psi, tau_known, feat, qpos, qvel, qacc, ctrl, so
             last[m, d, 0], last[m, d, 1], last[m, d, 2] = qpos[m, d], qvel[m, d], u
             trace[m, j, d], trace[m, j, nd + d], trace[m, j, 2 * nd + d] = u_ff[d], u_fb[d], qpos[m, d]
         for p in range(P):
-            trace[m, j, 3 * nd + p] = o[p]
+            trace[m, j, 3 * nd + p] = est[p]
+            held[m, p] = est[p]
         if not learn:
             continue
-        # estimation network: d u_ff / d s_p = Psi_p p_hat_p (1 - p_hat_p / top_p), error u_fb
+        # estimation network: d u_ff / d s_p = Psi_p beta_p o_p (1 - o_p / top_p), error u_fb
         for p in range(P):
             gp = 0.0
             for d in range(nd):
                 gp += u_fb[d] * ps[p, d]
-            gs[p] = gp * o[p] * (1.0 - o[p] / top[p])
+            gs[p] = gp * beta[p] * o[p] * (1.0 - o[p] / top[p])
         for i in range(n_hid):
             back = 0.0
             for p in range(P):
@@ -305,7 +325,7 @@ def est_step(j, k, k_reset, xd, psi, tau_known, feat, qpos, qvel, qacc, ctrl, so
                 V2[m, p, i] += rates[0] * gs[p] * h[i]
         if learned:  # Psi experts: d u_ff / d Psi_p,d = p_hat_p
             for p in range(P):
-                ph = o[p]
+                ph = est[p]
                 for i in range(He):
                     back = 0.0
                     for d in range(nd):
@@ -323,20 +343,25 @@ def est_step(j, k, k_reset, xd, psi, tau_known, feat, qpos, qvel, qacc, ctrl, so
 
 @numba.njit(nogil=True, cache=True)
 def est_epoch(mj_step, model_ptr, data_ptr, k0, k_reset, xd, psi, tau_known, feat, qpos, qvel, qacc, ctrl, soma,
-              last, V1, c1, V2, c2, A1, a1, A2, a2, top, kp, kd, scale, center, rates, flags, status, trace):
+              last, held, V1, c1, V2, c2, A1, a1, A2, a2, top, hold2, kp, kd, scale, center, rates, flags, status, trace):
     """A whole epoch of est_step and mj_step, compiled and without the GIL."""
     for j in range(xd.shape[1]):
-        est_step(j, k0 + j, k_reset, xd, psi, tau_known, feat, qpos, qvel, qacc, ctrl, soma, last, V1, c1, V2, c2,
-                 A1, a1, A2, a2, top, kp, kd, scale, center, rates, flags, status, trace)
+        est_step(j, k0 + j, k_reset, xd, psi, tau_known, feat, qpos, qvel, qacc, ctrl, soma, last, held, V1, c1, V2, c2,
+                 A1, a1, A2, a2, top, hold2, kp, kd, scale, center, rates, flags, status, trace)
         mj_step(model_ptr, data_ptr)
 
 
-def reference_update(est: EstimationNetwork, experts: PsiExperts | None, x, psi, tau_known, u_fb, eta_est, eta_psi):
+def reference_update(est: EstimationNetwork, experts: PsiExperts | None, x, psi, tau_known, u_fb, eta_est, eta_psi,
+                     held=None, hold2=None):
     """The same update by autograd: gradient descent on 1/2 |u_target - u_ff|^2 with the fixed
     target u_target = u_ff + u_fb (feedback-error-learning), i.e. d w = eta u_fb . d u_ff/d w.
-    ``psi`` is the analytic Psi (N, P, ndof), or the Psi experts' features (N, F) when learned."""
+    ``psi`` is the analytic Psi (N, P, ndof), or the Psi experts' features (N, F) when learned.
+    With ``held``/``hold2`` the estimate used is held + beta (p_hat - held) (manip.scheme2.est_step)."""
     p_hat = est(x)
     ps = experts(psi) if experts is not None else psi
+    if held is not None:
+        psi2 = (ps.detach() ** 2).sum(-1)
+        p_hat = held + psi2 / (psi2 + hold2) * (p_hat - held)
     u_ff = tau_known + torch.einsum("np,npi->ni", p_hat, ps)
     loss = 0.5 * (((u_ff + u_fb).detach() - u_ff) ** 2).sum()
     params = [est.V1, est.c1, est.V2, est.c2] + ([experts.A1, experts.a1, experts.A2, experts.a2] if experts else [])
@@ -376,12 +401,14 @@ class Scheme2(BatchedPlants):
         self.flags = np.array([1, 1, int(cfg.psi == "learned"), int(cfg.normalize_samples)], dtype=np.int64)
         self.soma = np.zeros((n, N_SOMATIC, nd, 4))
         self.last = np.zeros((n, nd, 3))
+        self.held = np.zeros((n, len(est)))
         self.trace = np.zeros((n, self.T, 3 * nd + len(est)))
         self.k_reset = 0
         self.test_traj: OUTrajectory | None = None
         self.weights = [p.detach().numpy() for p in (self.est.V1, self.est.c1, self.est.V2, self.est.c2,
                                                      self.experts.A1, self.experts.a1, self.experts.A2, self.experts.a2)]
         self.top = self.est.top.numpy()
+        self.hold2 = (cfg.hold * psi_rms(cfg, self.spec, self.known, self.arm)) ** 2
 
     def draw_training_payloads(self) -> np.ndarray:
         """(N, 3): one of cfg.objects per seed, or M, B, K uniform in their ranges."""
@@ -413,7 +440,7 @@ class Scheme2(BatchedPlants):
         k_reset = self.k_reset
         self.run(lambda *a: est_epoch(*a[:4], k_reset, *a[4:]), lambda j, k, *a: est_step(j, k, k_reset, *a),
                  lambda g, p: (xd[g], psi[g], tau_known[g], feat[g], p.qpos, p.qvel, p.qacc, p.ctrl, self.soma[g],
-                               self.last[g], *(w[g] for w in self.weights), self.top, self.kp, self.kd, self.scale,
+                               self.last[g], self.held[g], *(w[g] for w in self.weights), self.top, self.hold2, self.kp, self.kd, self.scale,
                                self.center, self.rates, self.flags, self.status[g], self.trace[g]), self.T)
         self.epochs_done += 1
 
@@ -429,7 +456,7 @@ class Scheme2(BatchedPlants):
     def state_dict(self) -> dict:
         s = {**super().state_dict(), "est": self.est.state_dict(), "experts": self.experts.state_dict(),
              "soma": torch.from_numpy(self.soma.copy()), "last": torch.from_numpy(self.last.copy()),
-             "k_reset": self.k_reset, "traj_state": torch.from_numpy(self.traj.state.copy()),
+             "held": torch.from_numpy(self.held.copy()), "k_reset": self.k_reset, "traj_state": torch.from_numpy(self.traj.state.copy()),
              "rngs": rng_states((*self.traj.rngs, *self.task_rngs))}
         if self.test_traj is not None:
             s["test_traj_state"] = torch.from_numpy(self.test_traj.state.copy())
@@ -440,7 +467,8 @@ class Scheme2(BatchedPlants):
         super().load_state_dict(s)
         self.est.load_state_dict(s["est"])
         self.experts.load_state_dict(s["experts"])
-        self.soma[:], self.last[:], self.k_reset = s["soma"].numpy(), s["last"].numpy(), s["k_reset"]
+        self.soma[:], self.last[:], self.held[:] = s["soma"].numpy(), s["last"].numpy(), s["held"].numpy()
+        self.k_reset = s["k_reset"]
         self.traj.state[:] = s["traj_state"].numpy()
         load_rng_states((*self.traj.rngs, *self.task_rngs), s["rngs"])
         if "test_traj_state" in s:

@@ -17,8 +17,9 @@ def _cfg(name, **kw):
 
 
 @pytest.mark.parametrize("name", ["estimation-cart", "estimation-arm", "estimation-arm-learned"])
-def test_estimation_update_equals_autograd(name):
-    cfg = _cfg(name, seeds=2, hidden=6, psi_hidden=5, eta_est=1e-2, eta_psi=1e-2)
+@pytest.mark.parametrize("hold", [0.0, 0.5])
+def test_estimation_update_equals_autograd(name, hold):
+    cfg = _cfg(name, seeds=2, hidden=6, psi_hidden=5, eta_est=1e-2, eta_psi=1e-2, hold=hold)
     sim = Scheme2(cfg, runs.seed_sequences(0, 2)[0], threads=1, compiled=False)
     rng = np.random.default_rng(1)
     xd = sim.traj.sample(3)
@@ -28,6 +29,7 @@ def test_estimation_update_equals_autograd(name):
                        else np.array([[3.0, 0, 0], [6.0, 0, 0]]))
     plant.reset(xd[:, 0, :, 2] + rng.normal(0, 0.05, (2, nd)), xd[:, 0, :, 1])
     sim.soma[:] = rng.normal(0, 2, sim.soma.shape)
+    sim.held[:] = rng.uniform(1, 5, sim.held.shape)
     with torch.no_grad():  # move away from the initial weights so every term matters
         for p in (*sim.est.parameters(), *sim.experts.parameters()):
             p += torch.from_numpy(rng.normal(0, 0.3, p.shape))
@@ -50,10 +52,11 @@ def test_estimation_update_equals_autograd(name):
     learned = cfg.psi == "learned"
     reference_update(ref_est, ref_exp if learned else None, x,
                      torch.from_numpy(feat[:, j]) if learned else torch.from_numpy(psi[:, j]),
-                     torch.from_numpy(tau_known[:, j]), u_fb, cfg.eta_est, cfg.eta_psi)
+                     torch.from_numpy(tau_known[:, j]), u_fb, cfg.eta_est, cfg.eta_psi,
+                     *((torch.from_numpy(sim.held.copy()), torch.from_numpy(sim.hold2)) if hold else ()))
     sim.flags[0] = 1
     est_step(j, 1, 0, xd, psi, tau_known, feat, plant.qpos, plant.qvel, plant.qacc, plant.ctrl, sim.soma, sim.last,
-             *sim.weights, sim.top, sim.kp, sim.kd, sim.scale, sim.center, sim.rates, sim.flags, sim.status, sim.trace)
+             sim.held, *sim.weights, sim.top, sim.hold2, sim.kp, sim.kd, sim.scale, sim.center, sim.rates, sim.flags, sim.status, sim.trace)
     mine = {**sim.est.state_dict(), **{"x" + k: v for k, v in sim.experts.state_dict().items()}}
     ref = {**ref_est.state_dict(), **{"x" + k: v for k, v in ref_exp.state_dict().items()}}
     for k in before:
