@@ -158,6 +158,22 @@ def _cmd_bench(args) -> int:
     return 0
 
 
+def _cmd_report(args) -> int:
+    from . import report
+
+    md, page = report.build(report.find_runs(args.runs), args.out)
+    print(f"wrote {md} and {page}")
+    return 0
+
+
+def _cmd_reproduce(args) -> int:
+    from .reproduce import reproduce
+
+    out = reproduce(args.out, quick=args.quick, quiet=args.quiet)
+    print(f"wrote {out}: report.md, report.html, one run folder and test.mp4 per experiment")
+    return 0
+
+
 def _cmd_plot(args) -> int:
     from . import figures
 
@@ -227,6 +243,17 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--json", action="store_true", help="print one JSON object")
     b.add_argument("--quick", action="store_true", help="short measurements (less precise)")
     b.set_defaults(func=_cmd_bench)
+
+    rp = sub.add_parser("report", help="Markdown + HTML report: the paper's values beside ours, per run")
+    rp.add_argument("runs", nargs="+", help="run folders (or folders holding run folders)")
+    rp.add_argument("--out", required=True, help="folder for report.md and report.html")
+    rp.set_defaults(func=_cmd_report)
+
+    rr = sub.add_parser("reproduce", help="every experiment at its default budget, then the report and videos")
+    rr.add_argument("--out", help="folder to create (default runs/reproduce-<time>)")
+    rr.add_argument("--quick", action="store_true", help="tiny budgets: checks the pipeline, reproduces nothing")
+    rr.add_argument("--quiet", action="store_true", help="no progress bars")
+    rr.set_defaults(func=_cmd_reproduce)
 
     pl = sub.add_parser("plot", help="redraw a run folder's figures from its files")
     pl.add_argument("run")

@@ -1,6 +1,7 @@
 """Figures in the paper's layout. Every function takes data read from a run folder."""
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import matplotlib
@@ -12,6 +13,10 @@ import numpy as np  # noqa: E402
 from .trajectory import POS  # noqa: E402
 
 UNITS = {"cart": ("N", "m"), "arm": ("N m", "rad")}
+
+
+warnings.filterwarnings("ignore", "All-NaN slice", RuntimeWarning)  # diverged seeds are NaN by design
+warnings.filterwarnings("ignore", "Mean of empty slice", RuntimeWarning)
 
 
 def _save(fig, path: Path) -> None:

@@ -113,14 +113,15 @@ class PsiExperts(nn.Module):
         self.A1, self.a1 = _param(n_seeds, n_params, n_hidden, n_features), _param(n_seeds, n_params, n_hidden)
         self.A2, self.a2 = _param(n_seeds, n_params, n_dof, n_hidden), _param(n_seeds, n_params, n_dof)
 
-    def init_(self, rngs: list[np.random.Generator]) -> "PsiExperts":
-        """Both layers uniform in +-1/sqrt(fan_in); output bias zero."""
+    def init_(self, rngs: list[np.random.Generator], out_std: float = 1e-3) -> "PsiExperts":
+        """Hidden layer uniform in +-1/sqrt(fan_in); output weights small, bias zero, so that
+        the experts start near Psi_hat = 0 (a random Psi would drive the arm hard at once)."""
         with torch.no_grad():
-            b1, b2 = 1.0 / math.sqrt(self.A1.shape[3]), 1.0 / math.sqrt(self.A2.shape[3])
+            b1 = 1.0 / math.sqrt(self.A1.shape[3])
             for m, rng in enumerate(rngs):
                 self.A1[m] = torch.from_numpy(rng.uniform(-b1, b1, self.A1.shape[1:]))
                 self.a1[m] = torch.from_numpy(rng.uniform(-b1, b1, self.a1.shape[1:]))
-                self.A2[m] = torch.from_numpy(rng.uniform(-b2, b2, self.A2.shape[1:]))
+                self.A2[m] = torch.from_numpy(rng.normal(0.0, out_std, self.A2.shape[1:]))
         return self
 
     def forward(self, f: torch.Tensor) -> torch.Tensor:

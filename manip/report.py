@@ -1,0 +1,193 @@
+"""`manip report`: the paper's values beside ours, per experiment, as Markdown and one
+self-contained HTML page. Everything comes from run folders (and `manip verify`)."""
+from __future__ import annotations
+
+import base64
+import html
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+
+from . import runs, verify
+from .errors import InputError
+
+
+def _mean_sd(values) -> str:
+    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], dtype=float)
+    return "n/a" if v.size == 0 else f"{v.mean():.2f} ± {v.std():.2f}"
+
+
+def _rate(flags) -> str:
+    flags = list(flags)
+    return f"{sum(flags)}/{len(flags)} seeds" if flags else "n/a"
+
+
+def _command(run: Path, cfg: dict) -> str:
+    if cfg.get("command") == "eval":
+        return f"manip eval {cfg['trained_run']} --objects {cfg['set']}"
+    return (f"manip train {cfg['experiment']} --seeds {cfg['seeds']} --seed {cfg['seed']} "
+            f"--sim-seconds {cfg['sim_seconds']:g}")
+
+
+def _scheme1_section(run: Path, s: dict, cfg: dict) -> list[str]:
+    from .scheme1 import PAPER
+
+    kind = s.get("evaluated_on", s["experiment"])
+    paper = PAPER.get(kind)
+    rows = [r for r in s["per_seed"] if "assessment" in r]
+    out = [f"Seeds: {len(s['per_seed'])} (root seed {s['root_seed']}), learning {s['sim_seconds']:g} s, "
+           f"test {s['test_seconds']:g} s; diverged: {sum(r['status'] != 'ok' for r in s['per_seed'])}.", "",
+           "| object | M B K | paper: expert weights (x_d'', x_d', x_d) | ours: weights of the expert it went to "
+           "(mean ± sd over seeds) | ours: its mean gate output |", "|---|---|---|---|---|"]
+    for name, o in s["objects"].items():
+        pw = "—"
+        if paper and name in paper["expert_of"]:
+            pw = " ".join(f"{v:g}" for v in paper["weights"][paper["expert_of"][name] - 1]) + \
+                f" (expert {paper['expert_of'][name]})"
+        own = [r["expert_weights"][r["assessment"]["expert_of"][name]] for r in rows if name in r["assessment"]["expert_of"]]
+        ours = " / ".join(_mean_sd([w[p] for w in own]) for p in range(3))
+        g = [max(r["gating_mean"][name]) for r in rows if name in r["gating_mean"]]
+        out.append(f"| {name} | {o['M']:g} {o['B']:g} {o['K']:g} | {pw} | {ours} | {_mean_sd(g)} |")
+    out += ["", "| claim of the paper | held in |", "|---|---|"]
+    if "evaluated_on" in s:
+        out.append(f"| unknown objects go to the expert whose weights are nearest their (M, B, K) (Section 4.4) | "
+                   f"{_rate(r['assessment']['goes_to_nearest'] for r in rows)} |")
+    else:
+        names = list(s["objects"])
+        out.append(f"| each object's expert holds its M, B, K within 10 % (Figs 6, 8, 10) | "
+                   f"{_rate(all(v <= 0.1 for v in r['assessment']['rel_err'].values()) for r in rows)} |")
+        out.append(f"| objects with different physics get different experts, the same physics share one | "
+                   f"{_rate(not any('share' in x for x in r['assessment']['reasons']) for r in rows)} |")
+        out.append(f"| u_fb shrinks: test-phase mean square ≤ 0.1 × first 10 s (Fig. 4) | "
+                   f"{_rate(r['ufb_ms_end'] <= 0.1 * r['ufb_ms_start'] for r in rows)} |")
+        out.append(f"| all of the above (a seed succeeds), {len(names)} objects | "
+                   f"{_rate(r['assessment']['success'] for r in rows)} |")
+    return out
+
+
+def _scheme2_section(run: Path, s: dict, cfg: dict) -> list[str]:
+    rows = [r for r in s["per_seed"] if r["status"] == "ok" and r["test"]]
+    est = s["estimate"]
+    key = "estimated_rescaled" if s["psi"] == "learned" else "estimated"
+    out = [f"Seeds: {len(s['per_seed'])} (root seed {s['root_seed']}), learning {s['sim_seconds']:g} s, "
+           f"estimating {est} with {s['psi']} Psi; training ranges {s['train_ranges']}; diverged: "
+           f"{sum(r['status'] != 'ok' for r in s['per_seed'])}.", "",
+           f"| object | trained | in range | true {' '.join(est)} | {key} (mean ± sd over seeds) | "
+           "rel. error (median) | tracking RMSE learned | feedback only | ratio |", "|---|---|---|---|---|---|---|---|---|"]
+    if not rows:
+        return out + ["", "No seed finished its test phase."]
+    for i, t in enumerate(rows[0]["test"]):
+        tests = [r["test"][i] for r in rows]
+        true = " ".join(f"{t['true'][p]:g}" for p in est)
+        e = " / ".join(_mean_sd([x[key][p] for x in tests]) for p in est)
+        rel = " / ".join(f"{np.median([abs(x[key][p] - x['true'][p]) / x['true'][p] for x in tests]):.3f}"
+                         if t["true"][p] else "—" for p in est)
+        rl, rf = np.mean([x["rmse_learned"] for x in tests]), np.mean([x["rmse_feedback_only"] for x in tests])
+        out.append(f"| {t['object']} | {'yes' if t['trained'] else 'no'} | {'yes' if t['in_range'] else 'no'} | "
+                   f"{true} | {e} | {rel} | {rl:.4f} | {rf:.4f} | {rf / rl:.1f} |")
+    if s["psi"] == "learned":
+        out += ["", "| parameter | best scale c (Psi ≈ c Psi_hat) | relative residual after the fit |", "|---|---|---|"]
+        for p in est:
+            out.append(f"| {p} | {_mean_sd([r['psi_fit'][p]['scale'] for r in rows])} | "
+                       f"{_mean_sd([r['psi_fit'][p]['rel_residual'] for r in rows])} |")
+
+    def held(pred):
+        return _rate(all(pred(x) for x in r["test"]) for r in rows)
+    tol = {True: 0.05, False: 0.10}
+    out += ["", "| claim | held in |", "|---|---|",
+            f"| every estimate within 5 % (trained objects) / 10 % (unseen, inside the range) | " + held(
+                lambda x: not x["in_range"] or all(abs(x[key][p] - x["true"][p]) <= tol[x["trained"]] * x["true"][p]
+                                                  for p in est)) + " |",
+            "| tracking RMSE with the learned feedforward ≥ 5× smaller than feedback alone (inside the range) | "
+            + held(lambda x: not x["in_range"] or x["rmse_feedback_only"] >= 5 * x["rmse_learned"]) + " |"]
+    return out
+
+
+def build(run_dirs: list[Path], out: Path, verify_states: int = 1000) -> tuple[Path, Path]:
+    """Write report.md and report.html (figures embedded) into ``out``; returns both paths."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    md = ["# manip: Gomi & Kawato (1993) reproduced on MuJoCo", "",
+          "Each section below is one run folder. Every number comes from the run's `summary.json`, "
+          "and the command under each heading reproduces it.", ""]
+    figures = []
+    for run in map(Path, run_dirs):
+        s, cfg = runs.read_json(run / "summary.json"), runs.read_json(run / "config.json")
+        title = s.get("evaluated_on") and f"{s['experiment']} on {s['evaluated_on']} objects" or s["experiment"]
+        md += [f"## {title}", "", f"Run folder `{run}`; status {s['status']}; wall time {s['wall_seconds']:.0f} s.", "",
+               f"    {_command(run, cfg)}", ""]
+        md += _scheme1_section(run, s, cfg) if "gate_input" in cfg else _scheme2_section(run, s, cfg)
+        md.append("")
+        for png in sorted(run.glob("*.png"), key=lambda p: [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", p.name)]):
+            md += [f"![{run.name}/{png.name}]({png.resolve()})", ""]
+            figures.append(png)
+    r = verify.run(verify_states, 0)
+    md += ["## The Psi equations (eqns 12–17) against MuJoCo", "", "    manip verify", "",
+           f"The verified terms agree with `mj_inverse` to a relative error of {r['cart_max_rel_err']:.1e} (cart), "
+           f"{r['arm_payload_max_rel_err']:.1e} (arm payload, Psi) and {r['arm_full_max_rel_err']:.1e} (arm, eqn 10), "
+           f"over {r['n_states']} random states.", "",
+           "| Psi | eqn | printed form vs verified: max abs difference | verdict (ERRATA.md) |", "|---|---|---|---|"]
+    for k in verify.PSI_KEYS:
+        d = r["printed_max_abs_diff"][k]
+        md.append(f"| {k} | {verify.PSI_EQNS[k]} | {d:.3g} | {'correct' if d <= 1e-9 else 'wrong as printed'} |")
+    md_path, html_path = out / "report.md", out / "report.html"
+    text = "\n".join(md) + "\n"
+    _write(md_path, text)
+    _write(html_path, _html(text))
+    return md_path, html_path
+
+
+def _write(path: Path, text: str) -> None:
+    runs._atomic(path, lambda f: f.write(text.encode()))
+
+
+def _html(md: str) -> str:
+    """A minimal Markdown-to-HTML for what `build` writes: headings, tables, code lines,
+    paragraphs and images (embedded as data URIs, so the page stands alone)."""
+    body, table = [], []
+
+    def flush():
+        if table:
+            rows = [r.strip("|").split("|") for r in table if not set(r.replace("|", "").strip()) <= set("-: ")]
+            head, *rest = rows
+            body.append("<table><tr>" + "".join(f"<th>{html.escape(c.strip())}</th>" for c in head) + "</tr>" +
+                        "".join("<tr>" + "".join(f"<td>{html.escape(c.strip())}</td>" for c in r) + "</tr>" for r in rest)
+                        + "</table>")
+            table.clear()
+    for line in md.splitlines():
+        if line.startswith("|"):
+            table.append(line)
+            continue
+        flush()
+        if m := re.match(r"!\[(.*)\]\((.*)\)", line):
+            data = base64.b64encode(Path(m.group(2)).read_bytes()).decode()
+            body.append(f'<p><img alt="{html.escape(m.group(1))}" src="data:image/png;base64,{data}"></p>')
+        elif line.startswith("#"):
+            level = len(line) - len(line.lstrip("#"))
+            body.append(f"<h{level}>{html.escape(line.lstrip('# '))}</h{level}>")
+        elif line.startswith("    "):
+            body.append(f"<pre>{html.escape(line.strip())}</pre>")
+        elif line.strip():
+            body.append(f"<p>{html.escape(line)}</p>".replace("`", ""))
+    flush()
+    style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em}table{border-collapse:collapse}"
+             "td,th{border:1px solid #bbb;padding:3px 8px;font-size:90%}img{max-width:100%}pre{background:#f4f4f4;padding:4px}")
+    return f"<!doctype html><html><head><meta charset='utf-8'><title>manip report</title><style>{style}</style></head>" \
+           f"<body>{''.join(body)}</body></html>\n"
+
+
+def find_runs(paths: list[Path]) -> list[Path]:
+    """Run folders among ``paths`` and one level below them (so a reproduce folder works)."""
+    found = []
+    for p in map(Path, paths):
+        if (p / "summary.json").exists() and (p / "config.json").exists():
+            found.append(p)
+        elif p.is_dir():
+            found += sorted(q.parent for q in p.glob("*/summary.json") if (q.parent / "config.json").exists())
+        else:
+            raise InputError(f"{p}: not a folder")
+    if not found:
+        raise InputError(f"no run folders (with summary.json and config.json) in {', '.join(map(str, paths))}")
+    return found
