@@ -18,7 +18,7 @@ setup: $(BIN)/manip
 
 run: setup
 	$(BIN)/manip verify
-	$(BIN)/manip simulate --object alpha --object beta --object gamma --seconds 10
+	$(BIN)/manip reproduce
 
 test: setup
 	$(BIN)/python -m pytest

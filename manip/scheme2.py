@@ -50,7 +50,8 @@ class EstimationConfig:
     hidden: int = 30                            # estimation network hidden units
     psi_hidden: int = 32                        # hidden units of each learned Psi expert
     eta_est: float = 1e-3                       # learning rate of the estimation network, per sample
-    eta_psi: float = 1e-3                       # learning rate of the Psi experts, per sample
+    eta_psi: float = 1e-5                       # learning rate of the Psi experts, per sample
+    eta_final: float = 1.0                      # both rates decay exponentially to this fraction by the end of learning
     seeds: int = 8
     seed: int = 0
     sim_seconds: float = 2000.0                 # learning phase [s]
@@ -645,6 +646,7 @@ def _build(cfg: EstimationConfig):
 def _epoch(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, e: int, n_learn: int) -> str:
     if e < n_learn:
         payloads, xd = sim.draw_training_payloads(), sim.traj.sample(sim.T)
+        sim.rates[:] = np.array([cfg.eta_est, cfg.eta_psi]) * cfg.eta_final ** (e / n_learn)
         sim.run_epoch(payloads, xd, learn=True)
         err = np.nanmedian(np.abs(sim.p_hat()[:, sim.T // 2:].mean(1) - payloads[:, cfg.est_index]) /
                            payloads[:, cfg.est_index])
