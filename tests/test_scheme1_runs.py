@@ -107,8 +107,8 @@ def test_cli_tiny_run_writes_valid_run_folder_and_eval(cli, tmp_path):
     (["train", "gating-somatic", "--seeds", "0"], "expected an integer >= 1"),
     (["train", "gating-visual", "--object", "a=1,1,1", "--object", "b=2,2,2", "--object", "c=3,3,3",
       "--object", "d=4,4,4"], "there are 3 cues"),
-    (["train", "--resume", "nowhere"], "no checkpoint here"),
-    (["eval", "nowhere"], "no checkpoint here"),
+    (["train", "--resume", "nowhere"], "is this a run folder"),
+    (["eval", "nowhere"], "is this a run folder"),
 ])
 def test_train_bad_input_one_line_exit_2(cli, tmp_path, args, needle):
     r = cli(*args, "--out", tmp_path / "run") if args[1] != "--resume" and args[0] != "eval" else cli(*args)
