@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import dataclasses
+import os
 import time
 
 import mujoco
@@ -141,7 +142,7 @@ def run(quick: bool = False) -> dict:
         "arm_us_per_seed_step_64": arm_step(64, 1) / 64,
         "render_fps": render_benchmark("cart", (640, 480), 30 if quick else 300),
         "render_fps_arm": render_benchmark("arm", (640, 480), 30 if quick else 300),
-        "threads": numba.config.NUMBA_NUM_THREADS,
+        "threads": os.cpu_count(),
     }
     out["ratio_train_to_physics"] = out["train_us_per_step"] / out["physics_us_per_step"]
     out["ratio_train_to_physics_python"] = out["train_us_per_step"] / out["physics_python_us_per_step"]

@@ -69,3 +69,14 @@ def test_existing_run_folder_is_never_overwritten(cli, tmp_path):
     r = cli("simulate", "--object", "alpha", "--seconds", 1, "--out", out)
     assert r.returncode == 2 and "already exists" in r.stderr
     assert [p.name for p in out.iterdir()] == ["keep.txt"]
+
+
+def test_bench_json_has_every_figure(cli):
+    r = cli("bench", "--quick", "--json")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    for key in ("physics_us_per_step", "train_us_per_step", "naive_us_per_step", "arm_us_per_step", "render_fps",
+                "warmup_seconds", "ratio_train_to_physics"):
+        assert out[key] > 0, key
+    assert set(out["train_us_per_seed_step"]) == {"16", "64", "256"}
+    np.testing.assert_allclose(out["ratio_train_to_physics"], out["train_us_per_step"] / out["physics_us_per_step"])
