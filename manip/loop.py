@@ -105,6 +105,19 @@ class BatchedPlants:
         self.step_count, self.epochs_done = s["step_count"], s["epochs_done"]
 
 
+class ArrayRecorder:
+    """A recorder whose whole state is the dict of numpy arrays ``self.a`` (checkpointed as is)."""
+
+    a: dict
+
+    def state_dict(self) -> dict:
+        return {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in self.a.items()}
+
+    def load_state_dict(self, s: dict) -> None:
+        for k, v in s.items():
+            self.a[k][...] = v.numpy()
+
+
 def rng_states(rngs) -> str:
     return json.dumps([r.bit_generator.state for r in rngs])
 

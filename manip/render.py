@@ -76,7 +76,7 @@ def render_feedback(model: str, objects, seconds: float, seed: int, out: Path, f
     from .video import write_video
 
     sig = feedback_rollout(SimulateConfig(model=model, objects=tuple(objects), seconds=seconds, seed=seed))
-    caps = [f"feedback only, u_fb = " + ", ".join(f"{v:.1f}" for v in row) for row in sig.u_fb]
+    caps = ["feedback only, u_fb = " + ", ".join(f"{v:.1f}" for v in row) for row in sig.u_fb]
     return Path(out), write_video(model, Path(out), sig.actual[..., 2], sig.desired[..., 2], sig.obj,
                                   [o.name for o in objects], caps, fps=fps, size=size, sample_dt=float(sig.t[1]),
                                   progress=progress)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import base64
 import html
-import json
 import re
 from pathlib import Path
 
@@ -97,7 +96,7 @@ def _scheme2_section(run: Path, s: dict, cfg: dict) -> list[str]:
         return _rate(all(pred(x) for x in r["test"]) for r in rows)
     tol = {True: 0.05, False: 0.10}
     out += ["", "| claim | held in |", "|---|---|",
-            f"| every estimate within 5 % (trained objects) / 10 % (unseen, inside the range) | " + held(
+            "| every estimate within 5 % (trained objects) / 10 % (unseen, inside the range) | " + held(
                 lambda x: not x["in_range"] or all(abs(x[key][p] - x["true"][p]) <= tol[x["trained"]] * x["true"][p]
                                                   for p in est)) + " |",
             "| tracking RMSE with the learned feedforward ≥ 5× smaller than feedback alone (inside the range) | "

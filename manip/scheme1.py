@@ -18,7 +18,7 @@ import torch
 
 from . import fel, runs
 from .errors import InputError
-from .loop import BatchedPlants, Kind, load_rng_states, rng_states
+from .loop import ArrayRecorder, BatchedPlants, Kind, load_rng_states, rng_states
 from .loop import train as loop_train
 from .networks import GatingNetwork, LinearExperts
 from .payloads import Payload, object_set
@@ -197,7 +197,7 @@ class Scheme1(BatchedPlants):
         load_rng_states((*self.traj.rngs, *self.task_rngs), s["rngs"])
 
 
-class Recorder:
+class Recorder(ArrayRecorder):
     """Everything a run folder reports, accumulated epoch by epoch (and checkpointed)."""
 
     def __init__(self, cfg: GatingConfig, n: int, T: int, n_obj: int, n_learn: int, n_test: int):
@@ -252,13 +252,6 @@ class Recorder:
             a["test_g"][rows, obj] += g
             a["test_gn"][rows, obj] += 1
             a["test_n"] += 1
-
-    def state_dict(self) -> dict:
-        return {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in self.a.items()}
-
-    def load_state_dict(self, s: dict) -> None:
-        for k, v in s.items():
-            self.a[k][...] = v.numpy()
 
     def save(self, out: Path) -> None:
         a = self.a

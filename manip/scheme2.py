@@ -13,7 +13,6 @@ their training range is a single value, used in tau_known.
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,7 +24,7 @@ import torch
 from . import runs, twolink
 from .errors import InputError
 from .fel import CAUSES, COMMAND_BOUND, FAST, N_SOMATIC, STATE_BOUND
-from .loop import BatchedPlants, Kind, load_rng_states, rng_states
+from .loop import ArrayRecorder, BatchedPlants, Kind, load_rng_states, rng_states
 from .loop import train as loop_train
 from .networks import EstimationNetwork, PsiExperts
 from .payloads import Payload
@@ -493,7 +492,7 @@ def test_trajectory(cfg: EstimationConfig, sim: Scheme2, obj: int) -> OUTrajecto
     return OUTrajectory(sim.spec, sim.dt, [np.random.default_rng(s) for s in seqs])
 
 
-class Recorder2:
+class Recorder2(ArrayRecorder):
     """Learning metrics, the last seconds of learning, and the test results (checkpointed)."""
 
     def __init__(self, cfg: EstimationConfig, n: int, T: int, n_learn: int):
@@ -541,13 +540,6 @@ class Recorder2:
                 a["test_sq_learned"][:, obj] += sim.tracking_sq_error(xd)
                 span = slice(ep * T, (ep + 1) * T)
                 a["test_trace"][obj, span], a["test_desired"][obj, span] = sim.trace[0], xd[0]
-
-    def state_dict(self) -> dict:
-        return {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in self.a.items()}
-
-    def load_state_dict(self, s: dict) -> None:
-        for k, v in s.items():
-            self.a[k][...] = v.numpy()
 
     def save(self, out: Path) -> None:
         a = self.a

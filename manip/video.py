@@ -34,7 +34,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .errors import InputError  # noqa: E402
-from .plant import MODELS, load_spec, model_info  # noqa: E402
+from .plant import load_spec, model_info  # noqa: E402
 
 # One payload colour per object index (matplotlib's tab10), RGBA in [0, 1].
 PALETTE = np.array([

@@ -8,7 +8,6 @@ import torch
 
 from manip import fel, runs
 from manip.networks import GatingNetwork, LinearExperts
-from manip.plant import Plant
 from manip.scheme1 import GATE_INPUTS, READINGS, GatingConfig, Scheme1
 
 SCALE = np.array([4.0, 1.3, 1.0, 20.0])
