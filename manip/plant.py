@@ -111,7 +111,8 @@ class Plant:
         except Exception as exc:
             raise InputError(f"model {model!r}: lacks a named element the plant needs ({exc})") from None
         if (self.joint_ids < 0).any() or (self.motor_ids < 0).any() or (self.payload_ids < 0).any():
-            raise InputError(f"model {model!r}: expected joints {self.info.joints}, motors {self.info.motors} and a body 'payload'")
+            raise InputError(f"model {model!r}: expected joints {self.info.joints}, motors {self.info.motors} "
+                             "and a body 'payload'")
         self.dof_ids = m.jnt_dofadr[self.joint_ids]
         nu1 = m.nu // n
         if not (np.array_equal(self.dof_ids.ravel(), np.arange(m.nv))

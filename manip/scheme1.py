@@ -390,7 +390,8 @@ def evaluate(run: Path, objects: tuple[Payload, ...], set_name: str, out: Path |
             rec.epoch(e, obj, xd, sim)
             bar.update(cfg.epoch)
         summary = summarise(cfg, sim, rec, cfg.objects, time.perf_counter() - t0, "complete", 0.0)
-        summary.update({"evaluated_on": set_name, "trained_run": str(run), "sim_seconds": trained["sim_seconds"]})
+        summary.update({"evaluated_on": set_name, "trained_run": str(run), "sim_seconds": trained["sim_seconds"],
+                        "success_rate": None})  # for objects not trained on, nearest_rate is the measure
         runs.write_json(tmp / "config.json", {"command": "eval", "trained_run": str(run), "set": set_name,
                                               **config_to_json(cfg), **runs.metadata()})
         runs.write_json(tmp / "seeds.json", {"root_seed": cfg.seed, "eval_spawn_keys": [list(s.spawn_key) for s in seqs]})

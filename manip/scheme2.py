@@ -97,9 +97,11 @@ class EstimationConfig:
             rng = getattr(self, f"{p}_range")
             if len(rng) not in (1, 2) or not np.isfinite(rng).all() or r[j, 0] > r[j, 1] or r[j, 0] < 0 or \
                     (p == "M" and r[j, 0] <= 0):
-                raise InputError(f"{p}_range={rng}: expected one value or lo,hi with 0 {'<' if p == 'M' else '<='} lo <= hi")
+                raise InputError(f"{p}_range={rng}: expected one value or lo,hi with "
+                                 f"0 {'<' if p == 'M' else '<='} lo <= hi")
             if p not in self.estimate and r[j, 0] != r[j, 1]:
-                raise InputError(f"{p}_range={rng}: {p} is not estimated (estimate={self.estimate}), so it is known: give one value")
+                raise InputError(f"{p}_range={rng}: {p} is not estimated (estimate={self.estimate}), so it is known: "
+                                 "give one value")
         for o in (*self.objects, *self.test_objects):
             for j, p in enumerate(PARAMS):
                 if p not in self.estimate and getattr(o, p) != r[j, 0]:
@@ -181,10 +183,11 @@ def est_step(j, k, k_reset, xd, psi, tau_known, feat, qpos, qvel, qacc, ctrl, so
     xd (N, T, ndof, 3); psi (N, T, P, ndof) analytic Psi of the estimated parameters;
     tau_known (N, T, ndof); feat (N, T, F) Psi-expert inputs; soma (N, 4, ndof, 4) samples
     newest first of (x'', x', x, u) per dof, of steps after k_reset; last (N, ndof, 3) (x, x', u)
-    of the step just taken; held (N, P) the estimate used at the previous sample; V1 c1 V2 c2 estimation network; A1 a1 A2 a2 Psi experts; top (P) the
-    bound of each estimate; hold2 (P) squared hold threshold (0: the network's output is used as is);
-    scale (ndof, 4); center (ndof); rates = [eta_est, eta_psi]; flags = [learn, use u_ff,
-    learned Psi, normalise each somatic sample]; status (N, 3); trace (N, T, 3 ndof + P) receives u_ff, u_fb, x, p_hat.
+    of the step just taken; held (N, P) the estimate used at the previous sample; V1 c1 V2 c2
+    estimation network; A1 a1 A2 a2 Psi experts; top (P) the bound of each estimate; hold2 (P)
+    squared hold threshold (0: the network's output is used as is); scale (ndof, 4); center
+    (ndof); rates = [eta_est, eta_psi]; flags = [learn, use u_ff, learned Psi, normalise each
+    somatic sample]; status (N, 3); trace (N, T, 3 ndof + P) receives u_ff, u_fb, x, p_hat.
     """
     n_seeds, nd, P = xd.shape[0], xd.shape[2], V2.shape[1]
     n_hid, n_in = V1.shape[1], V1.shape[2]
@@ -440,8 +443,9 @@ class Scheme2(BatchedPlants):
         k_reset = self.k_reset
         self.run(lambda *a: est_epoch(*a[:4], k_reset, *a[4:]), lambda j, k, *a: est_step(j, k, k_reset, *a),
                  lambda g, p: (xd[g], psi[g], tau_known[g], feat[g], p.qpos, p.qvel, p.qacc, p.ctrl, self.soma[g],
-                               self.last[g], self.held[g], *(w[g] for w in self.weights), self.top, self.hold2, self.kp, self.kd, self.scale,
-                               self.center, self.rates, self.flags, self.status[g], self.trace[g]), self.T)
+                               self.last[g], self.held[g], *(w[g] for w in self.weights), self.top, self.hold2,
+                               self.kp, self.kd, self.scale, self.center, self.rates, self.flags, self.status[g],
+                               self.trace[g]), self.T)
         self.epochs_done += 1
 
     def p_hat(self) -> np.ndarray:
@@ -456,7 +460,8 @@ class Scheme2(BatchedPlants):
     def state_dict(self) -> dict:
         s = {**super().state_dict(), "est": self.est.state_dict(), "experts": self.experts.state_dict(),
              "soma": torch.from_numpy(self.soma.copy()), "last": torch.from_numpy(self.last.copy()),
-             "held": torch.from_numpy(self.held.copy()), "k_reset": self.k_reset, "traj_state": torch.from_numpy(self.traj.state.copy()),
+             "held": torch.from_numpy(self.held.copy()), "k_reset": self.k_reset,
+             "traj_state": torch.from_numpy(self.traj.state.copy()),
              "rngs": rng_states((*self.traj.rngs, *self.task_rngs))}
         if self.test_traj is not None:
             s["test_traj_state"] = torch.from_numpy(self.test_traj.state.copy())

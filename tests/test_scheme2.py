@@ -56,7 +56,8 @@ def test_estimation_update_equals_autograd(name, hold):
                      *((torch.from_numpy(sim.held.copy()), torch.from_numpy(sim.hold2)) if hold else ()))
     sim.flags[0] = 1
     est_step(j, 1, 0, xd, psi, tau_known, feat, plant.qpos, plant.qvel, plant.qacc, plant.ctrl, sim.soma, sim.last,
-             sim.held, *sim.weights, sim.top, sim.hold2, sim.kp, sim.kd, sim.scale, sim.center, sim.rates, sim.flags, sim.status, sim.trace)
+             sim.held, *sim.weights, sim.top, sim.hold2, sim.kp, sim.kd, sim.scale, sim.center, sim.rates, sim.flags,
+             sim.status, sim.trace)
     mine = {**sim.est.state_dict(), **{"x" + k: v for k, v in sim.experts.state_dict().items()}}
     ref = {**ref_est.state_dict(), **{"x" + k: v for k, v in ref_exp.state_dict().items()}}
     for k in before:
