@@ -688,13 +688,15 @@ EXPERIMENTS: dict[str, EstimationConfig] = {
         objects=_objs(*((f"m{m:g}", (m, 0.0, 0.0)) for m in (1, 3, 5, 7, 9))),
         test_objects=_objs(("m1", (1, 0, 0)), ("m5", (5, 0, 0)), ("m9", (9, 0, 0)), ("m2", (2, 0, 0)),
                            ("m4.5", (4.5, 0, 0)), ("m6.5", (6.5, 0, 0)), ("m8", (8, 0, 0)),
-                           ("m0.5", (0.5, 0, 0)), ("m12", (12, 0, 0)))),
+                           ("m0.5", (0.5, 0, 0)), ("m12", (12, 0, 0))),
+        eta_est=3e-6, normalize_samples=True, hold=1.0, sim_seconds=10000.0),
     "estimation-arm": EstimationConfig(
         experiment="estimation-arm", model="arm", estimate="MBK", M_range=(1.0, 9.0), B_range=(1.0, 8.0),
         K_range=(1.0, 9.0), hidden=64, traj_std=(0.3, 0.3), traj_center=(0.3, 1.2), kp=(60.0, 40.0),
-        kd=(12.0, 8.0), test_objects=_objs(("alpha", (1, 2, 8)), ("beta", (5, 7, 4)), ("gamma", (8, 3, 1)),
-                                           ("alpha'", (2, 3, 7)), ("beta'", (4, 6, 5)), ("gamma'", (9, 2, 2)),
-                                           ("light", (0.5, 0.5, 0.5)), ("heavy", (12, 10, 12)))),
+        kd=(12.0, 8.0), eta_est=1e-3, eta_final=0.1, hold=1.0, sim_seconds=6000.0,
+        test_objects=_objs(("alpha", (1, 2, 8)), ("beta", (5, 7, 4)), ("gamma", (8, 3, 1)),
+                           ("alpha'", (2, 3, 7)), ("beta'", (4, 6, 5)), ("gamma'", (9, 2, 2)),
+                           ("light", (0.5, 0.5, 0.5)), ("heavy", (12, 10, 12)))),
 }
 EXPERIMENTS["estimation-arm-learned"] = dataclasses.replace(EXPERIMENTS["estimation-arm"],
                                                             experiment="estimation-arm-learned", psi="learned")
