@@ -46,9 +46,14 @@ def staged_dir(final: Path):
         raise
 
 
+_UMASK = os.umask(0)
+os.umask(_UMASK)
+
+
 def _atomic(path: Path, write) -> None:
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes files private; results are for sharing
     try:
         with os.fdopen(fd, "wb") as f:
             write(f)

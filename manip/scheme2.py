@@ -699,4 +699,5 @@ EXPERIMENTS: dict[str, EstimationConfig] = {
                            ("light", (0.5, 0.5, 0.5)), ("heavy", (12, 10, 12)))),
 }
 EXPERIMENTS["estimation-arm-learned"] = dataclasses.replace(EXPERIMENTS["estimation-arm"],
-                                                            experiment="estimation-arm-learned", psi="learned")
+                                                            experiment="estimation-arm-learned", psi="learned",
+                                                            eta_psi=1e-6)
