@@ -17,9 +17,9 @@ def _cfg(name, **kw):
 
 
 @pytest.mark.parametrize("name", ["estimation-cart", "estimation-arm", "estimation-arm-learned"])
-@pytest.mark.parametrize("hold", [0.0, 0.5])
-def test_estimation_update_equals_autograd(name, hold):
-    cfg = _cfg(name, seeds=2, hidden=6, psi_hidden=5, eta_est=1e-2, eta_psi=1e-2, hold=hold)
+@pytest.mark.parametrize("hold,normalize", [(0.0, False), (0.5, True)])
+def test_estimation_update_equals_autograd(name, hold, normalize):
+    cfg = _cfg(name, seeds=2, hidden=6, psi_hidden=5, eta_est=1e-2, eta_psi=1e-2, hold=hold, normalize_samples=normalize)
     sim = Scheme2(cfg, runs.seed_sequences(0, 2)[0], threads=1, compiled=False)
     rng = np.random.default_rng(1)
     xd = sim.traj.sample(3)
@@ -40,7 +40,10 @@ def test_estimation_update_equals_autograd(name, hold):
     x = np.concatenate([np.stack([plant.qacc, sim.last[:, :, 1], sim.last[:, :, 0], sim.last[:, :, 2]], -1)[:, None],
                         sim.soma[:, :-1]], axis=1)  # the kernel first pushes the step just completed
     x[:, :, :, 2] -= sim.center
-    x = torch.from_numpy((x / sim.scale).reshape(2, -1))
+    x = x / sim.scale
+    if cfg.normalize_samples:  # each sample (x'', x', x, u of every dof) to unit length
+        x = x / np.linalg.norm(x, axis=(2, 3), keepdims=True)
+    x = torch.from_numpy(x.reshape(2, -1))
     u_fb = torch.from_numpy(sim.kp * (xd[:, j, :, 2] - plant.qpos) + sim.kd * (xd[:, j, :, 1] - plant.qvel))
     ref_est, ref_exp = (type(m)(*a) for m, a in ((sim.est, (2, x.shape[1], cfg.hidden, sim.top.tolist())),
                                                  (sim.experts, (2, len(cfg.estimate), sim.experts.A1.shape[3],
