@@ -63,6 +63,7 @@ class EstimationConfig:
     kd: tuple[float, ...] = (20.0,)
     somatic_scale: tuple[float, ...] = ()       # divisors of (x'', x', x, u) per dof; () = auto
     normalize_samples: bool = False             # each somatic sample (x'', x', x, u) scaled to unit length
+    somatic_stride: int = 1                     # the 4 somatic samples are this many 2 ms steps apart (1: the last four)
     hold: float = 0.0                           # hold each estimate where |Psi_j| < hold * its RMS; 0 = off
     metric_every: float = 10.0                  # [s]
     trace_seconds: float = 10.0                 # full-rate signals kept at the end of learning [s]
@@ -111,8 +112,8 @@ class EstimationConfig:
         for name in ("sim_seconds", "epoch", "traj_lam", "metric_every", "trace_seconds", "checkpoint_every"):
             if not getattr(self, name) > 0:
                 raise InputError(f"{name}={getattr(self, name)!r}: expected > 0")
-        if self.hidden < 1 or self.psi_hidden < 1 or self.seeds < 1 or self.test_epochs < 2 or self.seed < 0:
-            raise InputError("hidden, psi_hidden, seeds must be >= 1, test_epochs >= 2, seed >= 0")
+        if min(self.hidden, self.psi_hidden, self.seeds, self.somatic_stride) < 1 or self.test_epochs < 2 or self.seed < 0:
+            raise InputError("hidden, psi_hidden, seeds, somatic_stride must be >= 1, test_epochs >= 2, seed >= 0")
         scale = self.somatic_scale or auto_somatic_scale(self)
         if len(scale) != 4 * nd or min(scale) <= 0:
             raise InputError(f"somatic_scale {scale}: expected {4 * nd} numbers > 0")
@@ -181,8 +182,9 @@ def est_step(j, k, k_reset, xd, psi, tau_known, feat, qpos, qvel, qacc, ctrl, so
     rule with u_fb as the error of u_ff: dw = eta u_fb . d u_ff / d w.
 
     xd (N, T, ndof, 3); psi (N, T, P, ndof) analytic Psi of the estimated parameters;
-    tau_known (N, T, ndof); feat (N, T, F) Psi-expert inputs; soma (N, 4, ndof, 4) samples
-    newest first of (x'', x', x, u) per dof, of steps after k_reset; last (N, ndof, 3) (x, x', u)
+    tau_known (N, T, ndof); feat (N, T, F) Psi-expert inputs; soma (N, L, ndof, 4) ring buffer
+    of the samples (x'', x', x, u) per dof of the last L = 3 stride + 1 steps after k_reset, the
+    sample of step k in slot k % L; last (N, ndof, 3) (x, x', u)
     of the step just taken; held (N, P) the estimate used at the previous sample; V1 c1 V2 c2
     estimation network; A1 a1 A2 a2 Psi experts; top (P) the bound of each estimate; hold2 (P)
     squared hold threshold (0: the network's output is used as is); scale (ndof, 4); center
@@ -190,6 +192,8 @@ def est_step(j, k, k_reset, xd, psi, tau_known, feat, qpos, qvel, qacc, ctrl, so
     somatic sample]; status (N, 3); trace (N, T, 3 ndof + P) receives u_ff, u_fb, x, p_hat.
     """
     n_seeds, nd, P = xd.shape[0], xd.shape[2], V2.shape[1]
+    L = soma.shape[1]
+    stride = (L - 1) // (N_SOMATIC - 1)
     n_hid, n_in = V1.shape[1], V1.shape[2]
     learn, use_ff, learned = flags[0], flags[1], flags[2]
     He, F = A1.shape[2], A1.shape[3]
@@ -210,16 +214,13 @@ def est_step(j, k, k_reset, xd, psi, tau_known, feat, qpos, qvel, qacc, ctrl, so
                 qpos[m, d] = 0.0
                 qvel[m, d] = 0.0
             continue
-        if k > k_reset:  # the step just taken is complete: push its sample (eqn 7's somatic input)
-            for r in range(N_SOMATIC - 1, 0, -1):
-                for d in range(nd):
-                    for c in range(4):
-                        soma[m, r, d, c] = soma[m, r - 1, d, c]
+        if k > k_reset:  # the step just taken is complete: store its sample (eqn 7's somatic input)
+            w = (k - 1) % L
             for d in range(nd):
-                soma[m, 0, d, 0] = qacc[m, d]
-                soma[m, 0, d, 1] = last[m, d, 1]
-                soma[m, 0, d, 2] = last[m, d, 0]
-                soma[m, 0, d, 3] = last[m, d, 2]
+                soma[m, w, d, 0] = qacc[m, d]
+                soma[m, w, d, 1] = last[m, d, 1]
+                soma[m, w, d, 2] = last[m, d, 0]
+                soma[m, w, d, 3] = last[m, d, 2]
         ok = True
         for d in range(nd):
             if not (abs(qpos[m, d]) < STATE_BOUND and abs(qvel[m, d]) < STATE_BOUND and abs(qacc[m, d]) < math.inf):
@@ -232,13 +233,14 @@ def est_step(j, k, k_reset, xd, psi, tau_known, feat, qpos, qvel, qacc, ctrl, so
                 qvel[m, d] = 0.0
             continue
         n = 0
-        for r in range(N_SOMATIC):
+        for r in range(N_SOMATIC):  # the samples of steps k-1, k-1-stride, k-1-2 stride, k-1-3 stride
             n0 = n
+            sl = (k - 1 - r * stride) % L
             for d in range(nd):
-                x[n] = soma[m, r, d, 0] / scale[d, 0]
-                x[n + 1] = soma[m, r, d, 1] / scale[d, 1]
-                x[n + 2] = (soma[m, r, d, 2] - center[d]) / scale[d, 2]
-                x[n + 3] = soma[m, r, d, 3] / scale[d, 3]
+                x[n] = soma[m, sl, d, 0] / scale[d, 0]
+                x[n + 1] = soma[m, sl, d, 1] / scale[d, 1]
+                x[n + 2] = (soma[m, sl, d, 2] - center[d]) / scale[d, 2]
+                x[n + 3] = soma[m, sl, d, 3] / scale[d, 3]
                 n += 4
             if flags[3]:  # each sample to unit length (README: the equation of motion is homogeneous)
                 norm = 0.0
@@ -402,7 +404,7 @@ class Scheme2(BatchedPlants):
         self.kp, self.kd = np.array(cfg.kp, float), np.array(cfg.kd, float)
         self.rates = np.array([cfg.eta_est, cfg.eta_psi])
         self.flags = np.array([1, 1, int(cfg.psi == "learned"), int(cfg.normalize_samples)], dtype=np.int64)
-        self.soma = np.zeros((n, N_SOMATIC, nd, 4))
+        self.soma = np.zeros((n, (N_SOMATIC - 1) * cfg.somatic_stride + 1, nd, 4))
         self.last = np.zeros((n, nd, 3))
         self.held = np.zeros((n, len(est)))
         self.trace = np.zeros((n, self.T, 3 * nd + len(est)))

@@ -17,9 +17,10 @@ def _cfg(name, **kw):
 
 
 @pytest.mark.parametrize("name", ["estimation-cart", "estimation-arm", "estimation-arm-learned"])
-@pytest.mark.parametrize("hold,normalize", [(0.0, False), (0.5, True)])
-def test_estimation_update_equals_autograd(name, hold, normalize):
-    cfg = _cfg(name, seeds=2, hidden=6, psi_hidden=5, eta_est=1e-2, eta_psi=1e-2, hold=hold, normalize_samples=normalize)
+@pytest.mark.parametrize("hold,normalize,stride", [(0.0, False, 1), (0.5, True, 3)])
+def test_estimation_update_equals_autograd(name, hold, normalize, stride):
+    cfg = _cfg(name, seeds=2, hidden=6, psi_hidden=5, eta_est=1e-2, eta_psi=1e-2, hold=hold, normalize_samples=normalize,
+               somatic_stride=stride)
     sim = Scheme2(cfg, runs.seed_sequences(0, 2)[0], threads=1, compiled=False)
     rng = np.random.default_rng(1)
     xd = sim.traj.sample(3)
@@ -37,8 +38,13 @@ def test_estimation_update_equals_autograd(name, hold, normalize):
     feat = psi_features(xd, sim.scale, sim.center) if cfg.psi == "learned" else np.zeros((2, 1, 1))
     j = 1
     sim.last[:] = rng.normal(0, 1, sim.last.shape)
-    x = np.concatenate([np.stack([plant.qacc, sim.last[:, :, 1], sim.last[:, :, 0], sim.last[:, :, 2]], -1)[:, None],
-                        sim.soma[:, :-1]], axis=1)  # the kernel first pushes the step just completed
+    # at sample k = 1 the kernel stores step 0's sample in slot 0 of the ring buffer, then reads
+    # the slots of steps 0, 0 - stride, 0 - 2 stride, 0 - 3 stride
+    new = np.stack([plant.qacc, sim.last[:, :, 1], sim.last[:, :, 0], sim.last[:, :, 2]], -1)
+    ring = sim.soma.copy()
+    ring[:, 0] = new
+    L = ring.shape[1]
+    x = ring[:, [(-r * cfg.somatic_stride) % L for r in range(4)]]
     x[:, :, :, 2] -= sim.center
     x = x / sim.scale
     if cfg.normalize_samples:  # each sample (x'', x', x, u of every dof) to unit length
