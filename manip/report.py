@@ -70,9 +70,15 @@ def _scheme2_section(run: Path, s: dict, cfg: dict) -> list[str]:
     rows = [r for r in s["per_seed"] if r["status"] == "ok" and r["test"]]
     est = s["estimate"]
     key = "estimated_rescaled" if s["psi"] == "learned" else "estimated"
+    from .scheme2 import config_from_json, regression_condition
+
+    c = config_from_json(cfg)
+    cond = "" if len(est) == 1 else (
+        f" The four somatic samples ({c.somatic_stride} step(s) apart) determine {est} with a median condition "
+        f"number of {regression_condition(c):.0f} (`manip.scheme2.regression_condition`; 1 would be ideal).")
     out = [f"Seeds: {len(s['per_seed'])} (root seed {s['root_seed']}), learning {s['sim_seconds']:g} s, "
            f"estimating {est} with {s['psi']} Psi; training ranges {s['train_ranges']}; diverged: "
-           f"{sum(r['status'] != 'ok' for r in s['per_seed'])}.", "",
+           f"{sum(r['status'] != 'ok' for r in s['per_seed'])}.{cond}", "",
            f"| object | trained | in range | true {' '.join(est)} | {key} (mean ± sd over seeds) | "
            "rel. error (median) | tracking RMSE learned | feedback only | ratio |", "|---|---|---|---|---|---|---|---|---|"]
     if not rows:

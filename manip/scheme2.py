@@ -166,6 +166,23 @@ def psi_rms(cfg: "EstimationConfig", spec: OUSpec, known, arm) -> np.ndarray:
     return np.sqrt((known_and_psi(cfg.model, xd, known, cfg.est_index, arm)[1] ** 2).sum(-1).mean(axis=(0, 1)))
 
 
+def regression_condition(cfg: "EstimationConfig", n_steps: int = 20000) -> float:
+    """How well the four somatic samples can determine the estimated parameters at all: the
+    median condition number of the stacked equations tau_payload = sum_j p_j Psi_j at the four
+    sample times (rows: joints x samples; columns: parameters, each scaled to unit norm), over
+    a desired trajectory. Large means the samples are nearly collinear in parameter space."""
+    spec = OUSpec(cfg.traj_lam, cfg.traj_std, cfg.traj_center)
+    xd = OUTrajectory(spec, 0.002, [np.random.default_rng(777)]).sample(n_steps)
+    arm = _arm() if cfg.model == "arm" else None
+    psi = known_and_psi(cfg.model, xd, cfg.ranges().mean(axis=1), cfg.est_index, arm)[1][0]  # (T, P, nd)
+    lag = (N_SOMATIC - 1) * cfg.somatic_stride
+    conds = []
+    for t in range(lag, n_steps, 97):
+        A = np.concatenate([psi[t - r * cfg.somatic_stride].T for r in range(N_SOMATIC)])
+        conds.append(np.linalg.cond(A / np.linalg.norm(A, axis=0)))
+    return float(np.median(conds))
+
+
 def psi_features(xd: np.ndarray, scale: np.ndarray, center: np.ndarray) -> np.ndarray:
     """Inputs of the learned Psi experts: scaled desired (x'', x', x - center) per dof, (N, T, 3 ndof)."""
     f = xd.copy()
