@@ -98,25 +98,28 @@ def _cmd_train(args) -> int:
         if args.object:
             changes["objects"] = parse_objects(args.object)
         out = scheme.train(dataclasses.replace(cfg, **changes), args.out, quiet=args.quiet)
-    summary = __import__("json").loads((out / "summary.json").read_text())
+    summary = json.loads((out / "summary.json").read_text())
     extra = f"; success rate {summary['success_rate']}" if "success_rate" in summary else ""
     print(f"wrote {out} ({summary['status']}{extra})")
     return 0 if summary["status"] == "complete" else 130
 
 
 def _cmd_eval(args) -> int:
+    from . import scheme1
     from .payloads import object_set, parse_objects
-    from .scheme1 import evaluate
 
+    if _scheme_of_run(args.run) is not scheme1:
+        raise InputError(f"{args.run}: manip eval takes a gating (scheme 1) run; an estimation run tests its "
+                         "test_objects itself (train with --set or change EstimationConfig.test_objects)")
     if args.object:
         objs, name = parse_objects(args.object), "custom"
     else:
         name = {"unknown": "fig12"}.get(args.objects, args.objects)
         objs = object_set(name)
         name = "unknown" if name == "fig12" else name
-    out = evaluate(args.run, objs, name, args.out, args.test_seconds, quiet=args.quiet)
-    summary = __import__("json").loads((out / "summary.json").read_text())
-    print(f"wrote {out} (nearest-expert rate {summary['nearest_rate']}, success rate {summary['success_rate']})")
+    out = scheme1.evaluate(args.run, objs, name, args.out, args.test_seconds, quiet=args.quiet)
+    summary = json.loads((out / "summary.json").read_text())
+    print(f"wrote {out} (unknown objects went to the nearest expert in a fraction {summary['nearest_rate']} of seeds)")
     return 0
 
 
@@ -208,7 +211,7 @@ def build_parser() -> argparse.ArgumentParser:
                                      "gating-both (scheme 1), estimation-cart, estimation-arm, "
                                      "estimation-arm-learned (scheme 2)")
     t.add_argument("experiment", nargs="?", help="experiment name")
-    t.add_argument("--seeds", type=_pos_int, help="independent seeds batched in one process (default 16)")
+    t.add_argument("--seeds", type=_pos_int, help="independent seeds batched in one process (default: 16 or 8)")
     t.add_argument("--seed", type=_nonneg_int, help="root seed (default 0)")
     t.add_argument("--sim-seconds", type=_pos_float, help="learning phase length [s]")
     t.add_argument("--object", action="append", metavar="NAME[=M,B,K]", help="replaces the default object set (repeatable)")

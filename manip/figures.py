@@ -256,7 +256,7 @@ def scheme2_figures(run: Path) -> list[Path]:
     rows = [r for r in summary["per_seed"] if r["status"] == "ok" and r["test"]]
     fig, ax = plt.subplots(1, len(est), figsize=(3.6 * len(est), 3.4))
     ax = np.atleast_1d(ax)
-    key = "estimated_rescaled" if summary["psi"] == "learned" else "estimated"
+    key = "estimated"
     for p, name in enumerate(est):
         for t_ in (rows[0]["test"] if rows else []):
             xs = [t_["true"][name]] * len(rows)
@@ -265,7 +265,7 @@ def scheme2_figures(run: Path) -> list[Path]:
         lim = ax[p].get_xlim()
         ax[p].plot(lim, lim, "k:", lw=0.8)
         ax[p].set_xlabel(f"true {name} [{unit[name]}]")
-        ax[p].set_ylabel(f"{'rescaled ' if key != 'estimated' else ''}estimate")
+        ax[p].set_ylabel("estimate")
     fig.suptitle(f"Estimates over {len(rows)} seeds (o inside the training range, x outside)", fontsize=10)
     _save(fig, run / "estimates.png")
     return written + [run / "estimates.png"]

@@ -69,7 +69,7 @@ def _scheme1_section(run: Path, s: dict, cfg: dict) -> list[str]:
 def _scheme2_section(run: Path, s: dict, cfg: dict) -> list[str]:
     rows = [r for r in s["per_seed"] if r["status"] == "ok" and r["test"]]
     est = s["estimate"]
-    key = "estimated_rescaled" if s["psi"] == "learned" else "estimated"
+    key = "estimated"  # the network's own outputs; with learned Psi, summary.json also has estimated_rescaled
     from .scheme2 import config_from_json, regression_condition
 
     c = config_from_json(cfg)
@@ -93,7 +93,9 @@ def _scheme2_section(run: Path, s: dict, cfg: dict) -> list[str]:
         out.append(f"| {t['object']} | {'yes' if t['trained'] else 'no'} | {'yes' if t['in_range'] else 'no'} | "
                    f"{true} | {e} | {rel} | {rl:.4f} | {rf:.4f} | {rf / rl:.1f} |")
     if s["psi"] == "learned":
-        out += ["", "| parameter | best scale c (Psi ≈ c Psi_hat) | relative residual after the fit |", "|---|---|---|"]
+        out += ["", "Learned Psi experts against the analytic Psi (`psi_fit` in summary.json; the estimates p_hat_j / c_j "
+                "are `estimated_rescaled`):", "",
+                "| parameter | best scale c (Psi ≈ c Psi_hat) | relative residual after the fit |", "|---|---|---|"]
         for p in est:
             out.append(f"| {p} | {_mean_sd([r['psi_fit'][p]['scale'] for r in rows])} | "
                        f"{_mean_sd([r['psi_fit'][p]['rel_residual'] for r in rows])} |")

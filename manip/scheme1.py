@@ -18,12 +18,13 @@ import torch
 
 from . import fel, runs
 from .errors import InputError
+from .feedback import GAINS
 from .loop import ArrayRecorder, BatchedPlants, Kind, load_rng_states, rng_states
 from .loop import train as loop_train
 from .networks import GatingNetwork, LinearExperts
 from .payloads import Payload, object_set
 from .retina import CUES, POSITIONS, retina_image
-from .trajectory import OUSpec, OUTrajectory
+from .trajectory import DEFAULT_SPECS, OUSpec, OUTrajectory
 
 GATE_INPUTS = {"somatic": fel.GATE_SOMATIC, "visual": fel.GATE_VISUAL, "both": fel.GATE_BOTH}
 READINGS = {"total": fel.TARGET_TOTAL, "feedforward": fel.TARGET_FEEDFORWARD}
@@ -50,10 +51,10 @@ class GatingConfig:
     sim_seconds: float = 6000.0         # learning phase [s]
     test_seconds: float = 100.0         # test phase, learning frozen [s]
     epoch: float = 1.0                  # an object is held this long [s]
-    traj_lam: float = 3.0               # OU desired trajectory pole [1/s]
-    traj_std: float = 1.6               # OU desired position std [m] (sets the command scale: README)
-    kp: float = 100.0                   # feedback gains [N/m], [N s/m] (manip.feedback)
-    kd: float = 20.0
+    traj_lam: float = DEFAULT_SPECS["cart"].lam     # OU desired trajectory pole [1/s]
+    traj_std: float = DEFAULT_SPECS["cart"].std[0]  # OU desired position std [m] (sets the command scale: README)
+    kp: float = GAINS["cart"][0][0]     # feedback gains [N/m], [N s/m] (manip.feedback)
+    kd: float = GAINS["cart"][1][0]
     somatic_scale: tuple[float, ...] = ()  # divisors of (x'', x', x, u) in the gate input; () = auto
     metric_every: float = 10.0          # metrics window [s]
     trace_seconds: float = 10.0         # full-rate signals kept at the start of learning and of test [s]

@@ -13,6 +13,7 @@ their training range is a single value, used in tau_known.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,12 +24,13 @@ import torch
 
 from . import runs, twolink
 from .errors import InputError
+from .feedback import GAINS
 from .fel import CAUSES, COMMAND_BOUND, FAST, N_SOMATIC, STATE_BOUND
 from .loop import ArrayRecorder, BatchedPlants, Kind, load_rng_states, rng_states
 from .loop import train as loop_train
 from .networks import EstimationNetwork, PsiExperts
 from .payloads import Payload
-from .trajectory import POS, VEL, OUSpec, OUTrajectory
+from .trajectory import DEFAULT_SPECS, POS, VEL, OUSpec, OUTrajectory
 
 PARAMS = ("M", "B", "K")
 
@@ -56,11 +58,11 @@ class EstimationConfig:
     sim_seconds: float = 2000.0                 # learning phase [s]
     test_epochs: int = 6                        # epochs per test object (each run twice: learned, feedback only)
     epoch: float = 1.0                          # an object is held this long [s]
-    traj_lam: float = 3.0                       # OU pole [1/s]
-    traj_std: tuple[float, ...] = (1.6,)        # OU position std per dof [m or rad]
-    traj_center: tuple[float, ...] = (0.0,)     # OU mean position per dof
-    kp: tuple[float, ...] = (100.0,)            # feedback gains per dof (manip.feedback)
-    kd: tuple[float, ...] = (20.0,)
+    traj_lam: float = DEFAULT_SPECS["cart"].lam            # OU pole [1/s]
+    traj_std: tuple[float, ...] = DEFAULT_SPECS["cart"].std  # OU position std per dof [m or rad]
+    traj_center: tuple[float, ...] = DEFAULT_SPECS["cart"].center  # OU mean position per dof
+    kp: tuple[float, ...] = GAINS["cart"][0]    # feedback gains per dof (manip.feedback)
+    kd: tuple[float, ...] = GAINS["cart"][1]
     somatic_scale: tuple[float, ...] = ()       # divisors of (x'', x', x, u) per dof; () = auto
     normalize_samples: bool = False             # each somatic sample (x'', x', x, u) scaled to unit length
     somatic_stride: int = 1                     # the 4 somatic samples are this many 2 ms steps apart (1: the last four)
@@ -132,7 +134,9 @@ def auto_somatic_scale(cfg: EstimationConfig) -> tuple[float, ...]:
     return tuple(v for d in range(cfg.ndof) for v in (*std[d], u_rms[d]))
 
 
+@functools.lru_cache(maxsize=1)
 def _arm():
+    """ArmParams of the packaged two-link arm."""
     from .plant import Plant
 
     return twolink.arm_params(Plant("arm", 1).model)
@@ -711,8 +715,8 @@ EXPERIMENTS: dict[str, EstimationConfig] = {
         eta_est=3e-6, normalize_samples=True, hold=1.0, sim_seconds=10000.0),
     "estimation-arm": EstimationConfig(
         experiment="estimation-arm", model="arm", estimate="MBK", M_range=(1.0, 9.0), B_range=(1.0, 8.0),
-        K_range=(1.0, 9.0), hidden=64, traj_std=(0.3, 0.3), traj_center=(0.3, 1.2), kp=(60.0, 40.0),
-        kd=(12.0, 8.0), eta_est=1e-3, eta_final=0.1, hold=1.0, sim_seconds=6000.0,
+        K_range=(1.0, 9.0), hidden=64, traj_std=DEFAULT_SPECS["arm"].std, traj_center=DEFAULT_SPECS["arm"].center,
+        kp=GAINS["arm"][0], kd=GAINS["arm"][1], eta_est=1e-3, eta_final=0.1, hold=1.0, sim_seconds=6000.0,
         test_objects=_objs(("alpha", (1, 2, 8)), ("beta", (5, 7, 4)), ("gamma", (8, 3, 1)),
                            ("alpha'", (2, 3, 7)), ("beta'", (4, 6, 5)), ("gamma'", (9, 2, 2)),
                            ("light", (0.5, 0.5, 0.5)), ("heavy", (12, 10, 12)))),

@@ -111,10 +111,12 @@ class OUTrajectory:
         return np.asarray(self.spec.std)[:, None] * np.array([lam**2 / 5**0.5, lam / 5**0.5, 1.0])
 
 
-# Default desired trajectories. Cart: x_d has std 1 m, x_d' 1.34 m/s, x_d'' 4.0 m/s^2, so
-# that M x'', B x' and K x of the paper's objects are of one order. Arm: joint angles swing
-# 0.3 rad (std) about an elbow-bent posture, far from the straight-arm singularity.
+# Default desired trajectories. Cart: x_d has std 1.6 m, x_d' 2.15 m/s, x_d'' 6.44 m/s^2, so
+# that M x'', B x' and K x of the paper's objects are of one order (README: this amplitude is
+# what gives the paper's sigma its meaning). Arm: joint angles swing 0.3 rad (std) about an
+# elbow-bent posture whose tip is 0.31 m from the spring's anchor line x = 0, far from the
+# straight-arm singularity.
 DEFAULT_SPECS: dict[str, OUSpec] = {
-    "cart": OUSpec(lam=3.0, std=(1.0,), center=(0.0,)),
-    "arm": OUSpec(lam=3.0, std=(0.3, 0.3), center=(0.6, 1.6)),
+    "cart": OUSpec(lam=3.0, std=(1.6,), center=(0.0,)),
+    "arm": OUSpec(lam=3.0, std=(0.3, 0.3), center=(0.3, 1.2)),
 }
