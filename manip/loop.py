@@ -144,8 +144,9 @@ def train(kind: Kind, cfg=None, out: Path | None = None, resume: Path | None = N
     """Run (or resume) an experiment into a run folder; returns the folder.
 
     The folder is valid at every checkpoint: config.json, seeds.json, checkpoint.pt (networks,
-    plant, buffers, random generators, recorder, config and step), metrics; summary.json is
-    written at the end or when SIGINT/SIGTERM (or ``stop_after_epochs``) stops the run.
+    plant, buffers, random generators, recorder, config and step), metrics, and summary.json
+    with status "running", then "interrupted" (SIGINT/SIGTERM or ``stop_after_epochs``) or
+    "complete".
     Resuming continues exactly as if the run had not stopped."""
     if resume is not None:
         out = Path(resume)
@@ -186,6 +187,9 @@ def train(kind: Kind, cfg=None, out: Path | None = None, resume: Path | None = N
                 if interrupted and not last:
                     status = "interrupted"
                     break
+                if not last:  # a readable summary even if the process dies before the next checkpoint
+                    runs.write_json(out / "summary.json", kind.summarise(cfg, sim, rec, wall, "running",
+                                                                         min(sim.epochs_done, n_learn) * cfg.epoch))
     wall = wall0 + time.perf_counter() - t0
     summary = kind.summarise(cfg, sim, rec, wall, status, min(sim.epochs_done, n_learn) * cfg.epoch)
     summary["setup_seconds"] = t0 - t_build  # model compile and numba cache load, apart from the run
