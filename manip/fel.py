@@ -64,6 +64,15 @@ def reference_step(gate, experts, x, z, target, sigma, eta_gate, eta_expert):
 FAST = {"reassoc", "contract", "nsz", "arcp"}  # lets LLVM vectorise sums; keeps NaN/inf semantics
 
 
+@numba.njit(inline="always")
+def hold_still(m, ctrl, qpos, qvel):
+    """A diverged seed m: no command, state at zero, so MuJoCo never sees its bad values."""
+    for d in range(qpos.shape[1]):
+        ctrl[m, d] = 0.0
+        qpos[m, d] = 0.0
+        qvel[m, d] = 0.0
+
+
 @numba.njit(nogil=True, cache=True, fastmath=FAST)
 def fel_step(j, k, xd, qpos, qvel, qacc, ctrl, soma, last, retina, W1, b1, W2, b2, We, be, hp, flags,
              status, trace):
@@ -93,9 +102,7 @@ def fel_step(j, k, xd, qpos, qvel, qacc, ctrl, soma, last, retina, W1, b1, W2, b
     post = np.empty(n_exp)
     for m in range(n_seeds):
         if status[m, 0] == 0:  # diverged earlier: hold it still, touch nothing else
-            ctrl[m, 0] = 0.0
-            qpos[m, 0] = 0.0
-            qvel[m, 0] = 0.0
+            hold_still(m, ctrl, qpos, qvel)
             continue
         # the step just taken is now complete: push (x'', x', x, u) into the somatic buffer (eqn 7)
         if k > 0:
@@ -109,9 +116,7 @@ def fel_step(j, k, xd, qpos, qvel, qacc, ctrl, soma, last, retina, W1, b1, W2, b
         pos, vel = qpos[m, 0], qvel[m, 0]
         if not (abs(pos) < STATE_BOUND and abs(vel) < STATE_BOUND and abs(qacc[m, 0]) < math.inf):
             status[m, 0], status[m, 1], status[m, 2] = 0, k, 1
-            ctrl[m, 0] = 0.0
-            qpos[m, 0] = 0.0
-            qvel[m, 0] = 0.0
+            hold_still(m, ctrl, qpos, qvel)
             continue
         # gate input X: scaled somatic samples (eqn 7) and/or the retina (eqn 8); both: eqn 9
         n = 0

@@ -25,7 +25,7 @@ import torch
 from . import runs, twolink
 from .errors import InputError
 from .feedback import GAINS
-from .fel import CAUSES, COMMAND_BOUND, FAST, N_SOMATIC, STATE_BOUND
+from .fel import CAUSES, COMMAND_BOUND, FAST, N_SOMATIC, STATE_BOUND, hold_still
 from .loop import ArrayRecorder, BatchedPlants, Kind, load_rng_states, rng_states
 from .loop import train as loop_train
 from .networks import EstimationNetwork, PsiExperts
@@ -126,11 +126,9 @@ def auto_somatic_scale(cfg: EstimationConfig) -> tuple[float, ...]:
     """Per dof, the stationary std of the desired x'', x', x, and the RMS command that the
     middle of the training range needs on a 20 s sample of the desired trajectory."""
     tr = OUTrajectory(OUSpec(cfg.traj_lam, cfg.traj_std, cfg.traj_center), 0.002, [np.random.default_rng(12345)])
-    xd = tr.sample(10000)[0]
-    mid = cfg.ranges().mean(axis=1)
-    u = known_and_psi(cfg.model, xd[None], mid, [0, 1, 2], _arm())[1][0]  # (T, 3, ndof)
-    u_rms = np.sqrt(((mid[:, None] * u).sum(axis=1) ** 2).mean(axis=0) + _arm_idm_ms(cfg.model, xd))
-    std = tr.stationary_std()
+    xd = tr.sample(10000)
+    u = known_and_psi(cfg.model, xd, cfg.ranges().mean(axis=1), [], _arm() if cfg.model == "arm" else None)[0][0]
+    u_rms, std = np.sqrt((u**2).mean(axis=0)), tr.stationary_std()
     return tuple(v for d in range(cfg.ndof) for v in (*std[d], u_rms[d]))
 
 
@@ -140,13 +138,6 @@ def _arm():
     from .plant import Plant
 
     return twolink.arm_params(Plant("arm", 1).model)
-
-
-def _arm_idm_ms(model: str, xd: np.ndarray) -> np.ndarray:
-    if model == "cart":
-        return np.zeros(1)
-    tau = twolink.arm_inverse_dynamics(xd[..., POS], xd[..., VEL], xd[..., 0], _arm())
-    return (tau**2).mean(axis=0)
 
 
 def known_and_psi(model: str, xd: np.ndarray, known: np.ndarray, est: list[int], arm=None):
@@ -229,11 +220,8 @@ def est_step(j, k, k_reset, xd, psi, tau_known, feat, qpos, qvel, qacc, ctrl, so
     u_ff = np.empty(nd)
     u_fb = np.empty(nd)
     for m in range(n_seeds):
-        if status[m, 0] == 0:
-            for d in range(nd):
-                ctrl[m, d] = 0.0
-                qpos[m, d] = 0.0
-                qvel[m, d] = 0.0
+        if status[m, 0] == 0:  # diverged earlier
+            hold_still(m, ctrl, qpos, qvel)
             continue
         if k > k_reset:  # the step just taken is complete: store its sample (eqn 7's somatic input)
             w = (k - 1) % L
@@ -248,10 +236,7 @@ def est_step(j, k, k_reset, xd, psi, tau_known, feat, qpos, qvel, qacc, ctrl, so
                 ok = False
         if not ok:
             status[m, 0], status[m, 1], status[m, 2] = 0, k, 1
-            for d in range(nd):
-                ctrl[m, d] = 0.0
-                qpos[m, d] = 0.0
-                qvel[m, d] = 0.0
+            hold_still(m, ctrl, qpos, qvel)
             continue
         n = 0
         for r in range(N_SOMATIC):  # the samples of steps k-1, k-1-stride, k-1-2 stride, k-1-3 stride
@@ -405,7 +390,7 @@ class Scheme2(BatchedPlants):
                  compiled: bool = True):
         n = len(seed_seqs)
         super().__init__(cfg.model, n, threads if threads is not None else cfg.threads, compiled)
-        self.cfg, self.root = cfg, seed_seqs
+        self.cfg = cfg
         streams = [s.spawn(3) for s in seed_seqs]  # per seed: trajectory, task (objects), init
         self.T = int(round(cfg.epoch / self.dt))
         self.spec = OUSpec(cfg.traj_lam, cfg.traj_std, cfg.traj_center)
@@ -505,7 +490,7 @@ class Scheme2(BatchedPlants):
             load_rng_states(self.test_traj.rngs, s["test_rngs"])
 
 
-def test_schedule(cfg: EstimationConfig, te: int) -> tuple[int, bool, int]:
+def schedule_of_test_epoch(cfg: EstimationConfig, te: int) -> tuple[int, bool, int]:
     """Test epoch te -> (test object, feedback only?, epoch within the segment). Each test object
     is run for test_epochs epochs with the learned feedforward, then again on the same
     trajectories from the same start with feedback alone."""
@@ -513,7 +498,7 @@ def test_schedule(cfg: EstimationConfig, te: int) -> tuple[int, bool, int]:
     return te // (2 * per), (te // per) % 2 == 1, te % per
 
 
-def test_trajectory(cfg: EstimationConfig, sim: Scheme2, obj: int) -> OUTrajectory:
+def trajectory_for_test_object(cfg: EstimationConfig, sim: Scheme2, obj: int) -> OUTrajectory:
     """The desired trajectory of test object ``obj``: its own stream of each seed, the same for
     the learned and the feedback-only pass."""
     seqs = [np.random.SeedSequence(cfg.seed, spawn_key=(i, 2, obj)) for i in range(sim.n)]
@@ -560,7 +545,7 @@ class Recorder2(ArrayRecorder):
                 span = slice(te * T, (te + 1) * T)
                 a["learn_trace"][span], a["learn_desired"][span], a["learn_true"][te] = sim.trace[0], xd[0], payloads[0]
         else:
-            obj, fb_only, ep = test_schedule(cfg, e - self.n_learn)
+            obj, fb_only, ep = schedule_of_test_epoch(cfg, e - self.n_learn)
             if fb_only:
                 a["test_sq_fb"][:, obj] += sim.tracking_sq_error(xd)
             else:
@@ -673,9 +658,9 @@ def _epoch(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, e: int, n_learn:
         msg = f"learn u_fb^2 {np.nanmedian((sim.trace[:, :, cfg.ndof:2 * cfg.ndof] ** 2).mean((1, 2))):.3g} " \
               f"|p_hat-p|/p {err:.3f}"
     else:
-        obj, fb_only, ep = test_schedule(cfg, e - n_learn)
+        obj, fb_only, ep = schedule_of_test_epoch(cfg, e - n_learn)
         if ep == 0:
-            sim.test_traj = test_trajectory(cfg, sim, obj)
+            sim.test_traj = trajectory_for_test_object(cfg, sim, obj)
             xd = sim.start_segment(sim.test_traj)
         else:
             xd = sim.test_traj.sample(sim.T)
