@@ -175,7 +175,7 @@ def train(kind: Kind, cfg=None, out: Path | None = None, resume: Path | None = N
             postfix = kind.epoch(cfg, sim, rec, e, n_learn)
             bar.update(cfg.epoch)
             if postfix and e % 10 == 0:
-                bar.set_postfix_str(postfix)
+                bar.set_postfix_str(postfix, refresh=False)
             last = e + 1 == total
             interrupted = stop.requested is not None or (stop_after_epochs is not None and e + 1 >= stop_after_epochs)
             if last or interrupted or (e + 1) % per_ckpt == 0:
