@@ -61,9 +61,6 @@ def reference_step(gate, experts, x, z, target, sigma, eta_gate, eta_expert):
 
 
 # ---- fast path (compiled) ----------------------------------------------------------------
-FAST = {"reassoc", "contract", "nsz", "arcp"}  # lets LLVM vectorise sums; keeps NaN/inf semantics
-
-
 @numba.njit(inline="always")
 def hold_still(m, ctrl, qpos, qvel):
     """A diverged seed m: no command, state at zero, so MuJoCo never sees its bad values."""
@@ -73,7 +70,10 @@ def hold_still(m, ctrl, qpos, qvel):
         qvel[m, d] = 0.0
 
 
-@numba.njit(nogil=True, cache=True, fastmath=FAST)
+# No fastmath: with reassociation or FMA contraction allowed, the machine code (and so the last
+# bits of every sum) differed between a freshly compiled kernel and the cached one, and the
+# learning dynamics amplify last-bit differences; strict IEEE order keeps every run identical.
+@numba.njit(nogil=True, cache=True)
 def fel_step(j, k, xd, qpos, qvel, qacc, ctrl, soma, last, retina, W1, b1, W2, b2, We, be, hp, flags,
              status, trace):
     """One 2 ms sample of scheme 1 for every seed: gate and experts forward (eqns 3, 4),

@@ -25,7 +25,7 @@ import torch
 from . import runs, twolink
 from .errors import InputError
 from .feedback import GAINS
-from .fel import CAUSES, COMMAND_BOUND, FAST, N_SOMATIC, STATE_BOUND, hold_still
+from .fel import CAUSES, COMMAND_BOUND, N_SOMATIC, STATE_BOUND, hold_still
 from .loop import ArrayRecorder, BatchedPlants, Kind, load_rng_states, rng_states
 from .loop import train as loop_train
 from .networks import EstimationNetwork, PsiExperts
@@ -186,7 +186,7 @@ def psi_features(xd: np.ndarray, scale: np.ndarray, center: np.ndarray) -> np.nd
 
 
 # ---- the compiled step -------------------------------------------------------------------
-@numba.njit(nogil=True, cache=True, fastmath=FAST)
+@numba.njit(nogil=True, cache=True)  # strict IEEE order: see fel.fel_step
 def est_step(j, k, k_reset, xd, psi, tau_known, feat, qpos, qvel, qacc, ctrl, soma, last, held, V1, c1, V2, c2,
              A1, a1, A2, a2, top, hold2, kp, kd, scale, center, rates, flags, status, trace):
     """One 2 ms sample of scheme 2 for every seed: estimation network (and Psi experts)
