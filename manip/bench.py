@@ -66,6 +66,24 @@ def scheme1_step(n_seeds: int, epochs: int = 10) -> float:
     return _per_step(lambda: [sim.run_epoch(cfg.objects, learn=True) for _ in range(epochs)], epochs * sim.T)
 
 
+def scheme1_train_run(n_seeds: int = 16, sim_seconds: float | None = None) -> float:
+    """(c') `manip train gating-somatic` itself at its default budget (recorder, checkpoints,
+    summary, figures, all included): microseconds per seed-step, from its wall time."""
+    import tempfile
+    from pathlib import Path
+
+    from .scheme1 import EXPERIMENTS, train
+
+    cfg = dataclasses.replace(EXPERIMENTS["gating-somatic"], seeds=n_seeds)
+    if sim_seconds is not None:
+        cfg = dataclasses.replace(cfg, sim_seconds=sim_seconds, test_seconds=10.0)
+    with tempfile.TemporaryDirectory() as tmp:
+        t = time.perf_counter()
+        train(cfg, Path(tmp) / "run", quiet=True)
+        wall = time.perf_counter() - t
+    return wall / (n_seeds * (cfg.sim_seconds + cfg.test_seconds) * 500) * 1e6
+
+
 def naive_scheme1_step(steps: int = 2000) -> float:
     """(d) The same work done naively for one seed: torch modules forward, autograd of eqn 2
     and an SGD step, every sample, from a Python loop."""
@@ -137,6 +155,7 @@ def run(quick: bool = False) -> dict:
         "physics_python_us_per_step": phys["python_us"],
         "train_us_per_step": scheme1_step(1, ep) if not quick else s,
         "train_us_per_seed_step": {str(n): scheme1_step(n, max(1, ep // (1 + n // 64))) / n for n in (16, 64, 256)},
+        "train_run_us_per_seed_step": scheme1_train_run(16, 20.0 if quick else None),
         "naive_us_per_step": naive_scheme1_step(200 if quick else 2000),
         "arm_us_per_step": arm_step(1, 1 if quick else 4),
         "arm_us_per_seed_step_64": arm_step(64, 1) / 64,
@@ -147,7 +166,7 @@ def run(quick: bool = False) -> dict:
     out["ratio_train_to_physics"] = out["train_us_per_step"] / out["physics_us_per_step"]
     out["ratio_train_to_physics_python"] = out["train_us_per_step"] / out["physics_python_us_per_step"]
     out["ratio_naive_to_train"] = out["naive_us_per_step"] / out["train_us_per_step"]
-    out["ratio_train16_per_seed_to_mj_step"] = out["train_us_per_seed_step"]["16"] / out["mj_step_us"]
+    out["ratio_train_run_to_mj_step"] = out["train_run_us_per_seed_step"] / out["mj_step_us"]
     return out
 
 
@@ -159,6 +178,7 @@ def format_table(r: dict) -> str:
         ("    mj_step alone, Python loop, 1 cart", r["mj_step_us"]),
         ("(b) scheme-1 training step, 1 seed", r["train_us_per_step"]),
         *((f"(c) scheme-1 training, {n} seeds, per seed-step", v) for n, v in r["train_us_per_seed_step"].items()),
+        ("(c') manip train gating-somatic, 16 seeds, per seed-step", r["train_run_us_per_seed_step"]),
         ("(d) naive: torch autograd + SGD, 1 seed", r["naive_us_per_step"]),
         ("(e) estimation-arm training step, 1 seed", r["arm_us_per_step"]),
         ("(e) estimation-arm training, 64 seeds, per seed-step", r["arm_us_per_seed_step_64"]),

@@ -183,7 +183,7 @@ def train(kind: Kind, cfg=None, out: Path | None = None, resume: Path | None = N
                 runs.save_checkpoint(out / "checkpoint.pt", {
                     "config": json.dumps(kind.config_to_json(cfg)), "sim": sim.state_dict(),
                     "recorder": rec.state_dict(), "wall_seconds": wall})
-                rec.save(out)
+                rec.save(out, traces=last or interrupted)  # the checkpoint holds them in between
                 if interrupted and not last:
                     status = "interrupted"
                     break

@@ -254,11 +254,12 @@ class Recorder(ArrayRecorder):
             a["test_gn"][rows, obj] += 1
             a["test_n"] += 1
 
-    def save(self, out: Path) -> None:
+    def save(self, out: Path, traces: bool = True) -> None:
+        """metrics.npz, and with ``traces`` the full-rate trace files."""
         a = self.a
         runs.write_npz(out / "metrics.npz", **{k: a[k] for k in ("window_end_s", "ufb_ms", "uff_ms", "expert_weights",
                                                                  "gate_by_object")})
-        for key in ("learn", "test"):
+        for key in ("learn", "test") if traces else ():
             runs.write_npz(out / f"trace_{key}.npz", trace=a[f"{key}_trace"], desired=a[f"{key}_desired"],
                            obj=a[f"{key}_obj"], dt=np.array(self.cfg.epoch / self.T),
                            channels=np.array(["u_ff", "u_fb", "x", "x'"] + [f"g{i + 1}" for i in

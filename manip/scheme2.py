@@ -554,10 +554,13 @@ class Recorder2(ArrayRecorder):
                 span = slice(ep * T, (ep + 1) * T)
                 a["test_trace"][obj, span], a["test_desired"][obj, span] = sim.trace[0], xd[0]
 
-    def save(self, out: Path) -> None:
+    def save(self, out: Path, traces: bool = True) -> None:
+        """metrics.npz, and with ``traces`` the full-rate trace files."""
         a = self.a
         runs.write_npz(out / "metrics.npz", **{k: a[k] for k in ("window_end_s", "ufb_ms", "est_rel_err")},
                        estimate=np.array(list(self.cfg.estimate)))
+        if not traces:
+            return
         runs.write_npz(out / "trace_learn.npz", trace=a["learn_trace"], desired=a["learn_desired"],
                        true=a["learn_true"], dt=np.array(self.cfg.epoch / self.T))
         runs.write_npz(out / "trace_test.npz", trace=a["test_trace"], desired=a["test_desired"],
