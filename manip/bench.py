@@ -16,12 +16,17 @@ from .plant import Plant
 from .trajectory import OUSpec, OUTrajectory
 
 
-def _per_step(fn, steps: int) -> float:
-    """Microseconds per step of ``fn()``, which runs ``steps`` steps (after one warm-up call)."""
+def _per_step(fn, steps: int, repeats: int = 3) -> float:
+    """Microseconds per step of ``fn()``, which runs ``steps`` steps: the fastest of ``repeats``
+    timed calls after one warm-up call (as timeit does: on a shared machine the slower repeats
+    measure the neighbours, not the code)."""
     fn()
-    t = time.perf_counter()
-    fn()
-    return (time.perf_counter() - t) / steps * 1e6
+    best = float("inf")
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t)
+    return best / steps * 1e6
 
 
 @numba.njit(nogil=True, cache=True)

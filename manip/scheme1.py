@@ -58,7 +58,7 @@ class GatingConfig:
     somatic_scale: tuple[float, ...] = ()  # divisors of (x'', x', x, u) in the gate input; () = auto
     metric_every: float = 10.0          # metrics window [s]
     trace_seconds: float = 10.0         # full-rate signals kept at the start of learning and of test [s]
-    checkpoint_every: float = 500.0     # [s] of simulated time
+    checkpoint_every: float = 1000.0    # [s] of simulated time (about 8 s of wall time at 16 seeds)
     threads: int = 0                    # parallel groups of seeds; 0 = one per core (never changes results)
 
     def resolved(self) -> "GatingConfig":
@@ -337,6 +337,8 @@ def _build(cfg: GatingConfig):
 def _epoch(cfg: GatingConfig, sim: Scheme1, rec: Recorder, e: int, n_learn: int) -> str:
     obj, xd = sim.run_epoch(cfg.objects, learn=e < n_learn)
     rec.epoch(e, obj, xd, sim)
+    if e % 10:
+        return ""
     return f"{'learn' if e < n_learn else 'test'} u_fb^2 {np.nanmedian((sim.trace[:, :, 1] ** 2).mean(1)):.3g}"
 
 

@@ -69,7 +69,7 @@ class EstimationConfig:
     hold: float = 0.0                           # hold each estimate where |Psi_j| < hold * its RMS; 0 = off
     metric_every: float = 10.0                  # [s]
     trace_seconds: float = 10.0                 # full-rate signals kept at the end of learning [s]
-    checkpoint_every: float = 500.0             # [s]
+    checkpoint_every: float = 1000.0            # [s] of simulated time
     threads: int = 0                            # parallel seed groups; 0 = one per core
 
     @property
