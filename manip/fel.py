@@ -9,6 +9,7 @@ Two paths compute the same thing:
 """
 from __future__ import annotations
 
+import functools
 import math
 
 import numba
@@ -205,6 +206,7 @@ def fel_step(j, k, xd, qpos, qvel, qacc, ctrl, soma, last, retina, W1, b1, W2, b
                 be[m, e] += c
 
 
+@functools.lru_cache(maxsize=1)
 def mujoco_step_function():
     """MuJoCo's C ``mj_step(const mjModel*, mjData*)`` as a ctypes function, so compiled code can
     step the plant without returning to Python. It comes from the shared library that the

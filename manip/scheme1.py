@@ -260,10 +260,14 @@ class Recorder(ArrayRecorder):
         runs.write_npz(out / "metrics.npz", **{k: a[k] for k in ("window_end_s", "ufb_ms", "uff_ms", "expert_weights",
                                                                  "gate_by_object")})
         for key in ("learn", "test") if traces else ():
-            runs.write_npz(out / f"trace_{key}.npz", trace=a[f"{key}_trace"], desired=a[f"{key}_desired"],
-                           obj=a[f"{key}_obj"], dt=np.array(self.cfg.epoch / self.T),
-                           channels=np.array(["u_ff", "u_fb", "x", "x'"] + [f"g{i + 1}" for i in
-                                                                            range(self.cfg.n_experts)]))
+            self.save_trace(out, key)
+
+    def save_trace(self, out: Path, key: str) -> None:
+        """trace_<key>.npz: the full-rate signals kept at the start of learning or of test."""
+        a = self.a
+        runs.write_npz(out / f"trace_{key}.npz", trace=a[f"{key}_trace"], desired=a[f"{key}_desired"],
+                       obj=a[f"{key}_obj"], dt=np.array(self.cfg.epoch / self.T),
+                       channels=np.array(["u_ff", "u_fb", "x", "x'"] + [f"g{i + 1}" for i in range(self.cfg.n_experts)]))
 
 
 def assess(objects: tuple[Payload, ...], weights, gating_mean: dict, ufb_start: float, ufb_end: float,
@@ -299,9 +303,8 @@ def assess(objects: tuple[Payload, ...], weights, gating_mean: dict, ufb_start: 
             "success": not reasons, "reasons": reasons}
 
 
-def summarise(cfg: GatingConfig, sim: Scheme1, rec: Recorder, objects, wall: float, status: str,
-              sim_seconds: float) -> dict:
-    a = rec.a
+def summarise(cfg: GatingConfig, sim: Scheme1, rec: Recorder, wall: float, status: str, sim_seconds: float) -> dict:
+    a, objects = rec.a, cfg.objects
     W = sim.experts.W.detach().numpy()
     per_seed = []
     for m in range(sim.n):
@@ -348,9 +351,7 @@ def _figures(out: Path):
     return figures.scheme1_figures(out)
 
 
-KIND = Kind(config_to_json, config_from_json, _build, _epoch,
-            lambda cfg, sim, rec, wall, status, secs: summarise(cfg, sim, rec, cfg.objects, wall, status, secs),
-            _figures)
+KIND = Kind(config_to_json, config_from_json, _build, _epoch, summarise, _figures)
 
 
 def train(cfg: GatingConfig | None = None, out: Path | None = None, resume: Path | None = None,
@@ -375,9 +376,8 @@ def evaluate(run: Path, objects: tuple[Payload, ...], set_name: str, out: Path |
     ckpt = runs.load_checkpoint(run / "checkpoint.pt")
     trained = runs.read_json(run / "summary.json")
     base = config_from_json(json.loads(ckpt["config"]))
-    cfg = dataclasses.replace(base, objects=tuple(objects), test_seconds=test_seconds or base.test_seconds)
-    if cfg.gate_input != "somatic":
-        cfg = dataclasses.replace(cfg, somatic_scale=base.somatic_scale).resolved()  # cues are checked here
+    # resolved() checks the new objects (cues for a visual gate) and keeps the trained somatic scale
+    cfg = dataclasses.replace(base, objects=tuple(objects), test_seconds=test_seconds or base.test_seconds).resolved()
     out = runs.check_new_run_dir(Path(out) if out else run / f"eval-{set_name}")
     seqs = [np.random.SeedSequence(cfg.seed, spawn_key=(i, 1)) for i in range(cfg.seeds)]
     sim = Scheme1(cfg, seqs)
@@ -393,16 +393,14 @@ def evaluate(run: Path, objects: tuple[Payload, ...], set_name: str, out: Path |
             obj, xd = sim.run_epoch(cfg.objects, learn=False)
             rec.epoch(e, obj, xd, sim)
             bar.update(cfg.epoch)
-        summary = summarise(cfg, sim, rec, cfg.objects, time.perf_counter() - t0, "complete", 0.0)
+        summary = summarise(cfg, sim, rec, time.perf_counter() - t0, "complete", 0.0)
         summary.update({"evaluated_on": set_name, "trained_run": str(run), "sim_seconds": trained["sim_seconds"],
                         "success_rate": None})  # for objects not trained on, nearest_rate is the measure
         runs.write_json(tmp / "config.json", {"command": "eval", "trained_run": str(run), "set": set_name,
                                               **config_to_json(cfg), **runs.metadata()})
         runs.write_json(tmp / "seeds.json", {"root_seed": cfg.seed, "eval_spawn_keys": [list(s.spawn_key) for s in seqs]})
         runs.write_json(tmp / "summary.json", summary)
-        rec.save(tmp)
-        (tmp / "metrics.npz").unlink()  # no learning phase here
-        (tmp / "trace_learn.npz").unlink()
+        rec.save_trace(tmp, "test")  # no learning phase here: no metrics, no learning trace
         from . import figures
 
         figures.scheme1_figures(tmp)

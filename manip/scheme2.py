@@ -656,6 +656,9 @@ def _epoch(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, e: int, n_learn:
         payloads, xd = sim.draw_training_payloads(), sim.traj.sample(sim.T)
         sim.rates[:] = np.array([cfg.eta_est, cfg.eta_psi]) * cfg.eta_final ** (e / n_learn)
         sim.run_epoch(payloads, xd, learn=True)
+        rec.epoch(e, sim, payloads, xd)
+        if e % 10:
+            return ""
         err = np.nanmedian(np.abs(sim.p_hat()[:, sim.T // 2:].mean(1) - payloads[:, cfg.est_index]) /
                            payloads[:, cfg.est_index])
         msg = f"learn u_fb^2 {np.nanmedian((sim.trace[:, :, cfg.ndof:2 * cfg.ndof] ** 2).mean((1, 2))):.3g} " \
@@ -669,8 +672,8 @@ def _epoch(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, e: int, n_learn:
             xd = sim.test_traj.sample(sim.T)
         payloads = np.tile(cfg.test_objects[obj].params, (sim.n, 1))
         sim.run_epoch(payloads, xd, learn=False, use_ff=not fb_only)
+        rec.epoch(e, sim, payloads, xd)
         msg = f"test {cfg.test_objects[obj].name}{' feedback only' if fb_only else ''}"
-    rec.epoch(e, sim, payloads, xd)
     return msg
 
 
