@@ -105,18 +105,25 @@ def _cmd_train(args) -> int:
 
 
 def _cmd_eval(args) -> int:
-    from . import scheme1
+    from . import scheme1, scheme2
     from .payloads import object_set, parse_objects
 
-    if _scheme_of_run(args.run) is not scheme1:
-        raise InputError(f"{args.run}: manip eval takes a gating (scheme 1) run; an estimation run tests its "
-                         "test_objects itself (train with --set or change EstimationConfig.test_objects)")
+    scheme = _scheme_of_run(args.run)
     if args.object:
         objs, name = parse_objects(args.object), "custom"
+    elif args.objects is None and scheme is scheme2:
+        raise InputError(f"{args.run}: an estimation run needs the objects to test, --object NAME=M,B,K (repeatable)")
     else:
-        name = {"unknown": "fig12"}.get(args.objects, args.objects)
+        name = {"unknown": "fig12"}.get(args.objects or "unknown", args.objects or "unknown")
         objs = object_set(name)
         name = "unknown" if name == "fig12" else name
+    if scheme is scheme2:
+        if args.test_seconds:
+            raise InputError("--test-seconds is for gating runs; an estimation run tests test_holds holds of test_hold s")
+        out = scheme2.evaluate(args.run, objs, name, args.out, quiet=args.quiet)
+        summary = json.loads((out / "summary.json").read_text())
+        print(f"wrote {out} (test holds on {', '.join(summary['objects'])})")
+        return 0
     out = scheme1.evaluate(args.run, objs, name, args.out, args.test_seconds, quiet=args.quiet)
     summary = json.loads((out / "summary.json").read_text())
     print(f"wrote {out} (unknown objects went to the nearest expert in a fraction {summary['nearest_rate']} of seeds)")
@@ -221,11 +228,12 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--quiet", action="store_true", help="no progress bar")
     t.set_defaults(func=_cmd_train)
 
-    e = sub.add_parser("eval", help="test phase of a trained run on another object set (Section 4.4)")
+    e = sub.add_parser("eval", help="test phase of a trained run on other objects (Section 4.4; scheme 2: recognition)")
     e.add_argument("run", help="a trained run folder")
-    e.add_argument("--objects", default="unknown", help="object set: unknown (alpha' beta' gamma', Fig. 12), fig6, fig8, fig10")
+    e.add_argument("--objects", help="object set: unknown (alpha' beta' gamma', Fig. 12; the default for a gating "
+                                     "run), fig6, fig8, fig10")
     e.add_argument("--object", action="append", metavar="NAME[=M,B,K]", help="custom objects instead (repeatable)")
-    e.add_argument("--test-seconds", type=_pos_float, help="test phase length [s] (default: the run's)")
+    e.add_argument("--test-seconds", type=_pos_float, help="gating runs: test phase length [s] (default: the run's)")
     e.add_argument("--out", help="folder to create (default RUN/eval-<set>)")
     e.add_argument("--quiet", action="store_true", help="no progress bar")
     e.set_defaults(func=_cmd_eval)

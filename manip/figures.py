@@ -201,27 +201,59 @@ def scheme1_figures(run: Path) -> list[Path]:
     return written + [p]
 
 
+PARAM_UNITS = {"M": "kg", "B": "N s/m", "K": "N/m"}
+
+
+def recognition_median_curve(run: Path) -> tuple[np.ndarray, np.ndarray, str]:
+    """From a run's recognition.npz: time since the switch (G,) [s] and the median relative
+    error (G, P) over seeds, holds and the test objects inside the training ranges."""
+    with np.load(Path(run) / "recognition.npz") as z:
+        curve, obj, inside, dt = z["hold_curve"], z["hold_object"], z["in_range"], float(z["curve_dt"])
+        est = "".join(z["estimate"])
+    sel = curve[:, inside[obj]]  # (N, holds inside, G, P)
+    return np.arange(curve.shape[2]) * dt, np.nanmedian(sel.reshape(-1, *curve.shape[2:]), axis=0), est
+
+
+def recognition_curves(curves: list[tuple[str, np.ndarray, np.ndarray]], est: str, path: Path, title: str) -> None:
+    """Median relative error of each estimate against the time since a switch, one panel per
+    parameter, one line per (label, t, error (G, P)); the 10 % tolerance dotted."""
+    fig, ax = plt.subplots(1, len(est), figsize=(3.8 * len(est), 3.4), squeeze=False)
+    for p, name in enumerate(est):
+        for label, t, err in curves:
+            ax[0, p].plot(t, np.clip(err[:, p], 1e-9, None), lw=1.2, label=label)
+        ax[0, p].axhline(0.1, color="k", ls=":", lw=0.8)
+        ax[0, p].set_yscale("log")
+        ax[0, p].set_xlabel("time since the switch [s]")
+        ax[0, p].set_ylabel(f"|{name}^ - {name}| / {name} (median)")
+    ax[0, -1].legend(fontsize=7, loc="best")
+    fig.suptitle(title, fontsize=10)
+    _save(fig, path)
+
+
 def scheme2_figures(run: Path) -> list[Path]:
-    """Fig. 16 layout (estimated vs actual parameters over the test phase; desired vs actual
-    trajectory), learning curves, and estimates against the truth over all seeds."""
+    """Fig. 16 layout (estimated vs actual parameters over the test holds; desired vs actual
+    trajectory), learning curves, recognition after a switch, and estimates against the truth
+    over all seeds."""
     import json
 
     run = Path(run)
     summary = json.loads((run / "summary.json").read_text())
     est = summary["estimate"]
-    unit = {"M": "kg", "B": "N s/m", "K": "N/m"}
     written = []
     with np.load(run / "trace_test.npz") as z:
-        tr, xd, dt, true = z["trace"], z["desired"], float(z["dt"]), z["true"]
-    n_obj, T1, C = tr.shape
+        tr, xd, dt, true, hold_obj = z["trace"], z["desired"], float(z["dt"]), z["true"], z["hold_object"]
+    names = list(summary["objects"])
+    show = min(len(hold_obj), 2 * len(names) + 1)  # the warm-up hold and two rounds of holds
+    tr, xd, hold_obj = tr[:show], xd[:show], hold_obj[:show]
+    n_h, T1, C = tr.shape
     nd = xd.shape[2]
-    t = np.arange(n_obj * T1) * dt
-    fig, ax = plt.subplots(len(est) + 1, 1, figsize=(9, 2.1 * (len(est) + 1) + 0.5), sharex=True)
+    t = np.arange(n_h * T1) * dt
+    fig, ax = plt.subplots(len(est) + 1, 1, figsize=(10, 2.1 * (len(est) + 1) + 0.5), sharex=True)
     for p, name in enumerate(est):
         j = "MBK".index(name)
-        ax[p].step(t, np.repeat(true[:, j], T1), where="post", color="k", label=f"actual {name}")
+        ax[p].step(t, np.repeat(true[hold_obj, j], T1), where="post", color="k", label=f"actual {name}")
         ax[p].plot(t, tr[:, :, 3 * nd + p].ravel(), lw=0.8, label=f"estimated {name}")
-        ax[p].set_ylabel(f"({'abcd'[p]}) {name} [{unit[name]}]")
+        ax[p].set_ylabel(f"({'abcd'[p]}) {name} [{PARAM_UNITS[name]}]")
         ax[p].legend(loc="upper left", fontsize=8)
     for d in range(nd):
         sfx = f" joint {d + 1}" if nd > 1 else ""
@@ -229,44 +261,52 @@ def scheme2_figures(run: Path) -> list[Path]:
         ax[-1].plot(t, tr[:, :, 2 * nd + d].ravel(), lw=0.8, label="actual" + sfx)
     ax[-1].set_ylabel(f"({'abcd'[len(est)]}) position [{UNITS[summary['model']][1]}]")
     ax[-1].legend(loc="upper left", fontsize=8, ncol=2)
-    ax[-1].set_xlabel("test time [s] (test objects in turn, seed 0, learning frozen)")
-    for i, name in enumerate(summary["objects"]):
-        ax[0].text((i + 0.5) * T1 * dt, ax[0].get_ylim()[1], name, ha="center", va="bottom", fontsize=7)
-    fig.suptitle(f"Fig. 16 layout: {summary['experiment']}", fontsize=10)
+    ax[-1].set_xlabel(f"test time [s] (holds of {summary['test_hold']:g} s, each entered by a switch; seed 0, "
+                      "learning frozen; the first hold is the warm-up)")
+    for h, o in enumerate(hold_obj):
+        ax[0].text((h + 0.5) * T1 * dt, ax[0].get_ylim()[1], names[o], ha="center", va="bottom", fontsize=7)
+    fig.suptitle(f"Fig. 16 layout: {summary['experiment']} (estimator {summary['estimator']})", fontsize=10)
     _save(fig, run / "fig16.png")
     written.append(run / "fig16.png")
 
-    with np.load(run / "metrics.npz") as z:
-        tw, ufb, err = z["window_end_s"], z["ufb_ms"], z["est_rel_err"]
-    fig, ax = plt.subplots(1, 2, figsize=(10, 3.4))
-    ax[0].plot(tw, np.nanmedian(ufb, axis=1))
-    ax[0].set_yscale("log")
-    ax[0].set_ylabel("u_fb mean square (median over seeds)")
-    for p, name in enumerate(est):
-        ax[1].plot(tw, np.nanmedian(err[:, :, p], axis=1), label=name)
-    ax[1].set_yscale("log")
-    ax[1].set_ylabel("|p_hat - p| / p (median over seeds)")
-    ax[1].legend()
-    for a in ax:
-        a.set_xlabel("learning time [s]")
-    fig.suptitle(f"Learning: {summary['experiment']}", fontsize=10)
-    _save(fig, run / "learning.png")
-    written.append(run / "learning.png")
+    if (run / "metrics.npz").exists():
+        with np.load(run / "metrics.npz") as z:
+            tw, ufb, err = z["window_end_s"], z["ufb_ms"], z["est_rel_err"]
+        fig, ax = plt.subplots(1, 2, figsize=(10, 3.4))
+        ax[0].plot(tw, np.nanmedian(ufb, axis=1))
+        ax[0].set_yscale("log")
+        ax[0].set_ylabel(f"u_fb mean square [{UNITS[summary['model']][0]}²] (median over seeds)")
+        for p, name in enumerate(est):
+            ax[1].plot(tw, np.nanmedian(err[:, :, p], axis=1), label=name)
+        ax[1].set_yscale("log")
+        ax[1].set_ylabel("|p_hat - p| / p (median over seeds)")
+        ax[1].legend()
+        for a in ax:
+            a.set_xlabel("learning time [s]")
+        fig.suptitle(f"Learning: {summary['experiment']}", fontsize=10)
+        _save(fig, run / "learning.png")
+        written.append(run / "learning.png")
+
+    t_c, err_c, _ = recognition_median_curve(run)
+    recognition_curves([(summary["estimator"], t_c, err_c)], est, run / "recognition.png",
+                       f"Recognition after a switch: {summary['experiment']} (median over seeds, holds and "
+                       "objects inside the ranges)")
+    written.append(run / "recognition.png")
 
     rows = [r for r in summary["per_seed"] if r["status"] == "ok" and r["test"]]
     fig, ax = plt.subplots(1, len(est), figsize=(3.6 * len(est), 3.4))
     ax = np.atleast_1d(ax)
-    key = "estimated"
     for p, name in enumerate(est):
         for t_ in (rows[0]["test"] if rows else []):
             xs = [t_["true"][name]] * len(rows)
-            ys = [next(x for x in r["test"] if x["object"] == t_["object"])[key][name] for r in rows]
+            ys = [next(x for x in r["test"] if x["object"] == t_["object"])["estimated"][name] for r in rows]
             ax[p].plot(xs, ys, "o" if t_["in_range"] else "x", ms=4, color="C0" if t_["in_range"] else "C3")
         lim = ax[p].get_xlim()
         ax[p].plot(lim, lim, "k:", lw=0.8)
-        ax[p].set_xlabel(f"true {name} [{unit[name]}]")
-        ax[p].set_ylabel("estimate")
-    fig.suptitle(f"Estimates over {len(rows)} seeds (o inside the training range, x outside)", fontsize=10)
+        ax[p].set_xlabel(f"true {name} [{PARAM_UNITS[name]}]")
+        ax[p].set_ylabel(f"estimate [{PARAM_UNITS[name]}]")
+    fig.suptitle(f"Mean estimate over the second half of each hold, {len(rows)} seeds "
+                 "(o inside the training range, x outside)", fontsize=10)
     _save(fig, run / "estimates.png")
     return written + [run / "estimates.png"]
 

@@ -137,6 +137,7 @@ class Kind:
     epoch: Callable        # (cfg, sim, rec, e, n_learn) -> postfix text for the progress bar
     summarise: Callable    # (cfg, sim, rec, wall, status, sim_seconds) -> dict
     figures: Callable      # (run folder) -> list of paths
+    epoch_seconds: Callable | None = None  # (cfg, e, n_learn) -> simulated seconds of epoch e; None: cfg.epoch
 
 
 def train(kind: Kind, cfg=None, out: Path | None = None, resume: Path | None = None,
@@ -167,13 +168,14 @@ def train(kind: Kind, cfg=None, out: Path | None = None, resume: Path | None = N
         rec.load_state_dict(ckpt["recorder"])
     per_ckpt = max(1, int(round(cfg.checkpoint_every / cfg.epoch)))
     total = n_learn + n_test
+    seconds = [kind.epoch_seconds(cfg, e, n_learn) if kind.epoch_seconds else cfg.epoch for e in range(total)]
     status = "complete"
     t0 = time.perf_counter()
-    with runs.StopRequest() as stop, runs.progress(total * cfg.epoch, sim.epochs_done * cfg.epoch, cfg.experiment,
+    with runs.StopRequest() as stop, runs.progress(sum(seconds), sum(seconds[:sim.epochs_done]), cfg.experiment,
                                                     quiet) as bar:
         for e in range(sim.epochs_done, total):
             postfix = kind.epoch(cfg, sim, rec, e, n_learn)
-            bar.update(cfg.epoch)
+            bar.update(seconds[e])
             if postfix and e % 10 == 0:
                 bar.set_postfix_str(postfix, refresh=False)
             last = e + 1 == total

@@ -128,3 +128,31 @@ class PsiExperts(nn.Module):
         """Psi_hat (..., N, P, n_dof) for trajectory features f (..., N, n_features)."""
         h = torch.tanh(torch.einsum("npkf,...nf->...npk", self.A1, f) + self.a1)
         return torch.einsum("npik,...npk->...npi", self.A2, h) + self.a2
+
+
+class HistoryNetwork(nn.Module):
+    """The estimation network with memory (manip.evidence): a least-squares layer over the
+    history of per-block statistics of the measured samples, whose learned weights are a
+    memory kernel (log weight theta_b per block age), a prior precision and a prior mean."""
+
+    def __init__(self, n_seeds: int, n_blocks: int, n_params: int):
+        super().__init__()
+        self.theta = _param(n_seeds, n_blocks)
+        self.log_prec, self.prior = _param(n_seeds, n_params), _param(n_seeds, n_params)
+
+    def init_(self, log_weight: float, prior) -> "HistoryNetwork":
+        """Every block weight exp(log_weight), unit prior precision, prior mean ``prior`` (P,)
+        in units of pscale: small weights make the first estimates the prior's."""
+        with torch.no_grad():
+            self.theta.fill_(log_weight)
+            self.log_prec.zero_()
+            self.prior[:] = torch.as_tensor(prior, dtype=DTYPE)
+        return self
+
+    def forward(self, S: torch.Tensor, c: torch.Tensor) -> torch.Tensor:
+        """p~ (N, P) for block statistics S (N, B, P, P) and c (N, B, P), blocks by age."""
+        w = torch.exp(self.theta)
+        lam = torch.exp(self.log_prec)
+        A = torch.diag_embed(lam) + torch.einsum("nb,nbpq->npq", w, S)
+        r = lam * self.prior + torch.einsum("nb,nbp->np", w, c)
+        return torch.linalg.solve(A, r)

@@ -16,7 +16,7 @@ def _window(n_samples: int, dt: float, seconds: float | None) -> int:
     n = int(round(seconds / dt))
     if n > n_samples:
         raise InputError(f"--seconds {seconds:g}: the run recorded only {n_samples * dt:g} s of its test phase "
-                         f"(raise trace_seconds or test_epochs when training)")
+                         f"(raise trace_seconds, test_holds or test_hold when training)")
     return n
 
 
@@ -33,6 +33,7 @@ def run_signals(run: Path, seconds: float | None = None) -> dict:
     with z:
         tr, xd, dt = z["trace"], z["desired"], float(z["dt"])
         obj_epochs = z["obj"] if "obj" in z.files else None
+        hold_obj = z["hold_object"] if "hold_object" in z.files else None
     if "gate_input" in cfg:  # scheme 1: trace (N, T, [u_ff, u_fb, x, x', g...]), desired (N, T, 3)
         n = _window(tr.shape[1], dt, seconds)
         q, qd = tr[0, :n, 2:3], xd[0, :n, 2:3]
@@ -40,14 +41,14 @@ def run_signals(run: Path, seconds: float | None = None) -> dict:
         obj = np.repeat(obj_epochs[0], per)[:n]
         captions = ["gate " + " ".join(f"g{i + 1}={g:.2f}" for i, g in enumerate(row)) for row in tr[0, :n, 4:]]
         model = "cart"
-    else:  # scheme 2: trace (objects, T, [u_ff, u_fb, x, p_hat]), desired (objects, T, nd, 3)
+    else:  # scheme 2: trace (holds, T, [u_ff, u_fb, x, p_hat]), desired (holds, T, nd, 3)
         nd = xd.shape[2]
         est = summary["estimate"]
         T1 = tr.shape[1]
         flat, fxd = tr.reshape(-1, tr.shape[2]), xd.reshape(-1, nd, 3)
         n = _window(len(flat), dt, seconds)
         q, qd = flat[:n, 2 * nd:3 * nd], fxd[:n, :, 2]
-        obj = np.repeat(np.arange(tr.shape[0]), T1)[:n]
+        obj = np.repeat(hold_obj, T1)[:n]
         true = [summary["objects"][nm] for nm in names]
         captions = ["  ".join(f"{p}^={v:.2f} (true {true[o][p]:g})" for p, v in zip(est, row[3 * nd:]))
                     for row, o in zip(flat[:n], obj)]

@@ -19,7 +19,7 @@ def plan(quick: bool = False) -> list[tuple[str, object, object]]:
           [(k, v, scheme2) for k, v in scheme2.EXPERIMENTS.items()]
     if quick:
         small1 = dict(seeds=2, sim_seconds=4.0, test_seconds=3.0, trace_seconds=2.0)
-        small2 = dict(seeds=2, sim_seconds=4.0, test_epochs=2, trace_seconds=2.0)
+        small2 = dict(seeds=2, sim_seconds=4.0, test_holds=1, test_hold=0.6, trace_seconds=2.0)
         out = [(k, dataclasses.replace(c, **(small1 if m is scheme1 else small2)), m) for k, c, m in out]
     return out
 

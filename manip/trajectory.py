@@ -105,6 +105,11 @@ class OUTrajectory:
         out[..., POS] += center
         return out
 
+    def position_velocity(self) -> tuple[np.ndarray, np.ndarray]:
+        """Position and velocity (N, ndof) of the next sample, without drawing it."""
+        std = np.asarray(self.spec.std)
+        return self.state[..., 0] * std + np.asarray(self.spec.center), self.state[..., 1] * std
+
     def stationary_std(self) -> np.ndarray:
         """Stationary standard deviations (ndof, 3) of (x'', x', x)."""
         lam = self.spec.lam

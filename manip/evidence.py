@@ -1,0 +1,219 @@
+"""Estimators that integrate evidence from the measured payload torque, compiled.
+
+Every completed sample k gives nd equations y_k = Phi_k^T p: y_k the measured payload torque
+u - tau_known(measured q, q', q'') and Phi_k (P, nd) the analytic Psi of the estimated
+parameters at the measured state (eqns 11-17). Parameters are solved for in units of
+``pscale`` (p = pscale * p~, Phi~ = pscale * Phi), so that the statistics of a sample,
+S_k = Phi~_k Phi~_k^T (P, P) and c_k = Phi~_k y_k (P), are of one order for M, B and K.
+
+- least squares (`window_solve`): p~ = (sum S_k)^-1 sum c_k over the last R samples;
+- history (`history_forward`): an estimation network with memory. Its input is the history of
+  statistics summed over blocks of ``tap`` samples (block 0 the one being filled, 1 the newest
+  complete one, ..., B the oldest), and its layer is a regularised, weighted least-squares solve
+
+      p~ = (Lambda + sum_b w_b S_b)^-1 (Lambda p~0 + sum_b w_b c_b),   w_b = exp(theta_b),
+
+  whose learned weights are the memory kernel theta (how much each age of evidence counts), the
+  prior precision Lambda = diag(exp(log_prec)) and the prior mean p~0 (what the estimate is when
+  the evidence is weak). With w = 1 for all b and Lambda = 0 it would be least squares over the
+  window; it starts far from that (tiny w: the estimate is the prior) and learns by gradient
+  ascent on feedback-error-learning plus the newest sample's prediction error (`history_learn`).
+"""
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numba
+import numpy as np
+
+PIVOT_TOL = 1e-10  # a Jacobi-scaled pivot below this: the equations are not of full rank
+
+
+class Evidence(NamedTuple):
+    """The history network's learned weights, per seed (manip.networks.HistoryNetwork)."""
+
+    theta: np.ndarray     # (N, B + 1) log weight of each block age
+    log_prec: np.ndarray  # (N, P) log prior precision, in units of pscale
+    prior: np.ndarray     # (N, P) prior mean, in units of pscale
+
+
+class Solve(NamedTuple):
+    """Scratch of one solve, kept for the gradient."""
+
+    A: np.ndarray    # (P, P) the normal matrix
+    r: np.ndarray    # (P,) right-hand side
+    L: np.ndarray    # (P, P) Cholesky factor of D A D, D = diag(A)^-1/2
+    dsc: np.ndarray  # (P,) D
+    pt: np.ndarray   # (P,) the solution p~ (before clipping)
+    w: np.ndarray    # (B + 1,) block weights exp(theta)
+
+
+@numba.njit(cache=True)
+def sample_stats(phi, y, pscale, out):
+    """out = (S, c) of one sample, S row-major: S_pq = sum_d Phi~_pd Phi~_qd, c_p = sum_d Phi~_pd y_d."""
+    P, nd = phi.shape
+    for p in range(P):
+        for q in range(P):
+            a = 0.0
+            for d in range(nd):
+                a += phi[p, d] * phi[q, d]
+            out[p * P + q] = a * pscale[p] * pscale[q]
+        a = 0.0
+        for d in range(nd):
+            a += phi[p, d] * y[d]
+        out[P * P + p] = a * pscale[p]
+
+
+@numba.njit(cache=True)
+def window_push(window, total, s, stats):
+    """Sample s into the sliding window (R, Q) ring and its running sum total (Q), summed
+    afresh once per turn of the ring so that rounding in the running sum cannot build up."""
+    R, Q = window.shape
+    slot = s % R
+    for i in range(Q):
+        if s >= R:
+            total[i] -= window[slot, i]
+        window[slot, i] = stats[i]
+        total[i] += stats[i]
+    if slot == R - 1:
+        for i in range(Q):
+            a = 0.0
+            for r in range(R):
+                a += window[r, i]
+            total[i] = a
+
+
+@numba.njit(cache=True)
+def block_push(blocks, s, tap, stats):
+    """Sample s into its block: blocks of ``tap`` samples in a ring of B + 1 slots."""
+    n, Q = blocks.shape
+    slot = (s // tap) % n
+    for i in range(Q):
+        if s % tap == 0:  # a new block starts: its slot held the oldest block
+            blocks[slot, i] = 0.0
+        blocks[slot, i] += stats[i]
+
+
+@numba.njit(cache=True)
+def cholesky(sol) -> bool:
+    """Factor D A D = L L^T with D = diag(A)^-1/2; False if A is not of full rank."""
+    P = sol.A.shape[0]
+    for i in range(P):
+        if not sol.A[i, i] > 0.0:
+            return False
+        sol.dsc[i] = 1.0 / math.sqrt(sol.A[i, i])
+    for i in range(P):
+        for jj in range(i + 1):
+            a = sol.A[i, jj] * sol.dsc[i] * sol.dsc[jj]
+            for kk in range(jj):
+                a -= sol.L[i, kk] * sol.L[jj, kk]
+            if i == jj:
+                if not a > PIVOT_TOL:
+                    return False
+                sol.L[i, i] = math.sqrt(a)
+            else:
+                sol.L[i, jj] = a / sol.L[jj, jj]
+    return True
+
+
+@numba.njit(cache=True)
+def cho_solve(sol, b, x):
+    """x = A^-1 b with the factor of `cholesky`."""
+    P = b.shape[0]
+    for i in range(P):  # L z = D b
+        a = b[i] * sol.dsc[i]
+        for kk in range(i):
+            a -= sol.L[i, kk] * x[kk]
+        x[i] = a / sol.L[i, i]
+    for i in range(P - 1, -1, -1):  # L^T (D^-1 x) = z
+        a = x[i]
+        for kk in range(i + 1, P):
+            a -= sol.L[kk, i] * x[kk]
+        x[i] = a / sol.L[i, i]
+    for i in range(P):
+        x[i] *= sol.dsc[i]
+
+
+@numba.njit(cache=True)
+def _clip_to_estimate(sol, c, est):
+    for p in range(est.shape[0]):
+        est[p] = min(max(c.pscale[p] * sol.pt[p], 0.0), c.top[p])
+
+
+@numba.njit(cache=True)
+def window_solve(total, c, sol, est) -> bool:
+    """Least squares over the window: est = pscale (sum S)^-1 sum c, clipped to [0, top];
+    False (est untouched) while the window's equations are not of full rank."""
+    P = est.shape[0]
+    for p in range(P):
+        for q in range(P):
+            sol.A[p, q] = total[p * P + q]
+        sol.r[p] = total[P * P + p]
+    if not cholesky(sol):
+        return False
+    cho_solve(sol, sol.r, sol.pt)
+    _clip_to_estimate(sol, c, est)
+    return True
+
+
+@numba.njit(cache=True)
+def _slot(count, tap, n, age):
+    """Ring slot of the block of ``age`` (0 = being filled) after ``count`` samples; slots of
+    blocks that do not exist yet hold zeros."""
+    cur = (count - 1) // tap if count > 0 else -1
+    return ((cur - age) % n + n) % n
+
+
+@numba.njit(cache=True)
+def history_forward(blocks, theta, log_prec, prior, count, c, sol, est):
+    """The history network's estimate after ``count`` samples since the last reset (module doc)."""
+    n, Q = blocks.shape
+    P = est.shape[0]
+    for p in range(P):
+        lp = math.exp(log_prec[p])
+        for q in range(P):
+            sol.A[p, q] = lp if p == q else 0.0
+        sol.r[p] = lp * prior[p]
+    for b in range(n):
+        w = math.exp(theta[b])
+        sol.w[b] = w
+        sl = _slot(count, c.tap, n, b)
+        for p in range(P):
+            for q in range(P):
+                sol.A[p, q] += w * blocks[sl, p * P + q]
+            sol.r[p] += w * blocks[sl, P * P + p]
+    cholesky(sol)  # positive definite: the prior precision is > 0
+    cho_solve(sol, sol.r, sol.pt)
+    _clip_to_estimate(sol, c, est)
+
+
+@numba.njit(cache=True)
+def history_learn(blocks, theta, log_prec, prior, count, c, sol, g, rate):
+    """Gradient ascent on the history network's weights, given g (P), the ascent direction on
+    the estimate (FEL's u_fb . Psi minus the prediction error's gradient), through the solve of
+    the latest `history_forward` (``sol``): with v = A^-1 (pscale g) (zero where the estimate is
+    clipped), d p~ / d theta_b = w_b A^-1 (c_b - S_b p~), d p~ / d log_prec_p = Lambda_p A^-1 e_p
+    (p~0_p - p~_p), d p~ / d p~0_p = Lambda_p A^-1 e_p."""
+    n, Q = blocks.shape
+    P = g.shape[0]
+    gt = np.empty(P)
+    v = np.empty(P)
+    for p in range(P):
+        raw = c.pscale[p] * sol.pt[p]
+        gt[p] = c.pscale[p] * g[p] if 0.0 < raw < c.top[p] else 0.0
+    cho_solve(sol, gt, v)
+    for b in range(n):
+        sl = _slot(count, c.tap, n, b)
+        a = 0.0
+        for p in range(P):
+            res = blocks[sl, P * P + p]
+            for q in range(P):
+                res -= blocks[sl, p * P + q] * sol.pt[q]
+            a += v[p] * res
+        theta[b] += rate * sol.w[b] * a
+    for p in range(P):
+        lp = math.exp(log_prec[p])
+        d_log_prec = lp * v[p] * (prior[p] - sol.pt[p])
+        prior[p] += rate * lp * v[p]
+        log_prec[p] += rate * d_log_prec
