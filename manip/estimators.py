@@ -96,7 +96,9 @@ class Consts(NamedTuple):
     body: Body
     dt: float             # [s]
     top: np.ndarray       # (P,) upper bound of each estimate (0, top)
-    pscale: np.ndarray    # (P,) parameter scale: estimates are solved for in units of it (least squares, history)
+    pscale: np.ndarray    # (P,) parameter scale of the supervised loss: the top of each training range
+    unit: np.ndarray      # (P,) 1 / RMS(Psi_j): the evidence estimators solve for p / unit (manip.evidence)
+    prior: np.ndarray     # (P,) the history network's prior mean, the middle of each range, in units
     hold2: np.ndarray     # (P,) squared hold threshold of the network's estimate; 0 = off
     gamma: np.ndarray     # (P,) adaptation gain per unit of K_d Y^T s [1/s per (N m)(Psi units)]
     est_idx: np.ndarray   # (P,) int: which of M, B, K each estimate is
@@ -110,6 +112,7 @@ class Consts(NamedTuple):
     center: np.ndarray    # (nd,) mean desired position
     stride: int           # steps between the network's four somatic samples
     tap: int              # samples per history block
+    horizon: int          # history: blocks over which the prediction error is measured
     rates: np.ndarray     # [eta_est, eta_psi, eta_hist]
     flags: np.ndarray     # [learn, use u_ff, learned Psi, normalise each somatic sample]
 
@@ -144,10 +147,10 @@ def store_sample(m, s, io, mem, c, meas, psi_all, tau0, stats):
         for p in range(P):
             mem.phi[m, p, d] = psi_all[c.est_idx[p], d]
     if c.estimator == LEAST_SQUARES:
-        evidence.sample_stats(mem.phi[m], mem.y[m], c.pscale, stats)
+        evidence.sample_stats(mem.phi[m], mem.y[m], c.unit, stats)
         evidence.window_push(mem.window[m], mem.total[m], s, stats)
     elif c.estimator == HISTORY:
-        evidence.sample_stats(mem.phi[m], mem.y[m], c.pscale, stats)
+        evidence.sample_stats(mem.phi[m], mem.y[m], c.unit, stats)
         evidence.block_push(mem.blocks[m], s, c.tap, stats)
 
 
@@ -368,8 +371,7 @@ def est_step(j, k, k_reset, ep, io, mem, net, xp, ev, c, status, trace):
             if not evidence.window_solve(mem.total[m], c, sol, est):
                 est[:] = mem.est[m]  # not yet full rank: keep the previous estimate
         elif est_kind == HISTORY:
-            evidence.history_forward(mem.blocks[m], ev.theta[m], ev.log_prec[m], ev.prior[m], k - k_reset, c, sol,
-                                     est)
+            evidence.history_forward(mem.blocks[m], ev.theta[m], ev.log_prec[m], k - k_reset, c, sol, est)
         else:  # adaptive, composite
             est[:] = mem.est[m]
         # the command
@@ -418,15 +420,17 @@ def est_step(j, k, k_reset, ep, io, mem, net, xp, ev, c, status, trace):
             for p in range(P):
                 gs[p] = -(o[p] - ep.true[m, p]) / c.pscale[p] ** 2 * o[p] * (1.0 - o[p] / c.top[p])
             network_backprop(m, net, x, h, gs, c.rates[0])
-        elif est_kind == HISTORY:  # FEL plus the newest sample's payload-torque prediction error
-            prediction_error(m, mem, est, e)
+        elif est_kind == HISTORY:  # FEL, and once per block the payload-torque prediction error
             for p in range(P):
                 gp = 0.0
                 for d in range(nd):
-                    gp += u_fb[d] * ps[p, d] - c.composite * mem.phi[m, p, d] * e[d]
+                    gp += u_fb[d] * ps[p, d]
                 g[p] = gp
-            evidence.history_learn(mem.blocks[m], ev.theta[m], ev.log_prec[m], ev.prior[m], k - k_reset, c, sol,
-                                   g, c.rates[2])
+            count = k - k_reset
+            evidence.history_learn_fel(mem.blocks[m], ev.theta[m], ev.log_prec[m], count, c, sol, g, c.rates[2])
+            if count > 0 and count % c.tap == 0:
+                evidence.history_learn_prediction(mem.blocks[m], ev.theta[m], ev.log_prec[m], count, c, sol,
+                                                  c.rates[2] * c.tap * c.composite)
         if learned:
             experts_learn(m, xp, ep.feat[m, j], hh, est, u_fb, c.rates[1])
 

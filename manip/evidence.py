@@ -3,21 +3,25 @@
 Every completed sample k gives nd equations y_k = Phi_k^T p: y_k the measured payload torque
 u - tau_known(measured q, q', q'') and Phi_k (P, nd) the analytic Psi of the estimated
 parameters at the measured state (eqns 11-17). Parameters are solved for in units of
-``pscale`` (p = pscale * p~, Phi~ = pscale * Phi), so that the statistics of a sample,
-S_k = Phi~_k Phi~_k^T (P, P) and c_k = Phi~_k y_k (P), are of one order for M, B and K.
+``unit`` = 1 / RMS(Psi_j) (p = unit * p~, Phi~ = unit * Phi; p~ is a torque [N or N m]), so
+that the statistics of a sample, S_k = Phi~_k Phi~_k^T (P, P) and c_k = Phi~_k y_k (P), weigh
+the evidence on M, B and K alike: S_k has diagonal 1 on average.
 
 - least squares (`window_solve`): p~ = (sum S_k)^-1 sum c_k over the last R samples;
 - history (`history_forward`): an estimation network with memory. Its input is the history of
-  statistics summed over blocks of ``tap`` samples (block 0 the one being filled, 1 the newest
-  complete one, ..., B the oldest), and its layer is a regularised, weighted least-squares solve
+  statistics summed over blocks of ``tap`` samples (b = 1 the newest complete block, ..., B the
+  oldest; the block being filled is not used), and its layer is a regularised, weighted
+  least-squares solve
 
       p~ = (Lambda + sum_b w_b S_b)^-1 (Lambda p~0 + sum_b w_b c_b),   w_b = exp(theta_b),
 
-  whose learned weights are the memory kernel theta (how much each age of evidence counts), the
-  prior precision Lambda = diag(exp(log_prec)) and the prior mean p~0 (what the estimate is when
-  the evidence is weak). With w = 1 for all b and Lambda = 0 it would be least squares over the
-  window; it starts far from that (tiny w: the estimate is the prior) and learns by gradient
-  ascent on feedback-error-learning plus the newest sample's prediction error (`history_learn`).
+  whose learned weights are the memory kernel theta (how much each age of evidence counts) and
+  the prior precision Lambda = diag(exp(log_prec)) (how much evidence it takes to move the
+  estimate from the prior mean p~0, the middle of the training range). With w = 1 for all b
+  and Lambda = 0 it would be least squares over the window; it starts far from that (w = 1e-3:
+  the prior outweighs 2 s of evidence) and learns by gradient ascent on feedback-error-learning
+  (`history_learn_fel`) plus the payload-torque prediction error over the history it sees
+  (`history_learn_prediction`: the estimate of G blocks ago judged on the G blocks since).
 """
 from __future__ import annotations
 
@@ -33,9 +37,8 @@ PIVOT_TOL = 1e-10  # a Jacobi-scaled pivot below this: the equations are not of 
 class Evidence(NamedTuple):
     """The history network's learned weights, per seed (manip.networks.HistoryNetwork)."""
 
-    theta: np.ndarray     # (N, B + 1) log weight of each block age
-    log_prec: np.ndarray  # (N, P) log prior precision, in units of pscale
-    prior: np.ndarray     # (N, P) prior mean, in units of pscale
+    theta: np.ndarray     # (N, B) log weight of each complete block, newest first
+    log_prec: np.ndarray  # (N, P) log prior precision, per unit^2
 
 
 class Solve(NamedTuple):
@@ -46,11 +49,11 @@ class Solve(NamedTuple):
     L: np.ndarray    # (P, P) Cholesky factor of D A D, D = diag(A)^-1/2
     dsc: np.ndarray  # (P,) D
     pt: np.ndarray   # (P,) the solution p~ (before clipping)
-    w: np.ndarray    # (B + 1,) block weights exp(theta)
+    w: np.ndarray    # (B,) block weights exp(theta)
 
 
 @numba.njit(cache=True)
-def sample_stats(phi, y, pscale, out):
+def sample_stats(phi, y, unit, out):
     """out = (S, c) of one sample, S row-major: S_pq = sum_d Phi~_pd Phi~_qd, c_p = sum_d Phi~_pd y_d."""
     P, nd = phi.shape
     for p in range(P):
@@ -58,11 +61,11 @@ def sample_stats(phi, y, pscale, out):
             a = 0.0
             for d in range(nd):
                 a += phi[p, d] * phi[q, d]
-            out[p * P + q] = a * pscale[p] * pscale[q]
+            out[p * P + q] = a * unit[p] * unit[q]
         a = 0.0
         for d in range(nd):
             a += phi[p, d] * y[d]
-        out[P * P + p] = a * pscale[p]
+        out[P * P + p] = a * unit[p]
 
 
 @numba.njit(cache=True)
@@ -138,12 +141,12 @@ def cho_solve(sol, b, x):
 @numba.njit(cache=True)
 def _clip_to_estimate(sol, c, est):
     for p in range(est.shape[0]):
-        est[p] = min(max(c.pscale[p] * sol.pt[p], 0.0), c.top[p])
+        est[p] = min(max(c.unit[p] * sol.pt[p], 0.0), c.top[p])
 
 
 @numba.njit(cache=True)
 def window_solve(total, c, sol, est) -> bool:
-    """Least squares over the window: est = pscale (sum S)^-1 sum c, clipped to [0, top];
+    """Least squares over the window: est = unit (sum S)^-1 sum c, clipped to [0, top];
     False (est untouched) while the window's equations are not of full rank."""
     P = est.shape[0]
     for p in range(P):
@@ -159,52 +162,56 @@ def window_solve(total, c, sol, est) -> bool:
 
 @numba.njit(cache=True)
 def _slot(count, tap, n, age):
-    """Ring slot of the block of ``age`` (0 = being filled) after ``count`` samples; slots of
-    blocks that do not exist yet hold zeros."""
-    cur = (count - 1) // tap if count > 0 else -1
-    return ((cur - age) % n + n) % n
+    """Ring slot of the block of ``age`` after ``count`` samples: age 0 is the block the next
+    sample goes to, age 1 the newest complete one. Slots of blocks that do not exist yet hold
+    zeros."""
+    return ((count // tap - age) % n + n) % n
 
 
 @numba.njit(cache=True)
-def history_forward(blocks, theta, log_prec, prior, count, c, sol, est):
-    """The history network's estimate after ``count`` samples since the last reset (module doc)."""
-    n, Q = blocks.shape
-    P = est.shape[0]
+def history_solve(blocks, theta, log_prec, count, shift, c, sol):
+    """sol.pt = the history network's p~ from the B blocks of ages shift + 1 ... shift + B:
+    with ``shift`` = 0 the estimate now, with ``shift`` = G the estimate it made G blocks ago."""
+    n = blocks.shape[0]
+    B, P = theta.shape[0], log_prec.shape[0]
     for p in range(P):
         lp = math.exp(log_prec[p])
         for q in range(P):
             sol.A[p, q] = lp if p == q else 0.0
-        sol.r[p] = lp * prior[p]
-    for b in range(n):
+        sol.r[p] = lp * c.prior[p]
+    for b in range(B):
         w = math.exp(theta[b])
         sol.w[b] = w
-        sl = _slot(count, c.tap, n, b)
+        sl = _slot(count, c.tap, n, shift + b + 1)
         for p in range(P):
             for q in range(P):
                 sol.A[p, q] += w * blocks[sl, p * P + q]
             sol.r[p] += w * blocks[sl, P * P + p]
     cholesky(sol)  # positive definite: the prior precision is > 0
     cho_solve(sol, sol.r, sol.pt)
+
+
+@numba.njit(cache=True)
+def history_forward(blocks, theta, log_prec, count, c, sol, est):
+    """The history network's estimate after ``count`` samples since the last reset (module doc)."""
+    history_solve(blocks, theta, log_prec, count, 0, c, sol)
     _clip_to_estimate(sol, c, est)
 
 
 @numba.njit(cache=True)
-def history_learn(blocks, theta, log_prec, prior, count, c, sol, g, rate):
-    """Gradient ascent on the history network's weights, given g (P), the ascent direction on
-    the estimate (FEL's u_fb . Psi minus the prediction error's gradient), through the solve of
-    the latest `history_forward` (``sol``): with v = A^-1 (pscale g) (zero where the estimate is
-    clipped), d p~ / d theta_b = w_b A^-1 (c_b - S_b p~), d p~ / d log_prec_p = Lambda_p A^-1 e_p
-    (p~0_p - p~_p), d p~ / d p~0_p = Lambda_p A^-1 e_p."""
-    n, Q = blocks.shape
-    P = g.shape[0]
-    gt = np.empty(P)
+def history_ascend(blocks, theta, log_prec, count, shift, c, sol, gt, rate):
+    """One gradient step on the weights given gt (P), the ascent direction on p~ of the solve
+    in ``sol`` (made with ``shift``), zero where the estimate is clipped. With v = A^-1 gt:
+    d p~ / d theta_b = w_b A^-1 (c_b - S_b p~) and d p~ / d log_prec_p = Lambda_p A^-1 e_p (p~0_p - p~_p)."""
+    n = blocks.shape[0]
+    B, P = theta.shape[0], log_prec.shape[0]
     v = np.empty(P)
     for p in range(P):
-        raw = c.pscale[p] * sol.pt[p]
-        gt[p] = c.pscale[p] * g[p] if 0.0 < raw < c.top[p] else 0.0
+        if not 0.0 < c.unit[p] * sol.pt[p] < c.top[p]:
+            gt[p] = 0.0
     cho_solve(sol, gt, v)
-    for b in range(n):
-        sl = _slot(count, c.tap, n, b)
+    for b in range(B):
+        sl = _slot(count, c.tap, n, shift + b + 1)
         a = 0.0
         for p in range(P):
             res = blocks[sl, P * P + p]
@@ -213,7 +220,37 @@ def history_learn(blocks, theta, log_prec, prior, count, c, sol, g, rate):
             a += v[p] * res
         theta[b] += rate * sol.w[b] * a
     for p in range(P):
-        lp = math.exp(log_prec[p])
-        d_log_prec = lp * v[p] * (prior[p] - sol.pt[p])
-        prior[p] += rate * lp * v[p]
-        log_prec[p] += rate * d_log_prec
+        log_prec[p] += rate * math.exp(log_prec[p]) * v[p] * (c.prior[p] - sol.pt[p])
+
+
+@numba.njit(cache=True)
+def history_learn_fel(blocks, theta, log_prec, count, c, sol, g, rate):
+    """Feedback-error-learning through the latest `history_forward`: g (P) = u_fb . Psi_j(desired),
+    the ascent direction on the estimate (eqn 11's d u_ff / d p_hat_j times the error u_fb)."""
+    P = g.shape[0]
+    gt = np.empty(P)
+    for p in range(P):
+        gt[p] = c.unit[p] * g[p]
+    history_ascend(blocks, theta, log_prec, count, 0, c, sol, gt, rate)
+
+
+@numba.njit(cache=True)
+def history_learn_prediction(blocks, theta, log_prec, count, c, sol, rate):
+    """The payload-torque prediction error over the history the network sees, once per complete
+    block: the estimate the network made G = c.horizon blocks ago (from the blocks then in its
+    memory) predicts the torque of the G blocks since, mean square error
+    L = sum_{b <= G} (p~^T S_b p~ - 2 c_b^T p~) / (2 n) over their n samples; descent on L.
+    It rewards estimates that stay right when the trajectory excites other directions
+    (identification) and forgetting an object that is gone."""
+    n = blocks.shape[0]
+    P = c.prior.shape[0]
+    history_solve(blocks, theta, log_prec, count, c.horizon, c, sol)
+    gt = np.zeros(P)
+    for b in range(c.horizon):
+        sl = _slot(count, c.tap, n, b + 1)
+        for p in range(P):
+            a = blocks[sl, P * P + p]
+            for q in range(P):
+                a -= blocks[sl, p * P + q] * sol.pt[q]
+            gt[p] += a / (c.horizon * c.tap)
+    history_ascend(blocks, theta, log_prec, count, c.horizon, c, sol, gt, rate)

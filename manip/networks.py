@@ -133,24 +133,24 @@ class PsiExperts(nn.Module):
 class HistoryNetwork(nn.Module):
     """The estimation network with memory (manip.evidence): a least-squares layer over the
     history of per-block statistics of the measured samples, whose learned weights are a
-    memory kernel (log weight theta_b per block age), a prior precision and a prior mean."""
+    memory kernel (log weight theta_b per block age) and a prior precision (log_prec_p); the
+    prior mean is fixed (the middle of the training range)."""
 
-    def __init__(self, n_seeds: int, n_blocks: int, n_params: int):
+    def __init__(self, n_seeds: int, n_blocks: int, n_params: int, prior):
         super().__init__()
         self.theta = _param(n_seeds, n_blocks)
-        self.log_prec, self.prior = _param(n_seeds, n_params), _param(n_seeds, n_params)
+        self.log_prec = _param(n_seeds, n_params)
+        self.register_buffer("prior", torch.as_tensor(prior, dtype=DTYPE))
 
-    def init_(self, log_weight: float, prior) -> "HistoryNetwork":
-        """Every block weight exp(log_weight), unit prior precision, prior mean ``prior`` (P,)
-        in units of pscale: small weights make the first estimates the prior's."""
+    def init_(self, log_weight: float) -> "HistoryNetwork":
+        """Every block weight exp(log_weight), unit prior precision."""
         with torch.no_grad():
             self.theta.fill_(log_weight)
             self.log_prec.zero_()
-            self.prior[:] = torch.as_tensor(prior, dtype=DTYPE)
         return self
 
     def forward(self, S: torch.Tensor, c: torch.Tensor) -> torch.Tensor:
-        """p~ (N, P) for block statistics S (N, B, P, P) and c (N, B, P), blocks by age."""
+        """p~ (N, P) for block statistics S (N, B, P, P) and c (N, B, P), blocks newest first."""
         w = torch.exp(self.theta)
         lam = torch.exp(self.log_prec)
         A = torch.diag_embed(lam) + torch.einsum("nb,nbpq->npq", w, S)

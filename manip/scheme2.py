@@ -18,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import json
+import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,7 +40,7 @@ from .payloads import Payload
 from .trajectory import DEFAULT_SPECS, POS, VEL, OUSpec, OUTrajectory
 
 PARAMS = ("M", "B", "K")
-HISTORY_INIT_LOG_WEIGHT = -11.5  # initial log block weight of the history network: the prior rules at first
+HISTORY_INIT_LOG_WEIGHT = math.log(1e-3)  # initial block weight of the history network: the prior rules at first
 
 
 @dataclass(frozen=True)
@@ -65,8 +66,9 @@ class EstimationConfig:
     window: float = 0.0                         # least-squares window [s]; 0 = 3 somatic_stride dt, the span of the network's four samples
     adapt_rate: float = 10.0                    # adaptive, composite: gamma [1/s]; Gamma_j = gamma K_d / E|Psi_j|^2
     composite_weight: float = 1.0               # weight of the payload-torque prediction error beside the feedback error (composite, history)
-    history_blocks: int = 16                    # history network: blocks of past samples it sees
-    history_tap: float = 0.024                  # history network: block length [s]
+    history_blocks: int = 24                    # history network: complete blocks of past samples it sees
+    history_tap: float = 0.016                  # history network: block length [s]
+    history_horizon: int = 8                    # history network: blocks over which its prediction error is measured
     sensor_noise: str = "off"                   # off | realistic | "sq,sv,sa": std of white noise on measured q, q', q'' (manip.sensors)
     seeds: int = 8
     seed: int = 0
@@ -157,9 +159,9 @@ class EstimationConfig:
         if not self.test_hold > max(recognition.PROBES):
             raise InputError(f"test_hold={self.test_hold!r}: expected > {max(recognition.PROBES)} s, the last probe")
         if min(self.hidden, self.psi_hidden, self.seeds, self.somatic_stride, self.test_holds,
-               self.history_blocks) < 1 or self.seed < 0:
-            raise InputError("hidden, psi_hidden, seeds, somatic_stride, test_holds, history_blocks must be >= 1, "
-                             "seed >= 0")
+               self.history_blocks, self.history_horizon) < 1 or self.seed < 0:
+            raise InputError("hidden, psi_hidden, seeds, somatic_stride, test_holds, history_blocks, history_horizon "
+                             "must be >= 1, seed >= 0")
         sensors.noise_std(self.sensor_noise, self.model)  # validates
         scale = self.somatic_scale or auto_somatic_scale(self)
         if len(scale) != 4 * nd or min(scale) <= 0:
@@ -280,26 +282,27 @@ class Scheme2(BatchedPlants):
         self.est = EstimationNetwork(n, 16 * nd, cfg.hidden, (2 * pscale).tolist()).init_(init, start=self.start.tolist())
         F = 3 * nd
         self.experts = PsiExperts(n, P, F, cfg.psi_hidden if cfg.psi == "learned" else 1, nd).init_(init)
-        B = cfg.history_blocks if cfg.estimator == "history" else 0
-        self.history = HistoryNetwork(n, B + 1, P).init_(HISTORY_INIT_LOG_WEIGHT, self.start / pscale)
         self.arm = twolink.arm_params(self.plants[0].model) if cfg.model == "arm" else None
         rms = psi_rms(cfg, self.spec, self.known, self.arm)
+        B = cfg.history_blocks if cfg.estimator == "history" else 0
+        self.history = HistoryNetwork(n, B, P, self.start * rms).init_(HISTORY_INIT_LOG_WEIGHT)
         kp, kd = np.array(cfg.kp, float), np.array(cfg.kd, float)
         Q = P * P + P
         self.mem = Memory(
             soma=np.zeros((n, (N_SOMATIC - 1) * cfg.somatic_stride + 1, nd, 4)), last=np.zeros((n, nd, 4)),
             est=np.tile(self.start, (n, 1)), phi=np.zeros((n, P, nd)), y=np.zeros((n, nd)),
             window=np.zeros((n, cfg.window_samples(self.dt) if cfg.estimator == "least-squares" else 1, Q)),
-            total=np.zeros((n, Q)), blocks=np.zeros((n, B + 1, Q)))
+            total=np.zeros((n, Q)), blocks=np.zeros((n, B + cfg.history_horizon + 1 if B else 1, Q)))
         known = self.known.copy()
         known[est] = 0.0
         self.consts = Consts(
             estimator=ESTIMATORS[cfg.estimator], body=body_of(cfg.model, self.arm), dt=self.dt,
-            top=self.est.top.numpy(), pscale=pscale, hold2=(cfg.hold * rms) ** 2,
+            top=self.est.top.numpy(), pscale=pscale, unit=1.0 / rms, prior=self.history.prior.numpy(),
+            hold2=(cfg.hold * rms) ** 2,
             gamma=cfg.adapt_rate / rms**2, est_idx=np.array(est, dtype=np.int64), known=known, kp=kp, kd=kd,
             lam=kp / kd, kd_mean=float(kd.mean()), composite=cfg.composite_weight,
             scale=np.array(cfg.somatic_scale, dtype=float).reshape(nd, 4), center=np.array(cfg.traj_center, float),
-            stride=cfg.somatic_stride, tap=max(1, int(round(cfg.history_tap / self.dt))),
+            stride=cfg.somatic_stride, tap=max(1, int(round(cfg.history_tap / self.dt))), horizon=cfg.history_horizon,
             rates=np.array([cfg.eta_est, cfg.eta_psi, cfg.eta_hist]),
             flags=np.array([1, 1, int(cfg.psi == "learned"), int(cfg.normalize_samples)], dtype=np.int64))
         self.trace = np.zeros((n, self.T, 3 * nd + P))
@@ -309,8 +312,7 @@ class Scheme2(BatchedPlants):
         self.net = Net(*(p.detach().numpy() for p in (self.est.V1, self.est.c1, self.est.V2, self.est.c2)))
         self.xp = Experts(*(p.detach().numpy() for p in (self.experts.A1, self.experts.a1, self.experts.A2,
                                                           self.experts.a2)))
-        self.ev = Evidence(*(p.detach().numpy() for p in (self.history.theta, self.history.log_prec,
-                                                           self.history.prior)))
+        self.ev = Evidence(self.history.theta.detach().numpy(), self.history.log_prec.detach().numpy())
 
     def draw_training_payloads(self) -> np.ndarray:
         """(N, 3): one of cfg.objects per seed, or M, B, K uniform in their ranges."""
