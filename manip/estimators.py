@@ -323,7 +323,7 @@ def est_step(j, k, k_reset, ep, io, mem, net, xp, ev, c, status, trace):
     ps, hh = np.empty((P, nd)), np.empty((P, xp.A1.shape[2]))
     q, v, u_ff, u_fb = np.empty(nd), np.empty(nd), np.empty(nd), np.empty(nd)
     Y, tau0, vr, ar, s, e = np.empty((3, nd)), np.empty(nd), np.empty(nd), np.empty(nd), np.empty(nd), np.empty(nd)
-    stats, meas = np.empty(P * P + P), np.empty((3, nd))
+    stats, meas = np.empty(P * P + P + 1), np.empty((3, nd))
     sol = evidence.Solve(np.empty((P, P)), np.empty(P), np.empty((P, P)), np.empty(P), np.empty(P),
                          np.empty(ev.theta.shape[1]))
     for m in range(n_seeds):
@@ -427,10 +427,11 @@ def est_step(j, k, k_reset, ep, io, mem, net, xp, ev, c, status, trace):
                     gp += u_fb[d] * ps[p, d]
                 g[p] = gp
             count = k - k_reset
-            evidence.history_learn_fel(mem.blocks[m], ev.theta[m], ev.log_prec[m], count, c, sol, g, c.rates[2])
+            evidence.history_learn_fel(mem.blocks[m], ev.theta[m], ev.log_prec[m], count, c, sol, g, ev.grad[m])
             if count > 0 and count % c.tap == 0:
                 evidence.history_learn_prediction(mem.blocks[m], ev.theta[m], ev.log_prec[m], count, c, sol,
-                                                  c.rates[2] * c.tap * c.composite)
+                                                  c.composite, ev.grad[m])
+                evidence.history_step(ev.theta[m], ev.log_prec[m], ev.grad[m], ev.msq[m], c.rates[2])
         if learned:
             experts_learn(m, xp, ep.feat[m, j], hh, est, u_fb, c.rates[1])
 

@@ -32,6 +32,8 @@ import numba
 import numpy as np
 
 PIVOT_TOL = 1e-10  # a Jacobi-scaled pivot below this: the equations are not of full rank
+FLOOR = 1e-8      # history_learn_prediction: relative mean square error below which the log loss flattens
+RMS_DECAY = 0.99   # history_step: the mean square of the gradient forgets with a time constant of 100 blocks
 
 
 class Evidence(NamedTuple):
@@ -39,6 +41,8 @@ class Evidence(NamedTuple):
 
     theta: np.ndarray     # (N, B) log weight of each complete block, newest first
     log_prec: np.ndarray  # (N, P) log prior precision, per unit^2
+    grad: np.ndarray      # (N, B + P) ascent direction on (theta, log_prec) summed over the block being filled
+    msq: np.ndarray       # (N, B + P) running mean square of the block gradients (history_step)
 
 
 class Solve(NamedTuple):
@@ -54,7 +58,8 @@ class Solve(NamedTuple):
 
 @numba.njit(cache=True)
 def sample_stats(phi, y, unit, out):
-    """out = (S, c) of one sample, S row-major: S_pq = sum_d Phi~_pd Phi~_qd, c_p = sum_d Phi~_pd y_d."""
+    """out = (S, c, yy) of one sample, S row-major: S_pq = sum_d Phi~_pd Phi~_qd,
+    c_p = sum_d Phi~_pd y_d, yy = sum_d y_d^2."""
     P, nd = phi.shape
     for p in range(P):
         for q in range(P):
@@ -66,6 +71,10 @@ def sample_stats(phi, y, unit, out):
         for d in range(nd):
             a += phi[p, d] * y[d]
         out[P * P + p] = a * unit[p]
+    a = 0.0
+    for d in range(nd):
+        a += y[d] * y[d]
+    out[P * P + P] = a
 
 
 @numba.njit(cache=True)
@@ -199,10 +208,11 @@ def history_forward(blocks, theta, log_prec, count, c, sol, est):
 
 
 @numba.njit(cache=True)
-def history_ascend(blocks, theta, log_prec, count, shift, c, sol, gt, rate):
-    """One gradient step on the weights given gt (P), the ascent direction on p~ of the solve
-    in ``sol`` (made with ``shift``), zero where the estimate is clipped. With v = A^-1 gt:
-    d p~ / d theta_b = w_b A^-1 (c_b - S_b p~) and d p~ / d log_prec_p = Lambda_p A^-1 e_p (p~0_p - p~_p)."""
+def history_gradient(blocks, theta, log_prec, count, shift, c, sol, gt, weight, grad):
+    """grad += weight * the ascent direction on (theta, log_prec) given gt (P), the ascent
+    direction on p~ of the solve in ``sol`` (made with ``shift``), zero where the estimate is
+    clipped. With v = A^-1 gt: d p~ / d theta_b = w_b A^-1 (c_b - S_b p~) and
+    d p~ / d log_prec_p = Lambda_p A^-1 e_p (p~0_p - p~_p)."""
     n = blocks.shape[0]
     B, P = theta.shape[0], log_prec.shape[0]
     v = np.empty(P)
@@ -218,39 +228,69 @@ def history_ascend(blocks, theta, log_prec, count, shift, c, sol, gt, rate):
             for q in range(P):
                 res -= blocks[sl, p * P + q] * sol.pt[q]
             a += v[p] * res
-        theta[b] += rate * sol.w[b] * a
+        grad[b] += weight * sol.w[b] * a
     for p in range(P):
-        log_prec[p] += rate * math.exp(log_prec[p]) * v[p] * (c.prior[p] - sol.pt[p])
+        grad[B + p] += weight * math.exp(log_prec[p]) * v[p] * (c.prior[p] - sol.pt[p])
 
 
 @numba.njit(cache=True)
-def history_learn_fel(blocks, theta, log_prec, count, c, sol, g, rate):
+def history_learn_fel(blocks, theta, log_prec, count, c, sol, g, grad):
     """Feedback-error-learning through the latest `history_forward`: g (P) = u_fb . Psi_j(desired),
     the ascent direction on the estimate (eqn 11's d u_ff / d p_hat_j times the error u_fb)."""
     P = g.shape[0]
     gt = np.empty(P)
     for p in range(P):
         gt[p] = c.unit[p] * g[p]
-    history_ascend(blocks, theta, log_prec, count, 0, c, sol, gt, rate)
+    history_gradient(blocks, theta, log_prec, count, 0, c, sol, gt, 1.0, grad)
 
 
 @numba.njit(cache=True)
-def history_learn_prediction(blocks, theta, log_prec, count, c, sol, rate):
+def history_learn_prediction(blocks, theta, log_prec, count, c, sol, weight, grad):
     """The payload-torque prediction error over the history the network sees, once per complete
     block: the estimate the network made G = c.horizon blocks ago (from the blocks then in its
-    memory) predicts the torque of the G blocks since, mean square error
-    L = sum_{b <= G} (p~^T S_b p~ - 2 c_b^T p~) / (2 n) over their n samples; descent on L.
-    It rewards estimates that stay right when the trajectory excites other directions
-    (identification) and forgetting an object that is gone."""
+    memory) predicts the torque y of the G blocks since, with the relative mean square error
+    e = sum_{b <= G} (p~^T S_b p~ - 2 c_b^T p~ + yy_b) / sum_b yy_b; grad += weight * (-d L) for
+    L = log(e + FLOOR) / 2. It rewards estimates that stay right when the trajectory excites other
+    directions (identification) and forgetting an object that is gone; the log makes the loss
+    relative, so that the large errors just after a switch, which no estimate from before it can
+    avoid, do not outweigh the small ones that decide identification."""
     n = blocks.shape[0]
     P = c.prior.shape[0]
     history_solve(blocks, theta, log_prec, count, c.horizon, c, sol)
     gt = np.zeros(P)
+    sq, yy = 0.0, 0.0
     for b in range(c.horizon):
         sl = _slot(count, c.tap, n, b + 1)
+        yy += blocks[sl, P * P + P]
+        sq += blocks[sl, P * P + P]
         for p in range(P):
             a = blocks[sl, P * P + p]
+            sq -= 2.0 * a * sol.pt[p]
             for q in range(P):
                 a -= blocks[sl, p * P + q] * sol.pt[q]
-            gt[p] += a / (c.horizon * c.tap)
-    history_ascend(blocks, theta, log_prec, count, c.horizon, c, sol, gt, rate)
+                sq += blocks[sl, p * P + q] * sol.pt[p] * sol.pt[q]
+            gt[p] += a
+    if not yy > 0.0:
+        return
+    for p in range(P):
+        gt[p] /= max(sq, 0.0) + FLOOR * yy
+    history_gradient(blocks, theta, log_prec, count, c.horizon, c, sol, gt, weight, grad)
+
+
+@numba.njit(cache=True)
+def history_step(theta, log_prec, grad, msq, rate):
+    """One normalised (RMSprop) ascent step with the gradient summed over the last block, then
+    grad = 0: each weight moves by about ``rate`` per block in the direction of its gradient,
+    whatever the gradient's scale (the kernel's weights and the prior's precisions differ in
+    scale by orders of magnitude). msq: the running mean square of each weight's gradient."""
+    B = theta.shape[0]
+    for i in range(grad.shape[0]):
+        g2 = grad[i] * grad[i]
+        msq[i] = g2 if msq[i] == 0.0 else RMS_DECAY * msq[i] + (1.0 - RMS_DECAY) * g2
+        if msq[i] > 0.0:
+            step = rate * grad[i] / math.sqrt(msq[i])
+            if i < B:
+                theta[i] += step
+            else:
+                log_prec[i - B] += step
+        grad[i] = 0.0

@@ -141,6 +141,9 @@ class HistoryNetwork(nn.Module):
         self.theta = _param(n_seeds, n_blocks)
         self.log_prec = _param(n_seeds, n_params)
         self.register_buffer("prior", torch.as_tensor(prior, dtype=DTYPE))
+        # the compiled learning rule's state (manip.evidence.history_step)
+        self.register_buffer("grad", torch.zeros(n_seeds, n_blocks + n_params, dtype=DTYPE))
+        self.register_buffer("msq", torch.zeros(n_seeds, n_blocks + n_params, dtype=DTYPE))
 
     def init_(self, log_weight: float) -> "HistoryNetwork":
         """Every block weight exp(log_weight), unit prior precision."""

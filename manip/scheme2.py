@@ -61,7 +61,7 @@ class EstimationConfig:
     psi_hidden: int = 32                        # hidden units of each learned Psi expert
     eta_est: float = 1e-3                       # learning rate of the estimation network (network, supervised), per sample
     eta_psi: float = 1e-5                       # learning rate of the Psi experts, per sample
-    eta_hist: float = 1e-3                      # learning rate of the history network, per sample
+    eta_hist: float = 0.01                      # history network: step of its normalised update per block [log units]
     eta_final: float = 1.0                      # the rates decay exponentially to this fraction by the end of learning
     window: float = 0.0                         # least-squares window [s]; 0 = 3 somatic_stride dt, the span of the network's four samples
     adapt_rate: float = 10.0                    # adaptive, composite: gamma [1/s]; Gamma_j = gamma K_d / E|Psi_j|^2
@@ -287,7 +287,7 @@ class Scheme2(BatchedPlants):
         B = cfg.history_blocks if cfg.estimator == "history" else 0
         self.history = HistoryNetwork(n, B, P, self.start * rms).init_(HISTORY_INIT_LOG_WEIGHT)
         kp, kd = np.array(cfg.kp, float), np.array(cfg.kd, float)
-        Q = P * P + P
+        Q = P * P + P + 1
         self.mem = Memory(
             soma=np.zeros((n, (N_SOMATIC - 1) * cfg.somatic_stride + 1, nd, 4)), last=np.zeros((n, nd, 4)),
             est=np.tile(self.start, (n, 1)), phi=np.zeros((n, P, nd)), y=np.zeros((n, nd)),
@@ -312,7 +312,8 @@ class Scheme2(BatchedPlants):
         self.net = Net(*(p.detach().numpy() for p in (self.est.V1, self.est.c1, self.est.V2, self.est.c2)))
         self.xp = Experts(*(p.detach().numpy() for p in (self.experts.A1, self.experts.a1, self.experts.A2,
                                                           self.experts.a2)))
-        self.ev = Evidence(self.history.theta.detach().numpy(), self.history.log_prec.detach().numpy())
+        self.ev = Evidence(*(t.detach().numpy() for t in (self.history.theta, self.history.log_prec, self.history.grad,
+                                                            self.history.msq)))
 
     def draw_training_payloads(self) -> np.ndarray:
         """(N, 3): one of cfg.objects per seed, or M, B, K uniform in their ranges."""
