@@ -704,3 +704,7 @@ EXPERIMENTS: dict[str, EstimationConfig] = {
 EXPERIMENTS["estimation-arm-learned"] = dataclasses.replace(EXPERIMENTS["estimation-arm"],
                                                             experiment="estimation-arm-learned", psi="learned",
                                                             eta_psi=1e-6)
+# the project's departure from the paper (README, "An estimation network that recognises")
+for _name in ("estimation-cart", "estimation-arm"):
+    EXPERIMENTS[_name + "-history"] = dataclasses.replace(EXPERIMENTS[_name], experiment=_name + "-history",
+                                                          estimator="history", sim_seconds=600.0)

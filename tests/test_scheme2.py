@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from manip import runs, twolink
+from manip import evidence, runs, twolink
 from manip.dynamics import payload_regressor_np
 from manip.estimators import Epoch, PlantIO, est_step
 from manip.networks import HistoryNetwork
@@ -128,46 +128,88 @@ def test_supervised_update_is_descent_on_the_scaled_parameter_error():
                                    atol=1e-12 * g.abs().max().item())
 
 
-def test_history_update_equals_autograd():
-    """The compiled history network (forward through the solve, and its gradient step) against
-    torch's HistoryNetwork and autograd, at random block statistics and weights."""
-    cfg, sim, xd, payloads, rng = _perturbed("estimation-arm", "history", eta_hist=0.05)
-    B, P, Q = cfg.history_blocks, 3, 12
+def _history_state(sim, cfg, rng):
+    """Random history weights and block statistics (P = 3) whose least-squares answer lies
+    inside the bounds, so that no estimate is clipped."""
+    n, P = sim.mem.blocks.shape[1], 3
     sim.ev.theta[:] = rng.normal(0, 1, sim.ev.theta.shape)
     sim.ev.log_prec[:] = rng.normal(0, 1, sim.ev.log_prec.shape)
-    sim.ev.prior[:] = rng.uniform(0.2, 0.8, sim.ev.prior.shape)
-    stats = rng.normal(0, 1, (2, B + 1, P, 4))  # a sum of outer products: positive semi-definite blocks
-    sim.mem.blocks[:, :, :P * P] = np.einsum("nbpi,nbqi->nbpq", stats, stats).reshape(2, B + 1, P * P)
-    sim.mem.blocks[:, :, P * P:] = rng.normal(0, 1, (2, B + 1, P))
-    count = 5 * sim.consts.tap + 3  # block 5 is being filled: ages 1.. are the slots 4, 3, ..., 0, B, ...
-    ref = HistoryNetwork(2, B, P)
+    phi = rng.normal(0, 1, (2, n, 6, P, 2))  # six samples of nd = 2 per block
+    y = np.einsum("nbspd,p->nbsd", phi, sim.consts.prior) + rng.normal(0, 0.1, (2, n, 6, 2))
+    sim.mem.blocks[:, :, :P * P] = np.einsum("nbspd,nbsqd->nbpq", phi, phi).reshape(2, n, P * P)
+    sim.mem.blocks[:, :, P * P:P * P + P] = np.einsum("nbspd,nbsd->nbp", phi, y)
+    sim.mem.blocks[:, :, -1] = (y**2).sum((2, 3))
+
+
+def _history_ref(sim, cfg, slots):
+    """torch's HistoryNetwork on the blocks in ``slots`` (newest first), and its S, c, yy."""
+    P = 3
+    ref = HistoryNetwork(2, cfg.history_blocks, P, sim.consts.prior)
     ref.load_state_dict(sim.history.state_dict())
-    slots = [(5 - a) % (B + 1) for a in range(1, B + 1)]
-    S = torch.from_numpy(sim.mem.blocks[:, slots, :P * P].reshape(2, B, P, P))
-    c = torch.from_numpy(sim.mem.blocks[:, slots, P * P:])
-    pt = ref(S, c)
+    blocks = torch.from_numpy(sim.mem.blocks)
+    S, c = blocks[:, :, :P * P].reshape(2, -1, P, P), blocks[:, :, P * P:P * P + P]
+    return ref, S, c, blocks[:, :, -1], ref(S[:, slots], c[:, slots])
+
+
+def test_history_forward_and_feedback_error_gradient_equal_autograd():
+    """The compiled history network's estimate (the solve over the blocks by age) against torch's
+    HistoryNetwork, and the gradient it accumulates from feedback-error-learning on one sample
+    against autograd of u_fb . d u_ff / d (theta, log_prec)."""
+    cfg, sim, xd, payloads, rng = _perturbed("estimation-arm", "history")
+    B, G = cfg.history_blocks, cfg.history_horizon
+    n = B + G + 1
+    _history_state(sim, cfg, rng)
+    count = 5 * sim.consts.tap + 3  # block 5 is being filled; no block completes at this sample
+    slots = [(5 - a) % n for a in range(1, B + 1)]  # ages 1 ... B
+    ref, S, c, yy, pt = _history_ref(sim, cfg, slots)
     ep = _epoch(sim, xd, payloads)
-    j, k_reset = 1, 0
-    k = count + k_reset  # samples stored after this step's store: count (the step stores sample count - 1)
-    before = {n: v.clone() for n, v in sim.history.state_dict().items()}
+    j = 1
     blocks0 = sim.mem.blocks.copy()
-    _step(sim, ep, j, k, k_reset)
-    np.testing.assert_allclose(sim.mem.blocks[:, slots], blocks0[:, slots])  # the new sample went to block 5
+    _step(sim, ep, j, count)  # k_reset = 0: the step stores sample count - 1, into block 5
+    np.testing.assert_array_equal(sim.mem.blocks[:, slots], blocks0[:, slots])
     est = sim.trace[:, j, 3 * cfg.ndof:]
-    np.testing.assert_allclose(est, np.clip(pt.detach().numpy() * sim.consts.pscale, 0, sim.consts.top), rtol=1e-10)
-    # the ascent direction the kernel used: u_fb . Psi_d - composite * Phi e, on the newest sample
+    unit = sim.consts.unit
+    np.testing.assert_allclose(est, np.clip(pt.detach().numpy() * unit, 0, sim.consts.top), rtol=1e-10)
+    assert ((est > 0) & (est < sim.consts.top)).all()
     nd = cfg.ndof
-    u_fb = sim.trace[:, j, nd:2 * nd]
-    e = np.einsum("np,npd->nd", est, sim.mem.phi) - sim.mem.y
-    g = np.einsum("nd,npd->np", u_fb, ep.psi[:, j]) - cfg.composite_weight * np.einsum("npd,nd->np", sim.mem.phi, e)
-    inside = (pt.detach().numpy() * sim.consts.pscale > 0) & (pt.detach().numpy() * sim.consts.pscale < sim.consts.top)
-    assert inside.all()
-    surrogate = (pt * torch.from_numpy(g * sim.consts.pscale)).sum()
-    grads = torch.autograd.grad(surrogate, [ref.theta, ref.log_prec, ref.prior])
-    for name, gr in zip(("theta", "log_prec", "prior"), grads):
-        d = (sim.history.state_dict()[name] - before[name]).numpy()
-        assert np.abs(gr.numpy()).max() > 0
-        np.testing.assert_allclose(d, cfg.eta_hist * gr.numpy(), rtol=1e-8, atol=1e-12 * np.abs(gr.numpy()).max())
+    g = np.einsum("nd,npd->np", sim.trace[:, j, nd:2 * nd], ep.psi[:, j])  # u_fb . Psi_j(desired)
+    grads = torch.autograd.grad((pt * torch.from_numpy(g * unit)).sum(), [ref.theta, ref.log_prec])
+    want = torch.cat(grads, 1).numpy()
+    np.testing.assert_allclose(sim.ev.grad, want, rtol=1e-8, atol=1e-12 * np.abs(want).max())
+    np.testing.assert_array_equal(sim.history.theta.detach().numpy(), ref.theta.detach().numpy())  # no step yet
+
+
+def test_history_prediction_gradient_and_step_equal_autograd():
+    """At a sample that completes a block: the prediction-error gradient (the estimate from the
+    blocks of ages G+1 ... G+B judged on ages 1 ... G, relative log loss) against autograd, and
+    the normalised step that follows against its formula."""
+    cfg, sim, xd, payloads, rng = _perturbed("estimation-arm", "history")
+    B, G = cfg.history_blocks, cfg.history_horizon
+    n, P = B + G + 1, 3
+    _history_state(sim, cfg, rng)
+    count = 40 * sim.consts.tap  # block 39 completes: ages 1 ... are the slots 39, 38, ... mod n
+    ev, c = sim.ev, sim.consts
+    grad, msq = np.zeros_like(ev.grad[0]), rng.uniform(0.5, 2.0, ev.msq[0].shape)
+    sol = evidence.Solve(np.empty((P, P)), np.empty(P), np.empty((P, P)), np.empty(P), np.empty(P), np.empty(B))
+    m = 1
+    evidence.history_learn_prediction(sim.mem.blocks[m], ev.theta[m], ev.log_prec[m], count, c, sol, 1.0, grad)
+    slot = lambda age: (40 - age) % n  # noqa: E731
+    ref, S, cc, yy, pt = _history_ref(sim, cfg, [slot(a) for a in range(G + 1, G + B + 1)])
+    assert ((pt * torch.from_numpy(c.unit) > 0) & (pt * torch.from_numpy(c.unit) < torch.from_numpy(c.top))).all()
+    recent = [slot(a) for a in range(1, G + 1)]
+    p = pt[m]
+    sq = (torch.einsum("p,bpq,q->b", p, S[m, recent], p) - 2 * cc[m, recent] @ p + yy[m, recent]).sum()
+    loss = 0.5 * torch.log(sq / yy[m, recent].sum() + evidence.FLOOR)
+    want = -torch.cat([g[m] for g in torch.autograd.grad(loss, [ref.theta, ref.log_prec])]).numpy()
+    np.testing.assert_allclose(grad, want, rtol=1e-8, atol=1e-12 * np.abs(want).max())
+    theta, log_prec, msq0 = ev.theta[m].copy(), ev.log_prec[m].copy(), msq.copy()
+    evidence.history_step(ev.theta[m], ev.log_prec[m], grad, msq, 0.01)
+    msq_want = evidence.RMS_DECAY * msq0 + (1 - evidence.RMS_DECAY) * want**2
+    np.testing.assert_allclose(msq, msq_want, rtol=1e-8)
+    step = 0.01 * want / np.sqrt(msq_want)
+    np.testing.assert_allclose(ev.theta[m] - theta, step[:B], rtol=1e-6, atol=1e-14)
+    np.testing.assert_allclose(ev.log_prec[m] - log_prec, step[B:], rtol=1e-6, atol=1e-14)
+    assert not grad.any()  # summed afresh over the next block
 
 
 def _run_recorded(sim, ep, steps):
