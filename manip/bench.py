@@ -131,11 +131,11 @@ def naive_scheme1_step(steps: int = 2000) -> float:
     return _per_step(loop, steps)
 
 
-def arm_step(n_seeds: int, epochs: int = 4) -> float:
-    """(e) The estimation-arm training step (analytic Psi): microseconds per step of all seeds."""
+def arm_step(n_seeds: int, epochs: int = 4, experiment: str = "estimation-arm") -> float:
+    """(e) An estimation-arm training step (analytic Psi): microseconds per step of all seeds."""
     from .scheme2 import EXPERIMENTS, Scheme2
 
-    cfg = dataclasses.replace(EXPERIMENTS["estimation-arm"], seeds=n_seeds).resolved()
+    cfg = dataclasses.replace(EXPERIMENTS[experiment], seeds=n_seeds).resolved()
     sim = Scheme2(cfg, runs.seed_sequences(0, n_seeds)[0])
 
     def run():
@@ -164,6 +164,7 @@ def run(quick: bool = False) -> dict:
         "naive_us_per_step": naive_scheme1_step(200 if quick else 2000),
         "arm_us_per_step": arm_step(1, 1 if quick else 4),
         "arm_us_per_seed_step_64": arm_step(64, 1) / 64,
+        "history_arm_us_per_seed_step": arm_step(64, 1, "estimation-arm-history") / 64,
         "render_fps": render_benchmark("cart", (640, 480), 30 if quick else 300),
         "render_fps_arm": render_benchmark("arm", (640, 480), 30 if quick else 300),
         "threads": os.cpu_count(),
@@ -187,11 +188,13 @@ def format_table(r: dict) -> str:
         ("(d) naive: torch autograd + SGD, 1 seed", r["naive_us_per_step"]),
         ("(e) estimation-arm training step, 1 seed", r["arm_us_per_step"]),
         ("(e) estimation-arm training, 64 seeds, per seed-step", r["arm_us_per_seed_step_64"]),
+        ("(g) estimation-arm-history training, 64 seeds, per seed-step", r["history_arm_us_per_seed_step"]),
     ]
     lines = [f"{'loop':54s} {'us/step':>9s} {'steps/s':>11s} {'x (a)':>7s}"]
     lines += [f"{name:54s} {v:9.3f} {1e6 / v:11.0f} {v / a:7.2f}" for name, v in rows]
     lines += ["", f"(f) rendering 640x480: cart {r['render_fps']:.0f} frames/s, arm {r['render_fps_arm']:.0f} frames/s",
               f"first call (numba cache load or compile, model build): {r['warmup_seconds']:.2f} s",
               f"targets: (b)/(a) = {r['ratio_train_to_physics']:.2f} (<= 5); (c) at 64 = "
-              f"{r['train_us_per_seed_step']['64']:.3f} us (<= 1.0); render {r['render_fps']:.0f} fps (>= 100)"]
+              f"{r['train_us_per_seed_step']['64']:.3f} us (<= 1.0); (g) {r['history_arm_us_per_seed_step']:.2f} us "
+              f"(<= 5); render {r['render_fps']:.0f} fps (>= 100)"]
     return "\n".join(lines)

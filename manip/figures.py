@@ -230,6 +230,21 @@ def recognition_curves(curves: list[tuple[str, np.ndarray, np.ndarray]], est: st
     _save(fig, path)
 
 
+def condition_curves(curves: list[tuple[str, np.ndarray, np.ndarray]], path: Path) -> None:
+    """Median condition number of the stacked payload equations against the window's length,
+    one line per (label, window [s], condition)."""
+    fig, ax = plt.subplots(figsize=(5.0, 3.4))
+    for label, w, cond in curves:
+        ax.plot(w, cond, "o-", ms=3, lw=1.2, label=label)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("window of consecutive 2 ms samples [s]")
+    ax.set_ylabel("median condition number [1]")
+    ax.legend(fontsize=8)
+    ax.set_title("how well a window of samples determines the parameters", fontsize=10)
+    _save(fig, path)
+
+
 def scheme2_figures(run: Path) -> list[Path]:
     """Fig. 16 layout (estimated vs actual parameters over the test holds; desired vs actual
     trajectory), learning curves, recognition after a switch, and estimates against the truth

@@ -3,7 +3,9 @@ self-contained HTML page. Everything comes from run folders (and `manip verify`)
 from __future__ import annotations
 
 import base64
+import dataclasses
 import html
+import os
 import re
 from pathlib import Path
 
@@ -25,9 +27,98 @@ def _rate(flags) -> str:
 
 def _command(run: Path, cfg: dict) -> str:
     if cfg.get("command") == "eval":
+        if cfg["set"] == "custom":
+            objs = " ".join(f"--object {o['name']}={o['M']:g},{o['B']:g},{o['K']:g}" for o in cfg["test_objects"])
+            return f"manip eval {cfg['trained_run']} {objs}"
         return f"manip eval {cfg['trained_run']} --objects {cfg['set']}"
+    sets = ""
+    if "estimator" in cfg:  # scheme 2: the fields the ladder varies, where they differ from the experiment's
+        from .scheme2 import EXPERIMENTS
+        base = dataclasses.asdict(EXPERIMENTS[cfg["experiment"]])
+        for k in LADDER_FIELDS:
+            if cfg[k] != base[k]:
+                sets += f" --set {k}={cfg[k]}"
     return (f"manip train {cfg['experiment']} --seeds {cfg['seeds']} --seed {cfg['seed']} "
-            f"--sim-seconds {cfg['sim_seconds']:g}")
+            f"--sim-seconds {cfg['sim_seconds']:g}{sets}")
+
+
+LADDER_FIELDS = ("estimator", "window", "adapt_rate", "composite_weight", "sensor_noise")
+LADDER_ORDER = ("true", "least-squares", "adaptive", "composite", "supervised", "network", "history")
+
+
+def _rung(cfg: dict) -> str:
+    """A ladder row's name: the estimator and what sets it apart."""
+    e = cfg["estimator"]
+    if e == "least-squares":
+        from .scheme2 import config_from_json
+        e += f", {config_from_json(cfg).window_samples(0.002) * 2} ms window"
+    elif e in ("adaptive", "composite"):
+        e += f", γ {cfg['adapt_rate']:g}/s" + (f", κ {cfg['composite_weight']:g}" if e == "composite" else "")
+    if cfg["psi"] == "learned":
+        e += ", learned Ψ"
+    if cfg.get("command") == "eval":
+        e += f", eval on {', '.join(o['name'] for o in cfg['test_objects'])}"
+    return e
+
+
+def _ladder(members: list[tuple[Path, dict, dict]], out: Path) -> tuple[list[str], list[Path]]:
+    """The scheme-2 ladder (manip.ladder): a section per model and sensor noise with one table
+    row per run and recognition-<model>[-<noise>].png; then the condition number against the
+    window length. Returns the Markdown lines and the figures written."""
+    from . import figures, ladder
+    from .scheme2 import config_from_json, regression_condition
+
+    groups: dict[tuple[str, str], list] = {}
+    for run, s, cfg in members:
+        groups.setdefault((s["model"], s["sensor_noise"]), []).append((run, s, cfg))
+    md, pngs = ["## Scheme 2: the ladder of estimators", "",
+                "What the same signals allow, measured the same way: after each switch to a test object (the "
+                "plant running, no reset), the median over seeds and in-range test objects of each estimate's "
+                "relative error at 0.1 / 0.25 / 0.5 s, the recognition time (from then on every estimate stays "
+                "within 10 % until the end of the hold; ∞ if never, counted as +∞ in the median) and the tracking "
+                "gain RMSE(feedback alone) / RMSE(with the estimate); spreads are the 25–75 % range. Each row's "
+                "command is in its run's section below.", ""], []
+    for (model, noise), rows in sorted(groups.items()):
+        rows.sort(key=lambda r: (LADDER_ORDER.index(r[1]["estimator"]), r[2]["psi"], str(r[0])))
+        est = rows[0][1]["estimate"]
+        std = rows[0][1]["noise_std"]
+        md += [f"### {model}, sensor noise {noise}" + (f" (std of q, q', q'': {', '.join(f'{v:g}' for v in std)})"
+                                                      if noise != "off" else ""), "",
+               "| estimator | run | seeds, learning | " + " | ".join(f"{p} at 0.1 / 0.25 / 0.5 s" for p in est) +
+               " | recognition time [s] | tracking gain [×] |", "|---" * (5 + len(est)) + "|"]
+        curves = []
+        names = [_rung(cfg) for _, _, cfg in rows]
+        for run, s, cfg in rows:
+            r = ladder.row(s)
+            e = r["error"]
+            errs = " | ".join(" / ".join(ladder.fmt(e[lab][p]["median"], True) for lab in ("0.1", "0.25", "0.5"))
+                              for p in est)
+            rt, g = r["recognition_time"], r["gain"]
+            md.append(f"| {_rung(cfg)} | `{run.name}` | {r['seeds']}, {r['sim_seconds']:g} s | {errs} | "
+                      f"{ladder.fmt(rt['median'])} ({ladder.fmt(rt['q25'])}–{ladder.fmt(rt['q75'])}) | "
+                      f"{ladder.fmt(g['median'])} ({ladder.fmt(g['q25'])}–{ladder.fmt(g['q75'])}) |")
+            t, err, _ = figures.recognition_median_curve(run)
+            label = _rung(cfg)
+            curves.append((label + (f" ({run.name})" if names.count(label) > 1 else ""), t, err))
+        png = out / (f"recognition-{model}" + ("" if noise == "off" else f"-{noise}") + ".png")
+        figures.recognition_curves(curves, est, png, f"{model}, sensor noise {noise}: median relative error "
+                                                     "after a switch")
+        md += ["", f"![{png.name}]({png.name})", ""]
+        pngs.append(png)
+    cond = []
+    for model in sorted({s["model"] for _, s, _ in members}):
+        c = config_from_json(next(cfg for _, s, cfg in members if s["model"] == model))
+        n = np.unique(np.geomspace(4, 250, 9).astype(int))
+        cond.append((f"{model}, {c.estimate}", (n - 1) * 0.002, np.array([regression_condition(c, k, 1) for k in n])))
+    png = out / "condition.png"
+    figures.condition_curves(cond, png)
+    md += ["The condition number of the stacked equations y = Σ_j p_j Ψ_j over a window of consecutive samples "
+           "(`manip.scheme2.regression_condition`, columns scaled to unit norm; the network's four samples are "
+           "the 6 ms point):", "", "| window [s] | " + " | ".join(lab for lab, _, _ in cond) + " |",
+           "|---" * (1 + len(cond)) + "|"]
+    md += [f"| {w:.3f} | " + " | ".join(f"{c[i]:.0f}" for _, _, c in cond) + " |" for i, w in enumerate(cond[0][1])]
+    md += ["", f"![{png.name}]({png.name})", ""]
+    return md, pngs + [png]
 
 
 def _scheme1_section(run: Path, s: dict, cfg: dict) -> list[str]:
@@ -108,8 +199,18 @@ def _scheme2_section(run: Path, s: dict, cfg: dict) -> list[str]:
                 lambda x: not x["in_range"] or all(abs(x[key][p] - x["true"][p]) <= tol[x["trained"]] * x["true"][p]
                                                   for p in est)) + " |",
             "| tracking RMSE with the learned feedforward ≥ 5× smaller than feedback alone (inside the range) | "
-            + held(lambda x: not x["in_range"] or x["rmse_feedback_only"] >= 5 * x["rmse_learned"]) + " |"]
+            + held(lambda x: not x["in_range"] or x["rmse_feedback_only"] >= 5 * x["rmse_learned"]) + " |",
+            "| recognition: 0.5 s after a switch M within 5 %, B and K within 10 %, recognised within 0.5 s, tracking "
+            "≥ 10× (inside the range, median over holds) | " + held(lambda x: not x["in_range"] or _recognises(x)) + " |"]
     return out
+
+
+def _recognises(t: dict) -> bool:
+    """Issue 10's targets for one seed's test object (its median over holds)."""
+    tol = {"M": 0.05, "B": 0.10, "K": 0.10}
+    e = t["error_vs_time"]["0.5"]
+    return (all(e[p] is not None and e[p] <= tol[p] for p in e) and t["recognition_time"] is not None
+            and t["recognition_time"] <= 0.5 and t["rmse_feedback_only"] >= 10 * t["rmse_learned"])
 
 
 def build(run_dirs: list[Path], out: Path, verify_states: int = 1000) -> tuple[Path, Path]:
@@ -119,17 +220,23 @@ def build(run_dirs: list[Path], out: Path, verify_states: int = 1000) -> tuple[P
     md = ["# manip: Gomi & Kawato (1993) reproduced on MuJoCo", "",
           "Each section below is one run folder. Every number comes from the run's `summary.json`, "
           "and the command under each heading reproduces it.", ""]
-    figures = []
+    figures, scheme2_runs = [], []
     for run in map(Path, run_dirs):
         s, cfg = runs.read_json(run / "summary.json"), runs.read_json(run / "config.json")
+        if "estimator" in cfg and s["status"] == "complete":
+            scheme2_runs.append((run, s, cfg))
         title = s.get("evaluated_on") and f"{s['experiment']} on {s['evaluated_on']} objects" or s["experiment"]
-        md += [f"## {title}", "", f"Run folder `{run}`; status {s['status']}; wall time {s['wall_seconds']:.0f} s.", "",
+        md += [f"## {title}", "", f"Run folder `{_rel(run, out)}`; status {s['status']}; wall time {s['wall_seconds']:.0f} s.", "",
                f"    {_command(run, cfg)}", ""]
         md += _scheme1_section(run, s, cfg) if "gate_input" in cfg else _scheme2_section(run, s, cfg)
         md.append("")
         for png in sorted(run.glob("*.png"), key=lambda p: [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", p.name)]):
-            md += [f"![{run.name}/{png.name}]({png.resolve()})", ""]
+            md += [f"![{run.name}/{png.name}]({_rel(png, out)})", ""]
             figures.append(png)
+    if scheme2_runs:
+        lines, pngs = _ladder(scheme2_runs, out)
+        md[4:4] = lines  # before the per-run sections
+        figures += pngs
     r = verify.run(verify_states, 0)
     md += ["## The Psi equations (eqns 12–17) against MuJoCo", "", "    manip verify", "",
            f"The verified terms agree with `mj_inverse` to a relative error of {r['cart_max_rel_err']:.1e} (cart), "
@@ -142,15 +249,20 @@ def build(run_dirs: list[Path], out: Path, verify_states: int = 1000) -> tuple[P
     md_path, html_path = out / "report.md", out / "report.html"
     text = "\n".join(md) + "\n"
     _write(md_path, text)
-    _write(html_path, _html(text))
+    _write(html_path, _html(text, out))
     return md_path, html_path
+
+
+def _rel(path: Path, out: Path) -> str:
+    """``path`` relative to the report's folder, so that a copied report still shows its figures."""
+    return Path(os.path.relpath(Path(path).resolve(), Path(out).resolve())).as_posix()
 
 
 def _write(path: Path, text: str) -> None:
     runs._atomic(path, lambda f: f.write(text.encode()))
 
 
-def _html(md: str) -> str:
+def _html(md: str, base: Path) -> str:
     """A minimal Markdown-to-HTML for what `build` writes: headings, tables, code lines,
     paragraphs and images (embedded as data URIs, so the page stands alone)."""
     body, table = [], []
@@ -169,7 +281,7 @@ def _html(md: str) -> str:
             continue
         flush()
         if m := re.match(r"!\[(.*)\]\((.*)\)", line):
-            data = base64.b64encode(Path(m.group(2)).read_bytes()).decode()
+            data = base64.b64encode((Path(base) / m.group(2)).read_bytes()).decode()
             body.append(f'<p><img alt="{html.escape(m.group(1))}" src="data:image/png;base64,{data}"></p>')
         elif line.startswith("#"):
             level = len(line) - len(line.lstrip("#"))
