@@ -179,7 +179,7 @@ def _cmd_report(args) -> int:
 def _cmd_reproduce(args) -> int:
     from .reproduce import reproduce
 
-    out = reproduce(args.out, quick=args.quick, quiet=args.quiet)
+    out = reproduce(args.out, quick=args.quick, quiet=args.quiet, full=args.full)
     print(f"wrote {out}: report.md, report.html, one run folder and test.mp4 per experiment")
     return 0
 
@@ -263,6 +263,7 @@ def build_parser() -> argparse.ArgumentParser:
     rr = sub.add_parser("reproduce", help="every experiment at its default budget, then the report and videos")
     rr.add_argument("--out", help="folder to create (default runs/reproduce-<time>)")
     rr.add_argument("--quick", action="store_true", help="tiny budgets: checks the pipeline, reproduces nothing")
+    rr.add_argument("--full", action="store_true", help="also the scheme-2 ladder with the sensor-noise preset")
     rr.add_argument("--quiet", action="store_true", help="no progress bars")
     rr.set_defaults(func=_cmd_reproduce)
 

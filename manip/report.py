@@ -31,15 +31,18 @@ def _command(run: Path, cfg: dict) -> str:
             objs = " ".join(f"--object {o['name']}={o['M']:g},{o['B']:g},{o['K']:g}" for o in cfg["test_objects"])
             return f"manip eval {cfg['trained_run']} {objs}"
         return f"manip eval {cfg['trained_run']} --objects {cfg['set']}"
-    sets = ""
-    if "estimator" in cfg:  # scheme 2: the fields the ladder varies, where they differ from the experiment's
-        from .scheme2 import EXPERIMENTS
-        base = dataclasses.asdict(EXPERIMENTS[cfg["experiment"]])
-        for k in LADDER_FIELDS:
-            if cfg[k] != base[k]:
-                sets += f" --set {k}={cfg[k]}"
     return (f"manip train {cfg['experiment']} --seeds {cfg['seeds']} --seed {cfg['seed']} "
-            f"--sim-seconds {cfg['sim_seconds']:g}{sets}")
+            f"--sim-seconds {cfg['sim_seconds']:g}{_variant(cfg)}")
+
+
+def _variant(cfg: dict) -> str:
+    """Scheme 2: --set options for the ladder's fields where they differ from the experiment's."""
+    from .scheme2 import EXPERIMENTS
+
+    if "estimator" not in cfg or cfg["experiment"] not in EXPERIMENTS:
+        return ""
+    base = dataclasses.asdict(EXPERIMENTS[cfg["experiment"]])
+    return "".join(f" --set {k}={cfg[k]}" for k in LADDER_FIELDS if cfg[k] != base[k])
 
 
 LADDER_FIELDS = ("estimator", "window", "adapt_rate", "composite_weight", "sensor_noise")
@@ -226,6 +229,9 @@ def build(run_dirs: list[Path], out: Path, verify_states: int = 1000) -> tuple[P
         if "estimator" in cfg and s["status"] == "complete":
             scheme2_runs.append((run, s, cfg))
         title = s.get("evaluated_on") and f"{s['experiment']} on {s['evaluated_on']} objects" or s["experiment"]
+        if cfg.get("command") == "eval" and "estimator" in cfg:
+            title = f"{s['experiment']} on {', '.join(o['name'] for o in cfg['test_objects'])}"
+        title += _variant(cfg).replace(" --set ", ", ").replace(",", " with", 1)
         md += [f"## {title}", "", f"Run folder `{_rel(run, out)}`; status {s['status']}; wall time {s['wall_seconds']:.0f} s.", "",
                f"    {_command(run, cfg)}", ""]
         md += _scheme1_section(run, s, cfg) if "gate_input" in cfg else _scheme2_section(run, s, cfg)

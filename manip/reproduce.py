@@ -11,12 +11,37 @@ from . import runs
 from .errors import InputError
 
 
-def plan(quick: bool = False) -> list[tuple[str, object, object]]:
-    """(name, config, scheme module) for each experiment; ``quick``: tiny budgets (a smoke test)."""
+# The scheme-2 ladder beside each estimation experiment (issue "Scheme 2 measured against what the
+# signals allow"): (run name suffix, config changes, seeds or None for the experiment's own).
+# Estimators that do not learn skip the learning phase; the supervised oracle runs 4 seeds to
+# keep `manip reproduce` within 15 min (its spread over seeds is small beside the gaps between rungs).
+LADDER = (("true", dict(estimator="true"), None),
+          ("least-squares", dict(estimator="least-squares"), None),
+          ("least-squares-0.25", dict(estimator="least-squares", window=0.25), None),
+          ("adaptive", dict(estimator="adaptive"), None),
+          ("composite", dict(estimator="composite"), None),
+          ("supervised", dict(estimator="supervised"), 4))
+NOISY = dict(sensor_noise="realistic")
+
+
+def plan(quick: bool = False, full: bool = False) -> list[tuple[str, object, object]]:
+    """(run name, config, scheme module) for each run: every experiment, the noise-free ladder of
+    the cart and the arm, and with ``full`` the ladder again with the sensor-noise preset;
+    ``quick``: tiny budgets (a smoke test)."""
     from . import scheme1, scheme2
 
     out = [(k, v, scheme1) for k, v in scheme1.EXPERIMENTS.items()] + \
           [(k, v, scheme2) for k, v in scheme2.EXPERIMENTS.items()]
+    for model in ("cart", "arm"):
+        base = scheme2.EXPERIMENTS[f"estimation-{model}"]
+        out += [(f"estimation-{model}-{name}", dataclasses.replace(base, **changes, seeds=seeds or base.seeds), scheme2)
+                for name, changes, seeds in LADDER]
+    if full:
+        noisy = [(k, c) for k, c, m in out if m is scheme2 and c.psi == "analytic"]
+        noisy += [(f"estimation-{model}-least-squares-{w:g}", dataclasses.replace(
+            scheme2.EXPERIMENTS[f"estimation-{model}"], estimator="least-squares", window=w))
+            for model in ("cart", "arm") for w in (0.1, 0.5, 1.4)]
+        out += [(k + "-noisy", dataclasses.replace(c, **NOISY), scheme2) for k, c in noisy]
     if quick:
         small1 = dict(seeds=2, sim_seconds=4.0, test_seconds=3.0, trace_seconds=2.0)
         small2 = dict(seeds=2, sim_seconds=4.0, test_holds=1, test_hold=0.6, trace_seconds=2.0)
@@ -24,9 +49,10 @@ def plan(quick: bool = False) -> list[tuple[str, object, object]]:
     return out
 
 
-def reproduce(out: Path | None = None, quick: bool = False, quiet: bool = False) -> Path:
-    """Train every experiment, evaluate gating-somatic on the unknown objects (Section 4.4),
-    write the report and a video of each run's test phase. Returns the folder."""
+def reproduce(out: Path | None = None, quick: bool = False, quiet: bool = False, full: bool = False) -> Path:
+    """Train every experiment and the ladder's rungs (module doc of `plan`), evaluate
+    gating-somatic on the unknown objects (Section 4.4), write the report and a video of each
+    experiment's test phase (not of the rungs). Returns the folder."""
     from . import report
     from .payloads import object_set
     from .render import render_run
@@ -35,15 +61,18 @@ def reproduce(out: Path | None = None, quick: bool = False, quiet: bool = False)
     out = runs.check_new_run_dir(Path(out) if out else runs.default_run_dir("reproduce"))
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    done = []
-    for name, cfg, scheme in plan(quick):
+    done, filmed = [], []
+    for name, cfg, scheme in plan(quick, full):
         run = scheme.train(cfg, out / name, quiet=quiet)
         done.append(run)
+        if name in scheme.EXPERIMENTS:
+            filmed.append(run)
         if name == "gating-somatic":
-            done.append(evaluate(run, object_set("fig12"), "unknown", quiet=quiet,
-                                 test_seconds=3.0 if quick else None))
+            filmed.append(evaluate(run, object_set("fig12"), "unknown", quiet=quiet,
+                                   test_seconds=3.0 if quick else None))
+            done.append(filmed[-1])
     videos = {}
-    for run in done:
+    for run in filmed:
         try:
             videos[str(run)] = str(render_run(run, run / "test.mp4", seconds=2.0 if quick else None,
                                               progress=not quiet)[0])
@@ -52,6 +81,6 @@ def reproduce(out: Path | None = None, quick: bool = False, quiet: bool = False)
             print(f"manip: {run.name}: no video ({exc})", file=sys.stderr)
     report.build(done, out, verify_states=100 if quick else 1000)
     runs.write_json(out / "reproduce.json", {"runs": [str(r) for r in done], "videos": videos,
-                                             "wall_seconds": time.perf_counter() - t0, "quick": quick,
+                                             "wall_seconds": time.perf_counter() - t0, "quick": quick, "full": full,
                                              **runs.metadata()})
     return out

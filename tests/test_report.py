@@ -11,8 +11,18 @@ def test_reproduce_quick_writes_report_with_every_table_and_videos(cli, tmp_path
     md = (out / "report.md").read_text()
     for title in ("## gating-somatic", "## gating-visual", "## gating-both", "## gating-somatic on unknown objects",
                   "## estimation-cart", "## estimation-arm", "## estimation-arm-learned",
+                  "## estimation-cart-history", "## estimation-arm-history",
+                  "## estimation-arm with estimator=least-squares, window=0.25",
+                  "## Scheme 2: the ladder of estimators", "### cart, sensor noise off", "### arm, sensor noise off",
                   "## The Psi equations (eqns 12–17) against MuJoCo"):
         assert title + "\n" in md, title
+    # the ladder: one row per estimator and model, its figures beside the report, linked relatively
+    ladder = md.split("## Scheme 2: the ladder of estimators")[1].split("\n## ")[0]
+    for est in ("true", "least-squares", "adaptive", "composite", "supervised", "network", "history"):
+        assert ladder.count(f"| {est}") >= 2, est
+    for png in ("recognition-cart.png", "recognition-arm.png", "condition.png"):
+        assert f"]({png})" in ladder and (out / png).exists()
+    assert str(tmp_path) not in md
     assert md.count("| claim") >= 7 and "| psi32 | 17 |" in md
     assert "manip train gating-both --seeds 2 --seed 0 --sim-seconds 4" in md
     page = (out / "report.html").read_text()
@@ -22,7 +32,7 @@ def test_reproduce_quick_writes_report_with_every_table_and_videos(cli, tmp_path
     n_ok = sum(r["assessment"]["success"] for r in s["per_seed"] if "assessment" in r)
     assert f"{n_ok}/2 seeds |" in md.split("## gating-both")[0].split("## gating-visual")[1]
     videos = json.loads((out / "reproduce.json").read_text())["videos"]
-    assert len(videos) == 7
+    assert len(videos) == 9  # the experiments and the eval; the ladder's rungs have no video
     for run, video in videos.items():
         if video.startswith("no video"):
             continue
