@@ -119,11 +119,12 @@ class Consts(NamedTuple):
 
 # ---- pieces of one sample ----------------------------------------------------------------
 @numba.njit(cache=True)
-def store_sample(m, s, io, mem, c, meas, psi_all, tau0, stats):
+def store_sample(m, s, io, mem, c, xp, meas, psi_all, tau0, hh, stats):
     """Sample s (counted from the last reset) is complete now that its x'' is known: store the
     measured (x'', x', x, u) in the somatic ring buffer (eqn 7's input) and, for the estimators
-    that regress, its Psi, payload torque and statistics. meas (3, nd), psi_all (3, nd) and
-    tau0 (nd) are scratch."""
+    that regress, its Psi (analytic, or the learned Psi experts' at the measured state),
+    payload torque and statistics. meas (3, nd), psi_all (3, nd), tau0 (nd) and hh (P, H)
+    are scratch."""
     nd = io.qpos.shape[1]
     L = mem.soma.shape[1]
     P = c.top.shape[0]
@@ -146,6 +147,12 @@ def store_sample(m, s, io, mem, c, meas, psi_all, tau0, stats):
         mem.y[m, d] = y
         for p in range(P):
             mem.phi[m, p, d] = psi_all[c.est_idx[p], d]
+    if c.flags[2]:  # learned Psi: the experts' features of the measured state (scheme2.psi_features)
+        f = np.empty(3 * nd)
+        for d in range(nd):
+            for i in range(3):
+                f[3 * d + i] = (meas[i, d] - (c.center[d] if i == 2 else 0.0)) / c.scale[d, i]
+        experts_forward(m, xp, f, hh, mem.phi[m])
     if c.estimator == LEAST_SQUARES:
         evidence.sample_stats(mem.phi[m], mem.y[m], c.unit, stats)
         evidence.window_push(mem.window[m], mem.total[m], s, stats)
@@ -331,7 +338,7 @@ def est_step(j, k, k_reset, ep, io, mem, net, xp, ev, c, status, trace):
             hold_still(m, io.ctrl, io.qpos, io.qvel)
             continue
         if k > k_reset:
-            store_sample(m, k - 1 - k_reset, io, mem, c, meas, Y, tau0, stats)
+            store_sample(m, k - 1 - k_reset, io, mem, c, xp, meas, Y, tau0, hh, stats)
         ok = True
         for d in range(nd):
             if not (abs(io.qpos[m, d]) < STATE_BOUND and abs(io.qvel[m, d]) < STATE_BOUND and abs(io.qacc[m, d]) < math.inf):

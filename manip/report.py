@@ -5,7 +5,6 @@ from __future__ import annotations
 import base64
 import dataclasses
 import html
-import os
 import re
 from pathlib import Path
 
@@ -25,12 +24,13 @@ def _rate(flags) -> str:
     return f"{sum(flags)}/{len(flags)} seeds" if flags else "n/a"
 
 
-def _command(run: Path, cfg: dict) -> str:
+def _command(run: Path, cfg: dict, out: Path) -> str:
     if cfg.get("command") == "eval":
+        trained = runs.relative(Path(cfg["trained_run"]), out)
         if cfg["set"] == "custom":
             objs = " ".join(f"--object {o['name']}={o['M']:g},{o['B']:g},{o['K']:g}" for o in cfg["test_objects"])
-            return f"manip eval {cfg['trained_run']} {objs}"
-        return f"manip eval {cfg['trained_run']} --objects {cfg['set']}"
+            return f"manip eval {trained} {objs}"
+        return f"manip eval {trained} --objects {cfg['set']}"
     return (f"manip train {cfg['experiment']} --seeds {cfg['seeds']} --seed {cfg['seed']} "
             f"--sim-seconds {cfg['sim_seconds']:g}{_variant(cfg)}")
 
@@ -82,7 +82,8 @@ def _ladder(members: list[tuple[Path, dict, dict]], out: Path) -> tuple[list[str
                 "gain RMSE(feedback alone) / RMSE(with the estimate); spreads are the 25–75 % range. Each row's "
                 "command is in its run's section below.", ""], []
     for (model, noise), rows in sorted(groups.items()):
-        rows.sort(key=lambda r: (LADDER_ORDER.index(r[1]["estimator"]), r[2]["psi"], str(r[0])))
+        rows.sort(key=lambda r: (LADDER_ORDER.index(r[1]["estimator"]), r[2]["psi"], r[2]["window"],
+                                 r[2]["composite_weight"], r[2]["adapt_rate"], str(r[0])))
         est = rows[0][1]["estimate"]
         std = rows[0][1]["noise_std"]
         md += [f"### {model}, sensor noise {noise}" + (f" (std of q, q', q'': {', '.join(f'{v:g}' for v in std)})"
@@ -97,7 +98,7 @@ def _ladder(members: list[tuple[Path, dict, dict]], out: Path) -> tuple[list[str
             errs = " | ".join(" / ".join(ladder.fmt(e[lab][p]["median"], True) for lab in ("0.1", "0.25", "0.5"))
                               for p in est)
             rt, g = r["recognition_time"], r["gain"]
-            md.append(f"| {_rung(cfg)} | `{run.name}` | {r['seeds']}, {r['sim_seconds']:g} s | {errs} | "
+            md.append(f"| {_rung(cfg)} | `{runs.relative(run, out)}` | {r['seeds']}, {r['sim_seconds']:g} s | {errs} | "
                       f"{ladder.fmt(rt['median'])} ({ladder.fmt(rt['q25'])}–{ladder.fmt(rt['q75'])}) | "
                       f"{ladder.fmt(g['median'])} ({ladder.fmt(g['q25'])}–{ladder.fmt(g['q75'])}) |")
             t, err, _ = figures.recognition_median_curve(run)
@@ -222,7 +223,7 @@ def build(run_dirs: list[Path], out: Path, verify_states: int = 1000) -> tuple[P
     out.mkdir(parents=True, exist_ok=True)
     md = ["# manip: Gomi & Kawato (1993) reproduced on MuJoCo", "",
           "Each section below is one run folder. Every number comes from the run's `summary.json`, "
-          "and the command under each heading reproduces it.", ""]
+          "and the command under each heading, run in this report's folder, reproduces it.", ""]
     figures, scheme2_runs = [], []
     for run in map(Path, run_dirs):
         s, cfg = runs.read_json(run / "summary.json"), runs.read_json(run / "config.json")
@@ -232,12 +233,12 @@ def build(run_dirs: list[Path], out: Path, verify_states: int = 1000) -> tuple[P
         if cfg.get("command") == "eval" and "estimator" in cfg:
             title = f"{s['experiment']} on {', '.join(o['name'] for o in cfg['test_objects'])}"
         title += _variant(cfg).replace(" --set ", ", ").replace(",", " with", 1)
-        md += [f"## {title}", "", f"Run folder `{_rel(run, out)}`; status {s['status']}; wall time {s['wall_seconds']:.0f} s.", "",
-               f"    {_command(run, cfg)}", ""]
+        md += [f"## {title}", "", f"Run folder `{runs.relative(run, out)}`; status {s['status']}; wall time {s['wall_seconds']:.0f} s.", "",
+               f"    {_command(run, cfg, out)}", ""]
         md += _scheme1_section(run, s, cfg) if "gate_input" in cfg else _scheme2_section(run, s, cfg)
         md.append("")
         for png in sorted(run.glob("*.png"), key=lambda p: [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", p.name)]):
-            md += [f"![{run.name}/{png.name}]({_rel(png, out)})", ""]
+            md += [f"![{run.name}/{png.name}]({runs.relative(png, out)})", ""]
             figures.append(png)
     if scheme2_runs:
         lines, pngs = _ladder(scheme2_runs, out)
@@ -257,11 +258,6 @@ def build(run_dirs: list[Path], out: Path, verify_states: int = 1000) -> tuple[P
     _write(md_path, text)
     _write(html_path, _html(text, out))
     return md_path, html_path
-
-
-def _rel(path: Path, out: Path) -> str:
-    """``path`` relative to the report's folder, so that a copied report still shows its figures."""
-    return Path(os.path.relpath(Path(path).resolve(), Path(out).resolve())).as_posix()
 
 
 def _write(path: Path, text: str) -> None:

@@ -21,6 +21,11 @@ LADDER = (("true", dict(estimator="true"), None),
           ("adaptive", dict(estimator="adaptive"), None),
           ("composite", dict(estimator="composite"), None),
           ("supervised", dict(estimator="supervised"), 4))
+# Gains of the adaptive rungs, chosen by scripts/adaptive_grid.sh on training objects only (the
+# least mean over M, B, K of the median error 0.5 s after a switch; gamma in 3 ... 1000 1/s,
+# kappa in 1, 10); Lambda = kp / kd of the feedback (5 1/s), so that -K_D s is the PD feedback.
+LADDER_GAINS = {"cart": {"adaptive": dict(adapt_rate=30.0), "composite": dict(adapt_rate=10.0, composite_weight=10.0)},
+                "arm": {"adaptive": dict(adapt_rate=300.0), "composite": dict(adapt_rate=10.0, composite_weight=10.0)}}
 NOISY = dict(sensor_noise="realistic")
 
 
@@ -34,8 +39,9 @@ def plan(quick: bool = False, full: bool = False) -> list[tuple[str, object, obj
           [(k, v, scheme2) for k, v in scheme2.EXPERIMENTS.items()]
     for model in ("cart", "arm"):
         base = scheme2.EXPERIMENTS[f"estimation-{model}"]
-        out += [(f"estimation-{model}-{name}", dataclasses.replace(base, **changes, seeds=seeds or base.seeds), scheme2)
-                for name, changes, seeds in LADDER]
+        out += [(f"estimation-{model}-{name}", dataclasses.replace(
+            base, **changes, **LADDER_GAINS[model].get(name, {}), seeds=seeds or base.seeds), scheme2)
+            for name, changes, seeds in LADDER]
     if full:
         noisy = [(k, c) for k, c, m in out if m is scheme2 and c.psi == "analytic"]
         noisy += [(f"estimation-{model}-least-squares-{w:g}", dataclasses.replace(
@@ -73,14 +79,15 @@ def reproduce(out: Path | None = None, quick: bool = False, quiet: bool = False,
             done.append(filmed[-1])
     videos = {}
     for run in filmed:
+        key = runs.relative(run, out)
         try:
-            videos[str(run)] = str(render_run(run, run / "test.mp4", seconds=2.0 if quick else None,
-                                              progress=not quiet)[0])
+            video = render_run(run, run / "test.mp4", seconds=2.0 if quick else None, progress=not quiet)[0]
+            videos[key] = runs.relative(video, out)
         except InputError as exc:  # e.g. seed 0 diverged: the run still counts, its video cannot be made
-            videos[str(run)] = f"no video: {exc}"
+            videos[key] = f"no video: {exc}"
             print(f"manip: {run.name}: no video ({exc})", file=sys.stderr)
     report.build(done, out, verify_states=100 if quick else 1000)
-    runs.write_json(out / "reproduce.json", {"runs": [str(r) for r in done], "videos": videos,
+    runs.write_json(out / "reproduce.json", {"runs": [runs.relative(r, out) for r in done], "videos": videos,
                                              "wall_seconds": time.perf_counter() - t0, "quick": quick, "full": full,
                                              **runs.metadata()})
     return out

@@ -173,3 +173,9 @@ def progress(total: float, initial: float, desc: str, quiet: bool = False):
 
     return tqdm(total=total, initial=initial, desc=desc, unit="sim s", dynamic_ncols=True, mininterval=1.0,
                 smoothing=0.1, disable=quiet)
+
+
+def relative(path, base) -> str:
+    """``path`` relative to the folder ``base`` (POSIX form), for what a run folder, a report or a
+    reproduction records, so that it still holds when the folder is copied elsewhere."""
+    return Path(os.path.relpath(Path(path).resolve(), Path(base).resolve())).as_posix()

@@ -120,9 +120,8 @@ class EstimationConfig:
             raise InputError(f"psi {self.psi!r}: expected analytic or learned")
         if self.estimator not in ESTIMATORS:
             raise InputError(f"estimator {self.estimator!r}: expected one of {', '.join(ESTIMATORS)}")
-        if self.psi == "learned" and self.estimator not in ("network", "supervised"):
-            raise InputError(f"estimator {self.estimator} regresses on the analytic Psi of the measured state: "
-                             "use psi=analytic")
+        if self.psi == "learned" and self.estimator not in ("network", "supervised", "history"):
+            raise InputError(f"estimator {self.estimator} works with the analytic Psi: use psi=analytic")
         nd = 1 if self.model == "cart" else 2
         for name in ("traj_std", "traj_center", "kp", "kd"):
             if len(getattr(self, name)) != nd:
@@ -504,7 +503,9 @@ def _in_range(o: Payload, ranges: np.ndarray) -> bool:
 def psi_fit(sim: Scheme2, n_steps: int = 2000) -> list[dict]:
     """Learned Psi experts against the analytic Psi on a fresh desired trajectory: per seed and
     parameter the best scale c (Psi ~ c Psi_hat, least squares) and the relative residual
-    |c Psi_hat - Psi| / |Psi|."""
+    |c Psi_hat - Psi| / |Psi|, and the relative residual of the best linear combination of all
+    the experts, mix_residual (the feedforward sum_j p_hat_j Psi_hat_j alone cannot tell
+    Psi_hat from an invertible mix A Psi_hat with p_hat A^-1)."""
     cfg = sim.cfg
     seqs = [np.random.SeedSequence(cfg.seed, spawn_key=(i, 3)) for i in range(sim.n)]
     xd = OUTrajectory(sim.spec, sim.dt, [np.random.default_rng(s) for s in seqs]).sample(n_steps)
@@ -518,7 +519,10 @@ def psi_fit(sim: Scheme2, n_steps: int = 2000) -> list[dict]:
         for p, name in enumerate(cfg.estimate):
             a, b = learned[m, :, p].ravel(), psi[m, :, p].ravel()
             c = float(a @ b / (a @ a)) if a @ a > 0 else float("nan")
-            row[name] = {"scale": c, "rel_residual": float(np.linalg.norm(c * a - b) / np.linalg.norm(b))}
+            mix = learned[m].transpose(0, 2, 1).reshape(-1, len(cfg.estimate))  # (T nd, P)
+            fit = mix @ np.linalg.lstsq(mix, b, rcond=None)[0]
+            row[name] = {"scale": c, "rel_residual": float(np.linalg.norm(c * a - b) / np.linalg.norm(b)),
+                         "mix_residual": float(np.linalg.norm(fit - b) / np.linalg.norm(b))}
         out.append(row)
     return out
 
@@ -705,6 +709,6 @@ EXPERIMENTS["estimation-arm-learned"] = dataclasses.replace(EXPERIMENTS["estimat
                                                             experiment="estimation-arm-learned", psi="learned",
                                                             eta_psi=1e-6)
 # the project's departure from the paper (README, "An estimation network that recognises")
-for _name in ("estimation-cart", "estimation-arm"):
-    EXPERIMENTS[_name + "-history"] = dataclasses.replace(EXPERIMENTS[_name], experiment=_name + "-history",
-                                                          estimator="history", sim_seconds=600.0)
+for _name in ("estimation-cart", "estimation-arm", "estimation-arm-learned"):
+    _new = _name.replace("-learned", "") + "-history" + ("-learned" if "learned" in _name else "")
+    EXPERIMENTS[_new] = dataclasses.replace(EXPERIMENTS[_name], experiment=_new, estimator="history", sim_seconds=600.0)

@@ -3,6 +3,8 @@ import json
 
 import imageio.v2 as iio
 
+from manip import scheme1, scheme2
+
 
 def test_reproduce_quick_writes_report_with_every_table_and_videos(cli, tmp_path):
     out = tmp_path / "rep"
@@ -32,9 +34,9 @@ def test_reproduce_quick_writes_report_with_every_table_and_videos(cli, tmp_path
     n_ok = sum(r["assessment"]["success"] for r in s["per_seed"] if "assessment" in r)
     assert f"{n_ok}/2 seeds |" in md.split("## gating-both")[0].split("## gating-visual")[1]
     videos = json.loads((out / "reproduce.json").read_text())["videos"]
-    assert len(videos) == 9  # the experiments and the eval; the ladder's rungs have no video
+    assert len(videos) == len(scheme1.EXPERIMENTS) + len(scheme2.EXPERIMENTS) + 1  # and the eval; rungs have none
     for run, video in videos.items():
         if video.startswith("no video"):
             continue
-        reader = iio.get_reader(video)
+        reader = iio.get_reader(out / video)
         assert reader.get_meta_data()["fps"] == 30 and reader.count_frames() == 60
