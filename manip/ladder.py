@@ -5,7 +5,8 @@ each estimated parameter at each probe time after a switch (manip.recognition.PR
 the end of the hold), the median recognition time (a hold never recognised counts as +inf)
 and the median tracking gain RMSE(feedback alone) / RMSE(learned), each median taken over
 every (seed, in-range object) pair of the run's test phase, with the 25-75 % spread, and the
-worst object's median error at 0.5 s. Diverged seeds count as failures (+inf error).
+worst object's median error at 0.5 s. Diverged seeds count as failures (+inf error). A median
+of an even count is the lower middle value, so that it is one of the values and +inf stays +inf.
 """
 from __future__ import annotations
 
