@@ -56,6 +56,8 @@ def fmt(x, pct: bool = False) -> str:
     """A number for a table: percent or seconds with two significant figures, inf for None."""
     if x is None:
         return "∞"
+    if x == 0:
+        return "0"
     if pct:
         x *= 100
         return f"{x:.2g} %" if x >= 0.01 else f"{x:.0e} %"

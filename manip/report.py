@@ -45,7 +45,7 @@ def _variant(cfg: dict) -> str:
     return "".join(f" --set {k}={cfg[k]}" for k in LADDER_FIELDS if cfg[k] != base[k])
 
 
-LADDER_FIELDS = ("estimator", "window", "adapt_rate", "composite_weight", "sensor_noise")
+LADDER_FIELDS = ("estimator", "window", "adapt_rate", "composite_weight", "eta_est", "sensor_noise")
 LADDER_ORDER = ("true", "least-squares", "adaptive", "composite", "supervised", "network", "history")
 
 
@@ -54,7 +54,8 @@ def _rung(cfg: dict) -> str:
     e = cfg["estimator"]
     if e == "least-squares":
         from .scheme2 import config_from_json
-        e += f", {config_from_json(cfg).window_samples(0.002) * 2} ms window"
+        n = config_from_json(cfg).window_samples(0.002)
+        e += f", {n} samples ({(n - 1) * 2} ms)"
     elif e in ("adaptive", "composite"):
         e += f", γ {cfg['adapt_rate']:g}/s" + (f", κ {cfg['composite_weight']:g}" if e == "composite" else "")
     if cfg["psi"] == "learned":

@@ -13,19 +13,22 @@ from .errors import InputError
 
 # The scheme-2 ladder beside each estimation experiment (issue "Scheme 2 measured against what the
 # signals allow"): (run name suffix, config changes, seeds or None for the experiment's own).
-# Estimators that do not learn skip the learning phase; the supervised oracle runs 4 seeds to
-# keep `manip reproduce` within 15 min (its spread over seeds is small beside the gaps between rungs).
+# Estimators that do not learn skip the learning phase; the supervised oracle runs 2 seeds to
+# keep `manip reproduce` within 15 min (its errors are orders of magnitude from its neighbours').
 LADDER = (("true", dict(estimator="true"), None),
           ("least-squares", dict(estimator="least-squares"), None),
           ("least-squares-0.25", dict(estimator="least-squares", window=0.25), None),
           ("adaptive", dict(estimator="adaptive"), None),
           ("composite", dict(estimator="composite"), None),
-          ("supervised", dict(estimator="supervised"), 4))
-# Gains of the adaptive rungs, chosen by scripts/adaptive_grid.sh on training objects only (the
-# least mean over M, B, K of the median error 0.5 s after a switch; gamma in 3 ... 1000 1/s,
-# kappa in 1, 10); Lambda = kp / kd of the feedback (5 1/s), so that -K_D s is the PD feedback.
-LADDER_GAINS = {"cart": {"adaptive": dict(adapt_rate=30.0), "composite": dict(adapt_rate=10.0, composite_weight=10.0)},
-                "arm": {"adaptive": dict(adapt_rate=300.0), "composite": dict(adapt_rate=10.0, composite_weight=10.0)}}
+          ("supervised", dict(estimator="supervised"), 2))
+# Per model, what each rung was tuned to. Adaptive gains: chosen by scripts/adaptive_grid.sh on
+# training objects only (the least mean over M, B, K of the median error 0.5 s after a switch;
+# gamma in 3 ... 1000 1/s, kappa in 1, 10); Lambda = kp / kd of the feedback (5 1/s), so that
+# -K_D s is the PD feedback. Supervised: its best rate among 1e-4, 1e-3, 1e-2 in 2000 s runs (an
+# oracle may have its best; the cart network's FEL rate, 3e-6, is far too small for it).
+TUNED = {"cart": {"adaptive": dict(adapt_rate=30.0), "composite": dict(adapt_rate=10.0, composite_weight=10.0),
+                  "supervised": dict(eta_est=1e-3)},
+         "arm": {"adaptive": dict(adapt_rate=300.0), "composite": dict(adapt_rate=10.0, composite_weight=10.0)}}
 NOISY = dict(sensor_noise="realistic")
 
 
@@ -40,7 +43,7 @@ def plan(quick: bool = False, full: bool = False) -> list[tuple[str, object, obj
     for model in ("cart", "arm"):
         base = scheme2.EXPERIMENTS[f"estimation-{model}"]
         out += [(f"estimation-{model}-{name}", dataclasses.replace(
-            base, **changes, **LADDER_GAINS[model].get(name, {}), seeds=seeds or base.seeds), scheme2)
+            base, **changes, **TUNED[model].get(name, {}), seeds=seeds or base.seeds), scheme2)
             for name, changes, seeds in LADDER]
     if full:
         noisy = [(k, c) for k, c, m in out if m is scheme2 and c.psi == "analytic"]
