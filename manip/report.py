@@ -191,10 +191,16 @@ def _scheme2_section(run: Path, s: dict, cfg: dict) -> list[str]:
     if s["psi"] == "learned":
         out += ["", "Learned Psi experts against the analytic Psi (`psi_fit` in summary.json; the estimates p_hat_j / c_j "
                 "are `estimated_rescaled`):", "",
-                "| parameter | best scale c (Psi ≈ c Psi_hat) | relative residual after the fit |", "|---|---|---|"]
+                "| parameter | best scale c (Psi ≈ c Psi_hat) | relative residual after the fit | after the best mix "
+                "of all experts | rescaled estimate's rel. error (median over objects and seeds) |",
+                "|---|---|---|---|---|"]
         for p in est:
+            resc = [abs(x["estimated_rescaled"][p] - x["true"][p]) / x["true"][p] for r in rows for x in r["test"]
+                    if x["in_range"] and x["true"][p] and x["estimated_rescaled"][p] is not None]
             out.append(f"| {p} | {_mean_sd([r['psi_fit'][p]['scale'] for r in rows])} | "
-                       f"{_mean_sd([r['psi_fit'][p]['rel_residual'] for r in rows])} |")
+                       f"{_mean_sd([r['psi_fit'][p]['rel_residual'] for r in rows])} | "
+                       f"{_mean_sd([r['psi_fit'][p]['mix_residual'] for r in rows])} | "
+                       f"{np.median(resc) if resc else float('nan'):.3f} |")
 
     def held(pred):
         return _rate(all(pred(x) for x in r["test"]) for r in rows)
