@@ -64,11 +64,11 @@ class Memory(NamedTuple):
     soma: np.ndarray    # (N, L, nd, 4) measured (x'', x', x, u) of the last L = 3 stride + 1 steps, step k in slot k % L
     last: np.ndarray    # (N, nd, 4) measured x, x', the command u of the step just taken, and its x'' noise
     est: np.ndarray     # (N, P) the estimate used at the previous sample (adaptive: the next one)
-    phi: np.ndarray     # (N, P, nd) newest completed sample: Psi of the estimated parameters at the measured state
+    phi: np.ndarray     # (N, P, nd) newest completed sample: Psi (analytic or learned) of the estimated parameters at the measured state
     y: np.ndarray       # (N, nd) ... and its measured payload torque u - tau_known(measured) [N or N m]
     window: np.ndarray  # (N, R, Q) least squares: statistics of the last R samples (evidence.sample_stats)
     total: np.ndarray   # (N, Q) their sum
-    blocks: np.ndarray  # (N, B + 1, Q) history: statistics summed over blocks of `tap` samples
+    blocks: np.ndarray  # (N, B + horizon + 1, Q) history: statistics summed over blocks of `tap` samples, a ring
 
 
 class Net(NamedTuple):

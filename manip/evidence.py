@@ -5,7 +5,8 @@ u - tau_known(measured q, q', q'') and Phi_k (P, nd) the analytic Psi of the est
 parameters at the measured state (eqns 11-17). Parameters are solved for in units of
 ``unit`` = 1 / RMS(Psi_j) (p = unit * p~, Phi~ = unit * Phi; p~ is a torque [N or N m]), so
 that the statistics of a sample, S_k = Phi~_k Phi~_k^T (P, P) and c_k = Phi~_k y_k (P), weigh
-the evidence on M, B and K alike: S_k has diagonal 1 on average.
+the evidence on M, B and K alike: S_k has diagonal 1 on average (with yy_k = |y_k|^2 they make a
+sample's Q = P^2 + P + 1 numbers).
 
 - least squares (`window_solve`): p~ = (sum S_k)^-1 sum c_k over the last R samples;
 - history (`history_forward`): an estimation network with memory. Its input is the history of
@@ -98,7 +99,8 @@ def window_push(window, total, s, stats):
 
 @numba.njit(cache=True)
 def block_push(blocks, s, tap, stats):
-    """Sample s into its block: blocks of ``tap`` samples in a ring of B + 1 slots."""
+    """Sample s into its block: blocks of ``tap`` samples in a ring of B + horizon + 1 slots
+    (the blocks the network sees now, those it saw ``horizon`` blocks ago, and the one being filled)."""
     n, Q = blocks.shape
     slot = (s // tap) % n
     for i in range(Q):

@@ -13,14 +13,16 @@ from .errors import InputError
 
 # The scheme-2 ladder beside each estimation experiment (issue "Scheme 2 measured against what the
 # signals allow"): (run name suffix, config changes, seeds or None for the experiment's own).
-# Estimators that do not learn skip the learning phase; the supervised oracle runs 2 seeds to
-# keep `manip reproduce` within 15 min (its errors are orders of magnitude from its neighbours').
+# Estimators that do not learn skip the learning phase; the supervised oracle runs 2 seeds and
+# 2000 s to keep `manip reproduce` within 15 min (its errors change little after 2000 s and are
+# orders of magnitude from its neighbours').
 LADDER = (("true", dict(estimator="true"), None),
           ("least-squares", dict(estimator="least-squares"), None),
           ("least-squares-0.25", dict(estimator="least-squares", window=0.25), None),
           ("adaptive", dict(estimator="adaptive"), None),
           ("composite", dict(estimator="composite"), None),
-          ("supervised", dict(estimator="supervised"), 2))
+          ("supervised", dict(estimator="supervised", sim_seconds=2000.0), 2))
+FULL_ONLY = ("estimation-arm-history-learned",)  # behind --full, with the noisy ladder
 # Per model, what each rung was tuned to. Adaptive gains: chosen by scripts/adaptive_grid.sh on
 # training objects only (the least mean over M, B, K of the median error 0.5 s after a switch;
 # gamma in 3 ... 1000 1/s, kappa in 1, 10); Lambda = kp / kd of the feedback (5 1/s), so that
@@ -33,13 +35,13 @@ NOISY = dict(sensor_noise="realistic")
 
 
 def plan(quick: bool = False, full: bool = False) -> list[tuple[str, object, object]]:
-    """(run name, config, scheme module) for each run: every experiment, the noise-free ladder of
-    the cart and the arm, and with ``full`` the ladder again with the sensor-noise preset;
-    ``quick``: tiny budgets (a smoke test)."""
+    """(run name, config, scheme module) for each run: every experiment (but FULL_ONLY), the
+    noise-free ladder of the cart and the arm, and with ``full`` FULL_ONLY and the ladder again
+    with the sensor-noise preset; ``quick``: tiny budgets (a smoke test)."""
     from . import scheme1, scheme2
 
     out = [(k, v, scheme1) for k, v in scheme1.EXPERIMENTS.items()] + \
-          [(k, v, scheme2) for k, v in scheme2.EXPERIMENTS.items()]
+          [(k, v, scheme2) for k, v in scheme2.EXPERIMENTS.items() if full or k not in FULL_ONLY]
     for model in ("cart", "arm"):
         base = scheme2.EXPERIMENTS[f"estimation-{model}"]
         out += [(f"estimation-{model}-{name}", dataclasses.replace(

@@ -64,7 +64,7 @@ class EstimationConfig:
     eta_hist: float = 0.01                      # history network: step of its normalised update per block [log units]
     eta_final: float = 1.0                      # the rates decay exponentially to this fraction by the end of learning
     window: float = 0.0                         # least-squares window [s]; 0 = 3 somatic_stride dt, the span of the network's four samples
-    adapt_rate: float = 10.0                    # adaptive, composite: gamma [1/s]; Gamma_j = gamma K_d / E|Psi_j|^2
+    adapt_rate: float = 10.0                    # adaptive, composite: gamma [1/s]; Gamma_j = gamma / E|Psi_j|^2 (estimators.adapt)
     composite_weight: float = 1.0               # weight of the payload-torque prediction error beside the feedback error (composite, history)
     history_blocks: int = 24                    # history network: complete blocks of past samples it sees
     history_tap: float = 0.016                  # history network: block length [s]
