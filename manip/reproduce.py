@@ -22,7 +22,7 @@ LADDER = (("true", dict(estimator="true"), None),
           ("adaptive", dict(estimator="adaptive"), None),
           ("composite", dict(estimator="composite"), None),
           ("supervised", dict(estimator="supervised", sim_seconds=2000.0), 2))
-FULL_ONLY = ("estimation-arm-history-learned",)  # behind --full, with the noisy ladder
+FULL_ONLY = ("estimation-arm-learned", "estimation-arm-history-learned")  # learned Psi: behind --full
 # Per model, what each rung was tuned to. Adaptive gains: chosen by scripts/adaptive_grid.sh on
 # training objects only (the least mean over M, B, K of the median error 0.5 s after a switch;
 # gamma in 3 ... 1000 1/s, kappa in 1, 10); Lambda = kp / kd of the feedback (5 1/s), so that
