@@ -37,11 +37,11 @@ NOISY = dict(sensor_noise="realistic")
 def plan(quick: bool = False, full: bool = False) -> list[tuple[str, object, object]]:
     """(run name, config, scheme module) for each run: every experiment (but FULL_ONLY), the
     noise-free ladder of the cart and the arm, and with ``full`` FULL_ONLY and the ladder again
-    with the sensor-noise preset; ``quick``: tiny budgets (a smoke test)."""
+    with the sensor-noise preset; ``quick``: tiny budgets (a smoke test of every experiment)."""
     from . import scheme1, scheme2
 
     out = [(k, v, scheme1) for k, v in scheme1.EXPERIMENTS.items()] + \
-          [(k, v, scheme2) for k, v in scheme2.EXPERIMENTS.items() if full or k not in FULL_ONLY]
+          [(k, v, scheme2) for k, v in scheme2.EXPERIMENTS.items() if full or quick or k not in FULL_ONLY]
     for model in ("cart", "arm"):
         base = scheme2.EXPERIMENTS[f"estimation-{model}"]
         out += [(f"estimation-{model}-{name}", dataclasses.replace(

@@ -3,7 +3,7 @@ import json
 
 import imageio.v2 as iio
 
-from manip import reproduce, scheme1, scheme2
+from manip import scheme1, scheme2
 
 
 def test_reproduce_quick_writes_report_with_every_table_and_videos(cli, tmp_path):
@@ -34,8 +34,8 @@ def test_reproduce_quick_writes_report_with_every_table_and_videos(cli, tmp_path
     n_ok = sum(r["assessment"]["success"] for r in s["per_seed"] if "assessment" in r)
     assert f"{n_ok}/2 seeds |" in md.split("## gating-both")[0].split("## gating-visual")[1]
     videos = json.loads((out / "reproduce.json").read_text())["videos"]
-    # the experiments of the default reproduction and the eval; the ladder's rungs have none
-    assert len(videos) == len(scheme1.EXPERIMENTS) + len(scheme2.EXPERIMENTS) - len(reproduce.FULL_ONLY) + 1
+    # every experiment (--quick runs them all) and the eval; the ladder's rungs have none
+    assert len(videos) == len(scheme1.EXPERIMENTS) + len(scheme2.EXPERIMENTS) + 1
     for run, video in videos.items():
         if video.startswith("no video"):
             continue
