@@ -1,5 +1,6 @@
-"""`manip reproduce`: every experiment at its default budget, then the report and one video
-per experiment, into one folder."""
+"""`manip reproduce`: every experiment at its default budget and the scheme-2 ladder beside it,
+then the report and one video per experiment, into one folder; ``--full`` adds the learned-Psi
+experiments and the ladder with sensor noise."""
 from __future__ import annotations
 
 import dataclasses
