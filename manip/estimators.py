@@ -147,7 +147,7 @@ def store_sample(m, s, io, mem, c, xp, meas, psi_all, tau0, hh, stats):
         mem.y[m, d] = y
         for p in range(P):
             mem.phi[m, p, d] = psi_all[c.est_idx[p], d]
-    if c.flags[2]:  # learned Psi: the experts' features of the measured state (scheme2.psi_features)
+    if c.flags[2]:  # learned Psi: the experts' features of the measured state (scheme2_config.psi_features)
         f = np.empty(3 * nd)
         for d in range(nd):
             for i in range(3):

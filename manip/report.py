@@ -37,7 +37,7 @@ def _command(run: Path, cfg: dict, out: Path) -> str:
 
 def _variant(cfg: dict) -> str:
     """Scheme 2: --set options for the ladder's fields where they differ from the experiment's."""
-    from .scheme2 import EXPERIMENTS
+    from .scheme2_config import EXPERIMENTS
 
     if "estimator" not in cfg or cfg["experiment"] not in EXPERIMENTS:
         return ""
@@ -53,7 +53,7 @@ def _rung(cfg: dict) -> str:
     """A ladder row's name: the estimator and what sets it apart."""
     e = cfg["estimator"]
     if e == "least-squares":
-        from .scheme2 import config_from_json
+        from .scheme2_config import config_from_json
         n = config_from_json(cfg).window_samples(0.002)
         e += f", {n} samples ({(n - 1) * 2} ms)"
     elif e in ("adaptive", "composite"):
@@ -70,7 +70,7 @@ def _ladder(members: list[tuple[Path, dict, dict]], out: Path) -> tuple[list[str
     row per run and recognition-<model>[-<noise>].png; then the condition number against the
     window length. Returns the Markdown lines and the figures written."""
     from . import figures, ladder
-    from .scheme2 import config_from_json, regression_condition
+    from .scheme2_config import config_from_json, regression_condition
 
     groups: dict[tuple[str, str], list] = {}
     for run, s, cfg in members:
@@ -118,7 +118,7 @@ def _ladder(members: list[tuple[Path, dict, dict]], out: Path) -> tuple[list[str
     png = out / "condition.png"
     figures.condition_curves(cond, png)
     md += ["The condition number of the stacked equations y = Σ_j p_j Ψ_j over a window of consecutive samples "
-           "(`manip.scheme2.regression_condition`, columns scaled to unit norm; the network's four samples are "
+           "(`manip.scheme2_config.regression_condition`, columns scaled to unit norm; the network's four samples are "
            "the 6 ms point):", "", "| window [s] | " + " | ".join(lab for lab, _, _ in cond) + " |",
            "|---" * (1 + len(cond)) + "|"]
     md += [f"| {w:.3f} | " + " | ".join(f"{c[i]:.0f}" for _, _, c in cond) + " |" for i, w in enumerate(cond[0][1])]
@@ -166,12 +166,12 @@ def _scheme2_section(run: Path, s: dict, cfg: dict) -> list[str]:
     rows = [r for r in s["per_seed"] if r["status"] == "ok" and r["test"]]
     est = s["estimate"]
     key = "estimated"  # the network's own outputs; with learned Psi, summary.json also has estimated_rescaled
-    from .scheme2 import config_from_json, regression_condition
+    from .scheme2_config import config_from_json, regression_condition
 
     c = config_from_json(cfg)
     cond = "" if len(est) == 1 else (
         f" The four somatic samples ({c.somatic_stride} step(s) apart) determine {est} with a median condition "
-        f"number of {regression_condition(c):.0f} (`manip.scheme2.regression_condition`; 1 would be ideal).")
+        f"number of {regression_condition(c):.0f} (`manip.scheme2_config.regression_condition`; 1 would be ideal).")
     out = [f"Seeds: {len(s['per_seed'])} (root seed {s['root_seed']}), learning {s['sim_seconds']:g} s, "
            f"estimating {est} with {s['psi']} Psi; training ranges {s['train_ranges']}; diverged: "
            f"{sum(r['status'] != 'ok' for r in s['per_seed'])}.{cond}", "",

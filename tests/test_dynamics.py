@@ -5,7 +5,7 @@ import pytest
 
 from manip import twolink
 from manip.dynamics import bare_torque_np, body_of, payload_regressor_np
-from manip.scheme2 import _arm
+from manip.scheme2_config import _arm
 
 
 @pytest.fixture(scope="module")

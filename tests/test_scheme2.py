@@ -14,7 +14,8 @@ from manip.dynamics import payload_regressor_np
 from manip.estimators import Epoch, PlantIO, est_step
 from manip.networks import HistoryNetwork
 from manip.plant import Plant
-from manip.scheme2 import EXPERIMENTS, Scheme2, known_and_psi, psi_features, psi_rms, reference_update
+from manip.scheme2 import Scheme2, reference_update
+from manip.scheme2_config import EXPERIMENTS, known_and_psi, psi_features, psi_rms
 
 ARM_TRUTH = np.array([[3.0, 2.0, 5.0], [6.0, 1.0, 2.0]])
 
