@@ -263,7 +263,7 @@ def build_parser() -> argparse.ArgumentParser:
     rr = sub.add_parser("reproduce", help="every experiment at its default budget, then the report and videos")
     rr.add_argument("--out", help="folder to create (default runs/reproduce-<time>)")
     rr.add_argument("--quick", action="store_true", help="tiny budgets: checks the pipeline, reproduces nothing")
-    rr.add_argument("--full", action="store_true", help="also the scheme-2 ladder with the sensor-noise preset")
+    rr.add_argument("--full", action="store_true", help="also the learned-Psi experiments and the scheme-2 ladder with the sensor-noise preset")
     rr.add_argument("--quiet", action="store_true", help="no progress bars")
     rr.set_defaults(func=_cmd_reproduce)
 

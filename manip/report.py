@@ -93,17 +93,16 @@ def _ladder(members: list[tuple[Path, dict, dict]], out: Path) -> tuple[list[str
                " | recognition time [s] | tracking gain [×] |", "|---" * (5 + len(est)) + "|"]
         curves = []
         names = [_rung(cfg) for _, _, cfg in rows]
-        for run, s, cfg in rows:
+        for (run, s, cfg), label in zip(rows, names):
             r = ladder.row(s)
             e = r["error"]
             errs = " | ".join(" / ".join(ladder.fmt(e[lab][p]["median"], True) for lab in ("0.1", "0.25", "0.5"))
                               for p in est)
             rt, g = r["recognition_time"], r["gain"]
-            md.append(f"| {_rung(cfg)} | `{runs.relative(run, out)}` | {r['seeds']}, {r['sim_seconds']:g} s | {errs} | "
+            md.append(f"| {label} | `{runs.relative(run, out)}` | {r['seeds']}, {r['sim_seconds']:g} s | {errs} | "
                       f"{ladder.fmt(rt['median'])} ({ladder.fmt(rt['q25'])}–{ladder.fmt(rt['q75'])}) | "
                       f"{ladder.fmt(g['median'])} ({ladder.fmt(g['q25'])}–{ladder.fmt(g['q75'])}) |")
             t, err, _ = figures.recognition_median_curve(run)
-            label = _rung(cfg)
             curves.append((label + (f" ({run.name})" if names.count(label) > 1 else ""), t, err))
         png = out / (f"recognition-{model}" + ("" if noise == "off" else f"-{noise}") + ".png")
         figures.recognition_curves(curves, est, png, f"{model}, sensor noise {noise}: median relative error "

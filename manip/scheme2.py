@@ -326,10 +326,10 @@ def psi_fit(sim: Scheme2, n_steps: int = 2000) -> list[dict]:
     out = []
     for m in range(sim.n):
         row = {}
+        mix = learned[m].transpose(0, 2, 1).reshape(-1, len(cfg.estimate))  # (T nd, P): every expert, rows (t, d)
         for p, name in enumerate(cfg.estimate):
             a, b = learned[m, :, p].ravel(), psi[m, :, p].ravel()
             c = float(a @ b / (a @ a)) if a @ a > 0 else float("nan")
-            mix = learned[m].transpose(0, 2, 1).reshape(-1, len(cfg.estimate))  # (T nd, P)
             fit = mix @ np.linalg.lstsq(mix, b, rcond=None)[0]
             row[name] = {"scale": c, "rel_residual": float(np.linalg.norm(c * a - b) / np.linalg.norm(b)),
                          "mix_residual": float(np.linalg.norm(fit - b) / np.linalg.norm(b))}

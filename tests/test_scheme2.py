@@ -226,6 +226,20 @@ def _run_recorded(sim, ep, steps):
     return np.stack(samples, 1)  # (N, steps - 1, nd, 4)
 
 
+def test_history_with_learned_psi_regresses_on_the_experts_at_the_measured_state():
+    """The compiled features of the measured sample and the experts on them (store_sample)
+    against torch's PsiExperts on psi_features of the same (x'', x', x)."""
+    cfg, sim, xd, payloads, rng = _perturbed("estimation-arm-history-learned", "history")
+    plant = sim.plants[0]
+    measured = np.stack([plant.qacc, sim.mem.last[:, :, 1], sim.mem.last[:, :, 0]], -1)[:, None]  # (N, 1, nd, 3)
+    f = torch.from_numpy(psi_features(measured, sim.consts.scale, sim.consts.center))[:, 0]  # (N, F)
+    with torch.no_grad():
+        want = sim.experts(f).numpy()  # (N, P, nd), before the step's learning moves the experts
+    assert np.abs(want).max() > 0
+    _step(sim, _epoch(sim, xd, payloads), 1, 1)
+    np.testing.assert_allclose(sim.mem.phi, want, rtol=1e-12, atol=1e-15)
+
+
 def test_least_squares_equals_a_direct_solve_on_the_recorded_samples():
     cfg = _cfg("estimation-arm", seeds=2, estimator="least-squares", window=0.05, sensor_noise="realistic")
     sim = _sim(cfg, compiled=False)
