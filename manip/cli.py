@@ -184,6 +184,26 @@ def _cmd_reproduce(args) -> int:
     return 0
 
 
+def _cmd_sweep(args) -> int:
+    from .sweep import SweepSpec, sweep
+
+    spec = SweepSpec(args.experiment, tuple(args.grid), args.zip, args.seeds, args.seed, args.sim_seconds,
+                     tuple(args.set or ()), args.executor, args.workers, args.slurm_partition, args.slurm_time,
+                     args.slurm_cpus)
+    record = sweep(spec, args.out, quiet=args.quiet)
+    counts = {k: sum(c["status"] == k for c in record["cells"]) for k in ("complete", "failed", "pending")}
+    for c in record["cells"]:
+        m = c["metrics"] or {}
+        shown = ", ".join(f"{k} {m[k]:.3g}" for k in ("success_rate", "gain_median") if m.get(k) is not None)
+        print(f"  {c['run']}: {c['status']}" + (f" ({shown})" if shown else "") + (f": {c['error']}" if c["error"] else ""))
+        if "job" in c:
+            print(f"    SLURM job {c['job']['id']}")
+    print(f"wrote {args.out}/sweep.json, sweep.csv, sweep.png: " + ", ".join(f"{v} {k}" for k, v in counts.items()))
+    if counts["pending"] and args.executor == "slurm":
+        print("the same command again collects the results")
+    return 1 if counts["failed"] else 0
+
+
 def _cmd_plot(args) -> int:
     from . import figures
 
@@ -266,6 +286,28 @@ def build_parser() -> argparse.ArgumentParser:
     rr.add_argument("--full", action="store_true", help="also the learned-Psi experiments and the scheme-2 ladder with the sensor-noise preset")
     rr.add_argument("--quiet", action="store_true", help="no progress bars")
     rr.set_defaults(func=_cmd_reproduce)
+
+    sw = sub.add_parser("sweep", help="a grid of settings of one experiment, a run folder per cell (local pool, "
+                                      "submitit locally or on SLURM); the same command again resumes")
+    sw.add_argument("experiment", help="experiment name (as for train)")
+    sw.add_argument("--grid", action="append", required=True, metavar="FIELD=v1,v2,...",
+                    help="values of a config field (repeatable; cells are the product); tuples and object sets as "
+                         "a JSON list: 'traj_std=[[0.3,0.3],[0.5,0.5]]', 'objects=[\"fig6\",\"fig8\"]'")
+    sw.add_argument("--zip", action="store_true", help="pair the grids (equal lengths) instead of their product")
+    sw.add_argument("--seeds", type=_pos_int, help="seeds per cell (default: the experiment's)")
+    sw.add_argument("--seed", type=_nonneg_int, help="root seed of every cell (default 0)")
+    sw.add_argument("--sim-seconds", type=_pos_float, help="learning phase length of every cell [s]")
+    sw.add_argument("--set", action="append", metavar="FIELD=VALUE", help="set a config field in every cell")
+    sw.add_argument("--out", required=True, help="sweep folder (the same again continues it)")
+    sw.add_argument("--executor", default="local", choices=("local", "submitit-local", "slurm"),
+                    help="local: a process pool (default); submitit-local: submitit's local executor; slurm: a "
+                         "SLURM job array through submitit (prints the job ids and returns)")
+    sw.add_argument("--workers", type=_pos_int, help="cells at once (default: cores / threads per run)")
+    sw.add_argument("--slurm-partition", help="SLURM partition")
+    sw.add_argument("--slurm-time", type=_pos_int, default=60, help="SLURM time limit per cell [min] (default 60)")
+    sw.add_argument("--slurm-cpus", type=_pos_int, default=1, help="CPUs per SLURM job (default 1)")
+    sw.add_argument("--quiet", action="store_true", help="no progress bar")
+    sw.set_defaults(func=_cmd_sweep)
 
     pl = sub.add_parser("plot", help="redraw a run folder's figures from its files")
     pl.add_argument("run")

@@ -215,6 +215,40 @@ def _scheme2_section(run: Path, s: dict, cfg: dict) -> list[str]:
     return out
 
 
+def _sweep_section(folder: Path, out: Path) -> list[str]:
+    """A sweep: its command, a row per cell (fields, status, headline metrics with spreads), its map."""
+    from . import sweep
+
+    rec = runs.read_json(folder / "sweep.json")
+    counts = ", ".join(f"{sum(c['status'] == k for c in rec['cells'])} {k}" for k in ("complete", "failed", "pending"))
+    wall = sum(c["wall_seconds"] or 0 for c in rec["cells"])
+    md = [f"## Sweep: {rec['experiment']} over {' × '.join(rec['grid'])}", "",
+          f"Sweep folder `{runs.relative(folder, out)}`; {len(rec['cells'])} cells ({counts}), {rec['seeds']} seeds each, "
+          f"root seed {rec['seed']} in every cell; training wall time {wall:.0f} s summed over cells.", "",
+          f"    {sweep.command(rec, runs.relative(folder, out))}", ""]
+    keys = next((sweep.headline(c["metrics"]) for c in rec["cells"] if c["metrics"]), [])
+    heads = [_SWEEP_HEADS.get(k, k.split("_")[0] + " error at 0.5 s, median (25–75 %)") for k in keys]
+    md += ["| " + " | ".join([*rec["grid"], "status", *heads]) + " |", "|" + "---|" * (len(rec["grid"]) + 1 + len(keys))]
+    for c in rec["cells"]:
+        m = c["metrics"] or {}
+        cols = [_sweep_value(m, k) for k in keys] if m else [c["error"] or ""] + [""] * (len(keys) - 1)
+        md.append("| " + " | ".join([*(str(c["fields"][f]) for f in rec["grid"]), c["status"], *cols]) + " |")
+    return md + ["", f"![{folder.name}/sweep.png]({runs.relative(folder / 'sweep.png', out)})", ""]
+
+
+_SWEEP_HEADS = {"success_rate": "success rate (95 % CI)", "gain_median": "tracking gain, median (25–75 %)"}
+
+
+def _sweep_value(m: dict, key: str) -> str:
+    if key == "success_rate":
+        return f"{m[key]:.2f} ({m['success_ci95_low']:.2f}–{m['success_ci95_high']:.2f})"
+    from .ladder import fmt
+
+    stem = key[: -len("_median")]
+    f = (lambda x: fmt(x, True)) if "_err_" in key else (lambda x: "∞" if x is None else f"{x:.3g}×")
+    return f"{f(m[key])} ({f(m[stem + '_q25'])}–{f(m[stem + '_q75'])})"
+
+
 def _recognises(t: dict) -> bool:
     """Issue 10's targets for one seed's test object (its median over holds)."""
     tol = {"M": 0.05, "B": 0.10, "K": 0.10}
@@ -232,6 +266,10 @@ def build(run_dirs: list[Path], out: Path, verify_states: int = 1000) -> tuple[P
           "and the command under each heading, run in this report's folder, reproduces it.", ""]
     figures, scheme2_runs = [], []
     for run in map(Path, run_dirs):
+        if (run / "sweep.json").exists():
+            md += _sweep_section(run, out)
+            figures.append(run / "sweep.png")
+            continue
         s, cfg = runs.read_json(run / "summary.json"), runs.read_json(run / "config.json")
         if "estimator" in cfg and s["status"] == "complete":
             scheme2_runs.append((run, s, cfg))
@@ -306,15 +344,17 @@ def _html(md: str, base: Path) -> str:
 
 
 def find_runs(paths: list[Path]) -> list[Path]:
-    """Run folders among ``paths`` and one level below them (so a reproduce folder works)."""
+    """Run folders and sweep folders among ``paths`` and one level below them (so a reproduce
+    folder works)."""
     found = []
     for p in map(Path, paths):
-        if (p / "summary.json").exists() and (p / "config.json").exists():
+        if (p / "sweep.json").exists() or (p / "summary.json").exists() and (p / "config.json").exists():
             found.append(p)
         elif p.is_dir():
             found += sorted(q.parent for q in p.glob("*/summary.json") if (q.parent / "config.json").exists())
+            found += sorted(q.parent for q in p.glob("*/sweep.json"))
         else:
             raise InputError(f"{p}: not a folder")
     if not found:
-        raise InputError(f"no run folders (with summary.json and config.json) in {', '.join(map(str, paths))}")
+        raise InputError(f"no run or sweep folders (with summary.json and config.json, or sweep.json) in {', '.join(map(str, paths))}")
     return found
