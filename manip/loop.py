@@ -2,6 +2,7 @@
 checkpoints, exact resume, interruption and a progress bar."""
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import time
@@ -15,6 +16,7 @@ import numpy as np
 import torch
 
 from . import fel, runs
+from .errors import InputError
 from .plant import Plant
 
 
@@ -147,25 +149,79 @@ def train(kind: Kind, cfg=None, out: Path | None = None, resume: Path | None = N
     The folder is valid at every checkpoint: config.json, seeds.json, checkpoint.pt (networks,
     plant, buffers, random generators, recorder, config and step), metrics, and summary.json
     with status "running", then "interrupted" (SIGINT/SIGTERM or ``stop_after_epochs``) or
-    "complete".
-    Resuming continues exactly as if the run had not stopped."""
-    if resume is not None:
-        out = Path(resume)
-        ckpt = runs.load_checkpoint(out / "checkpoint.pt")
-        cfg = kind.config_from_json(json.loads(ckpt["config"]))
-        wall0 = ckpt["wall_seconds"]
-    else:
-        cfg = cfg.resolved()
-        out = runs.check_new_run_dir(Path(out) if out else runs.default_run_dir(cfg.experiment))
-        out.mkdir(parents=True, exist_ok=True)
-        runs.write_json(out / "config.json", {"command": "train", **kind.config_to_json(cfg), **runs.metadata()})
-        ckpt, wall0 = None, 0.0
-    runs.write_json(out / "seeds.json", runs.seed_sequences(cfg.seed, cfg.seeds)[1])
-    t_build = time.perf_counter()
-    sim, rec, n_learn, n_test = kind.build(cfg)
-    if ckpt is not None:
+    "complete". Resuming continues exactly as if the run had not stopped, from whatever a kill
+    at any moment left (a run killed before its first checkpoint is refused: nothing to resume).
+    Everything is validated (and built) before the folder is created; one process at a time
+    writes a folder (runs.lock)."""
+    with contextlib.ExitStack() as held:
+        if resume is not None:
+            out = Path(resume)
+            if not out.is_dir():
+                raise InputError(f"--resume {out}: not a folder")
+            held.enter_context(runs.lock(out))
+            t_build = time.perf_counter()
+            cfg, ckpt, (sim, rec, n_learn, n_test) = _resume_state(kind, out)
+            runs.remove_partial_files(out)
+            wall0 = ckpt["wall_seconds"]
+        else:
+            cfg = cfg.resolved()
+            out = runs.check_new_run_dir(Path(out) if out else runs.default_run_dir(cfg.experiment))
+            t_build = time.perf_counter()
+            sim, rec, n_learn, n_test = _build(kind, cfg)
+            runs.new_run_dir(out)
+            held.enter_context(runs.lock(out))
+            runs.check_new_run_dir(out)  # still empty now that it is ours (but for the lock file)
+            runs.write_json(out / "config.json", {"command": "train", **kind.config_to_json(cfg), **runs.metadata()})
+            wall0 = 0.0
+        runs.write_json(out / "seeds.json", runs.seed_sequences(cfg.seed, cfg.seeds)[1])
+        return _run(kind, cfg, out, (sim, rec, n_learn, n_test), t_build, wall0, stop_after_epochs, quiet)
+
+
+def _build(kind: Kind, cfg):
+    """kind.build(cfg), with a configuration too large for this machine as one line."""
+    try:
+        return kind.build(cfg)
+    except MemoryError:
+        raise InputError("the configuration needs more memory than this machine has (seeds, hidden, sim_seconds, "
+                         "epoch, trace_seconds, metric_every)") from None
+
+
+def _resume_state(kind: Kind, out: Path):
+    """(config, checkpoint, sim, recorder) of the run folder ``out``, restored from checkpoint.pt
+    and checked against config.json and seeds.json; or one line saying what is missing."""
+    if not (out / "checkpoint.pt").exists():
+        if (out / "config.json").exists():
+            raise InputError(f"{out}: no checkpoint.pt: the run stopped before its first checkpoint "
+                             "(checkpoint_every); nothing to resume, train it again into a new folder")
+        raise InputError(f"{out}: no checkpoint.pt or config.json (is this a run folder?)")
+    ckpt = runs.load_checkpoint(out / "checkpoint.pt")
+    try:
+        cfg = kind.config_from_json(json.loads(ckpt["config"])).resolved()
+    except (ValueError, KeyError, TypeError, AttributeError) as exc:
+        raise InputError(f"{out / 'checkpoint.pt'}: its config is not one of this experiment "
+                         f"({type(exc).__name__}: {str(exc)[:200]})") from None
+    recorded = runs.read_json(out / "config.json")
+    saved = json.loads(json.dumps(kind.config_to_json(cfg), default=runs._jsonable))
+    if any(recorded.get(k) != v for k, v in saved.items()):
+        raise InputError(f"{out}: checkpoint.pt and config.json describe different runs; refusing to resume")
+    if runs.read_seeds(out) != json.loads(json.dumps(runs.seed_sequences(cfg.seed, cfg.seeds)[1])):
+        raise InputError(f"{out / 'seeds.json'}: not the seeds of config.json; refusing to resume")
+    built = sim, rec, n_learn, n_test = _build(kind, cfg)
+    try:
         sim.load_state_dict(ckpt["sim"])
         rec.load_state_dict(ckpt["recorder"])
+        ok = isinstance(sim.epochs_done, int) and 0 < sim.epochs_done <= n_learn + n_test
+    except (KeyError, TypeError, ValueError, RuntimeError, AttributeError, IndexError) as exc:
+        raise InputError(f"{out / 'checkpoint.pt'}: does not match its config ({type(exc).__name__}: "
+                         f"{str(exc)[:200]})") from None
+    if not ok:
+        raise InputError(f"{out / 'checkpoint.pt'}: epochs_done {sim.epochs_done!r} is not a step of this run")
+    return cfg, ckpt, built
+
+
+def _run(kind: Kind, cfg, out: Path, built, t_build: float, wall0: float, stop_after_epochs, quiet: bool) -> Path:
+    """The epochs from sim.epochs_done on, with checkpoints, then summary.json and figures."""
+    sim, rec, n_learn, n_test = built
     per_ckpt = max(1, int(round(cfg.checkpoint_every / cfg.epoch)))
     total = n_learn + n_test
     seconds = [kind.epoch_seconds(cfg, e, n_learn) if kind.epoch_seconds else cfg.epoch for e in range(total)]
@@ -185,13 +241,15 @@ def train(kind: Kind, cfg=None, out: Path | None = None, resume: Path | None = N
                 runs.save_checkpoint(out / "checkpoint.pt", {
                     "config": json.dumps(kind.config_to_json(cfg)), "sim": sim.state_dict(),
                     "recorder": rec.state_dict(), "wall_seconds": wall})
-                rec.save(out, traces=last or interrupted)  # the checkpoint holds them in between
                 if interrupted and not last:
                     status = "interrupted"
+                if last or interrupted:
                     break
-                if not last:  # a readable summary even if the process dies before the next checkpoint
-                    runs.write_json(out / "summary.json", kind.summarise(cfg, sim, rec, wall, "running",
-                                                                         min(sim.epochs_done, n_learn) * cfg.epoch))
+                rec.save(out, traces=False)  # the checkpoint holds the traces in between
+                # a readable summary even if the process dies before the next checkpoint
+                runs.write_json(out / "summary.json", kind.summarise(cfg, sim, rec, wall, "running",
+                                                                     min(sim.epochs_done, n_learn) * cfg.epoch))
+    rec.save(out, traces=True)  # also when resumed after the last checkpoint: a kill may have cut it short
     wall = wall0 + time.perf_counter() - t0
     summary = kind.summarise(cfg, sim, rec, wall, status, min(sim.epochs_done, n_learn) * cfg.epoch)
     summary["setup_seconds"] = t0 - t_build  # model compile and numba cache load, apart from the run

@@ -2,10 +2,14 @@
 from __future__ import annotations
 
 import contextlib
+import errno
+import fcntl
 import json
+import math
 import os
 import platform
 import shutil
+import signal
 import subprocess
 import tempfile
 import time
@@ -22,11 +26,42 @@ def default_run_dir(kind: str) -> Path:
 
 
 def check_new_run_dir(path: Path) -> Path:
-    """A run folder must not exist yet (or be empty): we never overwrite a run."""
+    """A run folder must not exist yet (or be empty but for a lock file), and its nearest existing
+    parent must be a folder we may write in: we never overwrite a run, and check before creating
+    anything."""
     path = Path(path)
-    if path.exists() and (not path.is_dir() or any(path.iterdir())):
-        raise InputError(f"--out {path}: already exists and is not empty; choose a new folder")
+    try:
+        if path.exists() and (not path.is_dir() or any(p.name != LOCK_NAME for p in path.iterdir())):
+            raise InputError(f"--out {path}: already exists and is not empty; choose a new folder")
+        parent = path.parent
+        while not parent.exists():
+            parent = parent.parent
+    except OSError as exc:
+        raise InputError(f"--out {path}: cannot be used ({_reason(exc)})") from None
+    if not parent.is_dir():
+        raise InputError(f"--out {path}: {parent} is a file, not a folder")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise InputError(f"--out {path}: cannot write in {parent} (permission denied)")
     return path
+
+
+def _reason(exc: OSError) -> str:
+    """An OSError in a few words: "No space left on device", "Read-only file system"..."""
+    return exc.strerror or type(exc).__name__
+
+
+def _mkdir(path: Path) -> None:
+    """mkdir -p, with an unusable place turned into one line (read-only, no space...)."""
+    try:
+        Path(path).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"{path}: cannot create the folder ({_reason(exc)})") from None
+
+
+def new_run_dir(path: Path) -> Path:
+    """Create the (checked) run folder ``path``."""
+    _mkdir(check_new_run_dir(path))
+    return Path(path)
 
 
 @contextlib.contextmanager
@@ -34,14 +69,21 @@ def staged_dir(final: Path):
     """Build a folder under a temporary name beside ``final`` and rename it into place only
     when the block succeeds, so ``final`` is either absent or complete."""
     final = check_new_run_dir(final)
-    final.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.partial-", dir=final.parent))
-    os.chmod(tmp, 0o777 & ~_UMASK)
+    _mkdir(final.parent)
+    try:
+        tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.partial-", dir=final.parent))
+        os.chmod(tmp, 0o777 & ~_UMASK)
+    except OSError as exc:
+        raise InputError(f"{final}: cannot create the folder ({_reason(exc)})") from None
     try:
         yield tmp
-        if final.exists():
-            final.rmdir()  # empty, checked above
-        os.rename(tmp, final)
+        try:
+            if final.exists():
+                final.rmdir()  # empty, checked above
+            os.rename(tmp, final)
+        except OSError as exc:  # another process made it meanwhile
+            raise InputError(f"--out {final}: appeared while this one was written ({_reason(exc)}); "
+                             "choose a new folder") from None
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
@@ -51,20 +93,87 @@ _UMASK = os.umask(0)
 os.umask(_UMASK)
 
 
+TEMP_SUFFIX = ".partial"  # every temporary file of _atomic ends so (see remove_partial_files)
+_writes = [0, 0]  # (pid, atomic writes begun by that process): the test hook counts per process
+
+
+def _test_kill(stage: str) -> None:
+    """Test hook: with MANIP_TEST_KILL_AT="write:N" the process SIGKILLs itself at the N-th atomic
+    write once the temporary file is complete, before the rename; with "after:N" just after the
+    N-th rename. Between writes (an epoch, the final figures) the folder is as at "after:N"."""
+    spec = os.environ.get("MANIP_TEST_KILL_AT")
+    if spec and spec == f"{stage}:{_writes[1]}":
+        os.kill(os.getpid(), signal.SIGKILL)
+
+
 def _atomic(path: Path, write) -> None:
+    """Write ``path`` through a temporary file beside it and a rename, so a reader (or a process
+    killed at any moment) sees the old file or the new one, never a part. An unusable folder
+    (missing, read-only, full) becomes one InputError line; the temporary file is removed."""
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes files private; results are for sharing
+    if _writes[0] != os.getpid():
+        _writes[:] = [os.getpid(), 0]
+    _writes[1] += 1
     try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=TEMP_SUFFIX, dir=path.parent)
+    except OSError as exc:
+        raise InputError(f"{path}: cannot write ({_reason(exc)})") from None
+    try:
+        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes files private; results are for sharing
         with os.fdopen(fd, "wb") as f:
             write(f)
             f.flush()
             os.fsync(f.fileno())
+        _test_kill("write")
         os.replace(tmp, path)
-    except BaseException:
+        _test_kill("after")
+    except BaseException as exc:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
+        if isinstance(exc, OSError):
+            raise InputError(f"{path}: cannot write ({_reason(exc)}); the previous version, if any, is kept") from None
         raise
+
+
+def remove_partial_files(folder: Path) -> None:
+    """Remove what writers killed mid-write left in ``folder``: _atomic's temporary files
+    (.NAME.XXXX.partial), figures' (.NAME.tmp.png) and staged folders (.NAME.partial-XXXX). Only
+    call it while holding the folder's lock."""
+    for p in Path(folder).glob(".*"):
+        if p.is_file() and (p.name.endswith(TEMP_SUFFIX) or p.name.endswith(".tmp.png")):
+            p.unlink()
+        elif p.is_dir() and ".partial-" in p.name:
+            shutil.rmtree(p, ignore_errors=True)
+
+
+LOCK_NAME = ".lock"
+
+
+@contextlib.contextmanager
+def lock(folder: Path):
+    """Hold the folder's writer lock (flock on FOLDER/.lock) for the block, or refuse with one
+    line if another live process holds it. The OS drops the lock when its holder exits in any
+    way, SIGKILL included, so a stale lock file never blocks anyone."""
+    path = Path(folder) / LOCK_NAME
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666 & ~_UMASK)
+    except OSError as exc:
+        raise InputError(f"{folder}: cannot lock the folder ({_reason(exc)})") from None
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                raise InputError(f"{folder}: cannot lock the folder ({_reason(exc)})") from None
+            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
+            raise InputError(f"{folder}: another process (pid {holder}) is writing this folder; wait for it "
+                             "to end or choose another folder") from None
+        with contextlib.suppress(OSError):
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        yield path
+    finally:
+        os.close(fd)  # releases the flock
 
 
 def write_json(path: Path, obj) -> None:
@@ -77,14 +186,64 @@ def write_npz(path: Path, **arrays) -> None:
     _atomic(path, lambda f: np.savez(f, **arrays))
 
 
-def read_json(path: Path):
+def read_json(path: Path, expect: type | None = dict):
+    """A JSON file of a run folder; ``expect``: the type its top level must have."""
     path = Path(path)
     try:
-        return json.loads(path.read_text())
+        obj = json.loads(path.read_bytes())
     except FileNotFoundError:
         raise InputError(f"{path}: not found (is this a run folder?)") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+    except (json.JSONDecodeError, UnicodeDecodeError, ValueError, RecursionError) as exc:
         raise InputError(f"{path}: not valid JSON ({exc})") from None
+    except OSError as exc:
+        raise InputError(f"{path}: cannot be read ({_reason(exc)})") from None
+    if expect is not None and not isinstance(obj, expect):
+        raise InputError(f"{path}: expected a JSON {_JSON_NAMES.get(expect, expect.__name__)}, "
+                         f"got {_JSON_NAMES.get(type(obj), type(obj).__name__)}")
+    return obj
+
+
+_JSON_NAMES = {dict: "object", list: "array", str: "string", int: "number", float: "number", bool: "boolean",
+               type(None): "null"}
+
+
+def check_fields(path: Path, record: dict, fields: dict) -> dict:
+    """``record`` (read from ``path``) has each key of ``fields`` with a value of its type(s);
+    numbers must be finite. Returns ``record``."""
+    for key, types in fields.items():
+        v = record.get(key, _MISSING)
+        if v is _MISSING:
+            raise InputError(f"{path}: no {key!r} (is this the right kind of file?)")
+        types = types if isinstance(types, tuple) else (types,)
+        if not isinstance(v, types) or (isinstance(v, bool) and bool not in types) or \
+                (isinstance(v, float) and not math.isfinite(v)):
+            want = " or ".join(_JSON_NAMES.get(t, t.__name__) for t in types)
+            raise InputError(f"{path}: {key!r} is {str(v)[:40]!r}, expected a {want}")
+    return record
+
+
+_MISSING = object()
+
+
+def read_summary(run: Path) -> dict:
+    """summary.json of a run folder, checked for the fields that every reader uses."""
+    path = Path(run) / "summary.json"
+    s = check_fields(path, read_json(path), {"experiment": str, "status": str, "sim_seconds": (int, float),
+                                            "wall_seconds": (int, float), "objects": dict, "per_seed": list})
+    for o, p in s["objects"].items():
+        check_fields(path, p if isinstance(p, dict) else {}, {"M": (int, float), "B": (int, float), "K": (int, float)})
+    for row in s["per_seed"]:
+        check_fields(path, row if isinstance(row, dict) else {}, {"seed": int, "status": str})
+    return s
+
+
+def read_seeds(run: Path) -> dict:
+    """seeds.json of a trained run folder, checked."""
+    path = Path(run) / "seeds.json"
+    s = check_fields(path, read_json(path), {"root_seed": int, "members": list})
+    for m in s["members"]:
+        check_fields(path, m if isinstance(m, dict) else {}, {"member": int, "spawn_key": list})
+    return s
 
 
 def _jsonable(x):
@@ -156,15 +315,22 @@ def save_checkpoint(path: Path, obj: dict) -> None:
     _atomic(path, lambda f: torch.save(obj, f))
 
 
+CHECKPOINT_FIELDS = {"config": str, "sim": dict, "recorder": dict, "wall_seconds": (int, float)}
+
+
 def load_checkpoint(path: Path) -> dict:
+    """checkpoint.pt (torch.load, weights only), checked for the fields a training loop writes."""
     import torch
 
     try:
-        return torch.load(path, weights_only=True)
+        ckpt = torch.load(path, weights_only=True)
     except FileNotFoundError:
         raise InputError(f"{path}: no checkpoint here (is this a run folder?)") from None
     except Exception as exc:
-        raise InputError(f"{path}: not a readable checkpoint ({type(exc).__name__}: {exc})") from None
+        raise InputError(f"{path}: not a readable checkpoint ({type(exc).__name__}: {str(exc)[:200]})") from None
+    if not isinstance(ckpt, dict):
+        raise InputError(f"{path}: not a checkpoint of manip (a {type(ckpt).__name__}, not a dict)")
+    return check_fields(path, ckpt, CHECKPOINT_FIELDS)
 
 
 def progress(total: float, initial: float, desc: str, quiet: bool = False):
