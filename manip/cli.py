@@ -68,12 +68,30 @@ def _experiments() -> dict:
 
 
 def _scheme_of_run(run) -> object:
-    from pathlib import Path
-
+    """The scheme module of a train or eval run folder (its config.json checked)."""
     from . import runs, scheme1, scheme2
 
-    cfg = runs.read_json(Path(run) / "config.json")
+    cfg = runs.read_config(_run_dir(run))
+    if cfg["command"] == "simulate":
+        raise InputError(f"{run}: a simulate folder, not a trained run")
     return scheme1 if "gate_input" in cfg else scheme2
+
+
+def _run_dir(run):
+    """RUN as a Path, if it is a folder."""
+    from pathlib import Path
+
+    if not Path(run).is_dir():
+        raise InputError(f"{run}: not a folder (expected a run folder)")
+    return Path(run)
+
+
+def _check_run(run) -> None:
+    """A run folder's config.json and summary.json are what their names say."""
+    from . import runs
+
+    runs.read_config(_run_dir(run))
+    runs.read_summary(run)
 
 
 def _cmd_train(args) -> int:
@@ -105,10 +123,18 @@ def _cmd_train(args) -> int:
 
 
 def _cmd_eval(args) -> int:
+    from . import runs
+
+    scheme = _scheme_of_run(args.run)
+    runs.read_summary(args.run)
+    with runs.lock(args.run):  # one writer at a time in a run folder (the eval lands in it by default)
+        return _eval(args, scheme)
+
+
+def _eval(args, scheme) -> int:
     from . import scheme1, scheme2
     from .payloads import object_set, parse_objects
 
-    scheme = _scheme_of_run(args.run)
     if args.object:
         objs, name = parse_objects(args.object), "custom"
     elif args.objects is None and scheme is scheme2:
@@ -131,10 +157,13 @@ def _cmd_eval(args) -> int:
 
 
 def _size(s):
+    """WIDTHxHEIGHT in pixels, each 16 to 4096 and even (H.264 needs even sizes)."""
     try:
         w, h = (int(v) for v in s.lower().split("x"))
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT such as 640x480, got {s!r}") from None
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT such as 640x480, got {s[:40]!r}") from None
+    if not (16 <= w <= 4096 and 16 <= h <= 4096) or w % 2 or h % 2:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT with even sides from 16 to 4096, got {s[:40]!r}")
     return (w, h)
 
 
@@ -144,6 +173,7 @@ def _cmd_render(args) -> int:
     if args.run:
         if args.model or args.object:
             raise InputError("give either RUN or --model/--object, not both")
+        _check_run(args.run)
         out, info = render_run(args.run, args.out, args.seconds, args.fps, args.size, progress=not args.quiet)
     else:
         from .payloads import parse_objects
@@ -169,9 +199,20 @@ def _cmd_bench(args) -> int:
 
 
 def _cmd_report(args) -> int:
-    from . import report
+    from pathlib import Path
 
-    md, page = report.build(report.find_runs(args.runs), args.out)
+    from . import report, runs
+
+    found = report.find_runs(args.runs)
+    for run in found:
+        if not (Path(run) / "sweep.json").exists():
+            _check_run(run)
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: a file, not a folder")
+    if not out.exists():
+        runs.check_new_run_dir(out)  # a place we may create it in
+    md, page = report.build(found, out)
     print(f"wrote {md} and {page}")
     return 0
 
@@ -207,6 +248,7 @@ def _cmd_sweep(args) -> int:
 def _cmd_plot(args) -> int:
     from . import figures
 
+    _check_run(args.run)
     written = figures.run_figures(args.run)
     print("wrote " + ", ".join(str(p) for p in written))
     return 0

@@ -9,6 +9,8 @@ from .errors import InputError
 
 
 def _parse(value: str, typ, name: str):
+    """``value`` as a ``typ`` (bool, int, finite float, str, an optional or a tuple of these)."""
+    shown = value if len(value) <= 60 else value[:60] + "..."
     origin = typing.get_origin(typ)
     if origin is typing.Union or str(origin) == "<class 'types.UnionType'>":
         args = [a for a in typing.get_args(typ) if a is not type(None)]
@@ -24,14 +26,14 @@ def _parse(value: str, typ, name: str):
             return True
         if value.lower() in ("0", "false", "no", "off"):
             return False
-        raise InputError(f"--set {name}={value}: expected true or false")
+        raise InputError(f"--set {name}={shown}: expected true or false")
     if typ in (int, float):
         try:
             v = typ(value)
         except ValueError:
-            raise InputError(f"--set {name}={value}: expected {typ.__name__}") from None
+            raise InputError(f"--set {name}={shown}: expected {'an integer' if typ is int else 'a number'}") from None
         if typ is float and not math.isfinite(v):
-            raise InputError(f"--set {name}={value}: expected a finite number")
+            raise InputError(f"--set {name}={shown}: expected a finite number")
         return v
     if typ is str:
         return value
@@ -47,8 +49,8 @@ def apply_overrides(cfg, assignments: list[str]):
         name, sep, value = a.partition("=")
         name = name.strip().replace("-", "_")
         if not sep:
-            raise InputError(f"--set {a!r}: expected FIELD=VALUE")
+            raise InputError(f"--set {a[:60]!r}: expected FIELD=VALUE")
         if name not in fields:
-            raise InputError(f"--set {name}: unknown field; expected one of {', '.join(sorted(fields))}")
+            raise InputError(f"--set {name[:60]!r}: unknown field; expected one of {', '.join(sorted(fields))}")
         changes[name] = _parse(value.strip(), hints[name], name)
     return dataclasses.replace(cfg, **changes)

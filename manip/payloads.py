@@ -5,6 +5,7 @@ Units: M mass [kg], B viscosity [N s/m], K stiffness [N/m].
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 
 from .errors import InputError
@@ -25,18 +26,28 @@ class Payload:
     cue: int | None = None
 
     def __post_init__(self):
-        if not self.name or any(c in self.name for c in "=,\n"):
-            raise InputError(f"object name {self.name!r}: expected a non-empty name without '=' or ','")
+        name = self.name
+        if not isinstance(name, str) or not name or name != name.strip() or len(name) > MAX_NAME or \
+                not name.isprintable() or any(c in name for c in FORBIDDEN):
+            raise InputError(f"object name {str(name)[:MAX_NAME]!r}: expected 1 to {MAX_NAME} printable characters, "
+                             f"no surrounding spaces, none of {' '.join(FORBIDDEN)}")
         for field, low, strict in (("M", 0.0, True), ("B", 0.0, False), ("K", 0.0, False)):
             v = getattr(self, field)
+            if not isinstance(v, numbers.Real) or isinstance(v, bool):
+                raise InputError(f"object {name}: {field}={str(v)[:40]!r} is not a number")
             try:
                 v = float(v)
-            except (TypeError, ValueError):
-                raise InputError(f"object {self.name}: {field}={v!r} is not a number") from None
+            except (OverflowError, ValueError):
+                v = math.inf
             if not math.isfinite(v) or (v <= low if strict else v < low):
                 want = "finite and > 0" if strict else "finite and >= 0"
-                raise InputError(f"object {self.name}: {field}={v!r}, expected {want}")
+                raise InputError(f"object {name}: {field}={v!r}, expected {want}")
             object.__setattr__(self, field, v)
+        if self.cue is not None and (not isinstance(self.cue, numbers.Integral) or isinstance(self.cue, bool)
+                                     or self.cue < 0):
+            raise InputError(f"object {name}: cue={str(self.cue)[:40]!r}, expected None or an integer >= 0")
+        if self.cue is not None:
+            object.__setattr__(self, "cue", int(self.cue))
 
     @property
     def params(self) -> tuple[float, float, float]:
@@ -45,6 +56,10 @@ class Payload:
 
     def as_dict(self) -> dict:
         return {"M": self.M, "B": self.B, "K": self.K}
+
+
+MAX_NAME = 64
+FORBIDDEN = ("=", ",", "$", "\\")  # the --object syntax; mathtext in the figures' legends
 
 
 # The paper's objects (M, B, K) and the figure each is listed in.
@@ -71,7 +86,7 @@ OBJECT_SETS: dict[str, tuple[str, tuple[tuple[str, int], ...]]] = {
 def named_object(name: str, cue: int | None = None) -> Payload:
     """The paper's object ``name`` (alpha, beta, gamma, alpha*, beta*, alpha', beta', gamma')."""
     if name not in OBJECTS:
-        raise InputError(f"unknown object {name!r}: expected one of {', '.join(OBJECTS)} or NAME=M,B,K")
+        raise InputError(f"unknown object {name[:MAX_NAME]!r}: expected one of {', '.join(OBJECTS)} or NAME=M,B,K")
     return Payload(name, *OBJECTS[name], cue=cue)
 
 
@@ -84,16 +99,18 @@ def object_set(name: str) -> tuple[Payload, ...]:
 
 def parse_object(spec: str, cue: int | None = None) -> Payload:
     """Parse ``NAME`` (a paper object) or ``NAME=M,B,K`` (a custom one), as given to --object."""
+    if not isinstance(spec, str):
+        raise InputError(f"object {spec!r}: expected NAME or NAME=M,B,K")
     if "=" not in spec:
         return named_object(spec.strip(), cue)
     name, _, values = spec.partition("=")
     parts = values.split(",")
     if len(parts) != 3:
-        raise InputError(f"object {spec!r}: expected NAME=M,B,K with three numbers, got {len(parts)}")
+        raise InputError(f"object {spec[:80]!r}: expected NAME=M,B,K with three numbers, got {len(parts)}")
     try:
         m, b, k = (float(p) for p in parts)
     except ValueError:
-        raise InputError(f"object {spec!r}: M, B, K must be numbers") from None
+        raise InputError(f"object {spec[:80]!r}: M, B, K must be numbers") from None
     return Payload(name.strip(), m, b, k, cue=cue)
 
 

@@ -26,7 +26,7 @@ def _rate(flags) -> str:
 
 def _command(run: Path, cfg: dict, out: Path) -> str:
     if cfg.get("command") == "eval":
-        trained = runs.relative(Path(cfg["trained_run"]), out)
+        trained = runs.relative(run / cfg["trained_run"], out)  # recorded relative to the eval folder
         if cfg["set"] == "custom":
             objs = " ".join(f"--object {o['name']}={o['M']:g},{o['B']:g},{o['K']:g}" for o in cfg["test_objects"])
             return f"manip eval {trained} {objs}"
@@ -260,7 +260,8 @@ def _recognises(t: dict) -> bool:
 def build(run_dirs: list[Path], out: Path, verify_states: int = 1000) -> tuple[Path, Path]:
     """Write report.md and report.html (figures embedded) into ``out``; returns both paths."""
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    if not out.exists():  # created only now: manip.cli checks the runs first
+        runs.new_run_dir(out)
     md = ["# manip: Gomi & Kawato (1993) reproduced on MuJoCo", "",
           "Each section below is one run folder. Every number comes from the run's `summary.json`, "
           "and the command under each heading, run in this report's folder, reproduces it.", ""]

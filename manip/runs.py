@@ -207,43 +207,96 @@ _JSON_NAMES = {dict: "object", list: "array", str: "string", int: "number", floa
                type(None): "null"}
 
 
-def check_fields(path: Path, record: dict, fields: dict) -> dict:
-    """``record`` (read from ``path``) has each key of ``fields`` with a value of its type(s);
-    numbers must be finite. Returns ``record``."""
-    for key, types in fields.items():
-        v = record.get(key, _MISSING)
-        if v is _MISSING:
-            raise InputError(f"{path}: no {key!r} (is this the right kind of file?)")
-        types = types if isinstance(types, tuple) else (types,)
-        if not isinstance(v, types) or (isinstance(v, bool) and bool not in types) or \
-                (isinstance(v, float) and not math.isfinite(v)):
+NUM = (int, float)
+OPT_NUM = (int, float, type(None))
+
+
+def check_shape(path: Path, value, shape, where: str = ""):
+    """``value`` (read from ``path``) has ``shape``: a type or tuple of types (bool is never a
+    number), a dict {key: shape} of required keys ("key?" optional), or a one-item list [shape]
+    for a list whose items have that shape. Returns ``value``; else one line naming the place."""
+    if isinstance(shape, dict):
+        if not isinstance(value, dict):
+            raise InputError(f"{path}: {where or 'the file'} is not a JSON object (is this the right kind of file?)")
+        for key, sub in shape.items():
+            name, optional = key.rstrip("?"), key.endswith("?")
+            if name in value:
+                check_shape(path, value[name], sub, f"{where}.{name}" if where else name)
+            elif not optional:
+                raise InputError(f"{path}: no {where + '.' if where else ''}{name} (is this the right kind of file?)")
+    elif isinstance(shape, list):
+        if not isinstance(value, list):
+            raise InputError(f"{path}: {where} is not a list")
+        for i, v in enumerate(value):
+            check_shape(path, v, shape[0], f"{where}[{i}]")
+    else:
+        types = shape if isinstance(shape, tuple) else (shape,)
+        if not isinstance(value, types) or (isinstance(value, bool) and bool not in types):
             want = " or ".join(_JSON_NAMES.get(t, t.__name__) for t in types)
-            raise InputError(f"{path}: {key!r} is {str(v)[:40]!r}, expected a {want}")
-    return record
+            raise InputError(f"{path}: {where} is {str(value)[:40]!r}, expected a {want}")
+    return value
 
 
-_MISSING = object()
+def check_fields(path: Path, record: dict, fields: dict) -> dict:
+    """``record`` (read from ``path``) has each key of ``fields`` with a value of its type(s)."""
+    return check_shape(path, record, fields)
+
+
+_PAYLOAD = {"M": NUM, "B": NUM, "K": NUM}
+# What the readers of summary.json (eval, report, render, plot, figures) use, per scheme.
+SUMMARY = {"experiment": str, "status": str, "root_seed": int, "sim_seconds": NUM, "wall_seconds": NUM,
+           "objects": dict, "per_seed": [{"seed": int, "status": str}]}
+SUMMARY_SCHEME1 = {**SUMMARY, "test_seconds": NUM, "evaluated_on?": str, "per_seed": [{
+    "seed": int, "status": str, "expert_weights": [[NUM]], "gating_mean": dict, "ufb_ms_start": NUM,
+    "ufb_ms_end": OPT_NUM, "assessment?": {"expert_of": dict, "rel_err": dict, "nearest_expert": dict,
+                                           "goes_to_nearest": bool, "success": bool, "reasons": [str]}}]}
+_TEST = {"object": str, "trained": bool, "in_range": bool, "true": _PAYLOAD, "estimated": dict, "rel_err": dict,
+         "error_vs_time": dict, "recognition_time": OPT_NUM, "rmse_learned": OPT_NUM, "rmse_feedback_only": OPT_NUM,
+         "estimated_rescaled?": dict}
+SUMMARY_SCHEME2 = {**SUMMARY, "model": str, "estimate": str, "psi": str, "estimator": str, "sensor_noise": str,
+                   "noise_std": [NUM], "test_hold": NUM, "test_holds": int, "train_ranges": dict,
+                   "per_seed": [{"seed": int, "status": str, "test": [_TEST], "psi_fit?": dict}]}
 
 
 def read_summary(run: Path) -> dict:
-    """summary.json of a run folder, checked for the fields that every reader uses."""
+    """summary.json of a run folder (train or eval), checked for what its readers use."""
     path = Path(run) / "summary.json"
-    s = check_fields(path, read_json(path), {"experiment": str, "status": str, "sim_seconds": (int, float),
-                                            "wall_seconds": (int, float), "objects": dict, "per_seed": list})
-    for o, p in s["objects"].items():
-        check_fields(path, p if isinstance(p, dict) else {}, {"M": (int, float), "B": (int, float), "K": (int, float)})
-    for row in s["per_seed"]:
-        check_fields(path, row if isinstance(row, dict) else {}, {"seed": int, "status": str})
+    s = read_json(path)
+    check_shape(path, s, SUMMARY)
+    s = check_shape(path, s, SUMMARY_SCHEME2 if "estimator" in s else SUMMARY_SCHEME1)
+    for name, o in s["objects"].items():
+        check_shape(path, o, _PAYLOAD, f"objects.{name}")
     return s
 
 
 def read_seeds(run: Path) -> dict:
     """seeds.json of a trained run folder, checked."""
     path = Path(run) / "seeds.json"
-    s = check_fields(path, read_json(path), {"root_seed": int, "members": list})
-    for m in s["members"]:
-        check_fields(path, m if isinstance(m, dict) else {}, {"member": int, "spawn_key": list})
-    return s
+    return check_shape(path, read_json(path), {"root_seed": int, "members": [{"member": int, "spawn_key": [int]}]})
+
+
+def read_config(run: Path) -> dict:
+    """config.json of a run folder (simulate, train or eval), checked: a train or eval config
+    must be a valid configuration of its scheme."""
+    path = Path(run) / "config.json"
+    cfg = read_json(path)
+    command = cfg.get("command")
+    if command == "simulate":
+        check_shape(path, cfg, {"model": str, "seconds": NUM, "objects": [{"name": str, **_PAYLOAD}]})
+        return cfg
+    if command not in ("train", "eval"):
+        raise InputError(f"{path}: not a config.json of manip (its command is {str(command)[:40]!r}, expected "
+                         "simulate, train or eval)")
+    if command == "eval":
+        check_shape(path, cfg, {"trained_run": str, "set": str})
+    from . import scheme1, scheme2_config
+
+    scheme = scheme1 if "gate_input" in cfg else scheme2_config
+    try:
+        scheme.config_from_json(cfg).resolved()
+    except (ValueError, KeyError, TypeError, AttributeError) as exc:
+        raise InputError(f"{path}: not a valid configuration ({type(exc).__name__}: {str(exc)[:200]})") from None
+    return cfg
 
 
 def _jsonable(x):
@@ -330,7 +383,7 @@ def load_checkpoint(path: Path) -> dict:
         raise InputError(f"{path}: not a readable checkpoint ({type(exc).__name__}: {str(exc)[:200]})") from None
     if not isinstance(ckpt, dict):
         raise InputError(f"{path}: not a checkpoint of manip (a {type(ckpt).__name__}, not a dict)")
-    return check_fields(path, ckpt, CHECKPOINT_FIELDS)
+    return check_shape(path, ckpt, CHECKPOINT_FIELDS)
 
 
 def progress(total: float, initial: float, desc: str, quiet: bool = False):

@@ -374,7 +374,9 @@ def evaluate(run: Path, objects: tuple[Payload, ...], set_name: str, out: Path |
     stream of its seed. Writes a run folder with the same summary fields as `train`."""
     run = Path(run)
     ckpt = runs.load_checkpoint(run / "checkpoint.pt")
-    trained = runs.read_json(run / "summary.json")
+    trained = runs.read_summary(run)
+    if trained["status"] != "complete":
+        raise InputError(f"{run}: the run is not complete (status {trained['status']}); resume it first")
     base = config_from_json(json.loads(ckpt["config"]))
     # resolved() checks the new objects (cues for a visual gate) and keeps the trained somatic scale
     cfg = dataclasses.replace(base, objects=tuple(objects), test_seconds=test_seconds or base.test_seconds).resolved()
@@ -394,9 +396,9 @@ def evaluate(run: Path, objects: tuple[Payload, ...], set_name: str, out: Path |
             rec.epoch(e, obj, xd, sim)
             bar.update(cfg.epoch)
         summary = summarise(cfg, sim, rec, time.perf_counter() - t0, "complete", 0.0)
-        summary.update({"evaluated_on": set_name, "trained_run": str(run), "sim_seconds": trained["sim_seconds"],
+        summary.update({"evaluated_on": set_name, "trained_run": runs.relative(run, out), "sim_seconds": trained["sim_seconds"],
                         "success_rate": None})  # for objects not trained on, nearest_rate is the measure
-        runs.write_json(tmp / "config.json", {"command": "eval", "trained_run": str(run), "set": set_name,
+        runs.write_json(tmp / "config.json", {"command": "eval", "trained_run": runs.relative(run, out), "set": set_name,
                                               **config_to_json(cfg), **runs.metadata()})
         runs.write_json(tmp / "seeds.json", {"root_seed": cfg.seed, "eval_spawn_keys": [list(s.spawn_key) for s in seqs]})
         runs.write_json(tmp / "summary.json", summary)

@@ -448,7 +448,7 @@ def evaluate(run: Path, objects: tuple[Payload, ...], set_name: str = "custom", 
     hold is entered from another object). Writes a folder with the fields of `train`'s summary."""
     run = Path(run)
     ckpt = runs.load_checkpoint(run / "checkpoint.pt")
-    trained = runs.read_json(run / "summary.json")
+    trained = runs.read_summary(run)
     if trained.get("status") != "complete":
         raise InputError(f"{run}: the run is not complete (status {trained.get('status')}); resume it first")
     base = config_from_json(json.loads(ckpt["config"]))
@@ -467,8 +467,8 @@ def evaluate(run: Path, objects: tuple[Payload, ...], set_name: str = "custom", 
             _epoch(cfg, sim, rec, e, 0)
             bar.update(cfg.test_hold)
         summary = summarise(cfg, sim, rec, time.perf_counter() - t0, "complete", trained["sim_seconds"])
-        summary.update({"evaluated_on": set_name, "trained_run": str(run)})
-        runs.write_json(tmp / "config.json", {"command": "eval", "trained_run": str(run), "set": set_name,
+        summary.update({"evaluated_on": set_name, "trained_run": runs.relative(run, out)})
+        runs.write_json(tmp / "config.json", {"command": "eval", "trained_run": runs.relative(run, out), "set": set_name,
                                               **config_to_json(cfg), **runs.metadata()})
         runs.write_json(tmp / "summary.json", summary)
         rec.save(tmp)
