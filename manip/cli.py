@@ -125,15 +125,11 @@ def _cmd_train(args) -> int:
 def _cmd_eval(args) -> int:
     from . import runs
 
-    scheme = _scheme_of_run(args.run)
-    runs.read_summary(args.run)
-    with runs.lock(args.run):  # one writer at a time in a run folder (the eval lands in it by default)
-        return _eval(args, scheme)
-
-
-def _eval(args, scheme) -> int:
     from . import scheme1, scheme2
     from .payloads import object_set, parse_objects
+
+    scheme = _scheme_of_run(args.run)
+    runs.read_summary(args.run)
 
     if args.object:
         objs, name = parse_objects(args.object), "custom"

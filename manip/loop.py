@@ -27,6 +27,8 @@ class BatchedPlants:
     ``status`` (N, 3) int: [alive, step of divergence, cause] (fel.CAUSES; 3 = MuJoCo warning)."""
 
     def __init__(self, model: str, n: int, threads: int = 0, compiled: bool = True):
+        if isinstance(threads, bool) or not isinstance(threads, int) or threads < 0:
+            raise InputError(f"threads={threads!r}: expected an integer >= 0 (0: one group per core)")
         threads = threads or os.cpu_count() or 1
         bounds = np.linspace(0, n, min(threads, n) + 1).round().astype(int)
         self.groups = [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
@@ -158,9 +160,10 @@ def train(kind: Kind, cfg=None, out: Path | None = None, resume: Path | None = N
             out = Path(resume)
             if not out.is_dir():
                 raise InputError(f"--resume {out}: not a folder")
+            _resume_state(kind, out)  # refuse a broken folder before touching it (the lock file included)
             held.enter_context(runs.lock(out))
             t_build = time.perf_counter()
-            cfg, ckpt, (sim, rec, n_learn, n_test) = _resume_state(kind, out)
+            cfg, ckpt, (sim, rec, n_learn, n_test) = _resume_state(kind, out)  # what we now own
             runs.remove_partial_files(out)
             wall0 = ckpt["wall_seconds"]
         else:

@@ -390,7 +390,7 @@ def evaluate(run: Path, objects: tuple[Payload, ...], set_name: str, out: Path |
     rec = Recorder(cfg, sim.n, sim.T, len(objects), 0, n_test)
     rec.a["start_ufb"][:] = [r["ufb_ms_start"] for r in trained["per_seed"]]
     t0 = time.perf_counter()
-    with runs.staged_dir(out) as tmp, runs.progress(n_test * cfg.epoch, 0, f"eval {set_name}", quiet) as bar:
+    with runs.lock(run), runs.staged_dir(out) as tmp, runs.progress(n_test * cfg.epoch, 0, f"eval {set_name}", quiet) as bar:
         for e in range(n_test):
             obj, xd = sim.run_epoch(cfg.objects, learn=False)
             rec.epoch(e, obj, xd, sim)

@@ -462,7 +462,7 @@ def evaluate(run: Path, objects: tuple[Payload, ...], set_name: str = "custom", 
     rec = Recorder2(cfg, sim.n, sim.T, sim.T_hold, 0)
     n_test = n_test_epochs(cfg)
     t0 = time.perf_counter()
-    with runs.staged_dir(out) as tmp, runs.progress(n_test * cfg.test_hold, 0, f"eval {set_name}", quiet) as bar:
+    with runs.lock(run), runs.staged_dir(out) as tmp, runs.progress(n_test * cfg.test_hold, 0, f"eval {set_name}", quiet) as bar:
         for e in range(n_test):
             _epoch(cfg, sim, rec, e, 0)
             bar.update(cfg.test_hold)
