@@ -105,6 +105,8 @@ class EstimationConfig:
                 raise InputError(f"{name}={getattr(self, name)}: expected {nd} value(s), one per joint")
         if min(self.kp) <= 0 or min(self.kd) <= 0:
             raise InputError(f"kp={self.kp}, kd={self.kd}: expected gains > 0")
+        if any(len(getattr(self, f"{p}_range")) not in (1, 2) for p in PARAMS):
+            raise InputError(f"M_range, B_range, K_range = {self.M_range}, {self.B_range}, {self.K_range}: expected one value or lo,hi each")
         r = self.ranges()
         for j, p in enumerate(PARAMS):
             rng = getattr(self, f"{p}_range")

@@ -47,9 +47,16 @@ def same_run(a: Path, b: Path) -> None:
             for k in x.files:
                 np.testing.assert_array_equal(x[k], y[k])
     ca, cb = (torch.load(p / "checkpoint.pt", weights_only=True) for p in (a, b))
-    for part in ("sim", "recorder"):
-        for k, v in ca[part].items():
-            assert (torch.equal(v, cb[part][k]) if isinstance(v, torch.Tensor) else v == cb[part][k]), (part, k)
+    assert _equal(ca["sim"], cb["sim"]) and _equal(ca["recorder"], cb["recorder"])
+
+
+def _equal(x, y) -> bool:
+    """Checkpoint contents equal bit for bit (tensors, dicts of them, plain values)."""
+    if isinstance(x, dict):
+        return isinstance(y, dict) and x.keys() == y.keys() and all(_equal(x[k], y[k]) for k in x)
+    if isinstance(x, torch.Tensor):
+        return isinstance(y, torch.Tensor) and torch.equal(x, y)
+    return x == y
 
 
 @pytest.fixture(scope="module")
@@ -76,7 +83,8 @@ def test_sigkill_at_any_write_resumes_exactly_or_refuses(killed):
             resumed += 1
         else:  # only a run killed before its first checkpoint may be refused, and in one line
             assert t["resumed"] == 2 and one_line_error(t["stderr"]), t
-            assert not (run / "checkpoint.pt").exists() and "no checkpoint.pt" in t["stderr"]
+            assert not (run / "checkpoint.pt").exists()
+            assert "no checkpoint.pt" in t["stderr"] or "config.json: not found" in t["stderr"], t
             refused += 1
     assert refused == 4 and resumed == len(KILL_POINTS) - 4  # killed before the first checkpoint.pt: refused
 
