@@ -82,7 +82,7 @@ def _run_dir(run):
     from pathlib import Path
 
     if not Path(run).is_dir():
-        raise InputError(f"{run}: not a folder (expected a run folder)")
+        raise InputError(f"{run}: not a folder (is this a run folder?)")
     return Path(run)
 
 
@@ -123,14 +123,11 @@ def _cmd_train(args) -> int:
 
 
 def _cmd_eval(args) -> int:
-    from . import runs
-
-    from . import scheme1, scheme2
+    from . import runs, scheme1, scheme2
     from .payloads import object_set, parse_objects
 
     scheme = _scheme_of_run(args.run)
     runs.read_summary(args.run)
-
     if args.object:
         objs, name = parse_objects(args.object), "custom"
     elif args.objects is None and scheme is scheme2:

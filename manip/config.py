@@ -31,7 +31,7 @@ def _parse(value: str, typ, name: str):
         try:
             v = typ(value)
         except ValueError:
-            raise InputError(f"--set {name}={shown}: expected {'an integer' if typ is int else 'a number'}") from None
+            raise InputError(f"--set {name}={shown}: expected {typ.__name__}") from None
         if typ is float and not math.isfinite(v):
             raise InputError(f"--set {name}={shown}: expected a finite number")
         return v
