@@ -194,7 +194,8 @@ def _cmd_sweep(args) -> int:
     counts = {k: sum(c["status"] == k for c in record["cells"]) for k in ("complete", "failed", "pending")}
     for c in record["cells"]:
         m = c["metrics"] or {}
-        shown = ", ".join(f"{k} {m[k]:.3g}" for k in ("success_rate", "gain_median") if m.get(k) is not None)
+        shown = ", ".join(f"{k} {m[k]:.3g}" for k in ("success_rate", "ufb_ratio_median", "gain_median")
+                          if m.get(k) is not None)
         print(f"  {c['run']}: {c['status']}" + (f" ({shown})" if shown else "") + (f": {c['error']}" if c["error"] else ""))
         if "job" in c:
             print(f"    SLURM job {c['job']['id']}")

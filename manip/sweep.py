@@ -28,7 +28,6 @@ from .payloads import Payload, object_set
 
 EXECUTORS = ("local", "submitit-local", "slurm")
 LOCAL_TIMEOUT_MIN = 7 * 24 * 60  # submitit's local executor kills a job after 2 min unless told otherwise
-IGNORED = {"command", "threads", "manip", "git_commit", "mujoco", "numpy", "python", "machine", "created"}
 
 
 # ---- the grid ---------------------------------------------------------------------------
@@ -182,7 +181,8 @@ def _disk_state(path: Path, expected: dict) -> str:
         return "stale"
     recorded = runs.read_json(path / "config.json")
     want = json.loads(json.dumps(expected, default=runs._jsonable))
-    diff = sorted(k for k in (set(want) | set(recorded)) - IGNORED if recorded.get(k) != want.get(k))
+    ignored = {"command", "threads"} | set(runs.metadata())  # threads never change results
+    diff = sorted(k for k in (set(want) | set(recorded)) - ignored if recorded.get(k) != want.get(k))
     if diff:
         raise InputError(f"{path}: holds a run of other settings ({diff[0]}: {json.dumps(recorded.get(diff[0]))}, "
                          f"this sweep {json.dumps(want.get(diff[0]))}); use a new --out")
@@ -200,17 +200,31 @@ def _wilson(k: int, n: int, z: float = 1.96) -> list[float]:
     return [round(max(0.0, c - h), 4), round(min(1.0, c + h), 4)]
 
 
+def _lower_median(values) -> float | None:
+    """The lower middle value (one of the values; None counts as +inf); None if +inf."""
+    v = sorted(math.inf if x is None else x for x in values)
+    m = v[(len(v) - 1) // 2] if v else math.inf
+    return m if math.isfinite(m) else None
+
+
 def metrics(summary: dict) -> dict:
     """Deterministic results of one complete cell, flat: scheme 1 the success rate over seeds
-    (with its 95 % Wilson interval); scheme 2 the medians (25-75 %) over seeds and in-range
+    (with its 95 % Wilson interval), the median u_fb shrinkage (test-phase mean square of u_fb
+    over that of the first 10 s of learning) and test tracking RMSE [m]; scheme 2 the medians (25-75 %) over seeds and in-range
     test objects of each estimate's relative error 0.5 s after a switch, of the recognition
     time and of the tracking gain (manip.ladder)."""
-    if "success_rate" in summary:
-        n = len(summary["per_seed"])
-        k = sum(bool(r.get("assessment", {}).get("success")) for r in summary["per_seed"])
+    if "success_rate" in summary:  # scheme 1
+        rows = summary["per_seed"]
+        ratio = [r["ufb_ms_end"] / r["ufb_ms_start"] if r["status"] == "ok" and r["ufb_ms_end"] is not None
+                 else math.inf for r in rows]
+        out = {"ufb_ratio_median": _lower_median(ratio),
+               "tracking_rmse_median": _lower_median([r.get("tracking_rmse_test") if r["status"] == "ok" else None
+                                                      for r in rows])}
+        if summary["success_rate"] is None:  # a monolithic network: nothing to assess
+            return out
+        n, k = len(rows), sum(bool(r.get("assessment", {}).get("success")) for r in rows)
         return {"success_rate": k / n, "success_ci95_low": _wilson(k, n)[0], "success_ci95_high": _wilson(k, n)[1],
-                "nearest_rate": summary["nearest_rate"],
-                "diverged": sum(r["status"] != "ok" for r in summary["per_seed"])}
+                "nearest_rate": summary["nearest_rate"], "diverged": sum(r["status"] != "ok" for r in rows), **out}
     from . import ladder
 
     r = ladder.row(summary)
@@ -226,6 +240,8 @@ def headline(summary_metrics: dict) -> list[str]:
     """The metrics a map shows: the success rate, or each error at 0.5 s and the gain."""
     if "success_rate" in summary_metrics:
         return ["success_rate"]
+    if "ufb_ratio_median" in summary_metrics:
+        return ["ufb_ratio_median", "tracking_rmse_median"]
     return [k for k in summary_metrics if k.endswith("_err_0.5_median")] + ["gain_median"]
 
 

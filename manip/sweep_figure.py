@@ -18,7 +18,8 @@ from . import runs
 UNITS = {"sigma": "N", "traj_std": "m", "traj_lam": "1/s", "epoch": "s", "window": "s", "adapt_rate": "1/s",
          "kp": "N/m", "kd": "N s/m", "test_seconds": "s", "test_hold": "s", "history_tap": "s",
          "sim_seconds": "s", "expert_init_std": "kg, N s/m, N/m"}
-METRIC_LABELS = {"success_rate": "success rate [fraction of seeds]", "gain_median": "tracking gain [x]"}
+METRIC_LABELS = {"success_rate": "success rate [fraction of seeds]", "gain_median": "tracking gain [x]",
+                 "ufb_ratio_median": "u_fb mean square, test / start [-]", "tracking_rmse_median": "tracking RMSE [m]"}
 
 
 def _label(field: str) -> str:
