@@ -114,7 +114,7 @@ class Consts(NamedTuple):
     tap: int              # samples per history block
     horizon: int          # history: blocks over which the prediction error is measured
     rates: np.ndarray     # [eta_est, eta_psi, eta_hist]
-    flags: np.ndarray     # [learn, use u_ff, learned Psi, normalise each somatic sample]
+    flags: np.ndarray     # [learn, use u_ff, learned Psi, normalise each somatic sample, learn from the exact error]
 
 
 # ---- pieces of one sample ----------------------------------------------------------------
@@ -328,7 +328,7 @@ def est_step(j, k, k_reset, ep, io, mem, net, xp, ev, c, status, trace):
     x, h, o = np.empty(n_in), np.empty(n_hid), np.empty(P)
     est, beta, gs, g = np.empty(P), np.empty(P), np.empty(P), np.empty(P)
     ps, hh = np.empty((P, nd)), np.empty((P, xp.A1.shape[2]))
-    q, v, u_ff, u_fb = np.empty(nd), np.empty(nd), np.empty(nd), np.empty(nd)
+    q, v, u_ff, u_fb, err = np.empty(nd), np.empty(nd), np.empty(nd), np.empty(nd), np.empty(nd)
     Y, tau0, vr, ar, s, e = np.empty((3, nd)), np.empty(nd), np.empty(nd), np.empty(nd), np.empty(nd), np.empty(nd)
     stats, meas = np.empty(P * P + P + 1), np.empty((3, nd))
     sol = evidence.Solve(np.empty((P, P)), np.empty(P), np.empty((P, P)), np.empty(P), np.empty(P),
@@ -416,11 +416,20 @@ def est_step(j, k, k_reset, ep, io, mem, net, xp, ev, c, status, trace):
             continue
         if not learn:
             continue
-        if est_kind == NETWORK:  # FEL: d u_ff / d s_p = Psi_p beta_p o_p (1 - o_p / top_p), error u_fb
+        if c.flags[4]:  # Section 6.2: the exact command error u - u_ff in place of u_fb
+            for d in range(nd):
+                a = ep.tau_known[m, j, d] - u_ff[d]
+                for p in range(P):
+                    a += ep.true[m, p] * ep.psi[m, j, p, d]
+                err[d] = a
+        else:
+            for d in range(nd):
+                err[d] = u_fb[d]
+        if est_kind == NETWORK:  # FEL: d u_ff / d s_p = Psi_p beta_p o_p (1 - o_p / top_p), error u_fb or the exact one
             for p in range(P):
                 gp = 0.0
                 for d in range(nd):
-                    gp += u_fb[d] * ps[p, d]
+                    gp += err[d] * ps[p, d]
                 gs[p] = gp * beta[p] * o[p] * (1.0 - o[p] / c.top[p])
             network_backprop(m, net, x, h, gs, c.rates[0])
         elif est_kind == SUPERVISED:  # descent on 1/2 sum_p ((o_p - p_p) / pscale_p)^2
@@ -431,7 +440,7 @@ def est_step(j, k, k_reset, ep, io, mem, net, xp, ev, c, status, trace):
             for p in range(P):
                 gp = 0.0
                 for d in range(nd):
-                    gp += u_fb[d] * ps[p, d]
+                    gp += err[d] * ps[p, d]
                 g[p] = gp
             count = k - k_reset
             evidence.history_learn_fel(mem.blocks[m], ev.theta[m], ev.log_prec[m], count, c, sol, g, ev.grad[m])
@@ -440,7 +449,7 @@ def est_step(j, k, k_reset, ep, io, mem, net, xp, ev, c, status, trace):
                                                   c.composite, ev.grad[m])
                 evidence.history_step(ev.theta[m], ev.log_prec[m], ev.grad[m], ev.msq[m], c.rates[2])
         if learned:
-            experts_learn(m, xp, ep.feat[m, j], hh, est, u_fb, c.rates[1])
+            experts_learn(m, xp, ep.feat[m, j], hh, est, err, c.rates[1])
 
 
 @numba.njit(nogil=True, cache=True)

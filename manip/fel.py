@@ -16,8 +16,8 @@ import numba
 import numpy as np
 import torch
 
-# quasi-target readings of eqn 1 (README, "Decisions")
-TARGET_TOTAL, TARGET_FEEDFORWARD = 0, 1
+# quasi-target readings of eqn 1 (README, "Decisions"); TARGET_EXACT: the exact command (Section 6.2)
+TARGET_TOTAL, TARGET_FEEDFORWARD, TARGET_EXACT = 0, 1, 2
 # gate inputs
 GATE_SOMATIC, GATE_VISUAL, GATE_BOTH = 0, 1, 2
 # causes of a diverged seed
@@ -74,14 +74,45 @@ def hold_still(m, ctrl, qpos, qvel):
 # No fastmath: with reassociation or FMA contraction allowed, the machine code (and so the last
 # bits of every sum) differed between a freshly compiled kernel and the cached one, and the
 # learning dynamics amplify last-bit differences; strict IEEE order keeps every run identical.
+@numba.njit(inline="always")
+def push_somatic(m, soma, qacc, last):
+    """The step just taken is now complete: push its (x'', x', x, u) into the somatic buffer
+    (eqn 7), newest first."""
+    for r in range(N_SOMATIC - 1, 0, -1):
+        for c in range(4):
+            soma[m, r, c] = soma[m, r - 1, c]
+    soma[m, 0, 0] = qacc[m, 0]
+    soma[m, 0, 1] = last[m, 1]
+    soma[m, 0, 2] = last[m, 0]
+    soma[m, 0, 3] = last[m, 2]
+
+
+@numba.njit(inline="always")
+def gate_input_of(m, soma, retina, hp, gate_input, x):
+    """The gate's input X into x[:16 or 32]: the scaled somatic samples (eqn 7) and/or the
+    retina (eqn 8); both: eqn 9. Returns the number written."""
+    n = 0
+    if gate_input != GATE_VISUAL:
+        for r in range(N_SOMATIC):
+            for c in range(4):
+                x[n] = soma[m, r, c] / hp[5 + c]
+                n += 1
+    if gate_input != GATE_SOMATIC:
+        for p in range(retina.shape[1]):
+            x[n] = retina[m, p]
+            n += 1
+    return n
+
+
 @numba.njit(nogil=True, cache=True)
-def fel_step(j, k, xd, qpos, qvel, qacc, ctrl, soma, last, retina, W1, b1, W2, b2, We, be, hp, flags,
+def fel_step(j, k, xd, u_exact, qpos, qvel, qacc, ctrl, soma, last, retina, W1, b1, W2, b2, We, be, hp, flags,
              status, trace):
     """One 2 ms sample of scheme 1 for every seed: gate and experts forward (eqns 3, 4),
     u = u_ff + u_fb written to the plant's ctrl, then, when learning, eqns 1, 6 and 5.
 
     j: sample within the epoch; k: global sample count (recorded when a seed diverges).
-    xd (N, T, 3) desired (x'', x', x); qpos/qvel/qacc/ctrl (N, 1) live MuJoCo views;
+    xd (N, T, 3) desired (x'', x', x); u_exact (N, T) the exact command of the desired
+    trajectory for the held object, the target of reading TARGET_EXACT [N]; qpos/qvel/qacc/ctrl (N, 1) live MuJoCo views;
     soma (N, 4, 4) somatic samples newest first, each (x'', x', x, u) of one completed step;
     last (N, 3) the (x, x', u) of the step just taken, waiting for its x'' (= qacc now);
     retina (N, 16); W1 b1 W2 b2 gate and We be expert weights (updated in place);
@@ -105,31 +136,14 @@ def fel_step(j, k, xd, qpos, qvel, qacc, ctrl, soma, last, retina, W1, b1, W2, b
         if status[m, 0] == 0:  # diverged earlier: hold it still, touch nothing else
             hold_still(m, ctrl, qpos, qvel)
             continue
-        # the step just taken is now complete: push (x'', x', x, u) into the somatic buffer (eqn 7)
         if k > 0:
-            for r in range(N_SOMATIC - 1, 0, -1):
-                for c in range(4):
-                    soma[m, r, c] = soma[m, r - 1, c]
-            soma[m, 0, 0] = qacc[m, 0]
-            soma[m, 0, 1] = last[m, 1]
-            soma[m, 0, 2] = last[m, 0]
-            soma[m, 0, 3] = last[m, 2]
+            push_somatic(m, soma, qacc, last)
         pos, vel = qpos[m, 0], qvel[m, 0]
         if not (abs(pos) < STATE_BOUND and abs(vel) < STATE_BOUND and abs(qacc[m, 0]) < math.inf):
             status[m, 0], status[m, 1], status[m, 2] = 0, k, 1
             hold_still(m, ctrl, qpos, qvel)
             continue
-        # gate input X: scaled somatic samples (eqn 7) and/or the retina (eqn 8); both: eqn 9
-        n = 0
-        if gate_input != GATE_VISUAL:
-            for r in range(N_SOMATIC):
-                for c in range(4):
-                    x[n] = soma[m, r, c] / hp[5 + c]
-                    n += 1
-        if gate_input != GATE_SOMATIC:
-            for p in range(retina.shape[1]):
-                x[n] = retina[m, p]
-                n += 1
+        gate_input_of(m, soma, retina, hp, gate_input, x)
         # gate forward, eqn 3, with log g kept for eqn 6
         for i in range(n_hid):
             a = b1[m, i]
@@ -169,7 +183,10 @@ def fel_step(j, k, xd, qpos, qvel, qacc, ctrl, soma, last, retina, W1, b1, W2, b
             trace[m, j, 4 + e] = g[e]
         if not learn:
             continue
-        target = (u if reading == TARGET_TOTAL else u_ff) + u_fb  # eqn 1
+        if reading == TARGET_EXACT:  # Section 6.2: the exact target, known in simulation only
+            target = u_exact[m, j]
+        else:
+            target = (u if reading == TARGET_TOTAL else u_ff) + u_fb  # eqn 1
         pmax = -math.inf
         for e in range(n_exp):  # eqn 6, in logs: ln g_i - |u' - u_i|^2 / 2 sigma^2
             post[e] = (s[e] - smax - log_tot) - (target - ui[e]) ** 2 / (2.0 * sigma2)
@@ -228,11 +245,11 @@ def mujoco_step_function():
 
 
 @numba.njit(nogil=True, cache=True)
-def fel_epoch(mj_step, model_ptr, data_ptr, k0, xd, qpos, qvel, qacc, ctrl, soma, last, retina, W1, b1, W2, b2,
-              We, be, hp, flags, status, trace):
+def fel_epoch(mj_step, model_ptr, data_ptr, k0, xd, u_exact, qpos, qvel, qacc, ctrl, soma, last, retina, W1, b1,
+              W2, b2, We, be, hp, flags, status, trace):
     """A whole epoch of ``fel_step`` and ``mj_step``, compiled and without the GIL: the same
     arithmetic in the same order as the Python loop over the two (tests/test_fel.py)."""
     for j in range(xd.shape[1]):
-        fel_step(j, k0 + j, xd, qpos, qvel, qacc, ctrl, soma, last, retina, W1, b1, W2, b2, We, be, hp, flags,
-                 status, trace)
+        fel_step(j, k0 + j, xd, u_exact, qpos, qvel, qacc, ctrl, soma, last, retina, W1, b1, W2, b2, We, be, hp,
+                 flags, status, trace)
         mj_step(model_ptr, data_ptr)

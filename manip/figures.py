@@ -195,6 +195,8 @@ def scheme1_figures(run: Path) -> list[Path]:
             expert_weight_curves(metrics, summary["objects"], 0, run / "fig5.png",
                                  f"Fig. 5 layout: {summary['experiment']}, seed 0")
             written += [run / "fig4.png", run / "fig5.png"]
+    if figs[3] is None or summary.get("network") == "monolithic":  # no experts to tabulate
+        return written
     p = run / f"fig{figs[3]}.png"
     gating_table(summary, paper, p, f"Fig. {figs[3]} layout: {summary['experiment']}"
                  + (f" on {kind}" if "evaluated_on" in summary else ""))

@@ -131,6 +131,14 @@ def _scheme1_section(run: Path, s: dict, cfg: dict) -> list[str]:
     kind = s.get("evaluated_on", s["experiment"])
     paper = PAPER.get(kind)
     rows = [r for r in s["per_seed"] if "assessment" in r]
+    if s.get("network") == "monolithic":  # Section 6.4: no experts, no gate to assess
+        ok = [r for r in s["per_seed"] if r["status"] == "ok"]
+        return [f"One network of {cfg['hidden']} hidden units (Section 6.4). Seeds: {len(s['per_seed'])} (root seed "
+                f"{s['root_seed']}), learning {s['sim_seconds']:g} s; diverged: {len(s['per_seed']) - len(ok)}.", "",
+                "| measure | over seeds |", "|---|---|",
+                f"| u_fb shrinks: test-phase mean square ≤ 0.1 × first 10 s | "
+                f"{_rate(r['ufb_ms_end'] <= 0.1 * r['ufb_ms_start'] for r in ok)} |",
+                f"| test tracking RMSE [m], mean ± sd | {_mean_sd(r['tracking_rmse_test'] for r in ok)} |"]
     out = [f"Seeds: {len(s['per_seed'])} (root seed {s['root_seed']}), learning {s['sim_seconds']:g} s, "
            f"test {s['test_seconds']:g} s; diverged: {sum(r['status'] != 'ok' for r in s['per_seed'])}.", "",
            "| object | M B K | paper: expert weights (x_d'', x_d', x_d) | ours: weights of the expert it went to "
@@ -264,13 +272,14 @@ def build(run_dirs: list[Path], out: Path, verify_states: int = 1000) -> tuple[P
     md = ["# manip: Gomi & Kawato (1993) reproduced on MuJoCo", "",
           "Each section below is one run folder. Every number comes from the run's `summary.json`, "
           "and the command under each heading, run in this report's folder, reproduces it.", ""]
-    figures, scheme2_runs = [], []
+    figures, scheme2_runs, members = [], [], []
     for run in map(Path, run_dirs):
         if (run / "sweep.json").exists():
             md += _sweep_section(run, out)
             figures.append(run / "sweep.png")
             continue
         s, cfg = runs.read_json(run / "summary.json"), runs.read_json(run / "config.json")
+        members.append((run, s, cfg))
         if "estimator" in cfg and s["status"] == "complete":
             scheme2_runs.append((run, s, cfg))
         title = s.get("evaluated_on") and f"{s['experiment']} on {s['evaluated_on']} objects" or s["experiment"]
@@ -288,6 +297,9 @@ def build(run_dirs: list[Path], out: Path, verify_states: int = 1000) -> tuple[P
         lines, pngs = _ladder(scheme2_runs, out)
         md[4:4] = lines  # before the per-run sections
         figures += pngs
+    from . import claims
+
+    md[4:4] = claims.section(members, lambda r, c: _command(r, c, out))
     r = verify.run(verify_states, 0)
     md += ["## The Psi equations (eqns 12–17) against MuJoCo", "", "    manip verify", "",
            f"The verified terms agree with `mj_inverse` to a relative error of {r['cart_max_rel_err']:.1e} (cart), "

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from . import fel, runs
+from . import convergence, fel, monolithic, runs
 from .errors import InputError
 from .feedback import GAINS
 from .loop import ArrayRecorder, BatchedPlants, Kind, load_rng_states, rng_states
@@ -27,7 +27,7 @@ from .retina import CUES, POSITIONS, retina_image
 from .trajectory import DEFAULT_SPECS, OUSpec, OUTrajectory
 
 GATE_INPUTS = {"somatic": fel.GATE_SOMATIC, "visual": fel.GATE_VISUAL, "both": fel.GATE_BOTH}
-READINGS = {"total": fel.TARGET_TOTAL, "feedforward": fel.TARGET_FEEDFORWARD}
+READINGS = {"total": fel.TARGET_TOTAL, "feedforward": fel.TARGET_FEEDFORWARD, "exact": fel.TARGET_EXACT}
 
 
 @dataclass(frozen=True)
@@ -37,6 +37,8 @@ class GatingConfig:
     experiment: str = "gating-somatic"
     objects: tuple[Payload, ...] = object_set("fig6")  # trained objects, with visual cues
     gate_input: str = "somatic"         # somatic (eqn 7) | visual (eqn 8) | both (eqn 9)
+    network: str = "modular"            # modular (gate over experts) | monolithic (one network, Section 6.4:
+                                        # the gate's input and the desired, `hidden` units, eta_gate its rate)
     hidden: int = 30                    # gate hidden units (paper: 30; 50 with both inputs)
     n_experts: int = 3
     sigma: float = 0.8                  # variance scaling of eqn 2 [N] (paper 0.8 / 0.7 / 1.0)
@@ -44,6 +46,7 @@ class GatingConfig:
     eta_expert: float = 1e-5            # per sample (paper 1e-5)
     eta_per_sample: bool = True         # False: the rates are per second (eta * dt per sample)
     quasi_target: str = "total"         # eqn 1 reading: total (u = u_ff + u_fb) | feedforward (u = u_ff)
+                                        # | exact: the exact command of the held object (Section 6.2; simulation only)
     expert_bias: bool = False           # the paper's experts have none
     expert_init_std: float = 0.1        # initial expert weights ~ N(0, std^2) [kg, N s/m, N/m]
     seeds: int = 16                     # independent seeds, batched in one process
@@ -65,6 +68,10 @@ class GatingConfig:
         """Validate, and fill the automatic somatic scale (recorded in config.json)."""
         if self.gate_input not in GATE_INPUTS:
             raise InputError(f"gate_input {self.gate_input!r}: expected one of {', '.join(GATE_INPUTS)}")
+        if self.network not in ("modular", "monolithic"):
+            raise InputError(f"network {self.network!r}: expected modular or monolithic")
+        if self.network == "monolithic" and self.n_experts != 1:
+            raise InputError(f"network=monolithic has no experts: set n_experts=1 (got {self.n_experts})")
         if self.quasi_target not in READINGS:
             raise InputError(f"quasi_target {self.quasi_target!r}: expected one of {', '.join(READINGS)}")
         for name in ("sigma", "epoch", "traj_lam", "traj_std", "sim_seconds", "test_seconds", "metric_every",
@@ -91,7 +98,7 @@ class GatingConfig:
 
     @property
     def n_inputs(self) -> int:
-        return {"somatic": 16, "visual": 16, "both": 32}[self.gate_input]
+        return {"somatic": 16, "visual": 16, "both": 32}[self.gate_input] + 3 * (self.network == "monolithic")
 
     def steps_per_epoch(self, dt: float) -> int:
         return int(round(self.epoch / dt))
@@ -118,6 +125,13 @@ EXPERIMENTS: dict[str, GatingConfig] = {
                                   sigma=0.7),
     "gating-both": GatingConfig(experiment="gating-both", objects=object_set("fig10"), gate_input="both",
                                 hidden=50, sigma=1.0, sim_seconds=12000.0),
+    # Section 6.4: one network with as many weights as the modular one (612 and 1812); its rate
+    # eta_gate chosen among 1e-4, 1e-3, 1e-2 per sample on seeds 100-101 (README, "Decisions")
+    "monolithic-somatic": GatingConfig(experiment="monolithic-somatic", network="monolithic", n_experts=1,
+                                       hidden=monolithic.hidden_for(16, 30, 3), eta_gate=1e-3),
+    "monolithic-both": GatingConfig(experiment="monolithic-both", objects=object_set("fig10"), gate_input="both",
+                                    network="monolithic", n_experts=1, hidden=monolithic.hidden_for(32, 50, 3),
+                                    eta_gate=1e-3, sim_seconds=12000.0),
 }
 
 # What the paper reports (Figs 6, 8, 10, 12): expert weights (x_d'', x_d', x_d) after learning,
@@ -132,6 +146,13 @@ PAPER = {
     "unknown": {"figure": "Fig. 12", "weights": [[8.1, 2.5, 0.87], [5.0, 6.9, 4.0], [0.97, 1.9, 8.0]],
                 "expert_of": {"alpha'": 3, "beta'": 2, "gamma'": 1}},
 }
+
+
+def exact_command(xd: np.ndarray, params: np.ndarray) -> np.ndarray:
+    """The command that makes the cart follow the desired trajectory exactly (Fig. 2's
+    M x'' + B x' + K x = u): xd (N, T, 3) desired (x'', x', x), params (N, 3) each seed's
+    (M, B, K) -> (N, T) [N]. The target of quasi_target=exact (Section 6.2)."""
+    return np.einsum("ntc,nc->nt", xd, params)
 
 
 class Scheme1(BatchedPlants):
@@ -168,7 +189,8 @@ class Scheme1(BatchedPlants):
         desired trajectory (N, T, 3)). Gate outputs and commands are left in ``self.trace``."""
         obj = np.array([rng.integers(len(objects)) for rng in self.task_rngs])
         where = np.array([rng.integers(len(POSITIONS)) for rng in self.task_rngs])
-        self.set_payloads(np.array([objects[i].params for i in obj]))
+        params = np.array([objects[i].params for i in obj])
+        self.set_payloads(params)
         if self.cfg.gate_input != "somatic":
             self.retina[:] = [retina_image(objects[i].cue, w) for i, w in zip(obj, where)]
         xd = self.traj.sample(self.T)[:, :, 0, :]
@@ -176,8 +198,11 @@ class Scheme1(BatchedPlants):
             self.reset(xd[:, 0, 2:3], xd[:, 0, 1:2])
         self.flags[0] = int(learn)
         self.trace.fill(np.nan)
-        self.run(fel.fel_epoch, fel.fel_step, lambda g, p: (
-            xd[g], p.qpos, p.qvel, p.qacc, p.ctrl, self.soma[g], self.last[g], self.retina[g],
+        u_exact = exact_command(xd, params)
+        kernels = (monolithic.mono_epoch, monolithic.mono_step) if self.cfg.network == "monolithic" else \
+            (fel.fel_epoch, fel.fel_step)
+        self.run(*kernels, lambda g, p: (
+            xd[g], u_exact[g], p.qpos, p.qvel, p.qacc, p.ctrl, self.soma[g], self.last[g], self.retina[g],
             *(w[g] for w in self.weights), self.hp, self.flags, self.status[g], self.trace[g]), self.T)
         self.epochs_done += 1
         return obj, xd
@@ -213,7 +238,7 @@ class Recorder(ArrayRecorder):
             "expert_weights": np.full((W, n, E, 3), np.nan), "gate_by_object": np.full((W, n, n_obj, E), np.nan),
             "acc_ufb": np.zeros(n), "acc_uff": np.zeros(n), "acc_g": np.zeros((n, n_obj, E)),
             "acc_gn": np.zeros((n, n_obj)), "acc_n": np.zeros(1),
-            "start_ufb": np.zeros(n), "test_ufb": np.zeros(n), "test_g": np.zeros((n, n_obj, E)),
+            "start_ufb": np.zeros(n), "test_ufb": np.zeros(n), "test_sq": np.zeros(n), "test_g": np.zeros((n, n_obj, E)),
             "test_gn": np.zeros((n, n_obj)), "test_n": np.zeros(1),
             "learn_trace": np.full((n, self.n_trace * T, C), np.nan), "learn_desired": np.full((n, self.n_trace * T, 3), np.nan),
             "learn_obj": np.full((n, self.n_trace), -1), "test_trace": np.full((n, self.n_trace * T, C), np.nan),
@@ -250,6 +275,7 @@ class Recorder(ArrayRecorder):
                     a[k][...] = 0
         else:
             a["test_ufb"] += ufb
+            a["test_sq"] += ((xd[:, :, 2] - tr[:, :, 2]) ** 2).mean(1)
             a["test_g"][rows, obj] += g
             a["test_gn"][rows, obj] += 1
             a["test_n"] += 1
@@ -303,9 +329,27 @@ def assess(objects: tuple[Payload, ...], weights, gating_mean: dict, ufb_start: 
             "success": not reasons, "reasons": reasons}
 
 
+def feedback_alone_ms(cfg: GatingConfig) -> np.ndarray:
+    """Mean square of u_fb [N^2] per seed with feedback alone (experts at zero, so u_ff = 0) on
+    the trajectories and objects of the first epochs of each seed's learning phase: the
+    reference of manip.convergence, which no learning rule affects."""
+    sim = Scheme1(cfg, runs.seed_sequences(cfg.seed, cfg.seeds)[0])
+    with torch.no_grad():
+        sim.experts.W.zero_()
+        sim.experts.c.zero_()
+    n = convergence.reference_epochs(cfg)
+    acc = np.zeros(sim.n)
+    for _ in range(n):
+        sim.run_epoch(cfg.objects, learn=False)
+        acc += (sim.trace[:, :, 1] ** 2).mean(1)
+    return acc / n
+
+
 def summarise(cfg: GatingConfig, sim: Scheme1, rec: Recorder, wall: float, status: str, sim_seconds: float) -> dict:
     a, objects = rec.a, cfg.objects
     W = sim.experts.W.detach().numpy()
+    ref = feedback_alone_ms(cfg) if status == "complete" and rec.n_learn else None
+    ttc = convergence.time_to_criterion(a["window_end_s"], a["ufb_ms"], ref) if ref is not None else None
     per_seed = []
     for m in range(sim.n):
         with np.errstate(invalid="ignore", divide="ignore"):
@@ -314,15 +358,18 @@ def summarise(cfg: GatingConfig, sim: Scheme1, rec: Recorder, wall: float, statu
         alive, step, cause = sim.status[m]
         ufb_end = float(a["test_ufb"][m] / a["test_n"][0]) if a["test_n"][0] else None
         row = {"seed": m, "status": "ok" if alive else "diverged", "expert_weights": W[m].tolist(),
-               "gating_mean": gating, "ufb_ms_start": float(a["start_ufb"][m]), "ufb_ms_end": ufb_end}
+               "gating_mean": gating, "ufb_ms_start": float(a["start_ufb"][m]), "ufb_ms_end": ufb_end,
+               "tracking_rmse_test": float(np.sqrt(a["test_sq"][m] / a["test_n"][0])) if a["test_n"][0] else None}
+        if ref is not None:  # Section 6.2
+            row["ufb_ms_feedback_alone"], row["time_to_criterion"] = float(ref[m]), ttc[m] if alive else None
         if not alive:
             row["diverged_at_step"], row["diverged_cause"] = int(step), fel.CAUSES.get(int(cause), "MuJoCo warning")
-        if alive and ufb_end is not None:
+        if alive and ufb_end is not None and cfg.network == "modular":  # a single network has no experts to assess
             row["assessment"] = assess(objects, W[m], gating, row["ufb_ms_start"], ufb_end)
         per_seed.append(row)
     done = [r for r in per_seed if "assessment" in r]
     return {
-        "experiment": cfg.experiment, "status": status, "root_seed": cfg.seed, "seeds": list(range(sim.n)),
+        "experiment": cfg.experiment, "network": cfg.network, "status": status, "root_seed": cfg.seed, "seeds": list(range(sim.n)),
         "sim_seconds": sim_seconds, "test_seconds": cfg.test_seconds, "wall_seconds": wall,
         "objects": {o.name: o.as_dict() for o in objects},
         "success_rate": (sum(r["assessment"]["success"] for r in done) / sim.n) if done else None,
@@ -364,6 +411,7 @@ def train(cfg: GatingConfig | None = None, out: Path | None = None, resume: Path
 FIGURE_NUMBERS = {
     "gating-somatic": (3, 7, True, 6), "gating-visual": (3, 9, True, 8), "gating-both": (3, 11, True, 10),
     "unknown": (None, 13, False, 12), "custom": (3, 7, True, 6),
+    "monolithic-somatic": (3, 7, False, None), "monolithic-both": (3, 11, False, None),
 }
 
 

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from . import recognition, runs, sensors, twolink
+from . import convergence, recognition, runs, sensors, twolink
 from .dynamics import body_of
 from .errors import InputError
 from .estimators import ESTIMATORS, Consts, Epoch, Experts, Memory, Net, PlantIO, est_epoch, est_step
@@ -113,7 +113,8 @@ class Scheme2(BatchedPlants):
             scale=np.array(cfg.somatic_scale, dtype=float).reshape(nd, 4), center=np.array(cfg.traj_center, float),
             stride=cfg.somatic_stride, tap=max(1, int(round(cfg.history_tap / self.dt))), horizon=cfg.history_horizon,
             rates=np.array([cfg.eta_est, cfg.eta_psi, cfg.eta_hist]),
-            flags=np.array([1, 1, int(cfg.psi == "learned"), int(cfg.normalize_samples)], dtype=np.int64))
+            flags=np.array([1, 1, int(cfg.psi == "learned"), int(cfg.normalize_samples), int(cfg.error_signal == "exact")],
+                           dtype=np.int64))
         self.trace = np.zeros((n, self.T, 3 * nd + P))
         self.k_reset = 0
         self.test_traj: OUTrajectory | None = None
@@ -341,6 +342,20 @@ def _num(x) -> float | None:
     return float(x) if np.isfinite(x) else None
 
 
+def feedback_alone_ms(cfg: EstimationConfig) -> np.ndarray:
+    """Mean square of u_fb [N^2 or (N m)^2, mean over joints] per seed with feedback alone on
+    the payloads, trajectories and sensor noise of the first epochs of each seed's learning
+    phase: the reference of manip.convergence, which no learning rule affects."""
+    sim = Scheme2(cfg, runs.seed_sequences(cfg.seed, cfg.seeds)[0])
+    n, nd = convergence.reference_epochs(cfg), cfg.ndof
+    acc = np.zeros(sim.n)
+    for _ in range(n):
+        payloads = sim.draw_training_payloads()
+        sim.run_epoch(payloads, sim.traj.sample(sim.T), learn=False, use_ff=False)
+        acc += (sim.trace[:, :, nd:2 * nd] ** 2).mean(axis=(1, 2))
+    return acc / n
+
+
 def summarise(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, wall: float, status: str, sim_seconds: float) -> dict:
     """summary.json: per seed and test object the mean estimate over the second halves of its
     holds, error_vs_time and recognition_time (medians over its holds), tracking RMSE."""
@@ -350,10 +365,14 @@ def summarise(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, wall: float, 
     fits = psi_fit(sim) if cfg.psi == "learned" else None
     done = status == "complete"
     labels = [f"{t:g}" for t in recognition.PROBES] + ["end"]
+    ref = feedback_alone_ms(cfg) if done and rec.n_learn else None
+    ttc = convergence.time_to_criterion(a["window_end_s"], a["ufb_ms"], ref) if ref is not None else None
     per_seed = []
     for m in range(sim.n):
         alive, step, cause = sim.status[m]
         row = {"seed": m, "status": "ok" if alive else "diverged"}
+        if ref is not None:  # Section 6.2
+            row["ufb_ms_feedback_alone"], row["time_to_criterion"] = float(ref[m]), ttc[m] if alive else None
         if not alive:
             row["diverged_at_step"], row["diverged_cause"] = int(step), CAUSES.get(int(cause), "MuJoCo warning")
         tests = []
@@ -379,7 +398,7 @@ def summarise(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, wall: float, 
             row["psi_fit"] = fits[m]
         per_seed.append(row)
     return {"experiment": cfg.experiment, "status": status, "model": cfg.model, "estimate": cfg.estimate,
-            "psi": cfg.psi, "estimator": cfg.estimator, "sensor_noise": cfg.sensor_noise,
+            "psi": cfg.psi, "estimator": cfg.estimator, "error_signal": cfg.error_signal, "sensor_noise": cfg.sensor_noise,
             "noise_std": list(sim.noise_std), "root_seed": cfg.seed, "seeds": list(range(sim.n)),
             "sim_seconds": sim_seconds, "test_hold": cfg.test_hold, "test_holds": cfg.test_holds,
             "wall_seconds": wall, "train_ranges": {p: list(r) for p, r in zip(PARAMS, ranges)},

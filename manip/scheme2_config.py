@@ -40,6 +40,8 @@ class EstimationConfig:
     eta_psi: float = 1e-5                       # learning rate of the Psi experts, per sample
     eta_hist: float = 0.01                      # history network: step of its normalised update per block [log units]
     eta_final: float = 1.0                      # the rates decay exponentially to this fraction by the end of learning
+    error_signal: str = "feedback"              # network, history: what they learn from: feedback (u_fb, FEL) | exact
+                                                # (the exact command error u - u_ff, Section 6.2; simulation only)
     window: float = 0.0                         # least-squares window [s]; 0 = 3 somatic_stride dt, the span of the network's four samples
     adapt_rate: float = 10.0                    # adaptive, composite: gamma [1/s]; Gamma_j = gamma / E|Psi_j|^2 (estimators.adapt)
     composite_weight: float = 1.0               # weight of the payload-torque prediction error beside the feedback error (composite, history)
@@ -97,6 +99,11 @@ class EstimationConfig:
             raise InputError(f"psi {self.psi!r}: expected analytic or learned")
         if self.estimator not in ESTIMATORS:
             raise InputError(f"estimator {self.estimator!r}: expected one of {', '.join(ESTIMATORS)}")
+        if self.error_signal not in ("feedback", "exact"):
+            raise InputError(f"error_signal {self.error_signal!r}: expected feedback or exact")
+        if self.error_signal == "exact" and self.estimator not in ("network", "history"):
+            raise InputError(f"error_signal=exact is for the estimators that learn by FEL (network, history), "
+                             f"not {self.estimator}")
         if self.psi == "learned" and self.estimator not in ("network", "supervised", "history"):
             raise InputError(f"estimator {self.estimator} works with the analytic Psi: use psi=analytic")
         nd = 1 if self.model == "cart" else 2

@@ -24,18 +24,18 @@ def _kernel_inputs(n, gate_input, rng):
                 qvel=rng.normal(0, 1, (n, 1)), qacc=rng.normal(0, 3, (n, 1)), ctrl=np.zeros((n, 1)),
                 soma=rng.normal(0, 3, (n, 4, 4)), last=rng.normal(0, 2, (n, 3)),
                 retina=(rng.random((n, 16)) < 0.5).astype(float), status=np.tile([1, 0, 0], (n, 1)),
-                trace=np.zeros((n, T, 7)))
+                trace=np.zeros((n, T, 7)), u_exact=rng.normal(0, 5, (n, T)))
 
 
 def _call(inp, hp, flags, j=2):
     views = [p.detach().numpy() for p in (inp["gate"].W1, inp["gate"].b1, inp["gate"].W2, inp["gate"].b2,
                                           inp["experts"].W, inp["experts"].c)]
-    fel.fel_step(j, 1, inp["xd"], inp["qpos"], inp["qvel"], inp["qacc"], inp["ctrl"], inp["soma"], inp["last"],
+    fel.fel_step(j, 1, inp["xd"], inp["u_exact"], inp["qpos"], inp["qvel"], inp["qacc"], inp["ctrl"], inp["soma"], inp["last"],
                  inp["retina"], *views, hp, flags, inp["status"], inp["trace"])
 
 
 @pytest.mark.parametrize("gate_input", ["somatic", "visual", "both"])
-@pytest.mark.parametrize("reading", ["total", "feedforward"])
+@pytest.mark.parametrize("reading", ["total", "feedforward", "exact"])
 @pytest.mark.parametrize("bias", [False, True])
 def test_closed_form_update_equals_autograd_of_eqn2(gate_input, reading, bias):
     rng = np.random.default_rng(0)
@@ -59,7 +59,8 @@ def test_closed_form_update_equals_autograd_of_eqn2(gate_input, reading, bias):
         g = ref_gate(xt)
         u_ff = fel.mixture_output(g, ref_exp(zt))
         u_fb = torch.from_numpy(kp * (z[:, 2] - inp["qpos"][:, 0]) + kd * (z[:, 1] - inp["qvel"][:, 0]))
-        target = fel.quasi_target(u_ff + u_fb, u_ff, u_fb, READINGS[reading])
+        target = fel.quasi_target(u_ff + u_fb, u_ff, u_fb, READINGS[reading]) if reading != "exact" else \
+            torch.from_numpy(inp["u_exact"][:, 2])
     before = {**{k: v.clone() for k, v in ref_gate.state_dict().items()},
               **{k: v.clone() for k, v in ref_exp.state_dict().items()}}
     fel.reference_step(ref_gate, ref_exp, xt, zt, target, sigma, eta_g, eta_e)
@@ -77,6 +78,20 @@ def test_closed_form_update_equals_autograd_of_eqn2(gate_input, reading, bias):
             continue
         assert np.abs(d_ref).max() > 0, name
         np.testing.assert_allclose(d_mine, d_ref, rtol=1e-9, atol=1e-12 * np.abs(d_ref).max(), err_msg=name)
+
+
+def test_exact_command_is_the_inverse_dynamics_of_the_held_object():
+    from manip.plant import Plant
+    from manip.scheme1 import exact_command
+
+    rng = np.random.default_rng(3)
+    params = np.array([[1.0, 2.0, 8.0], [5.0, 7.0, 4.0], [9.3, 0.4, 2.2]])
+    xd = rng.normal(0, 2, (3, 6, 3))
+    plant = Plant("cart", 3)
+    plant.set_payloads(params)
+    for t in range(6):
+        u = plant.inverse_dynamics(xd[:, t, 2:3], xd[:, t, 1:2], xd[:, t, 0:1])[:, 0]
+        np.testing.assert_allclose(exact_command(xd, params)[:, t], u, rtol=1e-12, atol=1e-12)
 
 
 def test_posterior_and_likelihood_functions_are_consistent():
@@ -104,7 +119,7 @@ def test_somatic_buffer_is_causal_and_u_is_uff_plus_ufb():
     history = []
     for j in range(12):
         before = (plant.qpos[:, 0].copy(), plant.qvel[:, 0].copy())
-        fel.fel_step(j, j, xd, plant.qpos, plant.qvel, plant.qacc, plant.ctrl, sim.soma, sim.last, sim.retina,
+        fel.fel_step(j, j, xd, np.zeros(xd.shape[:2]), plant.qpos, plant.qvel, plant.qacc, plant.ctrl, sim.soma, sim.last, sim.retina,
                      *views, sim.hp, sim.flags, sim.status, sim.trace)
         expected = history[::-1][:4]
         for r, sample in enumerate(expected):

@@ -1,0 +1,105 @@
+"""Section 6.4: one network in place of the modular architecture.
+
+The paper says a single network "will not be successful because the network has too many
+degrees of freedom". Here the single network sees what the gate sees plus what the experts
+see, the desired (x_d'', x_d', x_d) scaled like the somatic samples, through one sigmoid
+hidden layer sized so that its weight count matches the modular network's, and outputs the
+command u_ff = s_u (W2 h + b2) (s_u the command scale of the somatic input). It learns by
+feedback-error-learning with the target of eqn 1 (or the exact one), descending
+1/2 ((u' - u_ff) / s_u)^2, the same error in the same units as the modular network's:
+    dW2 = eta e h,  db2 = eta e,  dW1 = eta e W2 h (1 - h) x,  e = (u' - u_ff) / s_u.
+
+`mono_step` takes the arguments of `manip.fel.fel_step` so that `Scheme1` runs either; the
+gate's arrays hold the single network (W2 (N, 1, H), b2 (N, 1)) and the expert arrays are
+unused. The trace's one "gate output" channel is 1.
+"""
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from .fel import COMMAND_BOUND, STATE_BOUND, TARGET_EXACT, TARGET_TOTAL, gate_input_of, hold_still, push_somatic
+
+
+def hidden_for(n_in_modular: int, hidden_modular: int, n_experts: int) -> int:
+    """Hidden units of a single network with the gate's inputs plus the 3 desired values and one
+    output whose weight count ((n_in + 3) H + H + H + 1) is nearest the modular network's
+    (gate n_in H + H + E H + E, experts 3 E)."""
+    modular = n_in_modular * hidden_modular + hidden_modular + n_experts * hidden_modular + n_experts + 3 * n_experts
+    return max(1, round((modular - 1) / (n_in_modular + 3 + 2)))
+
+
+def weight_count(n_in: int, hidden: int) -> int:
+    """Weights of the single network with n_in inputs (desired included)."""
+    return n_in * hidden + 2 * hidden + 1
+
+
+@numba.njit(nogil=True, cache=True)
+def mono_step(j, k, xd, u_exact, qpos, qvel, qacc, ctrl, soma, last, retina, W1, b1, W2, b2, We, be, hp, flags,
+              status, trace):
+    """One 2 ms sample of the single network for every seed (module doc); the arguments are
+    `fel_step`'s, hp[3] is the network's learning rate and hp[8] the command scale s_u."""
+    n_seeds, n_hid, n_in = xd.shape[0], W1.shape[1], W1.shape[2]
+    kp, kd, eta, su = hp[0], hp[1], hp[3], hp[8]
+    learn, reading, gate_input = flags[0], flags[1], flags[2]
+    x = np.empty(n_in)
+    h = np.empty(n_hid)
+    for m in range(n_seeds):
+        if status[m, 0] == 0:
+            hold_still(m, ctrl, qpos, qvel)
+            continue
+        if k > 0:
+            push_somatic(m, soma, qacc, last)
+        pos, vel = qpos[m, 0], qvel[m, 0]
+        if not (abs(pos) < STATE_BOUND and abs(vel) < STATE_BOUND and abs(qacc[m, 0]) < math.inf):
+            status[m, 0], status[m, 1], status[m, 2] = 0, k, 1
+            hold_still(m, ctrl, qpos, qvel)
+            continue
+        n = gate_input_of(m, soma, retina, hp, gate_input, x)
+        for c in range(3):  # the desired (x_d'', x_d', x_d), scaled like the somatic samples
+            x[n + c] = xd[m, j, c] / hp[5 + c]
+        for i in range(n_hid):
+            a = b1[m, i]
+            for q in range(n_in):
+                a += W1[m, i, q] * x[q]
+            h[i] = 1.0 / (1.0 + math.exp(-a))
+        y = b2[m, 0]
+        for i in range(n_hid):
+            y += W2[m, 0, i] * h[i]
+        u_ff = su * y
+        u_fb = kp * (xd[m, j, 2] - pos) + kd * (xd[m, j, 1] - vel)
+        u = u_ff + u_fb
+        if not abs(u) < COMMAND_BOUND:
+            status[m, 0], status[m, 1], status[m, 2] = 0, k, 2
+            ctrl[m, 0] = 0.0
+            continue
+        ctrl[m, 0] = u
+        last[m, 0], last[m, 1], last[m, 2] = pos, vel, u
+        trace[m, j, 0], trace[m, j, 1], trace[m, j, 2], trace[m, j, 3], trace[m, j, 4] = u_ff, u_fb, pos, vel, 1.0
+        if not learn:
+            continue
+        if reading == TARGET_EXACT:
+            target = u_exact[m, j]
+        else:
+            target = (u if reading == TARGET_TOTAL else u_ff) + u_fb  # eqn 1
+        e = eta * (target - u_ff) / su
+        for i in range(n_hid):
+            di = e * W2[m, 0, i] * h[i] * (1.0 - h[i])  # W2 before its update
+            W2[m, 0, i] += e * h[i]
+            b1[m, i] += di
+            for q in range(n_in):
+                W1[m, i, q] += di * x[q]
+        b2[m, 0] += e
+
+
+@numba.njit(nogil=True, cache=True)
+def mono_epoch(mj_step, model_ptr, data_ptr, k0, xd, u_exact, qpos, qvel, qacc, ctrl, soma, last, retina, W1, b1,
+               W2, b2, We, be, hp, flags, status, trace):
+    """A whole epoch of ``mono_step`` and ``mj_step``, compiled and without the GIL."""
+    for j in range(xd.shape[1]):
+        mono_step(j, k0 + j, xd, u_exact, qpos, qvel, qacc, ctrl, soma, last, retina, W1, b1, W2, b2, We, be, hp,
+                  flags, status, trace)
+        mj_step(model_ptr, data_ptr)
+
