@@ -246,6 +246,7 @@ class Recorder2(ArrayRecorder):
             "hold_curve": np.full((n, H, G, P), np.nan), "hold_est": np.full((n, H, P), np.nan),
             "hold_sq_learned": np.full((n, H), np.nan), "hold_sq_fb": np.full((n, H), np.nan),
             "test_trace": np.full((H + 1, T_hold, C), np.nan), "test_desired": np.full((H + 1, T_hold, nd, 3), np.nan),
+            "test_fb_trace": np.full((H + 1, T_hold, C), np.nan),  # the feedback-only pass (side-by-side video)
         }
 
     def learning_epoch(self, e: int, sim: Scheme2, payloads: np.ndarray, xd: np.ndarray) -> None:
@@ -270,7 +271,9 @@ class Recorder2(ArrayRecorder):
     def test_hold(self, h: int, fb_only: bool, sim: Scheme2, payloads: np.ndarray, xd: np.ndarray) -> None:
         """Hold h of a test pass (0: the warm-up, not measured)."""
         a = self.a
-        if not fb_only:
+        if fb_only:
+            a["test_fb_trace"][h] = sim.trace[0]
+        else:
             a["test_trace"][h], a["test_desired"][h] = sim.trace[0], xd[0]
         if h == 0:
             return
@@ -303,7 +306,7 @@ class Recorder2(ArrayRecorder):
             runs.write_npz(out / "trace_learn.npz", trace=a["learn_trace"], desired=a["learn_desired"],
                            true=a["learn_true"], dt=np.array(cfg.epoch / self.T))
         runs.write_npz(out / "trace_test.npz", trace=a["test_trace"], desired=a["test_desired"],
-                       dt=np.array(cfg.test_hold / self.T_hold), true=true, hold_object=self.seq)
+                       trace_fb=a["test_fb_trace"], dt=np.array(cfg.test_hold / self.T_hold), true=true, hold_object=self.seq)
 
 
 def _in_range(o: Payload, ranges: np.ndarray) -> bool:
