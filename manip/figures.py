@@ -10,7 +10,11 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from . import style  # noqa: E402
+from .style import DESIRED_LINE, UNUSED_COLOUR, object_colour  # noqa: E402
 from .trajectory import POS  # noqa: E402
+
+style.use()
 
 UNITS = {"cart": ("N", "m"), "arm": ("N m", "rad")}
 
@@ -19,48 +23,67 @@ warnings.filterwarnings("ignore", "All-NaN slice", RuntimeWarning)  # diverged s
 warnings.filterwarnings("ignore", "Mean of empty slice", RuntimeWarning)
 
 
-def _save(fig, path: Path) -> None:
-    fig.tight_layout()
+def _save(fig, path: Path, layout: bool = True) -> None:
+    if layout:
+        fig.tight_layout()
     tmp = Path(path).with_name(f".{Path(path).name}.tmp.png")
-    fig.savefig(tmp, dpi=110)
+    fig.savefig(tmp)
     plt.close(fig)
     tmp.replace(path)
 
 
-def temporal_patterns(sig, object_names, model: str, path: Path, title: str, window=None) -> None:
+def expert_colours(expert_of: dict, object_names, n_experts: int) -> list:
+    """Colour of each expert: that of the object it serves (``expert_of``: object name ->
+    expert index), grey for an expert that serves none."""
+    col = [UNUSED_COLOUR] * n_experts
+    for i, name in enumerate(object_names):
+        if expert_of.get(name) is not None:
+            col[expert_of[name]] = object_colour(i)
+    return col
+
+
+def temporal_patterns(sig, object_names, model: str, path: Path, title: str, window=None,
+                      expert_of: dict | None = None) -> None:
     """Figs 3/7/9/11/13: (a) objects, (b) gating outputs when present, (c) u_ff and u_fb,
-    (d) desired and actual position, over time. ``window`` = (t0, t1) [s] limits the span."""
+    (d) desired and actual position, over time. ``window`` = (t0, t1) [s] limits the span;
+    ``expert_of`` (object name -> expert) colours each gate output by the object it serves."""
     u_unit, x_unit = UNITS[model]
     sel = slice(None) if window is None else (sig.t >= window[0]) & (sig.t < window[1])
     t = sig.t[sel]
     gate = sig.extra.get("gate")
     rows = 4 if gate is not None else 3
     fig, ax = plt.subplots(rows, 1, figsize=(9, 2.0 * rows + 0.6), sharex=True)
-    ax[0].step(t, sig.obj[sel], where="post", color="k")
+    ax[0].step(t, sig.obj[sel], where="post", color="0.3", lw=0.8)
+    for i in range(len(object_names)):  # each object's spans in its colour
+        ax[0].plot(t, np.where(sig.obj[sel] == i, i, np.nan), lw=4, color=object_colour(i), solid_capstyle="butt")
     ax[0].set_yticks(range(len(object_names)), object_names)
     ax[0].set_ylim(-0.5, len(object_names) - 0.5)
-    ax[0].set_ylabel("(a) object")
+    ax[0].set_ylabel("(a) object [name]")
     r = 1
     if gate is not None:
+        served = {e: nm for nm, e in (expert_of or {}).items()}
+        colours = expert_colours(expert_of or {}, object_names, gate.shape[1]) if expert_of else \
+            [f"C{i}" for i in range(gate.shape[1])]
         for i in range(gate.shape[1]):
-            ax[r].plot(t, gate[sel, i], lw=1, label=f"g{i + 1}")
+            ax[r].plot(t, gate[sel, i], lw=1, color=colours[i],
+                       label=f"g{i + 1}" + (f" ({served[i]})" if i in served else ""))
         ax[r].set_ylim(-0.05, 1.05)
-        ax[r].set_ylabel("(b) gating output")
-        ax[r].legend(loc="upper right", ncol=gate.shape[1], fontsize=8)
+        ax[r].set_ylabel("(b) gating output [1]")
+        ax[r].legend(loc="upper right", ncol=gate.shape[1])
         r += 1
     ndof = sig.u_fb.shape[1]
     for d in range(ndof):
         sfx = f" joint {d + 1}" if ndof > 1 else ""
         ax[r].plot(t, sig.u_ff[sel, d], lw=1, label="u_ff" + sfx)
         ax[r].plot(t, sig.u_fb[sel, d], lw=1, label="u_fb" + sfx)
-        ax[r + 1].plot(t, sig.desired[sel, d, POS], lw=1.2, ls="--", label="desired" + sfx)
+        ax[r + 1].plot(t, sig.desired[sel, d, POS], **{**DESIRED_LINE, "alpha": 1.0 - 0.4 * d}, label="desired" + sfx)
         ax[r + 1].plot(t, sig.actual[sel, d, POS], lw=1, label="actual" + sfx)
     ax[r].set_ylabel(f"({'abcd'[r]}) command [{u_unit}]")
     ax[r + 1].set_ylabel(f"({'abcd'[r + 1]}) position [{x_unit}]")
     for a in ax[r:]:
-        a.legend(loc="upper right", ncol=2 * ndof, fontsize=8)
+        a.legend(loc="upper right", ncol=2 * ndof)
     ax[-1].set_xlabel("time [s]")
-    fig.suptitle(title, fontsize=10)
+    fig.suptitle(title)
     _save(fig, path)
 
 
@@ -89,7 +112,7 @@ def learning_curves(metrics: dict, path: Path, title: str) -> None:
     ax.set_xlabel("learning time [s]")
     ax.set_ylabel("mean square command [N²]")
     ax.legend()
-    ax.set_title(title, fontsize=10)
+    ax.set_title(title)
     _save(fig, path)
 
 
@@ -105,18 +128,19 @@ def expert_weight_curves(metrics: dict, objects: dict, member: int, path: Path, 
             ax[e].plot(t, w[:, e, p], color=c, label=lab)
             for v in {o[("M", "B", "K")[p]] for o in objects.values()}:
                 ax[e].axhline(v, color=c, ls=":", lw=0.7)
-        ax[e].set_title(f"expert {e + 1}", fontsize=9)
+        ax[e].set_title(f"expert {e + 1}")
         ax[e].set_xlabel("learning time [s]")
-    ax[0].set_ylabel("weight")
-    ax[0].legend(fontsize=7)
-    fig.suptitle(title, fontsize=10)
+    ax[0].set_ylabel("weight [kg, N s/m, N/m]")
+    ax[0].legend()
+    fig.suptitle(title)
     _save(fig, path)
 
 
 def gating_table(summary: dict, paper: dict | None, path: Path, title: str) -> None:
-    """Figs 6/8/10/12: per object, its (M, B, K), the weights of the expert it went to (mean and
-    sd over seeds; the paper's beside them) and the mean gating output of each expert (bars),
-    experts renumbered by the object they serve."""
+    """Figs 6/8/10/12: one row per object. Left, the weights of the expert it went to (mean and
+    sd over seeds) beside the object's (M, B, K) and the paper's; right, the mean gating output
+    of each expert (bars, sd over seeds), experts renumbered by the object they serve and
+    coloured by it."""
     names = list(summary["objects"])
     rows = [r for r in summary["per_seed"] if r["status"] == "ok" and r.get("assessment")]
     E = len(rows[0]["expert_weights"]) if rows else 3
@@ -128,30 +152,37 @@ def gating_table(summary: dict, paper: dict | None, path: Path, title: str) -> N
             if nm in r["gating_mean"]:
                 bars[s, i] = np.array(r["gating_mean"][nm])[order]
                 own[s, i] = r["expert_weights"][r["assessment"]["expert_of"][nm]]
-    fig = plt.figure(figsize=(10, 1.2 + 1.1 * len(names)))
-    gs = fig.add_gridspec(len(names), 2, width_ratios=[2.2, 1])
+    fig, ax = plt.subplots(len(names), 2, figsize=(9, 0.7 + 1.9 * len(names)), squeeze=False,
+                           gridspec_kw={"width_ratios": [1.4, 1]})
+    x, w = np.arange(3), 0.27
+    bar_colours = [object_colour(e) if e < len(names) else UNUSED_COLOUR for e in range(E)]
     for i, nm in enumerate(names):
-        o = summary["objects"][nm]
-        ax = fig.add_subplot(gs[i, 0])
-        ax.axis("off")
-        ours = "  ".join(f"{np.nanmean(own[:, i, p]):.2f}±{np.nanstd(own[:, i, p]):.2f}" for p in range(3)) \
-            if rows else "n/a"
-        txt = f"{nm:8s}  M B K = {o['M']:g} {o['B']:g} {o['K']:g}\n  ours ({len(rows)} seeds): {ours}"
+        o, c = summary["objects"][nm], object_colour(i)
+        a = ax[i, 0]
+        a.bar(x - w, [o["M"], o["B"], o["K"]], w, color="white", edgecolor=c, hatch="///", label="object")
+        a.bar(x, np.nanmean(own[:, i], axis=0) if rows else np.zeros(3), w,
+              yerr=np.nanstd(own[:, i], axis=0) if rows else None, color=c, capsize=3,
+              label=f"ours (mean, sd of {len(rows)} seeds)")
         if paper and nm in paper.get("expert_of", {}):
-            pw = paper["weights"][paper["expert_of"][nm] - 1]
-            txt += f"\n  paper ({paper['figure']}, expert {paper['expert_of'][nm]}): " + "  ".join(f"{v:g}" for v in pw)
-        ax.text(0, 0.5, txt, va="center", family="monospace", fontsize=8.5)
-        bx = fig.add_subplot(gs[i, 1])
-        mean = np.nanmean(bars[:, i], axis=0) if rows else np.zeros(E)
-        sd = np.nanstd(bars[:, i], axis=0) if rows else np.zeros(E)
-        bx.bar(np.arange(E) + 1, mean, yerr=sd, color="0.4", capsize=3)
-        bx.set_ylim(0, 1.05)
-        bx.set_xticks(np.arange(E) + 1)
-        bx.tick_params(labelsize=7)
-        if i == len(names) - 1:
-            bx.set_xlabel("expert (renumbered by object served)", fontsize=8)
-    fig.suptitle(title, fontsize=10)
-    _save(fig, path)
+            a.bar(x + w, paper["weights"][paper["expert_of"][nm] - 1], w, color="0.35",
+                  label=f"paper ({paper['figure']}, its expert serving the object)")
+        a.axhline(0, color="0.3", lw=0.6)
+        a.set_xticks(x, ["x_d'' (M)", "x_d' (B)", "x_d (K)"])
+        a.set_xlabel("expert weight on [name]")
+        a.set_ylabel("weight [kg, N s/m, N/m]")
+        a.set_title(f"{nm}: M {o['M']:g} kg, B {o['B']:g} N s/m, K {o['K']:g} N/m", color=c, loc="left")
+        b = ax[i, 1]
+        b.bar(np.arange(E) + 1, np.nanmean(bars[:, i], axis=0) if rows else np.zeros(E), 0.6,
+              yerr=np.nanstd(bars[:, i], axis=0) if rows else None, color=bar_colours, capsize=3)
+        b.set_ylim(0, 1.05)
+        b.set_xticks(np.arange(E) + 1)
+        b.set_xlabel("expert, renumbered by the object served [index]")
+        b.set_ylabel("mean gating output [1]")
+        b.set_title(f"gating while holding {nm}", loc="left")
+    fig.suptitle(title)
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
+    fig.legend(*ax[0, 0].get_legend_handles_labels(), loc="lower center", ncol=3)
+    _save(fig, path, layout=False)
 
 
 def scheme1_figures(run: Path) -> list[Path]:
@@ -184,7 +215,8 @@ def scheme1_figures(run: Path) -> list[Path]:
         if num is None:
             continue
         p = run / f"fig{num}.png"
-        temporal_patterns(sig, names, "cart", p, f"Fig. {num} layout: {summary['experiment']}, seed 0, {label}")
+        temporal_patterns(sig, names, "cart", p, f"Fig. {num} layout: {summary['experiment']}, seed 0, {label}",
+                          expert_of=(summary["per_seed"][0].get("assessment") or {}).get("expert_of"))
         written.append(p)
     mf = run / "metrics.npz"
     if mf.exists() and figs[2]:
@@ -224,9 +256,9 @@ def recognition_curves(curves: list[tuple[str, np.ndarray, np.ndarray]], est: st
         ax[0, p].axhline(0.1, color="k", ls=":", lw=0.8)
         ax[0, p].set_yscale("log")
         ax[0, p].set_xlabel("time since the switch [s]")
-        ax[0, p].set_ylabel(f"|{name}^ - {name}| / {name} (median)")
-    ax[0, -1].legend(fontsize=7, loc="best")
-    fig.suptitle(title, fontsize=10)
+        ax[0, p].set_ylabel(f"|{name}^ - {name}| / {name} (median) [1]")
+    ax[0, -1].legend(loc="best")
+    fig.suptitle(title)
     _save(fig, path)
 
 
@@ -240,8 +272,8 @@ def condition_curves(curves: list[tuple[str, np.ndarray, np.ndarray]], path: Pat
     ax.set_yscale("log")
     ax.set_xlabel("window of consecutive 2 ms samples [s]")
     ax.set_ylabel("median condition number [1]")
-    ax.legend(fontsize=8)
-    ax.set_title("how well a window of samples determines the parameters", fontsize=10)
+    ax.legend()
+    ax.set_title("how well a window of samples determines the parameters")
     _save(fig, path)
 
 
@@ -269,18 +301,18 @@ def scheme2_figures(run: Path) -> list[Path]:
         ax[p].step(t, np.repeat(true[hold_obj, j], T1), where="post", color="k", label=f"actual {name}")
         ax[p].plot(t, tr[:, :, 3 * nd + p].ravel(), lw=0.8, label=f"estimated {name}")
         ax[p].set_ylabel(f"({'abcd'[p]}) {name} [{PARAM_UNITS[name]}]")
-        ax[p].legend(loc="upper left", fontsize=8)
+        ax[p].legend(loc="upper left")
     for d in range(nd):
         sfx = f" joint {d + 1}" if nd > 1 else ""
-        ax[-1].plot(t, xd[:, :, d, POS].ravel(), ls="--", lw=1.2, label="desired" + sfx)
+        ax[-1].plot(t, xd[:, :, d, POS].ravel(), **{**DESIRED_LINE, "alpha": 1.0 - 0.4 * d}, label="desired" + sfx)
         ax[-1].plot(t, tr[:, :, 2 * nd + d].ravel(), lw=0.8, label="actual" + sfx)
     ax[-1].set_ylabel(f"({'abcd'[len(est)]}) position [{UNITS[summary['model']][1]}]")
-    ax[-1].legend(loc="upper left", fontsize=8, ncol=2)
+    ax[-1].legend(loc="upper left", ncol=2)
     ax[-1].set_xlabel(f"test time [s] (holds of {summary['test_hold']:g} s, each entered by a switch; seed 0, "
                       "learning frozen; the first hold is the warm-up)")
     for h, o in enumerate(hold_obj):
-        ax[0].text((h + 0.5) * T1 * dt, ax[0].get_ylim()[1], names[o], ha="center", va="bottom", fontsize=7)
-    fig.suptitle(f"Fig. 16 layout: {summary['experiment']} (estimator {summary['estimator']})", fontsize=10)
+        ax[0].text((h + 0.5) * T1 * dt, ax[0].get_ylim()[1], names[o], ha="center", va="bottom")
+    fig.suptitle(f"Fig. 16 layout: {summary['experiment']} (estimator {summary['estimator']})")
     _save(fig, run / "fig16.png")
     written.append(run / "fig16.png")
 
@@ -290,15 +322,15 @@ def scheme2_figures(run: Path) -> list[Path]:
         fig, ax = plt.subplots(1, 2, figsize=(10, 3.4))
         ax[0].plot(tw, np.nanmedian(ufb, axis=1))
         ax[0].set_yscale("log")
-        ax[0].set_ylabel(f"u_fb mean square [{UNITS[summary['model']][0]}²] (median over seeds)")
+        ax[0].set_ylabel(f"u_fb² (median over seeds) [{UNITS[summary['model']][0]}²]")
         for p, name in enumerate(est):
             ax[1].plot(tw, np.nanmedian(err[:, :, p], axis=1), label=name)
         ax[1].set_yscale("log")
-        ax[1].set_ylabel("|p_hat - p| / p (median over seeds)")
+        ax[1].set_ylabel("|p^ - p| / p (median over seeds) [1]")
         ax[1].legend()
         for a in ax:
             a.set_xlabel("learning time [s]")
-        fig.suptitle(f"Learning: {summary['experiment']}", fontsize=10)
+        fig.suptitle(f"Learning: {summary['experiment']}")
         _save(fig, run / "learning.png")
         written.append(run / "learning.png")
 
@@ -321,7 +353,7 @@ def scheme2_figures(run: Path) -> list[Path]:
         ax[p].set_xlabel(f"true {name} [{PARAM_UNITS[name]}]")
         ax[p].set_ylabel(f"estimate [{PARAM_UNITS[name]}]")
     fig.suptitle(f"Mean estimate over the second half of each hold, {len(rows)} seeds "
-                 "(o inside the training range, x outside)", fontsize=10)
+                 "(o inside the training range, x outside)")
     _save(fig, run / "estimates.png")
     return written + [run / "estimates.png"]
 

@@ -1,0 +1,55 @@
+"""One look for every picture manip makes: figures, report and the video's strip chart.
+
+Colours: each object of a run has one colour, by its index in the run's object list
+(``object_colour``), the same in figures and videos (the payload in the video, its gate or
+estimate lines in the charts). The desired trajectory is always dark grey and dashed (in the
+video: a translucent dark ghost). Other signals take matplotlib's default colour cycle.
+
+Axis labels: every axis with data says what it shows and its unit in brackets, e.g.
+"position [m]"; "[1]" for a dimensionless quantity, "[name]" / "[index]" for an axis of
+categories (objects, experts).
+"""
+from __future__ import annotations
+
+import matplotlib
+import numpy as np
+
+# Colorbrewer "Dark2": distinct on white and on the video's light floor, and distinct from
+# the desired trajectory's dark grey. RGB in [0, 1].
+OBJECT_COLOURS = np.array([
+    (0.106, 0.620, 0.467), (0.851, 0.373, 0.008), (0.459, 0.439, 0.702), (0.906, 0.161, 0.541),
+    (0.400, 0.651, 0.118), (0.902, 0.671, 0.008), (0.651, 0.463, 0.114), (0.400, 0.400, 0.400)])
+DESIRED_COLOUR = (0.15, 0.15, 0.15)
+DESIRED_LINE = {"color": DESIRED_COLOUR, "ls": "--", "lw": 1.2}
+UNUSED_COLOUR = (0.6, 0.6, 0.6)  # an expert that serves no object
+
+RC = {
+    "font.family": "DejaVu Sans",
+    "font.size": 9,
+    "axes.titlesize": 9,
+    "axes.labelsize": 9,
+    "xtick.labelsize": 8,
+    "ytick.labelsize": 8,
+    "legend.fontsize": 8,
+    "legend.frameon": False,
+    "figure.titlesize": 10,
+    "axes.spines.top": False,
+    "axes.spines.right": False,
+    "axes.grid": True,
+    "axes.axisbelow": True,
+    "grid.color": "0.88",
+    "grid.linewidth": 0.6,
+    "lines.linewidth": 1.2,
+    "figure.facecolor": "white",
+    "savefig.dpi": 110,
+}
+
+
+def object_colour(i: int) -> np.ndarray:
+    """RGB in [0, 1] of the object with index ``i`` in a run's object list."""
+    return OBJECT_COLOURS[int(i) % len(OBJECT_COLOURS)]
+
+
+def use() -> None:
+    """Apply the style to matplotlib's global settings (figures use it for every plot)."""
+    matplotlib.rcParams.update(RC)
