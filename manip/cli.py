@@ -144,8 +144,11 @@ def _cmd_render(args) -> int:
     if args.run:
         if args.model or args.object:
             raise InputError("give either RUN or --model/--object, not both")
-        out, info = render_run(args.run, args.out, args.seconds, args.fps, args.size, progress=not args.quiet)
+        out, info = render_run(args.run, args.out, args.seconds, args.fps, args.size, progress=not args.quiet,
+                               side_by_side=args.side_by_side)
     else:
+        if args.side_by_side:
+            raise InputError("--side-by-side compares a trained RUN before and after learning: give a RUN folder")
         from .payloads import parse_objects
         from .plant import model_info
 
@@ -247,6 +250,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--model", help="without RUN: cart | arm under feedback control only")
     r.add_argument("--object", action="append", metavar="NAME[=M,B,K]", help="without RUN: object(s), 1 s each")
     r.add_argument("--seed", type=_nonneg_int, default=0, help="without RUN: trajectory seed")
+    r.add_argument("--side-by-side", action="store_true",
+                   help="with RUN: seed 0 before learning (scheme 2: feedback only) beside after learning, "
+                        "one MP4 twice as wide as --size (default RUN/side_by_side.mp4)")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=_cmd_render)
 

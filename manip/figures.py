@@ -11,7 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from . import style  # noqa: E402
-from .style import DESIRED_LINE, UNUSED_COLOUR, object_colour  # noqa: E402
+from .style import DESIRED_LINE, UNUSED_COLOUR, expert_colours, object_colour  # noqa: E402
 from .trajectory import POS  # noqa: E402
 
 style.use()
@@ -30,16 +30,6 @@ def _save(fig, path: Path, layout: bool = True) -> None:
     fig.savefig(tmp)
     plt.close(fig)
     tmp.replace(path)
-
-
-def expert_colours(expert_of: dict, object_names, n_experts: int) -> list:
-    """Colour of each expert: that of the object it serves (``expert_of``: object name ->
-    expert index), grey for an expert that serves none."""
-    col = [UNUSED_COLOUR] * n_experts
-    for i, name in enumerate(object_names):
-        if expert_of.get(name) is not None:
-            col[expert_of[name]] = object_colour(i)
-    return col
 
 
 def temporal_patterns(sig, object_names, model: str, path: Path, title: str, window=None,

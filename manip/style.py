@@ -50,6 +50,16 @@ def object_colour(i: int) -> np.ndarray:
     return OBJECT_COLOURS[int(i) % len(OBJECT_COLOURS)]
 
 
+def expert_colours(expert_of: dict, object_names, n_experts: int) -> list:
+    """Colour of each expert: that of the object it serves (``expert_of``: object name ->
+    expert index), grey for an expert that serves none."""
+    col = [UNUSED_COLOUR] * n_experts
+    for i, name in enumerate(object_names):
+        if expert_of.get(name) is not None:
+            col[expert_of[name]] = object_colour(i)
+    return col
+
+
 def use() -> None:
     """Apply the style to matplotlib's global settings (figures use it for every plot)."""
     matplotlib.rcParams.update(RC)

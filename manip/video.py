@@ -28,22 +28,27 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import sys  # noqa: E402
 import time  # noqa: E402
 import uuid  # noqa: E402
+from dataclasses import dataclass  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .errors import InputError  # noqa: E402
-from .plant import load_spec, model_info  # noqa: E402
+from .plant import load_spec, model_info, models_dir  # noqa: E402
+from .style import OBJECT_COLOURS  # noqa: E402
 
-# One payload colour per object index (matplotlib's tab10), RGBA in [0, 1].
-PALETTE = np.array([
-    (0.122, 0.467, 0.706), (1.000, 0.498, 0.055), (0.173, 0.627, 0.173), (0.839, 0.153, 0.157),
-    (0.580, 0.404, 0.741), (0.549, 0.337, 0.294), (0.890, 0.467, 0.761), (0.498, 0.498, 0.498),
-    (0.737, 0.741, 0.133), (0.090, 0.745, 0.812)])
-GHOST_RGBA = (1.0, 0.85, 0.1, 0.35)  # the desired trajectory: a translucent, slightly larger copy
-GHOST_SCALE = 1.25                    # ghost geom size / plant geom size
+PALETTE = OBJECT_COLOURS  # one payload colour per object index, RGB in [0, 1] (manip.style)
+GHOST_RGBA = (0.12, 0.12, 0.14, 0.28)  # the desired trajectory: a translucent dark, slightly larger copy
+GHOST_SCALE = 1.25                     # ghost geom size / plant geom size
 GHOST_PREFIX = "ghost/"
+SPRING_RGBA = np.array((0.25, 0.26, 0.3, 1.0), np.float32)   # the payload's spring and damper housing
+ROD_RGBA = np.array((0.62, 0.63, 0.67, 1.0), np.float32)      # the damper's piston rod
+GRID_RGBA = np.array((0.74, 0.76, 0.8, 1.0), np.float32)    # the floor's grid lines
+GRID_SPACING = {"cart": 0.5, "arm": 0.1}  # [m] between the floor's grid lines
+CART_ELEVATION = math.radians(14.0)   # the cart's camera looks down by this angle [rad]
+CHART_FRACTION = 0.34                 # share of the frame's height given to the strip chart
+CHART_WINDOW = 4.0                    # [s] of signal the strip chart shows
 
 _INSTALL_HINT = ("on Debian/Ubuntu install the Mesa EGL/OpenGL packages: "
                  "sudo apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri")
@@ -68,8 +73,56 @@ def _gl_context(width: int, height: int):
                          f"({why}); {hint}") from None
 
 
+def scene_file(model: str) -> Path:
+    """The scene wrapper of ``model`` (models/scenes/<model>_scene.xml): the physics model
+    included unchanged, plus floor, sky, light and the spring's wall."""
+    return models_dir() / "scenes" / f"{model}_scene.xml"
+
+
+def _add_connector(scn, kind, radius: float, p0, p1, rgba) -> None:
+    """Append a capsule or cylinder from p0 to p1 [m] to the scene's user geoms."""
+    if scn.ngeom >= scn.maxgeom:
+        return
+    g = scn.geoms[scn.ngeom]
+    mujoco.mjv_initGeom(g, kind, np.zeros(3), np.zeros(3), np.eye(3).ravel(), rgba)
+    mujoco.mjv_connector(g, kind, radius, np.asarray(p0, float), np.asarray(p1, float))
+    scn.ngeom += 1
+
+
+def _spring_and_damper(scn, a, b, side, offset: float, px: float, coils: int = 7) -> None:
+    """A zig-zag spring from a to b shifted by +offset along ``side`` (a unit vector across the
+    spring), and a damper (housing from a, rod from b) shifted by -offset; lengths [m], line
+    width ``px`` [pixels]. Drawn as lines: capsules cost a third of the CPU renderer's frame rate."""
+    a, b, side = (np.asarray(v, float) for v in (a, b, side))
+    if np.linalg.norm(b - a) < 1e-6:
+        return
+    line = mujoco.mjtGeom.mjGEOM_LINE
+    n = 2 * coils
+    zig = np.zeros(n + 1)
+    zig[1:n] = np.where(np.arange(1, n) % 2, 1.0, -1.0) * 0.8 * offset
+    pts = a + np.outer(np.linspace(0, 1, n + 1), b - a) + np.outer(offset + zig, side)
+    for p0, p1 in zip(pts[:-1], pts[1:]):
+        _add_connector(scn, line, px, p0, p1, SPRING_RGBA)
+    a2, b2 = a - offset * side, b - offset * side
+    _add_connector(scn, line, 4 * px, a2, a2 + 0.55 * (b2 - a2), SPRING_RGBA)
+    _add_connector(scn, line, px, a2 + 0.45 * (b2 - a2), b2, ROD_RGBA)
+
+
+def _grid_lines(m: mujoco.MjModel, spacing: float) -> list:
+    """End points [m] of grid lines every ``spacing`` across the (finite) geom 'floor', just above it.
+    Lines, not a texture: a textured floor halved the CPU renderer's frame rate."""
+    f = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+    (cx, cy, cz), (sx, sy) = m.geom_pos[f], m.geom_size[f, :2]
+    z = cz + 1e-3
+    xs = np.arange(np.ceil((cx - sx) / spacing), np.floor((cx + sx) / spacing) + 1) * spacing
+    ys = np.arange(np.ceil((cy - sy) / spacing), np.floor((cy + sy) / spacing) + 1) * spacing
+    return ([((x, cy - sy, z), (x, cy + sy, z)) for x in xs] +
+            [((cx - sx, y, z), (cx + sx, y, z)) for y in ys])
+
+
 class _Scene:
-    """The plant plus its ghost in one MjModel, with an offscreen context to render it.
+    """The plant in its scene wrapper plus its ghost in one MjModel, with an offscreen context
+    to render it into a ``width`` x ``height`` pixel frame.
 
     ``half_extent`` [m]: the half-width of the region the camera must show (cart: along x
     around 0; arm: in x and y around the shoulder).
@@ -77,7 +130,8 @@ class _Scene:
 
     def __init__(self, model: str, width: int, height: int, half_extent: float):
         info = model_info(model)
-        spec = load_spec(model)
+        self.kind = model
+        spec = mujoco.MjSpec.from_file(str(scene_file(model)))
         ghost = load_spec(model)
         for el in ghost.actuators:  # first: the arm's spring refers to the world site 'origin'
             ghost.delete(el)
@@ -89,45 +143,49 @@ class _Scene:
             g.size = np.asarray(g.size) * GHOST_SCALE
         spec.copy_during_attach = True
         spec.attach(ghost, prefix=GHOST_PREFIX, frame=spec.worldbody.add_frame())
-        if model == "cart":  # a tick every metre along the rail, to read positions off the video
-            for x in range(-int(half_extent), int(half_extent) + 1):
-                spec.worldbody.add_geom(name=f"video_tick{x:+d}", type=mujoco.mjtGeom.mjGEOM_BOX,
-                                        size=(0.008, 0.03, 0.05), pos=(x, 0, -0.12), rgba=(0.6, 0.6, 0.6, 1),
-                                        contype=0, conaffinity=0)
 
         # Speed and framing, set here rather than in the XML.
         spec.visual.quality.shadowsize = 0
         spec.visual.quality.offsamples = 0
         spec.visual.global_.offwidth = max(width, spec.visual.global_.offwidth)
         spec.visual.global_.offheight = max(height, spec.visual.global_.offheight)
-        cam = spec.camera(info.camera)
-        tan = math.tan(math.radians(cam.fovy) / 2)  # fovy is vertical
-        aspect = width / height
-        if model == "cart":  # side view along +y, tilted down by atan(0.12): keep the rail centred
-            dist = max(half_extent / (tan * aspect), 0.3 / tan)
-            cam.pos = (0.0, -dist, 0.12 * dist)
-        else:  # top view straight down on the shoulder
-            dist = half_extent / (tan * min(1.0, aspect))
-            cam.pos = (0.0, 0.0, dist)
-
         self.model = m = spec.compile()
+        cam_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, info.camera)
+        tan = math.tan(math.radians(m.cam_fovy[cam_id]) / 2)  # fovy is vertical
+        aspect = width / height
+        if model == "cart":  # side view along +y, looking down by CART_ELEVATION, the rail centred
+            dist = max(half_extent / (tan * aspect), 0.3 / tan)
+            e = CART_ELEVATION
+            m.cam_pos[cam_id] = (0.0, -dist * math.cos(e), 0.05 + dist * math.sin(e))
+            mat = np.array([[1, 0, 0], [0, math.sin(e), -math.cos(e)], [0, math.cos(e), math.sin(e)]], float)
+            mujoco.mju_mat2Quat(m.cam_quat[cam_id], mat.ravel())  # columns: camera x, y, z axes
+            wall = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "wall")
+            m.geom_pos[wall, 0] = -half_extent + 0.06  # the view's left edge
+            self.wall_face = -half_extent + 0.06 + m.geom_size[wall, 0]
+        else:  # top view straight down on the shoulder
+            m.cam_pos[cam_id] = (0.0, 0.0, half_extent / (tan * min(1.0, aspect)))
         self.data = mujoco.MjData(m)
         jid = lambda name: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)  # noqa: E731
         self.q_adr = m.jnt_qposadr[[jid(j) for j in info.joints]]
         self.ghost_adr = m.jnt_qposadr[[jid(GHOST_PREFIX + j) for j in info.joints]]
         payload = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "payload")
         self.payload_geoms = np.nonzero(m.geom_bodyid == payload)[0]
+        self.tip = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "tip")
+        box = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "payload_box")
+        self.box_half = float(m.geom_size[box, 0]) if box >= 0 else 0.0
+        self.grid = _grid_lines(m, GRID_SPACING[model])
 
         self.width, self.height = width, height
+        self.line_px = max(1.0, height / 150)  # the spring's line width [pixels]
         self.rect = mujoco.MjrRect(0, 0, width, height)
-        self.scene = mujoco.MjvScene(m, maxgeom=100)
+        self.scene = mujoco.MjvScene(m, maxgeom=200)
         for flag in (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION,
                      mujoco.mjtRndFlag.mjRND_SKYBOX, mujoco.mjtRndFlag.mjRND_HAZE):
             self.scene.flags[flag] = 0
         self.option = mujoco.MjvOption()
         self.camera = mujoco.MjvCamera()
         self.camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
-        self.camera.fixedcamid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, info.camera)
+        self.camera.fixedcamid = cam_id
         self.buffer = np.empty((height, width, 3), dtype=np.uint8)
 
         self.gl = _gl_context(width, height)
@@ -141,8 +199,24 @@ class _Scene:
             why = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
             raise InputError(f"video: OpenGL context unusable for MuJoCo rendering ({why}); {_INSTALL_HINT}") from None
 
+    def _draw_grid(self) -> None:
+        for p0, p1 in self.grid:
+            _add_connector(self.scene, mujoco.mjtGeom.mjGEOM_LINE, 1.0, p0, p1, GRID_RGBA)
+
+    def _draw_spring(self) -> None:
+        """The payload's spring and damper: cart, from the wall to the box's left face; arm,
+        along x from the anchor line x = 0 to the tip (they act along Cartesian x only)."""
+        d = self.data
+        if self.kind == "cart":
+            x = d.qpos[self.q_adr[0]] - self.box_half
+            _spring_and_damper(self.scene, (self.wall_face, 0, 0), (x, 0, 0), (0, 0, 1), 0.05, self.line_px)
+        else:
+            tx, ty = d.site_xpos[self.tip, :2]
+            _spring_and_damper(self.scene, (0, ty, 0), (tx, ty, 0), (0, 1, 0), 0.022, self.line_px)
+
     def render(self, q, q_desired, colour, top_left: str, top_right: str, bottom: str) -> np.ndarray:
-        """One RGB frame (height, width, 3) uint8; a new array each call."""
+        """One RGB frame (height, width, 3) uint8 (a view of an internal buffer: copy before
+        the next call)."""
         m, d = self.model, self.data
         d.qpos[self.q_adr] = q
         d.qpos[self.ghost_adr] = q_desired
@@ -150,6 +224,8 @@ class _Scene:
         mujoco.mj_kinematics(m, d)
         mujoco.mj_camlight(m, d)
         mujoco.mjv_updateScene(m, d, self.option, None, self.camera, mujoco.mjtCatBit.mjCAT_ALL.value, self.scene)
+        self._draw_grid()
+        self._draw_spring()
         mujoco.mjr_render(self.rect, self.scene, self.context)
         font = mujoco.mjtFont.mjFONT_NORMAL.value
         mujoco.mjr_overlay(font, mujoco.mjtGridPos.mjGRID_TOPLEFT.value, self.rect, top_left, "", self.context)
@@ -158,7 +234,7 @@ class _Scene:
         if bottom:
             mujoco.mjr_overlay(font, mujoco.mjtGridPos.mjGRID_BOTTOMLEFT.value, self.rect, bottom, "", self.context)
         mujoco.mjr_readPixels(self.buffer, None, self.rect, self.context)
-        return self.buffer[::-1].copy()  # OpenGL rows run bottom to top
+        return self.buffer[::-1]  # OpenGL rows run bottom to top
 
     def close(self) -> None:
         if self.context is not None:
@@ -207,28 +283,74 @@ def _check_positions(name: str, q, ndof: int, model: str, n: int | None = None) 
     return q
 
 
-def write_video(model: str, out: Path, qpos, qpos_desired, obj, object_names, captions=None,
-                fps: int = 30, size=(640, 480), sample_dt: float = 0.002, progress: bool = True) -> dict:
-    """Render a run of ``model`` ("cart" or "arm") to the H.264 MP4 file ``out``.
+@dataclass
+class View:
+    """What one picture of a video shows (two views make a side-by-side video).
 
-    qpos, qpos_desired: (T, ndof) joint positions sampled every ``sample_dt`` [s]: cart
-      (T, 1) slide position [m] (a 1-D (T,) array is accepted too); arm (T, 2) shoulder,
-      elbow angles [rad]. The plant is drawn at qpos, a translucent ghost at qpos_desired.
-    obj: (T,) index into ``object_names`` of the object held at each sample; the payload
-      geom takes colour PALETTE[index % 10].
-    captions: None, or T strings (or None) drawn as a text line at the bottom; the time
-      ``t = ... s`` and the object name are always drawn at the top left.
-    fps [frames/s], size (width, height) [pixels, even].
+    qpos, qpos_desired: (T, ndof) joint positions sampled every sample_dt [s]: cart (T, 1)
+      slide position [m] (a 1-D (T,) array is accepted too); arm (T, 2) shoulder, elbow
+      angles [rad]. The plant is drawn at qpos, a translucent dark ghost at qpos_desired.
+    obj: (T,) index into the object names of the object held at each sample; the payload
+      takes colour PALETTE[index % len(PALETTE)].
+    captions: None, or T strings (or None) drawn as a text line at the bottom of the scene.
+    chart: None, or the strip chart's panels (manip.chart.Panel, values (T,) each), drawn
+      under the scene when the frame is at least chart.MIN_SIZE after the split.
+    label: a title drawn at the top right (e.g. "after learning").
+    """
+    qpos: object
+    qpos_desired: object
+    obj: object
+    captions: list | None = None
+    chart: list | None = None
+    label: str = ""
+
+
+def write_video(model: str, out: Path, qpos, qpos_desired, obj, object_names, captions=None,
+                fps: int = 30, size=(640, 480), sample_dt: float = 0.002, progress: bool = True,
+                chart=None, label: str = "") -> dict:
+    """Render one run of ``model`` ("cart" or "arm") to the H.264 MP4 file ``out``; the
+    arguments are those of `View` and `write_views`."""
+    return write_views(model, out, [View(qpos, qpos_desired, obj, captions, chart, label)], object_names, fps,
+                       size, sample_dt, progress)
+
+
+def _check_view(v: View, model: str, ndof: int, n_names: int, T: int | None) -> View:
+    q = _check_positions("qpos", v.qpos, ndof, model, T)
+    T = len(q)
+    qd = _check_positions("qpos_desired", v.qpos_desired, ndof, model, T)
+    o = np.asarray(v.obj)
+    if o.shape != (T,) or not np.issubdtype(o.dtype, np.integer) or o.min() < 0 or o.max() >= n_names:
+        got = f"shape {o.shape}, dtype {o.dtype}"
+        if o.size and o.dtype.kind in "iuf":
+            got += f", range {o.min()}..{o.max()}"
+        raise InputError(f"obj: expected ({T},) integers in 0..{n_names - 1} (index into object_names), got {got}")
+    captions = v.captions
+    if captions is not None:
+        captions = list(captions)
+        if len(captions) != T or not all(c is None or isinstance(c, str) for c in captions):
+            raise InputError(f"captions: expected None or a list of {T} strings (or None), got "
+                             f"{len(captions)} item(s)")
+    return View(q, qd, o, captions, v.chart, v.label)
+
+
+def write_views(model: str, out: Path, views: list[View], object_names, fps: int = 30, size=(640, 480),
+                sample_dt: float = 0.002, progress: bool = True) -> dict:
+    """Render ``views`` of ``model`` ("cart" or "arm") side by side, each ``size`` (width,
+    height) [pixels, even] with its strip chart under the scene, to the H.264 MP4 file ``out``
+    (width len(views) x size's width). All views have the same number T of samples, taken
+    every ``sample_dt`` [s]; ``fps`` [frames/s].
 
     Frame k shows the sample nearest to time k / fps, so frames are taken every
-    1 / (fps sample_dt) samples on average (every round(...) samples when that is a whole
-    number) and the video lasts T sample_dt seconds to within one frame.
-    The file is written to a temporary file next to ``out`` and renamed into place.
+    1 / (fps sample_dt) samples on average and the video lasts T sample_dt seconds to within
+    one frame. The time ``t = ... s`` and the object name are drawn at the top left of each
+    view. The file is written to a temporary file next to ``out`` and renamed into place.
 
-    Returns {"frames", "fps", "width", "height", "seconds" (video duration [s]),
-    "render_fps" (frames rendered per wall-clock second, rendering only, not encoding)}.
-    Raises InputError on bad input or when no offscreen OpenGL (EGL) is available.
+    Returns {"frames", "fps", "width", "height" (of the whole frame), "seconds" (video
+    duration [s]), "render_fps" (frames rendered per wall-clock second: scenes and charts,
+    not encoding)}. Raises InputError on bad input or when no offscreen OpenGL (EGL) is available.
     """
+    from .chart import MIN_SIZE, StripChart
+
     info = model_info(model)
     ndof = len(info.joints)
     try:
@@ -242,23 +364,12 @@ def write_video(model: str, out: Path, qpos, qpos_desired, obj, object_names, ca
     out = Path(out)
     if out.suffix.lower() != ".mp4":
         raise InputError(f"video file {str(out)!r}: expected a name ending in .mp4")
-    q = _check_positions("qpos", qpos, ndof, model)
-    T = len(q)
-    qd = _check_positions("qpos_desired", qpos_desired, ndof, model, T)
     names = [object_names] if isinstance(object_names, str) else list(object_names)
     if not names or not all(isinstance(s, str) for s in names):
         raise InputError(f"object_names {object_names!r}: expected a non-empty list of strings")
-    o = np.asarray(obj)
-    if o.shape != (T,) or not np.issubdtype(o.dtype, np.integer) or o.min() < 0 or o.max() >= len(names):
-        got = f"shape {o.shape}, dtype {o.dtype}"
-        if o.size and o.dtype.kind in "iuf":
-            got += f", range {o.min()}..{o.max()}"
-        raise InputError(f"obj: expected ({T},) integers in 0..{len(names) - 1} (index into object_names), got {got}")
-    if captions is not None:
-        captions = list(captions)
-        if len(captions) != T or not all(c is None or isinstance(c, str) for c in captions):
-            raise InputError(f"captions: expected None or a list of {T} strings (or None), got "
-                             f"{len(captions)} item(s)")
+    views = [_check_view(views[0], model, ndof, len(names), None)] + \
+        [_check_view(v, model, ndof, len(names), len(views[0].qpos)) for v in views[1:]]
+    T = len(views[0].qpos)
 
     # Frames: the sample nearest each frame time k / fps, for k / fps < T sample_dt.
     duration = T * sample_dt
@@ -266,14 +377,21 @@ def write_video(model: str, out: Path, qpos, qpos_desired, obj, object_names, ca
     idx = np.minimum(np.rint(np.arange(n) / (fps * sample_dt)).astype(int), T - 1)
 
     if model == "cart":  # the rail spans +-3 m; widen when the run goes further (to 100 m: zfar)
-        half = min(100.0, max(3.3, float(np.abs(np.concatenate([q, qd])).max()) + 0.35))
+        reach = max(float(np.abs(np.concatenate([v.qpos, v.qpos_desired])).max()) for v in views)
+        half = min(100.0, max(3.3, reach + 0.35))
     else:  # the arm reaches 0.65 m plus the payload ball
         half = 0.75
+    h_chart = int(round(h * CHART_FRACTION)) if any(v.chart for v in views) else 0
+    if w < MIN_SIZE[0] or h_chart < MIN_SIZE[1]:
+        h_chart = 0
     out.parent.mkdir(parents=True, exist_ok=True)
     import imageio.v2 as imageio
     from tqdm import tqdm
 
-    scene = _Scene(model, w, h, half)
+    scene = _Scene(model, w, h - h_chart, half)
+    charts = [StripChart(w, h_chart, v.chart, [f"holding {nm}" for nm in names], PALETTE[:len(names)],
+                         CHART_WINDOW, sample_dt) if v.chart and h_chart else None for v in views]
+    frame = np.full((h, w * len(views), 3), 255, np.uint8)
     # Not mkstemp: its mode 0600 would stay on the video; ffmpeg creates the file (umask).
     tmp = str(out.with_name(f".{out.stem}.{os.getpid()}-{uuid.uuid4().hex[:8]}.tmp.mp4"))
     render_time = 0.0
@@ -284,10 +402,15 @@ def write_video(model: str, out: Path, qpos, qpos_desired, obj, object_names, ca
         try:
             for i in tqdm(idx, desc=f"video {out.name}", unit="frame", file=sys.stderr, disable=not progress):
                 t0 = time.perf_counter()
-                frame = scene.render(q[i], qd[i], PALETTE[o[i] % len(PALETTE)],
-                                     _ascii(f"t = {i * sample_dt:.2f} s\nobject: {names[o[i]]}"),
-                                     "ghost: desired",
-                                     _ascii(captions[i]) if captions is not None and captions[i] else "")
+                for k, (v, chart) in enumerate(zip(views, charts)):
+                    o = v.obj[i]
+                    cap = v.captions[i] if v.captions is not None else None
+                    frame[:h - h_chart, k * w:(k + 1) * w] = scene.render(
+                        v.qpos[i], v.qpos_desired[i], PALETTE[o % len(PALETTE)],
+                        _ascii(f"t = {i * sample_dt:.2f} s\nobject: {names[o]}"),
+                        _ascii((v.label + "\n" if v.label else "") + "ghost: desired"), _ascii(cap) if cap else "")
+                    if chart is not None:
+                        frame[h - h_chart:, k * w:(k + 1) * w] = chart.render_index(i, o)
                 render_time += time.perf_counter() - t0
                 writer.append_data(frame)
         finally:
@@ -297,34 +420,50 @@ def write_video(model: str, out: Path, qpos, qpos_desired, obj, object_names, ca
         scene.close()
         if os.path.exists(tmp):
             os.unlink(tmp)
-    return {"frames": int(n), "fps": fps, "width": w, "height": h, "seconds": n / fps,
+    return {"frames": int(n), "fps": fps, "width": w * len(views), "height": h, "seconds": n / fps,
             "render_fps": n / render_time if render_time > 0 else float("inf")}
 
 
-def render_benchmark(model: str = "cart", size=(640, 480), frames: int = 300) -> float:
+def render_benchmark(model: str = "cart", size=(640, 480), frames: int = 300, chart: bool = False) -> float:
     """Frames per second [1/s] of rendering alone (scene update, render, overlay, read-back;
-    no encoding) for ``frames`` frames of a moving plant, after one warm-up frame."""
+    no encoding) for ``frames`` frames of a moving plant, after one warm-up frame. With
+    ``chart``, the frame is split as in a video: the scene above, a three-line strip chart below."""
+    from .chart import Line, Panel, StripChart
+
     info = model_info(model)
     w, h = _check_size(size)
     if isinstance(frames, bool) or not isinstance(frames, (int, np.integer)) or frames < 1:
         raise InputError(f"frames {frames!r}: expected an integer >= 1")
     ndof = len(info.joints)
-    t = np.arange(frames + 1) / 30.0
+    dt = 1 / 30.0  # [s] one sample per frame
+    t = np.arange(frames + 1) * dt
     if model == "cart":
         q = 3.0 * np.sin(2 * np.pi * 0.25 * t)[:, None]
     else:
         q = np.stack([np.sin(2 * np.pi * 0.25 * t), 1.2 + 0.8 * np.sin(2 * np.pi * 0.4 * t)], axis=1)
     qd = q[:, :ndof] * 0.9
-    scene = _Scene(model, w, h, 3.3 if model == "cart" else 0.75)
+    h_chart = int(round(h * CHART_FRACTION)) if chart else 0
+    scene = _Scene(model, w, h - h_chart, 3.3 if model == "cart" else 0.75)
+    sc = None
+    if chart:
+        g = np.stack([0.5 + 0.5 * np.sin(2 * np.pi * f * t) for f in (0.2, 0.3, 0.5)])
+        sc = StripChart(w, h_chart, [Panel("gating output [1]", [Line(f"g{i + 1}", g[i]) for i in range(3)])],
+                        ["holding alpha"], PALETTE[:1], CHART_WINDOW, dt)
+    frame = np.zeros((h, w, 3), np.uint8)
+
+    def one(k):
+        frame[:h - h_chart] = scene.render(q[k], qd[k], PALETTE[k % 3], f"t = {t[k]:.2f} s\nobject: alpha",
+                                           "ghost: desired", f"frame {k}")
+        if sc is not None:
+            frame[h - h_chart:] = sc.render_index(k, 0)
     try:
-        scene.render(q[0], qd[0], PALETTE[0], "t = 0.00 s\nobject: alpha", "ghost: desired", "warm-up")
+        one(0)
         t0 = time.perf_counter()
         for k in range(1, frames + 1):
-            scene.render(q[k], qd[k], PALETTE[k % 3], f"t = {t[k]:.2f} s\nobject: alpha", "ghost: desired",
-                         f"frame {k}")
+            one(k)
         return frames / (time.perf_counter() - t0)
     finally:
         scene.close()
 
 
-__all__ = ["PALETTE", "render_benchmark", "write_video"]
+__all__ = ["PALETTE", "View", "render_benchmark", "scene_file", "write_video", "write_views"]
