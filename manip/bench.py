@@ -167,6 +167,7 @@ def run(quick: bool = False) -> dict:
         "history_arm_us_per_seed_step": arm_step(64, 1, "estimation-arm-history") / 64,
         "render_fps": render_benchmark("cart", (640, 480), 30 if quick else 300),
         "render_fps_arm": render_benchmark("arm", (640, 480), 30 if quick else 300),
+        "render_fps_chart": render_benchmark("cart", (640, 480), 30 if quick else 300, chart=True),
         "threads": os.cpu_count(),
     }
     out["ratio_train_to_physics"] = out["train_us_per_step"] / out["physics_us_per_step"]
@@ -192,7 +193,8 @@ def format_table(r: dict) -> str:
     ]
     lines = [f"{'loop':54s} {'us/step':>9s} {'steps/s':>11s} {'x (a)':>7s}"]
     lines += [f"{name:54s} {v:9.3f} {1e6 / v:11.0f} {v / a:7.2f}" for name, v in rows]
-    lines += ["", f"(f) rendering 640x480: cart {r['render_fps']:.0f} frames/s, arm {r['render_fps_arm']:.0f} frames/s",
+    lines += ["", f"(f) rendering 640x480: cart {r['render_fps']:.0f} frames/s, arm {r['render_fps_arm']:.0f} frames/s; "
+              f"cart with the strip chart {r['render_fps_chart']:.0f} frames/s",
               f"first call (numba cache load or compile, model build): {r['warmup_seconds']:.2f} s",
               f"targets: (b)/(a) = {r['ratio_train_to_physics']:.2f} (<= 5); (c) at 64 = "
               f"{r['train_us_per_seed_step']['64']:.3f} us (<= 1.0); (g) {r['history_arm_us_per_seed_step']:.2f} us "

@@ -19,8 +19,8 @@
   </visual>
 
   <asset>
-    <material name="floor" rgba="0.88 0.89 0.9 1"/>
-    <material name="anchor_rail" rgba="0.45 0.47 0.52 1"/>
+    <material name="floor" rgba="0.88 0.89 0.9 1" specular="0" shininess="0"/>
+    <material name="anchor_rail" rgba="0.45 0.47 0.52 1" specular="0"/>
   </asset>
 
   <worldbody>

@@ -21,9 +21,9 @@
   </visual>
 
   <asset>
-    <material name="floor" rgba="0.88 0.89 0.9 1"/>
-    <material name="wall" rgba="0.45 0.47 0.52 1"/>
-    <material name="backdrop" rgba="0.94 0.95 0.97 1"/>
+    <material name="floor" rgba="0.88 0.89 0.9 1" specular="0" shininess="0"/>
+    <material name="wall" rgba="0.45 0.47 0.52 1" specular="0"/>
+    <material name="backdrop" rgba="0.94 0.95 0.97 1" specular="0" shininess="0"/>
   </asset>
 
   <worldbody>
