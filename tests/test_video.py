@@ -147,3 +147,122 @@ def test_no_egl_is_one_clear_line(tmp_path):
     msg = p.stdout.strip()
     assert "\n" not in msg and "MUJOCO_GL=egl" in msg and "libegl1" in msg and "libgl1-mesa-dri" in msg
     assert not (tmp_path / "a.mp4").exists()
+
+
+# ---- what a frame shows; side by side; a run's figures -----------------------------------------
+def _tiny_scheme1_run(path):
+    """One seed, 2 s of learning, 2 s of test: the run folder `manip render` reads."""
+    import dataclasses
+
+    from manip import scheme1
+
+    cfg = dataclasses.replace(scheme1.EXPERIMENTS["gating-somatic"], seeds=1, sim_seconds=2.0, test_seconds=2.0,
+                              trace_seconds=2.0)
+    return scheme1.train(cfg, path, quiet=True)
+
+
+def _tiny_scheme2_run(path):
+    import dataclasses
+
+    from manip import scheme2
+
+    cfg = dataclasses.replace(scheme2.EXPERIMENTS["estimation-cart"], seeds=1, sim_seconds=2.0, test_holds=1,
+                              test_hold=0.6)
+    return scheme2.train(cfg, path, quiet=True)
+
+
+@pytest.fixture(scope="module")
+def tiny_runs(tmp_path_factory):
+    base = tmp_path_factory.mktemp("runs")
+    return {"scheme1": _tiny_scheme1_run(base / "s1"), "scheme2": _tiny_scheme2_run(base / "s2")}
+
+
+def _band_variance(frame):
+    """Pixel variance [grey levels^2] of the scene band (top 60 %) and of the chart band (bottom 30 %)."""
+    h = frame.shape[0]
+    grey = frame.astype(float).mean(axis=2)
+    return grey[: int(0.6 * h)].var(), grey[int(0.7 * h):].var()
+
+
+@pytest.mark.parametrize("scheme", ["scheme1", "scheme2"])
+def test_render_run_frame_shows_scene_and_chart(tiny_runs, tmp_path, scheme):
+    from manip.render import render_run
+
+    out, info = render_run(tiny_runs[scheme], tmp_path / "v.mp4", seconds=0.5, size=(480, 360), progress=False)
+    frames, _ = _read(out)
+    assert frames.shape[1:] == (360, 480, 3) and (info["width"], info["height"]) == (480, 360)
+    scene_var, chart_var = _band_variance(frames[len(frames) // 2])
+    assert scene_var > 50 and chart_var > 50  # floor grid, plant, chart lines and labels: not a uniform colour
+    assert frames[len(frames) // 2].mean() > 128  # a light picture, not a black void
+
+
+@pytest.mark.parametrize("scheme", ["scheme1", "scheme2"])
+def test_side_by_side_is_twice_as_wide_and_both_halves_move(tiny_runs, tmp_path, scheme):
+    from manip.render import render_run
+
+    out, info = render_run(tiny_runs[scheme], tmp_path / "sbs.mp4", seconds=0.5, size=(320, 240), progress=False,
+                           side_by_side=True)
+    frames, meta = _read(out)
+    assert tuple(meta["size"]) == (640, 240) and frames.shape[1:] == (240, 640, 3) and info["width"] == 640
+    first, last = frames[0], frames[-1]
+    assert _changed_pixels(first[:, :320], last[:, :320]) > 50  # the left half moves
+    assert _changed_pixels(first[:, 320:], last[:, 320:]) > 50  # and the right half
+
+
+def test_side_by_side_needs_what_it_compares(tiny_runs, tmp_path, cli):
+    import shutil
+
+    run = tmp_path / "eval-like"
+    shutil.copytree(tiny_runs["scheme1"], run)
+    (run / "trace_learn.npz").unlink()
+    r = cli("render", run, "--side-by-side", "--quiet")
+    assert r.returncode == 2 and "trace_learn.npz" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    r = cli("render", "--model", "cart", "--object", "alpha", "--side-by-side", "--quiet")
+    assert r.returncode == 2 and "RUN" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def _has_unit(label: str) -> bool:
+    return "[" in label and "]" in label.split("[", 1)[1]
+
+
+@pytest.mark.parametrize("scheme", ["scheme1", "scheme2"])
+def test_every_figure_axis_has_labels_with_units(tiny_runs, monkeypatch, scheme):
+    """Walk the matplotlib figures before they are saved: every axes with data has an x and a y
+    label with a unit in brackets (on itself or, for shared axes, on an axes sharing it)."""
+    from manip import figures
+
+    seen = []
+    save = figures._save
+    monkeypatch.setattr(figures, "_save", lambda fig, path, **kw: (seen.append((Path(path).name, fig)),
+                                                                   save(fig, path, **kw)))
+    figures.run_figures(tiny_runs[scheme])
+    assert len(seen) >= 3
+    for name, fig in seen:
+        for ax in fig.axes:
+            if not (ax.lines or ax.patches or ax.collections):
+                continue
+            xlabels = [a.get_xlabel() for a in ax.get_shared_x_axes().get_siblings(ax)]
+            assert any(_has_unit(x) for x in xlabels), (name, xlabels)
+            ylabels = [a.get_ylabel() for a in ax.get_shared_y_axes().get_siblings(ax)]
+            assert any(_has_unit(y) for y in ylabels), (name, ylabels)
+
+
+@pytest.mark.parametrize("model", ["cart", "arm"])
+def test_scene_wrapper_names_everything_and_keeps_the_physics(model):
+    """models/scenes/<model>_scene.xml: compiles, every element named, a units header, and the
+    included model's bodies, joints and actuators unchanged (the scene adds geoms only)."""
+    import mujoco
+
+    from manip.plant import load_spec
+    from manip.video import scene_file
+
+    path = scene_file(model)
+    scene, plain = mujoco.MjModel.from_xml_path(str(path)), load_spec(model).compile()
+    assert "Units: SI" in path.read_text()
+    for kind, count in (("geom", scene.ngeom), ("body", scene.nbody), ("light", scene.nlight), ("camera", scene.ncam)):
+        for i in range(1 if kind == "body" else 0, count):
+            assert getattr(scene, kind)(i).name, f"{path.name}: unnamed {kind} {i}"
+    assert (scene.nbody, scene.njnt, scene.nu) == (plain.nbody, plain.njnt, plain.nu)
+    np.testing.assert_array_equal(scene.body_mass, plain.body_mass)
+    np.testing.assert_array_equal(scene.dof_damping, plain.dof_damping)
+    np.testing.assert_array_equal(scene.actuator_biasprm, plain.actuator_biasprm)
