@@ -62,7 +62,7 @@ def _scheme1_view(z: dict, seed_summary: dict, names: list[str], label: str) -> 
     lines = [Line(f"g{i + 1}" + (f" {served[i]}" if i in served else ""), gate[:, i], {"color": colours[i]})
              for i in range(gate.shape[1])]
     return {"qpos": tr[:, 2:3], "qpos_desired": xd[:, 2:3], "obj": np.repeat(z["obj"][0], per),
-            "chart": [Panel("gating output [1]", lines, (-0.05, 1.05))], "label": label}
+            "chart": [Panel("gating output [1]", lines, (-0.05, 1.3))], "label": label}
 
 
 def _scheme2_views(z: dict, summary: dict) -> tuple[dict, dict]:

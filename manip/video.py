@@ -75,12 +75,12 @@ def _gl_context(width: int, height: int):
 
 def scene_file(model: str) -> Path:
     """The scene wrapper of ``model`` (models/scenes/<model>_scene.xml): the physics model
-    included unchanged, plus floor, sky, light and the spring's wall."""
+    included unchanged, plus floor, backdrop and the spring's wall."""
     return models_dir() / "scenes" / f"{model}_scene.xml"
 
 
 def _add_connector(scn, kind, radius: float, p0, p1, rgba) -> None:
-    """Append a capsule or cylinder from p0 to p1 [m] to the scene's user geoms."""
+    """Append a connector geom (line, capsule, cylinder) from p0 to p1 [m] to the scene's user geoms."""
     if scn.ngeom >= scn.maxgeom:
         return
     g = scn.geoms[scn.ngeom]
