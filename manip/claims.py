@@ -5,8 +5,10 @@ claim, what they measured (medians and 25-75 % spreads over seeds), and whether 
      or error_signal (scheme 2); per seed, time to criterion (manip.convergence) with FEL
      over that with the exact target, paired by seed. The paper's "about five times" holds
      here if the median ratio lies within a factor of two of 5.
-6.3  objects against experts: scheme-1 and scheme-2 runs evaluated on the same held-out
-     objects, by number of trained objects (manip.objects_experts).
+6.3  objects against experts: manip.objects_experts's study, scheme 1 and scheme 2 on the same
+     held-out objects by number of trained objects. It holds here if the gating network's
+     median tracking gain falls from the fewest to the most objects and the estimation
+     network's at the most objects is above it.
 6.4  one network against modules: a monolithic run and the modular run of the same gate
      input and seeds; it "will not be successful" holds if the single network meets the
      modular network's u_fb criterion (test-phase mean square <= 0.1 of the first 10 s) in
@@ -72,11 +74,35 @@ def compare_64(mono: dict, modular: dict, mono_eval: dict | None, modular_eval: 
     return out
 
 
-def section(members: list[tuple[Path, dict, dict]], command) -> list[str]:
+def row_63(record: dict) -> tuple[str, str]:
+    """(what was measured, held / did not hold) from an objects_experts.json."""
+    def gains(scheme):
+        return {r["objects"]: r["gain"] for r in record["rows"] if r["scheme"] == scheme}
+
+    g1, g2 = gains(1), gains(2)
+    counts = sorted(k for k in g1 if k is not None)
+    text = "; ".join(f"{n:g} objects: gating {_spread(g1[n], '×')}" + (f", estimation {_spread(g2[n], '×')}" if n in g2 else "")
+                     for n in counts)
+    if None in g2:
+        text += f"; estimation network trained on the ranges {_spread(g2[None], '×')}"
+    picks = [f"{r['objects']:g}: {r['picks_one']:.0%}" for r in record["rows"] if r["scheme"] == 1 and r["picks_one"] is not None]
+    text += f" (tracking gain on held-out objects {', '.join(record['test_objects'])}; their gate picks one expert " \
+            f"in {', '.join(picks)} of seed-object pairs)"
+    med = {k: (v["median"] or 0.0) for k, v in g1.items()}
+    ok = len(counts) > 1 and med[counts[-1]] < med[counts[0]] and counts[-1] in g2 and \
+        (g2[counts[-1]]["median"] or 0.0) > med[counts[-1]]
+    return text, "held" if ok else "did not hold"
+
+
+def section(members: list[tuple[Path, dict, dict]], command, studies: list[Path] = ()) -> list[str]:
     """The report's "Discussion claims" table over the report's runs ``members`` (run folder,
-    summary, config); ``command(run, cfg)`` gives a run's command. Empty when no claim's runs
-    are present."""
+    summary, config) and objects_experts ``studies``; ``command(run, cfg)`` gives a run's
+    command. Empty when no claim's runs are present."""
     rows, metadata = [], set(runs.metadata())
+    for folder in studies:
+        text, held = row_63(runs.read_json(folder / "objects_experts.json"))
+        rows.append(f"| 6.3 | {PAPER['6.3']} | {text} | {held} | manip/objects_experts.py: "
+                    f"{'; '.join(f'`{c}`' for c in runs.read_json(folder / 'objects_experts.json')['commands'])} |")
     trained = [(r, s, c) for r, s, c in members if c.get("command") != "eval" and s["status"] == "complete"]
     for field, exact_value in (("quasi_target", "exact"), ("error_signal", "exact")):
         for r_ex, s_ex, c_ex in trained:
@@ -91,6 +117,7 @@ def section(members: list[tuple[Path, dict, dict]], command) -> list[str]:
                                 f"{_spread(m['fel'], ' s')}, exact {_spread(m['exact'], ' s')}; FEL / exact per seed "
                                 f"{_spread(m['ratio'], '×')} over {m['seeds']} seeds | {held} | "
                                 f"`{command(r_f, c_f)}` and `{command(r_ex, c_ex)}` |")
+                    break  # one row per exact-target run
     evals = {Path(r).resolve().parent: s for r, s, c in members if c.get("command") == "eval" and c.get("set") == "unknown"}
     for r_m, s_m, c_m in trained:
         if c_m.get("network") != "monolithic":

@@ -68,6 +68,31 @@ OBJECT_SETS: dict[str, tuple[str, tuple[tuple[str, int], ...]]] = {
 }
 
 
+# Section 6.3: objects spread over ranges [kg, N s/m, N/m] by the Halton sequence (bases 2, 3, 5),
+# so that the sets of 3, 6 and 9 are nested and evenly spread, and held-out objects later in it.
+SPREAD_RANGES = ((1.0, 9.0), (1.0, 7.0), (1.0, 8.0))
+SPREAD_SETS = {"spread3": range(1, 4), "spread6": range(1, 7), "spread9": range(1, 10), "spread-test": range(20, 24),
+               "ranges": range(0)}  # ranges: no objects, so that scheme 2 draws M, B, K from its ranges
+
+
+def _radical_inverse(i: int, base: int) -> float:
+    f, r = 1.0, 0.0
+    while i:
+        f /= base
+        r += f * (i % base)
+        i //= base
+    return r
+
+
+def spread_objects(indices) -> tuple[Payload, ...]:
+    """Objects h<i> (held-out: u<i>) at the Halton points ``indices`` in SPREAD_RANGES, rounded to 0.01."""
+    out = []
+    for i in indices:
+        p = [round(lo + (hi - lo) * _radical_inverse(i, b), 2) for (lo, hi), b in zip(SPREAD_RANGES, (2, 3, 5))]
+        out.append(Payload(f"{'u' if i >= 20 else 'h'}{i}", *p))
+    return tuple(out)
+
+
 def named_object(name: str, cue: int | None = None) -> Payload:
     """The paper's object ``name`` (alpha, beta, gamma, alpha*, beta*, alpha', beta', gamma')."""
     if name not in OBJECTS:
@@ -76,9 +101,12 @@ def named_object(name: str, cue: int | None = None) -> Payload:
 
 
 def object_set(name: str) -> tuple[Payload, ...]:
-    """The objects of a named set (fig6, fig8, fig10, fig12), with their visual cues."""
+    """The objects of a named set (fig6, fig8, fig10, fig12 with their visual cues; the spread
+    sets of Section 6.3 without)."""
+    if name in SPREAD_SETS:
+        return spread_objects(SPREAD_SETS[name])
     if name not in OBJECT_SETS:
-        raise InputError(f"unknown object set {name!r}: expected one of {', '.join(OBJECT_SETS)}")
+        raise InputError(f"unknown object set {name!r}: expected one of {', '.join([*OBJECT_SETS, *SPREAD_SETS])}")
     return tuple(named_object(obj, cue) for obj, cue in OBJECT_SETS[name][1])
 
 

@@ -36,16 +36,18 @@ def _command(run: Path, cfg: dict, out: Path) -> str:
 
 
 def _variant(cfg: dict) -> str:
-    """Scheme 2: --set options for the ladder's fields where they differ from the experiment's."""
-    from .scheme2_config import EXPERIMENTS
+    """--set options for the fields of VARIANT_FIELDS where they differ from the experiment's."""
+    from . import scheme1, scheme2_config
 
-    if "estimator" not in cfg or cfg["experiment"] not in EXPERIMENTS:
+    exps = scheme2_config.EXPERIMENTS if "estimator" in cfg else scheme1.EXPERIMENTS
+    if cfg["experiment"] not in exps:
         return ""
-    base = dataclasses.asdict(EXPERIMENTS[cfg["experiment"]])
-    return "".join(f" --set {k}={cfg[k]}" for k in LADDER_FIELDS if cfg[k] != base[k])
+    base = dataclasses.asdict(exps[cfg["experiment"]])
+    return "".join(f" --set {k}={cfg[k]}" for k in VARIANT_FIELDS if k in base and k in cfg and cfg[k] != base[k])
 
 
 LADDER_FIELDS = ("estimator", "window", "adapt_rate", "composite_weight", "eta_est", "sensor_noise")
+VARIANT_FIELDS = LADDER_FIELDS + ("error_signal", "quasi_target")
 LADDER_ORDER = ("true", "least-squares", "adaptive", "composite", "supervised", "network", "history")
 
 
@@ -272,8 +274,16 @@ def build(run_dirs: list[Path], out: Path, verify_states: int = 1000) -> tuple[P
     md = ["# manip: Gomi & Kawato (1993) reproduced on MuJoCo", "",
           "Each section below is one run folder. Every number comes from the run's `summary.json`, "
           "and the command under each heading, run in this report's folder, reproduces it.", ""]
-    figures, scheme2_runs, members = [], [], []
+    figures, scheme2_runs, members, studies = [], [], [], []
     for run in map(Path, run_dirs):
+        if (run / "objects_experts.json").exists():  # Section 6.3: its two sweeps and its figure
+            studies.append(run)
+            for sub in ("scheme1", "scheme2"):
+                md += _sweep_section(run / sub, out)
+                figures.append(run / sub / "sweep.png")
+            md += [f"![Section 6.3]({runs.relative(run / 'objects_experts.png', out)})", ""]
+            figures.append(run / "objects_experts.png")
+            continue
         if (run / "sweep.json").exists():
             md += _sweep_section(run, out)
             figures.append(run / "sweep.png")
@@ -299,7 +309,7 @@ def build(run_dirs: list[Path], out: Path, verify_states: int = 1000) -> tuple[P
         figures += pngs
     from . import claims
 
-    md[4:4] = claims.section(members, lambda r, c: _command(r, c, out))
+    md[4:4] = claims.section(members, lambda r, c: _command(r, c, out), studies)
     r = verify.run(verify_states, 0)
     md += ["## The Psi equations (eqns 12–17) against MuJoCo", "", "    manip verify", "",
            f"The verified terms agree with `mj_inverse` to a relative error of {r['cart_max_rel_err']:.1e} (cart), "
@@ -360,11 +370,13 @@ def find_runs(paths: list[Path]) -> list[Path]:
     folder works)."""
     found = []
     for p in map(Path, paths):
-        if (p / "sweep.json").exists() or (p / "summary.json").exists() and (p / "config.json").exists():
+        if (p / "sweep.json").exists() or (p / "objects_experts.json").exists() or \
+                (p / "summary.json").exists() and (p / "config.json").exists():
             found.append(p)
         elif p.is_dir():
             found += sorted(q.parent for q in p.glob("*/summary.json") if (q.parent / "config.json").exists())
             found += sorted(q.parent for q in p.glob("*/sweep.json"))
+            found += sorted(q.parent for q in p.glob("*/objects_experts.json"))
         else:
             raise InputError(f"{p}: not a folder")
     if not found:

@@ -23,7 +23,16 @@ LADDER = (("true", dict(estimator="true"), None),
           ("adaptive", dict(estimator="adaptive"), None),
           ("composite", dict(estimator="composite"), None),
           ("supervised", dict(estimator="supervised", sim_seconds=2000.0), 2))
-FULL_ONLY = ("estimation-arm-learned", "estimation-arm-history-learned")  # learned Psi: behind --full
+FULL_ONLY = ("estimation-arm-learned", "estimation-arm-history-learned",  # learned Psi: behind --full
+             "monolithic-both")
+# Section 6.2's pairs (manip.claims): the same runs with the exact target. Scheme 1 beside
+# gating-somatic itself; scheme 2 a cart pair of 4 seeds and 2000 s (criterion reached in
+# about 100 s) to keep the default within 15 min.
+EXACT_PAIRS = (("gating-somatic-exact", "gating-somatic", dict(quasi_target="exact")),
+               ("estimation-cart-fel-4seeds", "estimation-cart", dict(seeds=4, sim_seconds=2000.0)),
+               ("estimation-cart-exact-4seeds", "estimation-cart", dict(seeds=4, sim_seconds=2000.0,
+                                                                         error_signal="exact")))
+EVALUATED = ("gating-somatic", "monolithic-somatic", "monolithic-both")  # also tested on the unknown objects
 # Per model, what each rung was tuned to. Adaptive gains: chosen by scripts/adaptive_grid.sh on
 # training objects only (the least mean over M, B, K of the median error 0.5 s after a switch;
 # gamma in 3 ... 1000 1/s, kappa in 1, 10); Lambda = kp / kd of the feedback (5 1/s), so that
@@ -41,8 +50,11 @@ def plan(quick: bool = False, full: bool = False) -> list[tuple[str, object, obj
     with the sensor-noise preset; ``quick``: tiny budgets (a smoke test of every experiment)."""
     from . import scheme1, scheme2
 
-    out = [(k, v, scheme1) for k, v in scheme1.EXPERIMENTS.items()] + \
+    out = [(k, v, scheme1) for k, v in scheme1.EXPERIMENTS.items() if full or quick or k not in FULL_ONLY] + \
           [(k, v, scheme2) for k, v in scheme2.EXPERIMENTS.items() if full or quick or k not in FULL_ONLY]
+    for name, base, changes in EXACT_PAIRS:
+        m = scheme1 if base in scheme1.EXPERIMENTS else scheme2
+        out.append((name, dataclasses.replace(m.EXPERIMENTS[base], **changes), m))
     for model in ("cart", "arm"):
         base = scheme2.EXPERIMENTS[f"estimation-{model}"]
         out += [(f"estimation-{model}-{name}", dataclasses.replace(
@@ -63,7 +75,7 @@ def plan(quick: bool = False, full: bool = False) -> list[tuple[str, object, obj
 
 def reproduce(out: Path | None = None, quick: bool = False, quiet: bool = False, full: bool = False) -> Path:
     """Train every experiment and the ladder's rungs (module doc of `plan`), evaluate
-    gating-somatic on the unknown objects (Section 4.4), write the report and a video of each
+    gating-somatic and the single networks on the unknown objects (Sections 4.4, 6.4), write the report and a video of each
     experiment's test phase (not of the rungs). Returns the folder."""
     from . import report
     from .payloads import object_set
@@ -79,7 +91,7 @@ def reproduce(out: Path | None = None, quick: bool = False, quiet: bool = False,
         done.append(run)
         if name in scheme.EXPERIMENTS:
             filmed.append(run)
-        if name == "gating-somatic":
+        if name in EVALUATED:
             filmed.append(evaluate(run, object_set("fig12"), "unknown", quiet=quiet,
                                    test_seconds=3.0 if quick else None))
             done.append(filmed[-1])
@@ -92,6 +104,10 @@ def reproduce(out: Path | None = None, quick: bool = False, quiet: bool = False,
         except InputError as exc:  # e.g. seed 0 diverged: the run still counts, its video cannot be made
             videos[key] = f"no video: {exc}"
             print(f"manip: {run.name}: no video ({exc})", file=sys.stderr)
+    if full or quick:  # Section 6.3: two sweeps and their evaluations
+        from .objects_experts import study
+
+        done.append(study(out / "objects-experts", quick=quick, quiet=quiet))
     report.build(done, out, verify_states=100 if quick else 1000)
     runs.write_json(out / "reproduce.json", {"runs": [runs.relative(r, out) for r in done], "videos": videos,
                                              "wall_seconds": time.perf_counter() - t0, "quick": quick, "full": full,

@@ -125,13 +125,15 @@ EXPERIMENTS: dict[str, GatingConfig] = {
                                   sigma=0.7),
     "gating-both": GatingConfig(experiment="gating-both", objects=object_set("fig10"), gate_input="both",
                                 hidden=50, sigma=1.0, sim_seconds=12000.0),
-    # Section 6.4: one network with as many weights as the modular one (612 and 1812); its rate
-    # eta_gate chosen among 1e-4, 1e-3, 1e-2 per sample on seeds 100-101 (README, "Decisions")
+    # Section 6.4: one network with as many weights as the modular one (610 against 612, 1814
+    # against 1812); its rate eta_gate [per sample] the best test-phase u_fb shrinkage among 1e-6,
+    # 3e-6, 1e-5, 3e-5, 1e-4, 1e-3 on root seed 100, 2 seeds (scripts/monolithic_rate.sh);
+    # monolithic-both takes the same rate
     "monolithic-somatic": GatingConfig(experiment="monolithic-somatic", network="monolithic", n_experts=1,
-                                       hidden=monolithic.hidden_for(16, 30, 3), eta_gate=1e-3),
+                                       hidden=monolithic.hidden_for(16, 30, 3), eta_gate=3e-6),
     "monolithic-both": GatingConfig(experiment="monolithic-both", objects=object_set("fig10"), gate_input="both",
                                     network="monolithic", n_experts=1, hidden=monolithic.hidden_for(32, 50, 3),
-                                    eta_gate=1e-3, sim_seconds=12000.0),
+                                    eta_gate=3e-6, sim_seconds=12000.0),
 }
 
 # What the paper reports (Figs 6, 8, 10, 12): expert weights (x_d'', x_d', x_d) after learning,
@@ -329,26 +331,28 @@ def assess(objects: tuple[Payload, ...], weights, gating_mean: dict, ufb_start: 
             "success": not reasons, "reasons": reasons}
 
 
-def feedback_alone_ms(cfg: GatingConfig) -> np.ndarray:
-    """Mean square of u_fb [N^2] per seed with feedback alone (experts at zero, so u_ff = 0) on
-    the trajectories and objects of the first epochs of each seed's learning phase: the
-    reference of manip.convergence, which no learning rule affects."""
-    sim = Scheme1(cfg, runs.seed_sequences(cfg.seed, cfg.seeds)[0])
+def feedback_alone(cfg: GatingConfig, seed_seqs=None, epochs: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Feedback alone (experts at zero, so u_ff = 0) over the first ``epochs`` (default
+    manip.convergence's reference span) of the trajectories and object draws of ``seed_seqs``
+    (default: the learning phase's): per seed the mean square of u_fb [N^2], the reference of
+    Section 6.2 that no learning rule affects, and the tracking RMSE [m]."""
+    sim = Scheme1(cfg, seed_seqs or runs.seed_sequences(cfg.seed, cfg.seeds)[0])
     with torch.no_grad():
         sim.experts.W.zero_()
         sim.experts.c.zero_()
-    n = convergence.reference_epochs(cfg)
-    acc = np.zeros(sim.n)
+    n = epochs or convergence.reference_epochs(cfg)
+    ufb, sq = np.zeros(sim.n), np.zeros(sim.n)
     for _ in range(n):
-        sim.run_epoch(cfg.objects, learn=False)
-        acc += (sim.trace[:, :, 1] ** 2).mean(1)
-    return acc / n
+        _, xd = sim.run_epoch(cfg.objects, learn=False)
+        ufb += (sim.trace[:, :, 1] ** 2).mean(1)
+        sq += ((xd[:, :, 2] - sim.trace[:, :, 2]) ** 2).mean(1)
+    return ufb / n, np.sqrt(sq / n)
 
 
 def summarise(cfg: GatingConfig, sim: Scheme1, rec: Recorder, wall: float, status: str, sim_seconds: float) -> dict:
     a, objects = rec.a, cfg.objects
     W = sim.experts.W.detach().numpy()
-    ref = feedback_alone_ms(cfg) if status == "complete" and rec.n_learn else None
+    ref = feedback_alone(cfg)[0] if status == "complete" and rec.n_learn else None
     ttc = convergence.time_to_criterion(a["window_end_s"], a["ufb_ms"], ref) if ref is not None else None
     per_seed = []
     for m in range(sim.n):
@@ -444,6 +448,8 @@ def evaluate(run: Path, objects: tuple[Payload, ...], set_name: str, out: Path |
         summary = summarise(cfg, sim, rec, time.perf_counter() - t0, "complete", 0.0)
         summary.update({"evaluated_on": set_name, "trained_run": str(run), "sim_seconds": trained["sim_seconds"],
                         "success_rate": None})  # for objects not trained on, nearest_rate is the measure
+        for row, rmse in zip(summary["per_seed"], feedback_alone(cfg, seqs, n_test)[1]):
+            row["tracking_rmse_feedback_alone"] = float(rmse)  # the same trajectories and objects
         runs.write_json(tmp / "config.json", {"command": "eval", "trained_run": str(run), "set": set_name,
                                               **config_to_json(cfg), **runs.metadata()})
         runs.write_json(tmp / "seeds.json", {"root_seed": cfg.seed, "eval_spawn_keys": [list(s.spawn_key) for s in seqs]})

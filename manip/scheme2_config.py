@@ -14,7 +14,7 @@ from .errors import InputError
 from .estimators import ESTIMATORS, LEARNING
 from .fel import N_SOMATIC
 from .feedback import GAINS
-from .payloads import Payload
+from .payloads import SPREAD_RANGES, Payload, object_set
 from .trajectory import DEFAULT_SPECS, POS, VEL, OUSpec, OUTrajectory
 
 PARAMS = ("M", "B", "K")
@@ -266,3 +266,9 @@ EXPERIMENTS["estimation-arm-learned"] = dataclasses.replace(EXPERIMENTS["estimat
 for _name in ("estimation-cart", "estimation-arm", "estimation-arm-learned"):
     _new = _name.replace("-learned", "") + "-history" + ("-learned" if "learned" in _name else "")
     EXPERIMENTS[_new] = dataclasses.replace(EXPERIMENTS[_name], experiment=_new, estimator="history", sim_seconds=600.0)
+# Section 6.3: the cart with M, B and K all estimated, over the ranges of manip.payloads.SPREAD_RANGES,
+# tested on held-out objects inside them (manip.objects_experts)
+EXPERIMENTS["estimation-cart-mbk-history"] = dataclasses.replace(
+    EXPERIMENTS["estimation-cart-history"], experiment="estimation-cart-mbk-history", estimate="MBK",
+    M_range=SPREAD_RANGES[0], B_range=SPREAD_RANGES[1], K_range=SPREAD_RANGES[2], objects=(),
+    test_objects=object_set("spread-test"))

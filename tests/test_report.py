@@ -3,7 +3,7 @@ import json
 
 import imageio.v2 as iio
 
-from manip import scheme1, scheme2
+from manip import reproduce, scheme1, scheme2
 
 
 def test_reproduce_quick_writes_report_with_every_table_and_videos(cli, tmp_path):
@@ -34,8 +34,14 @@ def test_reproduce_quick_writes_report_with_every_table_and_videos(cli, tmp_path
     n_ok = sum(r["assessment"]["success"] for r in s["per_seed"] if "assessment" in r)
     assert f"{n_ok}/2 seeds |" in md.split("## gating-both")[0].split("## gating-visual")[1]
     videos = json.loads((out / "reproduce.json").read_text())["videos"]
-    # every experiment (--quick runs them all) and the eval; the ladder's rungs have none
-    assert len(videos) == len(scheme1.EXPERIMENTS) + len(scheme2.EXPERIMENTS) + 1
+    # every experiment (--quick runs them all) and the evals; the ladder's rungs have none
+    assert len(videos) == len(scheme1.EXPERIMENTS) + len(scheme2.EXPERIMENTS) + len(reproduce.EVALUATED)
+    # Section 6's claims, each with its row, and the 6.3 study's sweeps
+    claims = md.split("## Discussion claims (Section 6)")[1].split("\n## ")[0]
+    for row in ("| 6.2 |", "| 6.3 |", "| 6.4 |"):
+        assert row in claims, row
+    assert claims.count("| 6.2 |") == 2  # scheme 1 and scheme 2
+    assert "## Sweep: gating-somatic over n_experts × objects" in md
     for run, video in videos.items():
         if video.startswith("no video"):
             continue
