@@ -128,3 +128,25 @@ def test_retina_cues_and_positions():
     fig8, fig10 = object_set("fig8"), object_set("fig10")
     assert fig8[0].params == fig8[1].params and fig8[0].cue != fig8[1].cue   # alpha, alpha*: physics, not cue
     assert fig10[0].params != fig10[1].params and fig10[0].cue == fig10[1].cue  # alpha, beta*: cue, not physics
+
+
+def test_feedback_alone_replays_the_learning_phase_with_no_feedforward():
+    """Section 6.2's reference sees the trajectories and objects the learning phase sees, with u_ff = 0."""
+    from manip import runs, scheme1
+
+    cfg = GatingConfig(seeds=3, sim_seconds=3.0, test_seconds=1.0).resolved()
+    learner = scheme1.Scheme1(cfg, runs.seed_sequences(cfg.seed, cfg.seeds)[0])
+    drawn = [learner.run_epoch(cfg.objects, learn=True) for _ in range(3)]
+    ufb, rmse = scheme1.feedback_alone(cfg, epochs=3)
+    replay = scheme1.Scheme1(cfg, runs.seed_sequences(cfg.seed, cfg.seeds)[0])
+    with torch.no_grad():
+        replay.experts.W.zero_()
+    sq = np.zeros(3)
+    for obj, xd in drawn:
+        obj2, xd2 = replay.run_epoch(cfg.objects, learn=False)
+        np.testing.assert_array_equal(obj2, obj)
+        np.testing.assert_array_equal(xd2, xd)
+        assert not replay.trace[:, :, 0].any()  # u_ff = 0: feedback alone
+        sq += ((xd[:, :, 2] - replay.trace[:, :, 2]) ** 2).mean(1)
+    np.testing.assert_allclose(rmse, np.sqrt(sq / 3), rtol=1e-12)
+    assert np.all(ufb > 0)
