@@ -229,7 +229,7 @@ def _sweep_section(folder: Path, out: Path) -> list[str]:
     """A sweep: its command, a row per cell (fields, status, headline metrics with spreads), its map."""
     from . import sweep
 
-    rec = runs.read_json(folder / "sweep.json")
+    rec = sweep.read_sweep(folder)
     counts = ", ".join(f"{sum(c['status'] == k for c in rec['cells'])} {k}" for k in ("complete", "failed", "pending"))
     wall = sum(c["wall_seconds"] or 0 for c in rec["cells"])
     md = [f"## Sweep: {rec['experiment']} over {' × '.join(rec['grid'])}", "",
@@ -238,25 +238,34 @@ def _sweep_section(folder: Path, out: Path) -> list[str]:
           f"    {sweep.command(rec, runs.relative(folder, out))}", ""]
     keys = next((sweep.headline(c["metrics"]) for c in rec["cells"] if c["metrics"]), [])
     heads = [_SWEEP_HEADS.get(k, k.split("_")[0] + " error at 0.5 s, median (25–75 %)") for k in keys]
-    md += ["| " + " | ".join([*rec["grid"], "status", *heads]) + " |", "|" + "---|" * (len(rec["grid"]) + 1 + len(keys))]
+    md += ["| " + " | ".join([*rec["grid"], "status", *heads, "error"]) + " |",
+           "|" + "---|" * (len(rec["grid"]) + 2 + len(keys))]
     for c in rec["cells"]:
         m = c["metrics"] or {}
-        cols = [_sweep_value(m, k) for k in keys] if m else [c["error"] or ""] + [""] * (len(keys) - 1)
-        md.append("| " + " | ".join([*(str(c["fields"][f]) for f in rec["grid"]), c["status"], *cols]) + " |")
+        cols = [_sweep_value(m, k) if m else "" for k in keys]
+        md.append("| " + " | ".join([*(str(c["fields"][f]) for f in rec["grid"]), c["status"], *cols,
+                                     c["error"] or ""]) + " |")
     return md + ["", f"![{folder.name}/sweep.png]({runs.relative(folder / 'sweep.png', out)})", ""]
 
 
-_SWEEP_HEADS = {"success_rate": "success rate (95 % CI)", "gain_median": "tracking gain, median (25–75 %)"}
+_SWEEP_HEADS = {"success_rate": "success rate (95 % CI)", "gain_median": "tracking gain, median (25–75 %)",
+                "ufb_ratio_median": "u_fb mean square, test / first 10 s, median",
+                "tracking_rmse_median": "test tracking RMSE [m], median"}
 
 
 def _sweep_value(m: dict, key: str) -> str:
-    if key == "success_rate":
-        return f"{m[key]:.2f} ({m['success_ci95_low']:.2f}–{m['success_ci95_high']:.2f})"
+    """A headline metric with its spread (the 95 % interval of a success rate, else 25-75 %)."""
     from .ladder import fmt
 
-    stem = key[: -len("_median")]
-    f = (lambda x: fmt(x, True)) if "_err_" in key else (lambda x: "∞" if x is None else f"{x:.3g}×")
-    return f"{f(m[key])} ({f(m[stem + '_q25'])}–{f(m[stem + '_q75'])})"
+    lo, hi = ("success_ci95_low", "success_ci95_high") if key == "success_rate" else \
+        (key.replace("_median", "_q25"), key.replace("_median", "_q75"))
+    if key == "success_rate":
+        f = (lambda x: "—" if x is None else f"{x:.2f}")
+    elif "_err_" in key:
+        f = (lambda x: fmt(x, True))
+    else:
+        f = (lambda x: "∞" if x is None else f"{x:.3g}" + ("×" if key.startswith("gain") else ""))
+    return f"{f(m.get(key))}" + (f" ({f(m.get(lo))}–{f(m.get(hi))})" if lo in m else "")
 
 
 def _recognises(t: dict) -> bool:

@@ -247,6 +247,24 @@ def headline(summary_metrics: dict) -> list[str]:
 
 # ---- the sweep -----------------------------------------------------------------------------
 
+_CELL = {"fields": dict, "run": str, "status": str, "error": (str, type(None)), "metrics": (dict, type(None)),
+         "wall_seconds?": (int, float, type(None)), "job?": {"id": str}}
+SWEEP = {"experiment": str, "grid": dict, "zip": bool, "seeds": int, "seed": int, "sim_seconds": (int, float),
+         "set": [str], "cells": [_CELL]}
+
+
+def read_sweep(folder: Path) -> dict:
+    """sweep.json of a sweep folder, checked for what its readers (sweep, report) use."""
+    path = Path(folder) / "sweep.json"
+    rec = runs.check_shape(path, runs.read_json(path), SWEEP)
+    for i, c in enumerate(rec["cells"]):
+        if set(c["fields"]) != set(rec["grid"]) or c["status"] not in ("complete", "failed", "pending"):
+            raise InputError(f"{path}: cells[{i}] does not match the grid or has an unknown status")
+        for k, v in (c["metrics"] or {}).items():
+            runs.check_shape(path, v, (int, float, type(None)), f"cells[{i}].metrics.{k}")
+    return rec
+
+
 @dataclass(frozen=True)
 class SweepSpec:
     """A sweep as given on the command line."""
@@ -308,7 +326,8 @@ def sweep(spec: SweepSpec, out: Path, quiet: bool = False) -> dict:
         raise InputError(f"--out {out}: not a folder")
     if out.is_dir() and {p.name for p in out.iterdir()} - {"cells", "submitit", "sweep.json", "sweep.csv", "sweep.png"}:
         raise InputError(f"--out {out}: exists and holds no sweep; choose a new folder")
-    if (out / "sweep.json").exists() and runs.read_json(out / "sweep.json").get("experiment") != spec.experiment:
+    previous = read_sweep(out) if (out / "sweep.json").exists() else None
+    if previous and previous["experiment"] != spec.experiment:
         raise InputError(f"--out {out}: holds a sweep of another experiment; choose a new folder")
     base, scheme = base_config(spec.experiment, spec.seeds, spec.seed, spec.sim_seconds, spec.set)
     base.resolved()  # a bad --set fails here, before anything is written
@@ -317,7 +336,7 @@ def sweep(spec: SweepSpec, out: Path, quiet: bool = False) -> dict:
     to_json = importlib.import_module(scheme).config_to_json
     record = {"experiment": spec.experiment, "grid": grid, "zip": spec.zipped, "seeds": base.seeds,
               "seed": base.seed, "sim_seconds": base.sim_seconds, "set": list(spec.set), "cells": []}
-    previous = {c["run"]: c for c in runs.read_json(out / "sweep.json")["cells"]} if (out / "sweep.json").exists() else {}
+    previous = {c["run"]: c for c in previous["cells"]} if previous else {}
     planned = []
     for fields in cells(grid, spec.zipped):
         name = cell_name(fields)

@@ -248,6 +248,31 @@ def test_checkpoint(tmp_path, trained, data):
     rejects_in_one_line(loop._resume_state, scheme1.KIND, run)
 
 
+@pytest.fixture(scope="module")
+def swept(tmp_path_factory):
+    """sweep.json of a real sweep (a complete cell and a failed one) to damage."""
+    from manip import sweep
+
+    out = tmp_path_factory.mktemp("sweep") / "s"
+    sweep.sweep(sweep.SweepSpec("gating-somatic", ("sigma=0.8,-1",), seeds=2, sim_seconds=4.0,
+                                set=("test_seconds=2", "trace_seconds=1")), out, quiet=True)
+    return json.loads((out / "sweep.json").read_text())
+
+
+@settings(max_examples=200, **SETTINGS)
+@given(st.data())
+def test_sweep_json(tmp_path, swept, data):
+    from manip import report, sweep
+
+    count("sweep.json")
+    doc = data.draw(st.one_of(_mutations(swept), json_doc))
+    folder = tmp_path / "s"
+    folder.mkdir(exist_ok=True)
+    (folder / "sweep.json").write_text(json.dumps(doc))
+    if rejects_in_one_line(sweep.read_sweep, folder) is not None:  # a valid sweep.json renders
+        assert report._sweep_section(folder, tmp_path)[0].startswith("## Sweep")
+
+
 def test_enough_generated_cases():
     """At least 2000 generated cases in the default run (issue 13)."""
     assert sum(CASES.values()) >= 2000, CASES
