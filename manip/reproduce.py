@@ -95,7 +95,12 @@ def reproduce(out: Path | None = None, quick: bool = False, quiet: bool = False,
             filmed.append(evaluate(run, object_set("fig12"), "unknown", quiet=quiet,
                                    test_seconds=3.0 if quick else None))
             done.append(filmed[-1])
-    videos = {}
+    if full or quick:  # Section 6.3: two sweeps and their evaluations
+        from .objects_experts import study
+
+        done.append(study(out / "objects-experts", quick=quick, quiet=quiet))
+    report.build(done, out, verify_states=100 if quick else 1000)
+    videos = {}  # last: the report stands even if a video fails
     for run in filmed:
         key = runs.relative(run, out)
         try:
@@ -104,11 +109,6 @@ def reproduce(out: Path | None = None, quick: bool = False, quiet: bool = False,
         except InputError as exc:  # e.g. seed 0 diverged: the run still counts, its video cannot be made
             videos[key] = f"no video: {exc}"
             print(f"manip: {run.name}: no video ({exc})", file=sys.stderr)
-    if full or quick:  # Section 6.3: two sweeps and their evaluations
-        from .objects_experts import study
-
-        done.append(study(out / "objects-experts", quick=quick, quiet=quiet))
-    report.build(done, out, verify_states=100 if quick else 1000)
     runs.write_json(out / "reproduce.json", {"runs": [runs.relative(r, out) for r in done], "videos": videos,
                                              "wall_seconds": time.perf_counter() - t0, "quick": quick, "full": full,
                                              **runs.metadata()})

@@ -36,7 +36,7 @@ import numpy as np  # noqa: E402
 
 from .errors import InputError  # noqa: E402
 from .plant import load_spec, model_info, models_dir  # noqa: E402
-from .style import OBJECT_COLOURS  # noqa: E402
+from .style import OBJECT_COLOURS, object_colour  # noqa: E402
 
 PALETTE = OBJECT_COLOURS  # one payload colour per object index, RGB in [0, 1] (manip.style)
 GHOST_RGBA = (0.12, 0.12, 0.14, 0.28)  # the desired trajectory: a translucent dark, slightly larger copy
@@ -389,7 +389,8 @@ def write_views(model: str, out: Path, views: list[View], object_names, fps: int
     from tqdm import tqdm
 
     scene = _Scene(model, w, h - h_chart, half)
-    charts = [StripChart(w, h_chart, v.chart, [f"holding {nm}" for nm in names], PALETTE[:len(names)],
+    charts = [StripChart(w, h_chart, v.chart, [f"holding {nm}" for nm in names],
+                         [object_colour(i) for i in range(len(names))],
                          CHART_WINDOW, sample_dt) if v.chart and h_chart else None for v in views]
     frame = np.full((h, w * len(views), 3), 255, np.uint8)
     # Not mkstemp: its mode 0600 would stay on the video; ffmpeg creates the file (umask).

@@ -196,6 +196,15 @@ def test_render_run_frame_shows_scene_and_chart(tiny_runs, tmp_path, scheme):
     assert frames[len(frames) // 2].mean() > 128  # a light picture, not a black void
 
 
+def test_every_test_object_gets_a_chart_label_colour(tiny_runs, tmp_path):
+    """estimation-cart tests nine objects, one more than the palette has colours: the whole test
+    phase renders (colours repeat)."""
+    from manip.render import render_run
+
+    out, info = render_run(tiny_runs["scheme2"], tmp_path / "all.mp4", fps=5, size=(320, 300), progress=False)
+    assert info["frames"] == len(_read(out)[0]) >= 9 * 0.6 * 5
+
+
 @pytest.mark.parametrize("scheme", ["scheme1", "scheme2"])
 def test_side_by_side_is_twice_as_wide_and_both_halves_move(tiny_runs, tmp_path, scheme):
     from manip.render import render_run
