@@ -4,7 +4,8 @@ claim, what they measured (medians and 25-75 % spreads over seeds), and whether 
 6.2  FEL against exact targets: a pair of runs that differ only in quasi_target (scheme 1)
      or error_signal (scheme 2); per seed, time to criterion (manip.convergence) with FEL
      over that with the exact target, paired by seed. The paper's "about five times" holds
-     here if the median ratio lies within a factor of two of 5.
+     here if the median ratio lies within a factor of two of 5; it is undecided when the exact
+     target already meets the criterion in the first span, where the ratio is a lower bound.
 6.3  objects against experts: manip.objects_experts's study, scheme 1 and scheme 2 on the same
      held-out objects by number of trained objects. It holds here if the gating network's
      median tracking gain falls from the fewest to the most objects and the estimation
@@ -19,7 +20,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from . import runs
+from . import convergence, runs
 from .ladder import _quartiles
 
 PAPER = {
@@ -111,8 +112,11 @@ def section(members: list[tuple[Path, dict, dict]], command, studies: list[Path]
             for r_f, s_f, c_f in trained:
                 if c_f.get(field) not in (None, exact_value) and _same_run_but(c_f, c_ex, field, metadata):
                     m = ratio_62(s_f, s_ex)
-                    med = m["ratio"]["median"]
+                    med, first = m["ratio"]["median"], m["exact"]["median"]
                     held = "held" if med is not None and FIVE / 2 <= med <= 2 * FIVE else "did not hold"
+                    if held != "held" and first is not None and first <= convergence.SPAN_SECONDS:
+                        held = ("undecided: the exact target reaches the criterion within the first span "
+                                f"({convergence.SPAN_SECONDS:g} s), so the ratio is only a lower bound")
                     rows.append(f"| 6.2 | {PAPER['6.2']} | {c_f['experiment']}: time to criterion, FEL "
                                 f"{_spread(m['fel'], ' s')}, exact {_spread(m['exact'], ' s')}; FEL / exact per seed "
                                 f"{_spread(m['ratio'], '×')} over {m['seeds']} seeds | {held} | "
