@@ -85,23 +85,30 @@ def _weights(sim):
 
 @pytest.mark.parametrize("name", ["estimation-cart", "estimation-arm", "estimation-arm-learned"])
 @pytest.mark.parametrize("hold,normalize,stride", [(0.0, False, 1), (0.5, True, 3)])
-def test_network_update_equals_autograd(name, hold, normalize, stride):
-    cfg, sim, xd, payloads, rng = _perturbed(name, hold=hold, normalize_samples=normalize, somatic_stride=stride)
+@pytest.mark.parametrize("error_signal", ["feedback", "exact"])
+def test_network_update_equals_autograd(name, hold, normalize, stride, error_signal):
+    """FEL from u_fb, or (Section 6.2) from the exact command error: MuJoCo's inverse dynamics of
+    the desired state for the held payload, minus u_ff."""
+    cfg, sim, xd, payloads, rng = _perturbed(name, hold=hold, normalize_samples=normalize, somatic_stride=stride,
+                                             error_signal=error_signal)
     ep = _epoch(sim, xd, payloads)
     j, plant = 1, sim.plants[0]
     x = _network_input(sim, cfg)
-    u_fb = torch.from_numpy(sim.consts.kp * (xd[:, j, :, 2] - plant.qpos) + sim.consts.kd * (xd[:, j, :, 1] - plant.qvel))
+    err = torch.from_numpy(sim.consts.kp * (xd[:, j, :, 2] - plant.qpos) + sim.consts.kd * (xd[:, j, :, 1] - plant.qvel))
+    held = (torch.from_numpy(sim.mem.est.copy()), torch.from_numpy(sim.consts.hold2)) if hold else ()
     ref_est = type(sim.est)(2, x.shape[1], cfg.hidden, sim.consts.top.tolist())
     ref_exp = type(sim.experts)(2, len(cfg.estimate), sim.experts.A1.shape[3], sim.experts.A1.shape[2], cfg.ndof)
     ref_est.load_state_dict(sim.est.state_dict())
     ref_exp.load_state_dict(sim.experts.state_dict())
     before = _weights(sim)
     learned = cfg.psi == "learned"
+    _step(sim, ep, j, 1)
+    if error_signal == "exact":
+        u_exact = plant.inverse_dynamics(xd[:, j, :, 2], xd[:, j, :, 1], xd[:, j, :, 0])
+        err = torch.from_numpy(u_exact - sim.trace[:, j, :cfg.ndof])
     reference_update(ref_est, ref_exp if learned else None, x,
                      torch.from_numpy(ep.feat[:, j]) if learned else torch.from_numpy(ep.psi[:, j]),
-                     torch.from_numpy(ep.tau_known[:, j]), u_fb, cfg.eta_est, cfg.eta_psi,
-                     *((torch.from_numpy(sim.mem.est.copy()), torch.from_numpy(sim.consts.hold2)) if hold else ()))
-    _step(sim, ep, j, 1)
+                     torch.from_numpy(ep.tau_known[:, j]), err, cfg.eta_est, cfg.eta_psi, *held)
     mine = _weights(sim)
     ref = {**ref_est.state_dict(), **{"x" + k: v for k, v in ref_exp.state_dict().items()}}
     for k in before:
