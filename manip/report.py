@@ -231,7 +231,7 @@ def _sweep_section(folder: Path, out: Path) -> list[str]:
 
     rec = sweep.read_sweep(folder)
     counts = ", ".join(f"{sum(c['status'] == k for c in rec['cells'])} {k}" for k in ("complete", "failed", "pending"))
-    wall = sum(c["wall_seconds"] or 0 for c in rec["cells"])
+    wall = sum(c.get("wall_seconds") or 0 for c in rec["cells"])
     md = [f"## Sweep: {rec['experiment']} over {' × '.join(rec['grid'])}", "",
           f"Sweep folder `{runs.relative(folder, out)}`; {len(rec['cells'])} cells ({counts}), {rec['seeds']} seeds each, "
           f"root seed {rec['seed']} in every cell; training wall time {wall:.0f} s summed over cells.", "",

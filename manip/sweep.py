@@ -257,6 +257,8 @@ def read_sweep(folder: Path) -> dict:
     """sweep.json of a sweep folder, checked for what its readers (sweep, report) use."""
     path = Path(folder) / "sweep.json"
     rec = runs.check_shape(path, runs.read_json(path), SWEEP)
+    for field, values in rec["grid"].items():
+        runs.check_shape(path, values, [(int, float, str, bool, list)], f"grid.{field}")
     for i, c in enumerate(rec["cells"]):
         if set(c["fields"]) != set(rec["grid"]) or c["status"] not in ("complete", "failed", "pending"):
             raise InputError(f"{path}: cells[{i}] does not match the grid or has an unknown status")
