@@ -332,14 +332,15 @@ def assess(objects: tuple[Payload, ...], weights, gating_mean: dict, ufb_start: 
 
 
 def feedback_alone(cfg: GatingConfig, seed_seqs=None, epochs: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Feedback alone (experts at zero, so u_ff = 0) over the first ``epochs`` (default
-    manip.convergence's reference span) of the trajectories and object draws of ``seed_seqs``
-    (default: the learning phase's): per seed the mean square of u_fb [N^2], the reference of
-    Section 6.2 that no learning rule affects, and the tracking RMSE [m]."""
+    """Feedback alone (the experts, or a single network's output layer, at zero: u_ff = 0) over
+    the first ``epochs`` (default manip.convergence's reference span) of the trajectories and
+    object draws of ``seed_seqs`` (default: the learning phase's): per seed the mean square of
+    u_fb [N^2], the reference of Section 6.2 that no learning rule affects, and the tracking
+    RMSE [m]."""
     sim = Scheme1(cfg, seed_seqs or runs.seed_sequences(cfg.seed, cfg.seeds)[0])
     with torch.no_grad():
-        sim.experts.W.zero_()
-        sim.experts.c.zero_()
+        for p in (sim.experts.W, sim.experts.c) + ((sim.gate.W2, sim.gate.b2) if cfg.network == "monolithic" else ()):
+            p.zero_()
     n = epochs or convergence.reference_epochs(cfg)
     ufb, sq = np.zeros(sim.n), np.zeros(sim.n)
     for _ in range(n):

@@ -150,3 +150,12 @@ def test_feedback_alone_replays_the_learning_phase_with_no_feedforward():
         sq += ((xd[:, :, 2] - replay.trace[:, :, 2]) ** 2).mean(1)
     np.testing.assert_allclose(rmse, np.sqrt(sq / 3), rtol=1e-12)
     assert np.all(ufb > 0)
+
+
+def test_feedback_alone_of_a_single_network_has_no_feedforward():
+    from manip import scheme1
+
+    cfg = dataclasses.replace(scheme1.EXPERIMENTS["monolithic-somatic"], seeds=2, sim_seconds=2.0).resolved()
+    ufb, _ = scheme1.feedback_alone(cfg, epochs=2)
+    modular = dataclasses.replace(cfg, network="modular", hidden=30, n_experts=3).resolved()
+    np.testing.assert_array_equal(ufb, scheme1.feedback_alone(modular, epochs=2)[0])  # the same plant, u_ff = 0
