@@ -7,9 +7,10 @@ claim, what they measured (medians and 25-75 % spreads over seeds), and whether 
      here if the median ratio lies within a factor of two of 5; it is undecided when the exact
      target already meets the criterion in the first span, where the ratio is a lower bound.
 6.3  objects against experts: manip.objects_experts's study, scheme 1 and scheme 2 on the same
-     held-out objects by number of trained objects. It holds here if the gating network's
-     median tracking gain falls from the fewest to the most objects and the estimation
-     network's at the most objects is above it.
+     held-out objects by number of trained objects. It holds here if, from the fewest to the
+     most objects, the gating network's recognition (its success rate on the trained objects)
+     and its median tracking gain on the held-out objects both fall while the estimation
+     network's gain at the most objects is above it; partly, if only one of the two falls.
 6.4  one network against modules: a monolithic run and the modular run of the same gate
      input and seeds; it "will not be successful" holds if the single network meets the
      modular network's u_fb criterion (test-phase mean square <= 0.1 of the first 10 s) in
@@ -76,23 +77,31 @@ def compare_64(mono: dict, modular: dict, mono_eval: dict | None, modular_eval: 
 
 
 def row_63(record: dict) -> tuple[str, str]:
-    """(what was measured, held / did not hold) from an objects_experts.json."""
-    def gains(scheme):
-        return {r["objects"]: r["gain"] for r in record["rows"] if r["scheme"] == scheme}
+    """(what was measured, the verdict) from an objects_experts.json (module doc)."""
+    def by_count(scheme, key):
+        return {r["objects"]: r.get(key) for r in record["rows"] if r["scheme"] == scheme}
 
-    g1, g2 = gains(1), gains(2)
+    g1, g2, rate = by_count(1, "gain"), by_count(2, "gain"), by_count(1, "success_rate")
     counts = sorted(k for k in g1 if k is not None)
-    text = "; ".join(f"{n:g} objects: gating {_spread(g1[n], '×')}" + (f", estimation {_spread(g2[n], '×')}" if n in g2 else "")
-                     for n in counts)
+    text = "; ".join(f"{n:g} objects: gating network recognises them in "
+                     + (f"{rate[n]:.0%}" if rate.get(n) is not None else "?") + f" of seeds, gain {_spread(g1[n], '×')}"
+                     + (f", estimation network {_spread(g2[n], '×')}" if n in g2 else "") for n in counts)
     if None in g2:
         text += f"; estimation network trained on the ranges {_spread(g2[None], '×')}"
-    picks = [f"{r['objects']:g}: {r['picks_one']:.0%}" for r in record["rows"] if r["scheme"] == 1 and r["picks_one"] is not None]
-    text += f" (tracking gain on held-out objects {', '.join(record['test_objects'])}; their gate picks one expert " \
-            f"in {', '.join(picks)} of seed-object pairs)"
+    text += f" (tracking gain on held-out objects {', '.join(record['test_objects'])})"
+    if not counts:
+        return text, "no runs"
+    lo, hi = counts[0], counts[-1]
     med = {k: (v["median"] or 0.0) for k, v in g1.items()}
-    ok = len(counts) > 1 and med[counts[-1]] < med[counts[0]] and counts[-1] in g2 and \
-        (g2[counts[-1]]["median"] or 0.0) > med[counts[-1]]
-    return text, "held" if ok else "did not hold"
+    recog_falls = rate.get(lo) is not None and rate.get(hi) is not None and rate[hi] < rate[lo]
+    gain_falls = med[hi] < med[lo]
+    better = hi in g2 and (g2[hi]["median"] or 0.0) > med[hi]
+    if better and recog_falls and gain_falls:
+        return text, "held"
+    if better and (recog_falls or gain_falls):
+        return text, ("partly held: the gating network recognises fewer objects as they grow, but its tracking gain "
+                      "does not fall" if recog_falls else "partly held: its tracking gain falls, its recognition does not")
+    return text, "did not hold"
 
 
 def section(members: list[tuple[Path, dict, dict]], command, studies: list[Path] = ()) -> list[str]:

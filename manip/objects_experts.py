@@ -3,7 +3,8 @@
 Two sweeps over the number of trained objects, both measured on the same held-out objects
 inside the ranges (manip.payloads "spread-test"), with the same seeds:
 - scheme 1: `gating-somatic` with n experts on the nested spread sets of n = 3, 6, 9 objects
-  (`--zip`), each cell then evaluated on the held-out objects (`manip eval CELL --objects
+  (`--zip`): whether it recognises them (its success rate on the trained objects, one expert
+  holding each object's M, B, K), and each cell then evaluated on the held-out objects (`manip eval CELL --objects
   spread-test`): tracking gain, RMSE with feedback alone over RMSE with the network on the same
   trajectories and objects, and whether each held-out object's mean gate output picks one
   expert (its largest >= PICKS);
@@ -73,7 +74,7 @@ def study(out: Path, quick: bool = False, quiet: bool = False) -> Path:
         if not (ev / "summary.json").exists():
             scheme1.evaluate(cell, object_set(TEST_SET), TEST_SET, ev, test_seconds=3.0 if quick else None, quiet=quiet)
         rows.append({"scheme": 1, "objects": _trained_count(c["fields"]), "run": runs.relative(ev, out),
-                     **scheme1_row(runs.read_json(ev / "summary.json"))})
+                     "success_rate": c["metrics"]["success_rate"], **scheme1_row(runs.read_json(ev / "summary.json"))})
     for c in rec2["cells"]:
         if c["status"] == "complete":
             cell = out / "scheme2" / c["run"]

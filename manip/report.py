@@ -376,15 +376,16 @@ def _html(md: str, base: Path) -> str:
 
 
 def find_runs(paths: list[Path]) -> list[Path]:
-    """Run folders and sweep folders among ``paths`` and one level below them (so a reproduce
-    folder works)."""
+    """Run folders and sweep folders among ``paths`` and one level below them, with the evals
+    inside those runs (so a reproduce folder works)."""
     found = []
     for p in map(Path, paths):
         if (p / "sweep.json").exists() or (p / "objects_experts.json").exists() or \
                 (p / "summary.json").exists() and (p / "config.json").exists():
             found.append(p)
         elif p.is_dir():
-            found += sorted(q.parent for q in p.glob("*/summary.json") if (q.parent / "config.json").exists())
+            for run in sorted(q.parent for q in p.glob("*/summary.json") if (q.parent / "config.json").exists()):
+                found += [run, *sorted(q.parent for q in run.glob("eval-*/summary.json"))]  # and its evals
             found += sorted(q.parent for q in p.glob("*/sweep.json"))
             found += sorted(q.parent for q in p.glob("*/objects_experts.json"))
         else:
