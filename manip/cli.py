@@ -199,9 +199,17 @@ def _cmd_report(args) -> int:
 
     from . import report, runs
 
+    from .sweep import read_sweep
+
     found = report.find_runs(args.runs)
     for run in found:
-        if not (Path(run) / "sweep.json").exists():
+        if (Path(run) / "objects_experts.json").exists():  # Section 6.3's study: its two sweeps
+            runs.read_json(Path(run) / "objects_experts.json")
+            for sub in ("scheme1", "scheme2"):
+                read_sweep(Path(run) / sub)
+        elif (Path(run) / "sweep.json").exists():
+            read_sweep(run)
+        else:
             _check_run(run)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
