@@ -5,7 +5,6 @@ import contextlib
 import errno
 import fcntl
 import json
-import math
 import os
 import platform
 import shutil
