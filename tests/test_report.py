@@ -42,6 +42,11 @@ def test_reproduce_quick_writes_report_with_every_table_and_videos(cli, tmp_path
         assert row in claims, row
     assert claims.count("| 6.2 |") == 2  # scheme 1 and scheme 2
     assert "## Sweep: gating-somatic over n_experts × objects" in md
+    # `manip report` on the reproduction rebuilds the same claims: its runs, their evals, the 6.3 study
+    r = cli("report", out, "--out", tmp_path / "again")
+    assert r.returncode == 0, r.stderr
+    again = (tmp_path / "again" / "report.md").read_text().split("## Discussion claims (Section 6)")[1].split("\n## ")[0]
+    assert again.count("| 6.") == claims.count("| 6.") and "unknown objects (Section 4.4)" in again
     for run, video in videos.items():
         if video.startswith("no video"):
             continue
