@@ -88,6 +88,27 @@ def push_somatic(m, soma, qacc, last):
 
 
 @numba.njit(inline="always")
+def state_in_bounds(m, k, qpos, qvel, qacc, ctrl, status):
+    """True if seed m's state is finite and within STATE_BOUND; else it is marked diverged at
+    step k (cause 1) and held still."""
+    if abs(qpos[m, 0]) < STATE_BOUND and abs(qvel[m, 0]) < STATE_BOUND and abs(qacc[m, 0]) < math.inf:
+        return True
+    status[m, 0], status[m, 1], status[m, 2] = 0, k, 1
+    hold_still(m, ctrl, qpos, qvel)
+    return False
+
+
+@numba.njit(inline="always")
+def sigmoid_layer(m, W1, b1, x, h):
+    """h = sigmoid(W1 x + b1) of seed m: the gate's hidden units (eqn 3), or the single network's."""
+    for i in range(W1.shape[1]):
+        a = b1[m, i]
+        for q in range(W1.shape[2]):
+            a += W1[m, i, q] * x[q]
+        h[i] = 1.0 / (1.0 + math.exp(-a))
+
+
+@numba.njit(inline="always")
 def gate_input_of(m, soma, retina, hp, gate_input, x):
     """The gate's input X into x[:16 or 32]: the scaled somatic samples (eqn 7) and/or the
     retina (eqn 8); both: eqn 9. Returns the number written."""
@@ -138,18 +159,12 @@ def fel_step(j, k, xd, u_exact, qpos, qvel, qacc, ctrl, soma, last, retina, W1, 
             continue
         if k > 0:
             push_somatic(m, soma, qacc, last)
-        pos, vel = qpos[m, 0], qvel[m, 0]
-        if not (abs(pos) < STATE_BOUND and abs(vel) < STATE_BOUND and abs(qacc[m, 0]) < math.inf):
-            status[m, 0], status[m, 1], status[m, 2] = 0, k, 1
-            hold_still(m, ctrl, qpos, qvel)
+        if not state_in_bounds(m, k, qpos, qvel, qacc, ctrl, status):
             continue
+        pos, vel = qpos[m, 0], qvel[m, 0]
         gate_input_of(m, soma, retina, hp, gate_input, x)
         # gate forward, eqn 3, with log g kept for eqn 6
-        for i in range(n_hid):
-            a = b1[m, i]
-            for q in range(n_in):
-                a += W1[m, i, q] * x[q]
-            h[i] = 1.0 / (1.0 + math.exp(-a))
+        sigmoid_layer(m, W1, b1, x, h)
         smax = -math.inf
         for e in range(n_exp):
             a = b2[m, e]

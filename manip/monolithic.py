@@ -15,12 +15,12 @@ unused. The trace's one "gate output" channel is 1.
 """
 from __future__ import annotations
 
-import math
 
 import numba
 import numpy as np
 
-from .fel import COMMAND_BOUND, STATE_BOUND, TARGET_EXACT, TARGET_TOTAL, gate_input_of, hold_still, push_somatic
+from .fel import (COMMAND_BOUND, TARGET_EXACT, TARGET_TOTAL, gate_input_of, hold_still, push_somatic,
+                  sigmoid_layer, state_in_bounds)
 
 
 def hidden_for(n_in_modular: int, hidden_modular: int, n_experts: int) -> int:
@@ -52,19 +52,13 @@ def mono_step(j, k, xd, u_exact, qpos, qvel, qacc, ctrl, soma, last, retina, W1,
             continue
         if k > 0:
             push_somatic(m, soma, qacc, last)
-        pos, vel = qpos[m, 0], qvel[m, 0]
-        if not (abs(pos) < STATE_BOUND and abs(vel) < STATE_BOUND and abs(qacc[m, 0]) < math.inf):
-            status[m, 0], status[m, 1], status[m, 2] = 0, k, 1
-            hold_still(m, ctrl, qpos, qvel)
+        if not state_in_bounds(m, k, qpos, qvel, qacc, ctrl, status):
             continue
+        pos, vel = qpos[m, 0], qvel[m, 0]
         n = gate_input_of(m, soma, retina, hp, gate_input, x)
         for c in range(3):  # the desired (x_d'', x_d', x_d), scaled like the somatic samples
             x[n + c] = xd[m, j, c] / hp[5 + c]
-        for i in range(n_hid):
-            a = b1[m, i]
-            for q in range(n_in):
-                a += W1[m, i, q] * x[q]
-            h[i] = 1.0 / (1.0 + math.exp(-a))
+        sigmoid_layer(m, W1, b1, x, h)
         y = b2[m, 0]
         for i in range(n_hid):
             y += W2[m, 0, i] * h[i]
