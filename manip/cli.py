@@ -59,14 +59,6 @@ def _cmd_simulate(args) -> int:
     return 0
 
 
-def _experiments() -> dict:
-    """Experiment name -> (config, the scheme's module)."""
-    from . import scheme1, scheme2
-
-    return {**{k: (v, scheme1) for k, v in scheme1.EXPERIMENTS.items()},
-            **{k: (v, scheme2) for k, v in scheme2.EXPERIMENTS.items()}}
-
-
 def _scheme_of_run(run) -> object:
     """The scheme module of a train or eval run folder (its config.json checked)."""
     from . import runs, scheme1, scheme2
@@ -97,7 +89,7 @@ def _check_run(run) -> None:
 def _cmd_train(args) -> int:
     import dataclasses
 
-    from .config import apply_overrides
+    from .experiments import configure
     from .payloads import parse_objects
 
     if args.resume:
@@ -106,16 +98,10 @@ def _cmd_train(args) -> int:
             raise InputError("--resume RUN continues a run as it was configured: give it no other option")
         out = _scheme_of_run(args.resume).train(resume=args.resume, quiet=args.quiet)
     else:
-        exps = _experiments()
-        if args.experiment not in exps:
-            raise InputError(f"unknown experiment {args.experiment!r}: expected one of {', '.join(exps)}")
-        cfg, scheme = exps[args.experiment]
-        cfg = apply_overrides(cfg, args.set)
-        changes = {k: v for k, v in (("seeds", args.seeds), ("seed", args.seed), ("sim_seconds", args.sim_seconds))
-                   if v is not None}
+        cfg, scheme = configure(args.experiment, args.set, args.seeds, args.seed, args.sim_seconds)
         if args.object:
-            changes["objects"] = parse_objects(args.object)
-        out = scheme.train(dataclasses.replace(cfg, **changes), args.out, quiet=args.quiet)
+            cfg = dataclasses.replace(cfg, objects=parse_objects(args.object))
+        out = scheme.train(cfg, args.out, quiet=args.quiet)
     summary = json.loads((out / "summary.json").read_text())
     extra = f"; success rate {summary['success_rate']}" if "success_rate" in summary else ""
     print(f"wrote {out} ({summary['status']}{extra})")

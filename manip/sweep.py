@@ -23,6 +23,7 @@ from pathlib import Path
 
 from . import runs
 from .config import apply_overrides
+from .experiments import configure
 from .errors import InputError
 from .payloads import Payload, object_set
 
@@ -285,24 +286,6 @@ class SweepSpec:
     slurm_cpus: int = 1
 
 
-def _experiments() -> dict:
-    from . import scheme1, scheme2
-
-    return {**{k: (v, "manip.scheme1") for k, v in scheme1.EXPERIMENTS.items()},
-            **{k: (v, "manip.scheme2") for k, v in scheme2.EXPERIMENTS.items()}}
-
-
-def base_config(experiment: str, seeds=None, seed=None, sim_seconds=None, assignments=()):
-    """The experiment's config with the sweep's own settings, and its scheme's module name."""
-    exps = _experiments()
-    if experiment not in exps:
-        raise InputError(f"unknown experiment {experiment!r}: expected one of {', '.join(exps)}")
-    cfg, scheme = exps[experiment]
-    cfg = apply_overrides(cfg, list(assignments))
-    changes = {k: v for k, v in (("seeds", seeds), ("seed", seed), ("sim_seconds", sim_seconds)) if v is not None}
-    return dataclasses.replace(cfg, **changes), scheme
-
-
 def _cores() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
@@ -331,11 +314,11 @@ def sweep(spec: SweepSpec, out: Path, quiet: bool = False) -> dict:
     previous = read_sweep(out) if (out / "sweep.json").exists() else None
     if previous and previous["experiment"] != spec.experiment:
         raise InputError(f"--out {out}: holds a sweep of another experiment; choose a new folder")
-    base, scheme = base_config(spec.experiment, spec.seeds, spec.seed, spec.sim_seconds, spec.set)
+    base, scheme = configure(spec.experiment, spec.set, spec.seeds, spec.seed, spec.sim_seconds)
     base.resolved()  # a bad --set fails here, before anything is written
     grid = parse_grid(list(spec.grid), base, spec.set)
     workers, threads = plan_workers(spec, base.threads)
-    to_json = importlib.import_module(scheme).config_to_json
+    to_json = scheme.config_to_json
     record = {"experiment": spec.experiment, "grid": grid, "zip": spec.zipped, "seeds": base.seeds,
               "seed": base.seed, "sim_seconds": base.sim_seconds, "set": list(spec.set), "cells": []}
     previous = {c["run"]: c for c in previous["cells"]} if previous else {}
@@ -366,7 +349,7 @@ def sweep(spec: SweepSpec, out: Path, quiet: bool = False) -> dict:
                 cell["job"] = job  # still queued or running: leave it
                 continue
             cell["error"] = result["error"]  # the last attempt's, while it is retried
-        todo.append((cell, CellJob(scheme, to_json(cfg), str((out / cell["run"]).resolve()), state == "resume")))
+        todo.append((cell, CellJob(scheme.__name__, to_json(cfg), str((out / cell["run"]).resolve()), state == "resume")))
     (out / "cells").mkdir(parents=True, exist_ok=True)
     _finish(record, out)
     if spec.executor == "slurm":

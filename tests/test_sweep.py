@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from manip import scheme1, sweep
+from manip import experiments, scheme1, sweep
 from manip.errors import InputError
 
 BASE = ("test_seconds=2", "trace_seconds=2")
@@ -115,7 +115,7 @@ def test_interrupted_cell_resumes_and_a_larger_grid_adds_cells(local_sweep, tmp_
     out, record = local_sweep
     ref = record["cells"][0]
     dest = tmp_path / "s"
-    cfg = sweep.cell_config(sweep.base_config("gating-somatic", 2, None, 10.0, BASE)[0], ref["fields"])
+    cfg = sweep.cell_config(experiments.configure("gating-somatic", BASE, 2, None, 10.0)[0], ref["fields"])
     scheme1.train(cfg, dest / ref["run"], stop_after_epochs=4, quiet=True)  # as a killed sweep leaves it
     (dest / "cells" / "sigma=0.4_traj_std=9").mkdir()  # a cell folder without a checkpoint: started afresh
     first = sweep.sweep(_spec(grid=("sigma=0.4", "traj_std=0.6,9")), dest, quiet=True)
