@@ -22,7 +22,7 @@ import math
 from pathlib import Path
 
 from . import convergence, runs
-from .ladder import _quartiles
+from .ladder import quartiles
 
 PAPER = {
     "6.2": "exact target commands learn faster: FEL was \"about five times slower\" (one preliminary run)",
@@ -51,9 +51,9 @@ def ratio_62(fel: dict, exact: dict) -> dict:
     for a, b in zip(fel["per_seed"], exact["per_seed"]):
         ta, tb = a.get("time_to_criterion"), b.get("time_to_criterion")
         ratios.append(None if tb is None else (math.inf if ta is None else ta / tb))
-    return {"ratio": _quartiles([r for r in ratios if r is not None]), "seeds": len(ratios),
-            "fel": _quartiles([a.get("time_to_criterion") for a in fel["per_seed"]]),
-            "exact": _quartiles([b.get("time_to_criterion") for b in exact["per_seed"]])}
+    return {"ratio": quartiles([r for r in ratios if r is not None]), "seeds": len(ratios),
+            "fel": quartiles([a.get("time_to_criterion") for a in fel["per_seed"]]),
+            "exact": quartiles([b.get("time_to_criterion") for b in exact["per_seed"]])}
 
 
 def _ufb_met(s: dict) -> list[bool]:
@@ -69,10 +69,10 @@ def compare_64(mono: dict, modular: dict, mono_eval: dict | None, modular_eval: 
                 for x, y in zip(a["per_seed"], b["per_seed"])]
 
     out = {"mono_ufb_met": sum(_ufb_met(mono)), "modular_ufb_met": sum(_ufb_met(modular)), "seeds": len(mono["per_seed"]),
-           "rmse_ratio": _quartiles(rmse_ratio(mono, modular))}
+           "rmse_ratio": quartiles(rmse_ratio(mono, modular))}
     if mono_eval and modular_eval:
         out |= {"unknown_mono_ufb_met": sum(_ufb_met(mono_eval)), "unknown_modular_ufb_met": sum(_ufb_met(modular_eval)),
-                "unknown_rmse_ratio": _quartiles(rmse_ratio(mono_eval, modular_eval))}
+                "unknown_rmse_ratio": quartiles(rmse_ratio(mono_eval, modular_eval))}
     return out
 
 

@@ -17,7 +17,7 @@ import numpy as np
 LABELS = ("0.05", "0.1", "0.25", "0.5", "end")
 
 
-def _quartiles(values) -> dict:
+def quartiles(values) -> dict:
     v = np.asarray([math.inf if x is None else x for x in values], dtype=float)
     if v.size == 0:
         return {"median": None, "q25": None, "q75": None}
@@ -33,14 +33,14 @@ def row(summary: dict) -> dict:
     def err(t, lab, p, alive):
         return t["error_vs_time"][lab][p] if alive else None
 
-    errors = {lab: {p: _quartiles([err(t, lab, p, s["status"] == "ok") for s, t in tests]) for p in params}
+    errors = {lab: {p: quartiles([err(t, lab, p, s["status"] == "ok") for s, t in tests]) for p in params}
               for lab in LABELS}
     worst = {}
     for p in params:
         by_obj: dict[str, list] = {}
         for s, t in tests:
             by_obj.setdefault(t["object"], []).append(err(t, "0.5", p, s["status"] == "ok"))
-        med = [_quartiles(v)["median"] for v in by_obj.values()]
+        med = [quartiles(v)["median"] for v in by_obj.values()]
         worst[p] = None if any(m is None for m in med) else max(med, default=None)
     gains = [t["rmse_feedback_only"] / t["rmse_learned"] if s["status"] == "ok" and t["rmse_learned"] else 0.0
              for s, t in tests]
@@ -48,8 +48,8 @@ def row(summary: dict) -> dict:
             "sensor_noise": summary["sensor_noise"], "experiment": summary["experiment"],
             "sim_seconds": summary["sim_seconds"], "seeds": len(summary["per_seed"]),
             "objects": sorted({t["object"] for _, t in tests}), "error": errors, "worst_at_0.5": worst,
-            "recognition_time": _quartiles([t["recognition_time"] for _, t in tests]),
-            "gain": _quartiles(gains)}
+            "recognition_time": quartiles([t["recognition_time"] for _, t in tests]),
+            "gain": quartiles(gains)}
 
 
 def fmt(x, pct: bool = False) -> str:

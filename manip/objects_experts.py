@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from . import runs
-from .ladder import _quartiles
+from .ladder import quartiles
 
 COUNTS = (3, 6, 9)
 TEST_SET = "spread-test"
@@ -42,7 +42,7 @@ def scheme1_row(summary: dict) -> dict:
     ok = [r for r in summary["per_seed"] if r["status"] == "ok" and r.get("tracking_rmse_test")]
     gains = [r["tracking_rmse_feedback_alone"] / r["tracking_rmse_test"] if r in ok else 0.0 for r in summary["per_seed"]]
     picks = [max(g) >= PICKS for r in ok for g in r["gating_mean"].values()]
-    return {"gain": _quartiles(gains), "picks_one": sum(picks) / len(picks) if picks else None,
+    return {"gain": quartiles(gains), "picks_one": sum(picks) / len(picks) if picks else None,
             "seeds": len(summary["per_seed"])}
 
 

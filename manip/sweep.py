@@ -201,34 +201,27 @@ def _wilson(k: int, n: int, z: float = 1.96) -> list[float]:
     return [round(max(0.0, c - h), 4), round(min(1.0, c + h), 4)]
 
 
-def _lower_median(values) -> float | None:
-    """The lower middle value (one of the values; None counts as +inf); None if +inf."""
-    v = sorted(math.inf if x is None else x for x in values)
-    m = v[(len(v) - 1) // 2] if v else math.inf
-    return m if math.isfinite(m) else None
-
-
 def metrics(summary: dict) -> dict:
     """Deterministic results of one complete cell, flat: scheme 1 the success rate over seeds
     (with its 95 % Wilson interval), the median u_fb shrinkage (test-phase mean square of u_fb
-    over that of the first 10 s of learning) and test tracking RMSE [m]; scheme 2 the medians (25-75 %) over seeds and in-range
-    test objects of each estimate's relative error 0.5 s after a switch, of the recognition
-    time and of the tracking gain (manip.ladder)."""
+    over that of the first 10 s of learning) and test tracking RMSE [m]; scheme 2 the medians
+    (25-75 %) over seeds and in-range test objects of each estimate's relative error 0.5 s
+    after a switch, of the recognition time and of the tracking gain (manip.ladder)."""
+    from .ladder import quartiles, row
+
     if "success_rate" in summary:  # scheme 1
         rows = summary["per_seed"]
         ratio = [r["ufb_ms_end"] / r["ufb_ms_start"] if r["status"] == "ok" and r["ufb_ms_end"] is not None
                  else math.inf for r in rows]
-        out = {"ufb_ratio_median": _lower_median(ratio),
-               "tracking_rmse_median": _lower_median([r.get("tracking_rmse_test") if r["status"] == "ok" else None
-                                                      for r in rows])}
+        rmse = [r.get("tracking_rmse_test") if r["status"] == "ok" else None for r in rows]
+        out = {"ufb_ratio_median": quartiles(ratio)["median"], "tracking_rmse_median": quartiles(rmse)["median"]}
         if summary["success_rate"] is None:  # a monolithic network: nothing to assess
             return out
         n, k = len(rows), sum(bool(r.get("assessment", {}).get("success")) for r in rows)
-        return {"success_rate": k / n, "success_ci95_low": _wilson(k, n)[0], "success_ci95_high": _wilson(k, n)[1],
+        low, high = _wilson(k, n)
+        return {"success_rate": k / n, "success_ci95_low": low, "success_ci95_high": high,
                 "nearest_rate": summary["nearest_rate"], "diverged": sum(r["status"] != "ok" for r in rows), **out}
-    from . import ladder
-
-    r = ladder.row(summary)
+    r = row(summary)
     out = {}
     for p, q in r["error"]["0.5"].items():
         out |= {f"{p}_err_0.5_{k}": v for k, v in q.items()}
