@@ -88,14 +88,30 @@ def push_somatic(m, soma, qacc, last):
 
 
 @numba.njit(inline="always")
-def state_in_bounds(m, k, qpos, qvel, qacc, ctrl, status):
-    """True if seed m's state is finite and within STATE_BOUND; else it is marked diverged at
-    step k (cause 1) and held still."""
+def sample_begins(m, k, qpos, qvel, qacc, ctrl, soma, last, status):
+    """The start of sample k for seed m: False for a seed that diverged earlier, or whose state
+    is now not finite or beyond STATE_BOUND (marked diverged at step k, cause 1); either is held
+    still. Otherwise (and from k = 1 on) the step just completed is pushed into the somatic buffer."""
+    if status[m, 0] == 0:  # diverged earlier: hold it still, touch nothing else
+        hold_still(m, ctrl, qpos, qvel)
+        return False
+    if k > 0:
+        push_somatic(m, soma, qacc, last)
     if abs(qpos[m, 0]) < STATE_BOUND and abs(qvel[m, 0]) < STATE_BOUND and abs(qacc[m, 0]) < math.inf:
         return True
     status[m, 0], status[m, 1], status[m, 2] = 0, k, 1
     hold_still(m, ctrl, qpos, qvel)
     return False
+
+
+@numba.njit(inline="always")
+def learning_target(reading, u_exact, u, u_ff, u_fb):
+    """The target u' that learning moves u_ff towards: eqn 1 in its reading (TARGET_TOTAL:
+    u + u_fb; TARGET_FEEDFORWARD: u_ff + u_fb), or the exact command (TARGET_EXACT, Section 6.2,
+    known in simulation only)."""
+    if reading == TARGET_EXACT:
+        return u_exact
+    return (u if reading == TARGET_TOTAL else u_ff) + u_fb
 
 
 @numba.njit(inline="always")
@@ -154,12 +170,7 @@ def fel_step(j, k, xd, u_exact, qpos, qvel, qacc, ctrl, soma, last, retina, W1, 
     ui = np.empty(n_exp)
     post = np.empty(n_exp)
     for m in range(n_seeds):
-        if status[m, 0] == 0:  # diverged earlier: hold it still, touch nothing else
-            hold_still(m, ctrl, qpos, qvel)
-            continue
-        if k > 0:
-            push_somatic(m, soma, qacc, last)
-        if not state_in_bounds(m, k, qpos, qvel, qacc, ctrl, status):
+        if not sample_begins(m, k, qpos, qvel, qacc, ctrl, soma, last, status):
             continue
         pos, vel = qpos[m, 0], qvel[m, 0]
         gate_input_of(m, soma, retina, hp, gate_input, x)
@@ -198,10 +209,7 @@ def fel_step(j, k, xd, u_exact, qpos, qvel, qacc, ctrl, soma, last, retina, W1, 
             trace[m, j, 4 + e] = g[e]
         if not learn:
             continue
-        if reading == TARGET_EXACT:  # Section 6.2: the exact target, known in simulation only
-            target = u_exact[m, j]
-        else:
-            target = (u if reading == TARGET_TOTAL else u_ff) + u_fb  # eqn 1
+        target = learning_target(reading, u_exact[m, j], u, u_ff, u_fb)  # eqn 1, or the exact target
         pmax = -math.inf
         for e in range(n_exp):  # eqn 6, in logs: ln g_i - |u' - u_i|^2 / 2 sigma^2
             post[e] = (s[e] - smax - log_tot) - (target - ui[e]) ** 2 / (2.0 * sigma2)

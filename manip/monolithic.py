@@ -19,8 +19,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from .fel import (COMMAND_BOUND, TARGET_EXACT, TARGET_TOTAL, gate_input_of, hold_still, push_somatic,
-                  sigmoid_layer, state_in_bounds)
+from .fel import COMMAND_BOUND, gate_input_of, learning_target, sample_begins, sigmoid_layer
 
 
 def hidden_for(n_in_modular: int, hidden_modular: int, n_experts: int) -> int:
@@ -47,12 +46,7 @@ def mono_step(j, k, xd, u_exact, qpos, qvel, qacc, ctrl, soma, last, retina, W1,
     x = np.empty(n_in)
     h = np.empty(n_hid)
     for m in range(n_seeds):
-        if status[m, 0] == 0:
-            hold_still(m, ctrl, qpos, qvel)
-            continue
-        if k > 0:
-            push_somatic(m, soma, qacc, last)
-        if not state_in_bounds(m, k, qpos, qvel, qacc, ctrl, status):
+        if not sample_begins(m, k, qpos, qvel, qacc, ctrl, soma, last, status):
             continue
         pos, vel = qpos[m, 0], qvel[m, 0]
         n = gate_input_of(m, soma, retina, hp, gate_input, x)
@@ -74,11 +68,7 @@ def mono_step(j, k, xd, u_exact, qpos, qvel, qacc, ctrl, soma, last, retina, W1,
         trace[m, j, 0], trace[m, j, 1], trace[m, j, 2], trace[m, j, 3], trace[m, j, 4] = u_ff, u_fb, pos, vel, 1.0
         if not learn:
             continue
-        if reading == TARGET_EXACT:
-            target = u_exact[m, j]
-        else:
-            target = (u if reading == TARGET_TOTAL else u_ff) + u_fb  # eqn 1
-        e = eta * (target - u_ff) / su
+        e = eta * (learning_target(reading, u_exact[m, j], u, u_ff, u_fb) - u_ff) / su
         for i in range(n_hid):
             di = e * W2[m, 0, i] * h[i] * (1.0 - h[i])  # W2 before its update
             W2[m, 0, i] += e * h[i]
