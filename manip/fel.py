@@ -105,6 +105,22 @@ def sample_begins(m, k, qpos, qvel, qacc, ctrl, soma, last, status):
 
 
 @numba.njit(inline="always")
+def apply_command(m, j, k, u_ff, u_fb, pos, vel, ctrl, last, status, trace):
+    """u = u_ff + u_fb into the plant's ctrl, kept as the step's (x, x', u) in ``last`` and
+    (u_ff, u_fb, x, x') in trace[m, j, :4]; returns u, or NaN for a command beyond COMMAND_BOUND
+    (the seed is marked diverged at step k, cause 2, and gets no command)."""
+    u = u_ff + u_fb
+    if not abs(u) < COMMAND_BOUND:
+        status[m, 0], status[m, 1], status[m, 2] = 0, k, 2
+        ctrl[m, 0] = 0.0
+        return math.nan
+    ctrl[m, 0] = u
+    last[m, 0], last[m, 1], last[m, 2] = pos, vel, u
+    trace[m, j, 0], trace[m, j, 1], trace[m, j, 2], trace[m, j, 3] = u_ff, u_fb, pos, vel
+    return u
+
+
+@numba.njit(inline="always")
 def learning_target(reading, u_exact, u, u_ff, u_fb):
     """The target u' that learning moves u_ff towards: eqn 1 in its reading (TARGET_TOTAL:
     u + u_fb; TARGET_FEEDFORWARD: u_ff + u_fb), or the exact command (TARGET_EXACT, Section 6.2,
@@ -197,14 +213,9 @@ def fel_step(j, k, xd, u_exact, qpos, qvel, qacc, ctrl, soma, last, retina, W1, 
             ui[e] = We[m, e, 0] * za + We[m, e, 1] * zv + We[m, e, 2] * zx + be[m, e]
             u_ff += g[e] * ui[e]
         u_fb = kp * (zx - pos) + kd * (zv - vel)
-        u = u_ff + u_fb
-        if not abs(u) < COMMAND_BOUND:
-            status[m, 0], status[m, 1], status[m, 2] = 0, k, 2
-            ctrl[m, 0] = 0.0
+        u = apply_command(m, j, k, u_ff, u_fb, pos, vel, ctrl, last, status, trace)
+        if math.isnan(u):
             continue
-        ctrl[m, 0] = u
-        last[m, 0], last[m, 1], last[m, 2] = pos, vel, u
-        trace[m, j, 0], trace[m, j, 1], trace[m, j, 2], trace[m, j, 3] = u_ff, u_fb, pos, vel
         for e in range(n_exp):
             trace[m, j, 4 + e] = g[e]
         if not learn:

@@ -15,11 +15,12 @@ unused. The trace's one "gate output" channel is 1.
 """
 from __future__ import annotations
 
+import math
 
 import numba
 import numpy as np
 
-from .fel import COMMAND_BOUND, gate_input_of, learning_target, sample_begins, sigmoid_layer
+from .fel import apply_command, gate_input_of, learning_target, sample_begins, sigmoid_layer
 
 
 def hidden_for(n_in_modular: int, hidden_modular: int, n_experts: int) -> int:
@@ -58,14 +59,10 @@ def mono_step(j, k, xd, u_exact, qpos, qvel, qacc, ctrl, soma, last, retina, W1,
             y += W2[m, 0, i] * h[i]
         u_ff = su * y
         u_fb = kp * (xd[m, j, 2] - pos) + kd * (xd[m, j, 1] - vel)
-        u = u_ff + u_fb
-        if not abs(u) < COMMAND_BOUND:
-            status[m, 0], status[m, 1], status[m, 2] = 0, k, 2
-            ctrl[m, 0] = 0.0
+        u = apply_command(m, j, k, u_ff, u_fb, pos, vel, ctrl, last, status, trace)
+        if math.isnan(u):
             continue
-        ctrl[m, 0] = u
-        last[m, 0], last[m, 1], last[m, 2] = pos, vel, u
-        trace[m, j, 0], trace[m, j, 1], trace[m, j, 2], trace[m, j, 3], trace[m, j, 4] = u_ff, u_fb, pos, vel, 1.0
+        trace[m, j, 4] = 1.0  # the one "gate output"
         if not learn:
             continue
         e = eta * (learning_target(reading, u_exact[m, j], u, u_ff, u_fb) - u_ff) / su
