@@ -39,9 +39,10 @@ def _trained_count(fields: dict) -> float:
 def scheme1_row(summary: dict) -> dict:
     """One eval on the held-out objects: gain per seed, and the fraction of (seed, object)
     pairs whose gate picks one expert."""
-    ok = [r for r in summary["per_seed"] if r["status"] == "ok" and r.get("tracking_rmse_test")]
-    gains = [r["tracking_rmse_feedback_alone"] / r["tracking_rmse_test"] if r in ok else 0.0 for r in summary["per_seed"]]
-    picks = [max(g) >= PICKS for r in ok for g in r["gating_mean"].values()]
+    ok = [r["status"] == "ok" and bool(r.get("tracking_rmse_test")) for r in summary["per_seed"]]
+    gains = [r["tracking_rmse_feedback_alone"] / r["tracking_rmse_test"] if good else 0.0
+             for r, good in zip(summary["per_seed"], ok)]
+    picks = [max(g) >= PICKS for r, good in zip(summary["per_seed"], ok) if good for g in r["gating_mean"].values()]
     return {"gain": quartiles(gains), "picks_one": sum(picks) / len(picks) if picks else None,
             "seeds": len(summary["per_seed"])}
 

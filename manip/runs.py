@@ -236,11 +236,6 @@ def check_shape(path: Path, value, shape, where: str = ""):
     return value
 
 
-def check_fields(path: Path, record: dict, fields: dict) -> dict:
-    """``record`` (read from ``path``) has each key of ``fields`` with a value of its type(s)."""
-    return check_shape(path, record, fields)
-
-
 _PAYLOAD = {"M": NUM, "B": NUM, "K": NUM}
 # What the readers of summary.json (eval, report, render, plot, figures) use, per scheme.
 SUMMARY = {"experiment": str, "status": str, "root_seed": int, "sim_seconds": NUM, "wall_seconds": NUM,
