@@ -33,12 +33,6 @@ PAPER = {
 FIVE = 5.0  # the paper's ratio for 6.2
 
 
-def _same_run_but(a: dict, b: dict, field: str, metadata: set) -> bool:
-    """Two configs (config.json) that differ at most in ``field``, threads and ``metadata``."""
-    keys = (set(a) | set(b)) - {field, "command", "threads"} - metadata
-    return all(a.get(k) == b.get(k) for k in keys)
-
-
 def _spread(q: dict, unit: str = "") -> str:
     f = (lambda x: "∞" if x is None else f"{x:.3g}{unit}")
     return f"{f(q['median'])} ({f(q['q25'])}–{f(q['q75'])})"
@@ -108,7 +102,7 @@ def section(members: list[tuple[Path, dict, dict]], command, studies: list[Path]
     """The report's "Discussion claims" table over the report's runs ``members`` (run folder,
     summary, config) and objects_experts ``studies``; ``command(run, cfg)`` gives a run's
     command. Empty when no claim's runs are present."""
-    rows, metadata = [], set(runs.metadata())
+    rows = []
     for folder in studies:
         text, held = row_63(runs.read_json(folder / "objects_experts.json"))
         rows.append(f"| 6.3 | {PAPER['6.3']} | {text} | {held} | manip/objects_experts.py: "
@@ -119,7 +113,7 @@ def section(members: list[tuple[Path, dict, dict]], command, studies: list[Path]
             if c_ex.get(field) != exact_value:
                 continue
             for r_f, s_f, c_f in trained:
-                if c_f.get(field) not in (None, exact_value) and _same_run_but(c_f, c_ex, field, metadata):
+                if c_f.get(field) not in (None, exact_value) and not runs.differing_settings(c_f, c_ex, also=(field,)):
                     m = ratio_62(s_f, s_ex)
                     med, first = m["ratio"]["median"], m["exact"]["median"]
                     held = "held" if med is not None and FIVE / 2 <= med <= 2 * FIVE else "did not hold"

@@ -4,6 +4,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import fcntl
+import functools
 import json
 import os
 import platform
@@ -327,6 +328,18 @@ def metadata() -> dict:
     return {"manip": __version__, "git_commit": commit, "mujoco": mujoco.__version__, "numpy": np.__version__,
             "python": platform.python_version(), "machine": platform.machine(),
             "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+
+
+def differing_settings(a: dict, b: dict, also=()) -> list[str]:
+    """The keys (sorted) where two config.json records differ in what makes a run's results:
+    the command, threads (they never change results), the metadata and ``also`` aside."""
+    ignored = {"command", "threads", *_metadata_keys(), *also}
+    return sorted(k for k in (set(a) | set(b)) - ignored if a.get(k) != b.get(k))
+
+
+@functools.lru_cache(maxsize=1)
+def _metadata_keys() -> frozenset:
+    return frozenset(metadata())
 
 
 class StopRequest:

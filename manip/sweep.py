@@ -182,8 +182,7 @@ def _disk_state(path: Path, expected: dict) -> str:
         return "stale"
     recorded = runs.read_json(path / "config.json")
     want = json.loads(json.dumps(expected, default=runs._jsonable))
-    ignored = {"command", "threads"} | set(runs.metadata())  # threads never change results
-    diff = sorted(k for k in (set(want) | set(recorded)) - ignored if recorded.get(k) != want.get(k))
+    diff = runs.differing_settings(recorded, want)
     if diff:
         raise InputError(f"{path}: holds a run of other settings ({diff[0]}: {json.dumps(recorded.get(diff[0]))}, "
                          f"this sweep {json.dumps(want.get(diff[0]))}); use a new --out")
