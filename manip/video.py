@@ -36,9 +36,8 @@ import numpy as np  # noqa: E402
 
 from .errors import InputError  # noqa: E402
 from .plant import load_spec, model_info, models_dir  # noqa: E402
-from .style import OBJECT_COLOURS, object_colour  # noqa: E402
+from .style import object_colour  # noqa: E402
 
-PALETTE = OBJECT_COLOURS  # one payload colour per object index, RGB in [0, 1] (manip.style)
 GHOST_RGBA = (0.12, 0.12, 0.14, 0.28)  # the desired trajectory: a translucent dark, slightly larger copy
 GHOST_SCALE = 1.25                     # ghost geom size / plant geom size
 GHOST_PREFIX = "ghost/"
@@ -291,7 +290,7 @@ class View:
       slide position [m] (a 1-D (T,) array is accepted too); arm (T, 2) shoulder, elbow
       angles [rad]. The plant is drawn at qpos, a translucent dark ghost at qpos_desired.
     obj: (T,) index into the object names of the object held at each sample; the payload
-      takes colour PALETTE[index % len(PALETTE)].
+      takes colour manip.style.object_colour(index).
     captions: None, or T strings (or None) drawn as a text line at the bottom of the scene.
     chart: None, or the strip chart's panels (manip.chart.Panel, values (T,) each), drawn
       under the scene when the frame is at least chart.MIN_SIZE after the split.
@@ -407,7 +406,7 @@ def write_views(model: str, out: Path, views: list[View], object_names, fps: int
                     o = v.obj[i]
                     cap = v.captions[i] if v.captions is not None else None
                     frame[:h - h_chart, k * w:(k + 1) * w] = scene.render(
-                        v.qpos[i], v.qpos_desired[i], PALETTE[o % len(PALETTE)],
+                        v.qpos[i], v.qpos_desired[i], object_colour(o),
                         _ascii(f"t = {i * sample_dt:.2f} s\nobject: {names[o]}"),
                         _ascii((v.label + "\n" if v.label else "") + "ghost: desired"), _ascii(cap) if cap else "")
                     if chart is not None:
@@ -449,11 +448,11 @@ def render_benchmark(model: str = "cart", size=(640, 480), frames: int = 300, ch
     if chart:
         g = np.stack([0.5 + 0.5 * np.sin(2 * np.pi * f * t) for f in (0.2, 0.3, 0.5)])
         sc = StripChart(w, h_chart, [Panel("gating output [1]", [Line(f"g{i + 1}", g[i]) for i in range(3)])],
-                        ["holding alpha"], PALETTE[:1], CHART_WINDOW, dt)
+                        ["holding alpha"], [object_colour(0)], CHART_WINDOW, dt)
     frame = np.zeros((h, w, 3), np.uint8)
 
     def one(k):
-        frame[:h - h_chart] = scene.render(q[k], qd[k], PALETTE[k % 3], f"t = {t[k]:.2f} s\nobject: alpha",
+        frame[:h - h_chart] = scene.render(q[k], qd[k], object_colour(k % 3), f"t = {t[k]:.2f} s\nobject: alpha",
                                            "ghost: desired", f"frame {k}")
         if sc is not None:
             frame[h - h_chart:] = sc.render_index(k, 0)
@@ -467,4 +466,4 @@ def render_benchmark(model: str = "cart", size=(640, 480), frames: int = 300, ch
         scene.close()
 
 
-__all__ = ["PALETTE", "View", "render_benchmark", "scene_file", "write_video", "write_views"]
+__all__ = ["View", "render_benchmark", "scene_file", "write_video", "write_views"]
