@@ -1,11 +1,17 @@
 """manip: Gomi & Kawato (1993), modular networks that learn to recognise and control
-manipulated objects by feedback-error-learning, reproduced on MuJoCo physics."""
+manipulated objects by feedback-error-learning, reproduced on MuJoCo physics.
+
+The subpackages, each importing only those before it: physics (plants, payloads, Psi,
+trajectories, sensors), runs (run folders and the training loop), scheme1 (gating network over
+experts) and scheme2 (estimation network and the ladder), show (figures and videos from run
+folders), study (experiments, sweeps, claims, report, reproduce, bench); the command line
+(cli) on top. paper holds the paper's numbers and words, errors the input error."""
 __version__ = "0.1.0"
 
 from .errors import InputError  # noqa: E402
-from .payloads import OBJECT_SETS, OBJECTS, Payload, named_object, object_set, parse_object  # noqa: E402
-from .plant import Plant  # noqa: E402
-from .twolink import psi, psi_printed  # noqa: E402
+from .physics.payloads import OBJECT_SETS, OBJECTS, Payload, named_object, object_set, parse_object  # noqa: E402
+from .physics.plant import Plant  # noqa: E402
+from .physics.twolink import psi, psi_printed  # noqa: E402
 
 __all__ = ["InputError", "OBJECTS", "OBJECT_SETS", "Payload", "Plant", "named_object", "object_set",
            "parse_object", "psi", "psi_printed"]

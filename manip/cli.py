@@ -1,4 +1,5 @@
-"""The `manip` command."""
+"""The `manip` command. Each command imports what it needs when it runs, so that `manip --help`
+and `manip verify` start without loading torch, numba or matplotlib."""
 from __future__ import annotations
 
 import argparse
@@ -41,7 +42,7 @@ def _pos_float(s):
 
 
 def _cmd_verify(args) -> int:
-    from . import verify
+    from .physics import verify
 
     r = verify.run(args.states, args.seed)
     print(json.dumps(r, indent=2) if args.json else verify.format_table(r))
@@ -49,24 +50,26 @@ def _cmd_verify(args) -> int:
 
 
 def _cmd_simulate(args) -> int:
-    from .payloads import parse_objects
-    from .simulate import SimulateConfig, simulate
+    from .physics.payloads import parse_objects
+    from .runs.simulate import SimulateConfig, simulate
+    from .show.figures import run_figures
 
     cfg = SimulateConfig(model=args.model, objects=parse_objects(args.object), seconds=args.seconds,
                          seed=args.seed, model_file=args.model_file)
     out = simulate(cfg, args.out)
+    run_figures(out)
     print(f"wrote {out}")
     return 0
 
 
 def _scheme_of_run(run) -> object:
-    """The scheme module of a train or eval run folder (its config.json checked)."""
-    from . import runs, scheme1, scheme2
+    """The scheme package of a train or eval run folder (its config.json checked)."""
+    from .study.experiments import read_config, scheme_of_config
 
-    cfg = runs.read_config(_run_dir(run))
+    cfg = read_config(_run_dir(run))
     if cfg["command"] == "simulate":
         raise InputError(f"{run}: a simulate folder, not a trained run")
-    return scheme1 if "gate_input" in cfg else scheme2
+    return scheme_of_config(cfg)
 
 
 def _run_dir(run):
@@ -80,17 +83,19 @@ def _run_dir(run):
 
 def _check_run(run) -> None:
     """A run folder's config.json and summary.json are what their names say."""
-    from . import runs
+    from .runs import folders
+    from .study.experiments import read_config
 
-    runs.read_config(_run_dir(run))
-    runs.read_summary(run)
+    read_config(_run_dir(run))
+    folders.read_summary(run)
 
 
 def _cmd_train(args) -> int:
     import dataclasses
 
-    from .experiments import configure
-    from .payloads import parse_objects
+    from .physics.payloads import parse_objects
+    from .show.figures import run_figures
+    from .study.experiments import configure
 
     if args.resume:
         if args.experiment or args.object or args.set or args.out or args.seeds or args.seed is not None \
@@ -103,17 +108,21 @@ def _cmd_train(args) -> int:
             cfg = dataclasses.replace(cfg, objects=parse_objects(args.object))
         out = scheme.train(cfg, args.out, quiet=args.quiet)
     summary = json.loads((out / "summary.json").read_text())
+    if summary["status"] == "complete":
+        run_figures(out)
     extra = f"; success rate {summary['success_rate']}" if "success_rate" in summary else ""
     print(f"wrote {out} ({summary['status']}{extra})")
     return 0 if summary["status"] == "complete" else 130
 
 
 def _cmd_eval(args) -> int:
-    from . import runs, scheme1, scheme2
-    from .payloads import object_set, parse_objects
+    from . import scheme1, scheme2
+    from .physics.payloads import object_set, parse_objects
+    from .runs import folders
+    from .show.figures import run_figures
 
     scheme = _scheme_of_run(args.run)
-    runs.read_summary(args.run)
+    folders.read_summary(args.run)
     if args.object:
         objs, name = parse_objects(args.object), "custom"
     elif args.objects is None and scheme is scheme2:
@@ -126,10 +135,12 @@ def _cmd_eval(args) -> int:
         if args.test_seconds:
             raise InputError("--test-seconds is for gating runs; an estimation run tests test_holds holds of test_hold s")
         out = scheme2.evaluate(args.run, objs, name, args.out, quiet=args.quiet)
+        run_figures(out)
         summary = json.loads((out / "summary.json").read_text())
         print(f"wrote {out} (test holds on {', '.join(summary['objects'])})")
         return 0
     out = scheme1.evaluate(args.run, objs, name, args.out, args.test_seconds, quiet=args.quiet)
+    run_figures(out)
     summary = json.loads((out / "summary.json").read_text())
     print(f"wrote {out} (unknown objects went to the nearest expert in a fraction {summary['nearest_rate']} of seeds)")
     return 0
@@ -147,7 +158,7 @@ def _size(s):
 
 
 def _cmd_render(args) -> int:
-    from .render import render_feedback, render_run
+    from .show.render import render_feedback, render_run
 
     if args.run:
         if args.model or args.object:
@@ -158,8 +169,8 @@ def _cmd_render(args) -> int:
     else:
         if args.side_by_side:
             raise InputError("--side-by-side compares a trained RUN before and after learning: give a RUN folder")
-        from .payloads import parse_objects
-        from .plant import model_info
+        from .physics.payloads import parse_objects
+        from .physics.plant import model_info
 
         if not (args.model and args.object):
             raise InputError("give a RUN folder, or --model cart|arm and --object NAME[=M,B,K]")
@@ -173,7 +184,7 @@ def _cmd_render(args) -> int:
 
 
 def _cmd_bench(args) -> int:
-    from . import bench
+    from .study import bench
 
     r = bench.run(quick=args.quick)
     print(json.dumps(r, indent=2) if args.json else bench.format_table(r))
@@ -183,14 +194,14 @@ def _cmd_bench(args) -> int:
 def _cmd_report(args) -> int:
     from pathlib import Path
 
-    from . import report, runs
-
-    from .sweep import read_sweep
+    from .runs import folders
+    from .study import report
+    from .study.sweep import read_sweep
 
     found = report.find_runs(args.runs)
     for run in found:
         if (Path(run) / "objects_experts.json").exists():  # Section 6.3's study: its two sweeps
-            runs.read_json(Path(run) / "objects_experts.json")
+            folders.read_json(Path(run) / "objects_experts.json")
             for sub in ("scheme1", "scheme2"):
                 read_sweep(Path(run) / sub)
         elif (Path(run) / "sweep.json").exists():
@@ -201,14 +212,14 @@ def _cmd_report(args) -> int:
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out}: a file, not a folder")
     if not out.exists():
-        runs.check_new_run_dir(out)  # a place we may create it in
+        folders.check_new_run_dir(out)  # a place we may create it in
     md, page = report.build(found, out)
     print(f"wrote {md} and {page}")
     return 0
 
 
 def _cmd_reproduce(args) -> int:
-    from .reproduce import reproduce
+    from .study.reproduce import reproduce
 
     out = reproduce(args.out, quick=args.quick, quiet=args.quiet, full=args.full)
     print(f"wrote {out}: report.md, report.html, one run folder and test.mp4 per experiment")
@@ -216,7 +227,7 @@ def _cmd_reproduce(args) -> int:
 
 
 def _cmd_sweep(args) -> int:
-    from .sweep import SweepSpec, sweep
+    from .study.sweep import SweepSpec, sweep
 
     spec = SweepSpec(args.experiment, tuple(args.grid), args.zip, args.seeds, args.seed, args.sim_seconds,
                      tuple(args.set or ()), args.executor, args.workers, args.slurm_partition, args.slurm_time,
@@ -237,10 +248,10 @@ def _cmd_sweep(args) -> int:
 
 
 def _cmd_plot(args) -> int:
-    from . import figures
+    from .show.figures import run_figures
 
     _check_run(args.run)
-    written = figures.run_figures(args.run)
+    written = run_figures(args.run)
     print("wrote " + ", ".join(str(p) for p in written))
     return 0
 

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The grid that chose the adaptive and composite gains of the scheme-2 ladder (manip/reproduce.py,
+# The grid that chose the adaptive and composite gains of the scheme-2 ladder (manip/study/reproduce.py,
 # LADDER_GAINS), on training objects only: each gain runs the test phase (4 seeds, root seed 0) on
 # objects of the training set (cart: its five masses; arm: four draws from the training ranges),
 # and `manip report` prints one ladder row per gain. Criterion: the mean over M, B, K of the median

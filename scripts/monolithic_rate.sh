@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The search that chose monolithic-somatic's learning rate (manip/scheme1.py, Section 6.4): the
+# The search that chose monolithic-somatic's learning rate (manip/scheme1/config.py, Section 6.4): the
 # full 6000 s budget on root seed 100 (2 seeds, seeds nobody reports), criterion the median
 # test-phase u_fb shrinkage (sweep.csv's ufb_ratio_median; diverged runs count as infinite).
 # Usage: scripts/monolithic_rate.sh OUT_DIR   (about 6 min here)

@@ -39,11 +39,11 @@ def in_child(argv: list[str], kill_at: str | None, stderr: str) -> int:
 
 
 def main(folder: str, specs: list[str]) -> None:
-    from manip import runs
+    from manip.runs import folders
 
     ref = os.path.join(folder, "reference")  # uninterrupted, in this process: also warms the caches for the children
     code = cli.main(TRAIN + ["--out", ref])
-    print(json.dumps({"spec": "reference", "run": ref, "killed": code, "writes": runs._writes[1]}), flush=True)
+    print(json.dumps({"spec": "reference", "run": ref, "killed": code, "writes": folders._writes[1]}), flush=True)
     for i, spec in enumerate(specs):
         run = os.path.join(folder, f"t{i}")
         err = os.path.join(folder, f"t{i}.stderr")

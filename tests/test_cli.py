@@ -4,7 +4,7 @@ import json
 import numpy as np
 import pytest
 
-from manip.verify import PSI_KEYS
+from manip.physics.verify import PSI_KEYS
 
 
 def test_verify_json_meets_tolerances(cli, tmp_path):

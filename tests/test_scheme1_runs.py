@@ -10,9 +10,12 @@ import numpy as np
 import pytest
 import torch
 
-from manip.payloads import object_set
-from manip.retina import CUES, POSITIONS, retina_image
-from manip.scheme1 import GatingConfig, train
+from manip.physics.payloads import object_set
+from manip.physics.retina import CUES, POSITIONS, retina_image
+from manip.runs import folders
+from manip.scheme1 import EXPERIMENTS, GatingConfig, train
+from manip.scheme1.loop import Scheme1
+from manip.scheme1.summary import feedback_alone
 
 TINY = dict(seeds=2, sim_seconds=12.0, test_seconds=4.0, metric_every=2.0, trace_seconds=2.0, checkpoint_every=5.0)
 
@@ -132,13 +135,11 @@ def test_retina_cues_and_positions():
 
 def test_feedback_alone_replays_the_learning_phase_with_no_feedforward():
     """Section 6.2's reference sees the trajectories and objects the learning phase sees, with u_ff = 0."""
-    from manip import runs, scheme1
-
     cfg = GatingConfig(seeds=3, sim_seconds=3.0, test_seconds=1.0).resolved()
-    learner = scheme1.Scheme1(cfg, runs.seed_sequences(cfg.seed, cfg.seeds)[0])
+    learner = Scheme1(cfg, folders.seed_sequences(cfg.seed, cfg.seeds)[0])
     drawn = [learner.run_epoch(cfg.objects, learn=True) for _ in range(3)]
-    ufb, rmse = scheme1.feedback_alone(cfg, epochs=3)
-    replay = scheme1.Scheme1(cfg, runs.seed_sequences(cfg.seed, cfg.seeds)[0])
+    ufb, rmse = feedback_alone(cfg, epochs=3)
+    replay = Scheme1(cfg, folders.seed_sequences(cfg.seed, cfg.seeds)[0])
     with torch.no_grad():
         replay.experts.W.zero_()
     sq = np.zeros(3)
@@ -153,9 +154,7 @@ def test_feedback_alone_replays_the_learning_phase_with_no_feedforward():
 
 
 def test_feedback_alone_of_a_single_network_has_no_feedforward():
-    from manip import scheme1
-
-    cfg = dataclasses.replace(scheme1.EXPERIMENTS["monolithic-somatic"], seeds=2, sim_seconds=2.0).resolved()
-    ufb, _ = scheme1.feedback_alone(cfg, epochs=2)
+    cfg = dataclasses.replace(EXPERIMENTS["monolithic-somatic"], seeds=2, sim_seconds=2.0).resolved()
+    ufb, _ = feedback_alone(cfg, epochs=2)
     modular = dataclasses.replace(cfg, network="modular", hidden=30, n_experts=3).resolved()
-    np.testing.assert_array_equal(ufb, scheme1.feedback_alone(modular, epochs=2)[0])  # the same plant, u_ff = 0
+    np.testing.assert_array_equal(ufb, feedback_alone(modular, epochs=2)[0])  # the same plant, u_ff = 0

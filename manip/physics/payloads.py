@@ -1,0 +1,151 @@
+"""Manipulated objects: validated (M, B, K) payloads and the paper's object sets.
+
+Units: M mass [kg], B viscosity [N s/m], K stiffness [N/m].
+"""
+from __future__ import annotations
+
+import math
+import numbers
+from dataclasses import dataclass
+
+from ..errors import InputError
+
+
+@dataclass(frozen=True)
+class Payload:
+    """One coupled/manipulated object, ``M x'' + B x' + K x = u`` (Fig. 2, eqn 10).
+
+    ``cue`` is the index of the 3x3 visual cue shown on the retina for this object
+    (Section 4.2; objects with the same cue look alike), or None where no cue is defined.
+    """
+
+    name: str
+    M: float  # mass [kg], > 0
+    B: float  # viscosity [N s/m], >= 0
+    K: float  # stiffness [N/m], >= 0
+    cue: int | None = None
+
+    def __post_init__(self):
+        name = self.name
+        if not isinstance(name, str) or not name or name != name.strip() or len(name) > MAX_NAME or \
+                not name.isprintable() or any(c in name for c in FORBIDDEN):
+            raise InputError(f"object name {str(name)[:MAX_NAME]!r}: expected 1 to {MAX_NAME} printable characters, "
+                             f"no surrounding spaces, none of {' '.join(FORBIDDEN)}")
+        for field, low, strict in (("M", 0.0, True), ("B", 0.0, False), ("K", 0.0, False)):
+            v = getattr(self, field)
+            if not isinstance(v, numbers.Real) or isinstance(v, bool):
+                raise InputError(f"object {name}: {field}={str(v)[:40]!r} is not a number")
+            try:
+                v = float(v)
+            except (OverflowError, ValueError):
+                v = math.inf
+            if not math.isfinite(v) or (v <= low if strict else v < low):
+                want = "finite and > 0" if strict else "finite and >= 0"
+                raise InputError(f"object {name}: {field}={v!r}, expected {want}")
+            object.__setattr__(self, field, v)
+        if self.cue is not None and (not isinstance(self.cue, numbers.Integral) or isinstance(self.cue, bool)
+                                     or self.cue < 0):
+            raise InputError(f"object {name}: cue={str(self.cue)[:40]!r}, expected None or an integer >= 0")
+        if self.cue is not None:
+            object.__setattr__(self, "cue", int(self.cue))
+
+    @property
+    def params(self) -> tuple[float, float, float]:
+        """(M [kg], B [N s/m], K [N/m])."""
+        return (self.M, self.B, self.K)
+
+    def as_dict(self) -> dict:
+        return {"M": self.M, "B": self.B, "K": self.K}
+
+
+MAX_NAME = 64
+FORBIDDEN = ("=", ",", "$", "\\")  # the --object syntax; mathtext in the figures' legends
+
+
+# The paper's objects (M, B, K) and the figure each is listed in.
+OBJECTS: dict[str, tuple[float, float, float]] = {
+    "alpha": (1.0, 2.0, 8.0),    # Figs 6, 8, 10
+    "beta": (5.0, 7.0, 4.0),     # Fig. 6
+    "gamma": (8.0, 3.0, 1.0),    # Figs 6, 8, 10
+    "alpha*": (1.0, 2.0, 8.0),   # Fig. 8: alpha's physics, another visual cue
+    "beta*": (5.0, 7.0, 4.0),    # Fig. 10: beta's physics, alpha's visual cue
+    "alpha'": (2.0, 3.0, 7.0),   # Fig. 12: unknown objects (Section 4.4)
+    "beta'": (4.0, 6.0, 5.0),    # Fig. 12
+    "gamma'": (9.0, 2.0, 2.0),   # Fig. 12
+}
+
+# Named object sets: (figure, ((object, cue), ...)). Cues index manip.physics.retina.CUES.
+OBJECT_SETS: dict[str, tuple[str, tuple[tuple[str, int], ...]]] = {
+    "fig6": ("Fig. 6 (Section 4.1, somatic)", (("alpha", 0), ("beta", 1), ("gamma", 2))),
+    "fig8": ("Fig. 8 (Section 4.2, visual)", (("alpha", 0), ("alpha*", 1), ("gamma", 2))),
+    "fig10": ("Fig. 10 (Section 4.3, both)", (("alpha", 0), ("beta*", 0), ("gamma", 2))),
+    "fig12": ("Fig. 12 (Section 4.4, unknown objects)", (("alpha'", 0), ("beta'", 1), ("gamma'", 2))),
+}
+
+
+# Section 6.3: objects spread over ranges [kg, N s/m, N/m] by the Halton sequence (bases 2, 3, 5),
+# so that the sets of 3, 6 and 9 are nested and evenly spread, and held-out objects later in it.
+SPREAD_RANGES = ((1.0, 9.0), (1.0, 7.0), (1.0, 8.0))
+SPREAD_SETS = {"spread3": range(1, 4), "spread6": range(1, 7), "spread9": range(1, 10), "spread-test": range(20, 24),
+               "ranges": range(0)}  # ranges: no objects, so that scheme 2 draws M, B, K from its ranges
+
+
+def _radical_inverse(i: int, base: int) -> float:
+    f, r = 1.0, 0.0
+    while i:
+        f /= base
+        r += f * (i % base)
+        i //= base
+    return r
+
+
+def spread_objects(indices) -> tuple[Payload, ...]:
+    """Objects h<i> (held-out: u<i>) at the Halton points ``indices`` in SPREAD_RANGES, rounded to 0.01."""
+    out = []
+    for i in indices:
+        p = [round(lo + (hi - lo) * _radical_inverse(i, b), 2) for (lo, hi), b in zip(SPREAD_RANGES, (2, 3, 5))]
+        out.append(Payload(f"{'u' if i >= 20 else 'h'}{i}", *p))
+    return tuple(out)
+
+
+def named_object(name: str, cue: int | None = None) -> Payload:
+    """The paper's object ``name`` (alpha, beta, gamma, alpha*, beta*, alpha', beta', gamma')."""
+    if name not in OBJECTS:
+        raise InputError(f"unknown object {name[:MAX_NAME]!r}: expected one of {', '.join(OBJECTS)} or NAME=M,B,K")
+    return Payload(name, *OBJECTS[name], cue=cue)
+
+
+def object_set(name: str) -> tuple[Payload, ...]:
+    """The objects of a named set (fig6, fig8, fig10, fig12 with their visual cues; the spread
+    sets of Section 6.3 without)."""
+    if name in SPREAD_SETS:
+        return spread_objects(SPREAD_SETS[name])
+    if name not in OBJECT_SETS:
+        raise InputError(f"unknown object set {name!r}: expected one of {', '.join([*OBJECT_SETS, *SPREAD_SETS])}")
+    return tuple(named_object(obj, cue) for obj, cue in OBJECT_SETS[name][1])
+
+
+def parse_object(spec: str, cue: int | None = None) -> Payload:
+    """Parse ``NAME`` (a paper object) or ``NAME=M,B,K`` (a custom one), as given to --object."""
+    if not isinstance(spec, str):
+        raise InputError(f"object {spec!r}: expected NAME or NAME=M,B,K")
+    if "=" not in spec:
+        return named_object(spec.strip(), cue)
+    name, _, values = spec.partition("=")
+    parts = values.split(",")
+    if len(parts) != 3:
+        raise InputError(f"object {spec[:80]!r}: expected NAME=M,B,K with three numbers, got {len(parts)}")
+    try:
+        m, b, k = (float(p) for p in parts)
+    except ValueError:
+        raise InputError(f"object {spec[:80]!r}: M, B, K must be numbers") from None
+    return Payload(name.strip(), m, b, k, cue=cue)
+
+
+def parse_objects(specs: list[str]) -> tuple[Payload, ...]:
+    """Parse repeated --object options; object i gets visual cue i. Names must be unique."""
+    objs = tuple(parse_object(s, cue=i) for i, s in enumerate(specs))
+    names = [o.name for o in objs]
+    if len(set(names)) != len(names):
+        raise InputError(f"objects {names}: names must be unique")
+    return objs

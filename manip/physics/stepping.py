@@ -1,0 +1,53 @@
+"""Stepping N plants from compiled code: the live MuJoCo arrays a compiled step works on
+(`PlantIO`), MuJoCo's own ``mj_step`` as a C function, and the guard that holds a diverged seed
+still so that one bad member never corrupts the others."""
+from __future__ import annotations
+
+import ctypes
+import functools
+import glob
+import os
+from typing import NamedTuple
+
+import mujoco
+import numba
+import numpy as np
+
+# causes of a diverged seed (3: a MuJoCo warning named the seed)
+CAUSES = {1: "non-finite or out-of-range state", 2: "non-finite or out-of-range command"}
+STATE_BOUND = 1e3  # |x| [m or rad] or |x'| [m/s or rad/s] beyond which a seed counts as diverged
+COMMAND_BOUND = 1e6  # |u| [N or N m]
+
+
+class PlantIO(NamedTuple):
+    """Live MuJoCo arrays (N, ndof) of one group of seeds: the true state, the last step's
+    acceleration, the command. A compiled step reads and writes them in place."""
+
+    qpos: np.ndarray
+    qvel: np.ndarray
+    qacc: np.ndarray
+    ctrl: np.ndarray
+
+
+@numba.njit(inline="always")
+def hold_still(m, ctrl, qpos, qvel):
+    """A diverged seed m: no command, state at zero, so MuJoCo never sees its bad values."""
+    for d in range(qpos.shape[1]):
+        ctrl[m, d] = 0.0
+        qpos[m, d] = 0.0
+        qvel[m, d] = 0.0
+
+
+@functools.lru_cache(maxsize=1)
+def mujoco_step_function():
+    """MuJoCo's C ``mj_step(const mjModel*, mjData*)`` as a ctypes function, so compiled code can
+    step the plant without returning to Python. It comes from the shared library that the
+    ``mujoco`` bindings themselves load, so it acts on the same MjModel/MjData (their
+    ``_address``)."""
+    libs = sorted(glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco*.so*")) +
+                  glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco*.dylib")))
+    if not libs:
+        return None
+    step = ctypes.CDLL(libs[0]).mj_step
+    step.argtypes, step.restype = [ctypes.c_void_p, ctypes.c_void_p], None
+    return step

@@ -1,0 +1,298 @@
+"""Estimators that integrate evidence from the measured payload torque, compiled.
+
+Every completed sample k gives nd equations y_k = Phi_k^T p: y_k the measured payload torque
+u - tau_known(measured q, q', q'') and Phi_k (P, nd) the analytic Psi of the estimated
+parameters at the measured state (eqns 11-17). Parameters are solved for in units of
+``unit`` = 1 / RMS(Psi_j) (p = unit * p~, Phi~ = unit * Phi; p~ is a torque [N or N m]), so
+that the statistics of a sample, S_k = Phi~_k Phi~_k^T (P, P) and c_k = Phi~_k y_k (P), weigh
+the evidence on M, B and K alike: S_k has diagonal 1 on average (with yy_k = |y_k|^2 they make a
+sample's Q = P^2 + P + 1 numbers).
+
+- least squares (`window_solve`): p~ = (sum S_k)^-1 sum c_k over the last R samples;
+- history (`history_forward`): an estimation network with memory. Its input is the history of
+  statistics summed over blocks of ``tap`` samples (b = 1 the newest complete block, ..., B the
+  oldest; the block being filled is not used), and its layer is a regularised, weighted
+  least-squares solve
+
+      p~ = (Lambda + sum_b w_b S_b)^-1 (Lambda p~0 + sum_b w_b c_b),   w_b = exp(theta_b),
+
+  whose learned weights are the memory kernel theta (how much each age of evidence counts) and
+  the prior precision Lambda = diag(exp(log_prec)) (how much evidence it takes to move the
+  estimate from the prior mean p~0, the middle of the training range). With w = 1 for all b
+  and Lambda = 0 it would be least squares over the window; it starts far from that (w = 1e-3:
+  the prior outweighs 2 s of evidence) and learns by gradient ascent on feedback-error-learning
+  (`history_learn_fel`) plus the payload-torque prediction error over the history it sees
+  (`history_learn_prediction`: the estimate of G blocks ago judged on the G blocks since).
+"""
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numba
+import numpy as np
+
+PIVOT_TOL = 1e-10  # a Jacobi-scaled pivot below this: the equations are not of full rank
+FLOOR = 1e-8      # history_learn_prediction: relative mean square error below which the log loss flattens
+RMS_DECAY = 0.99   # history_step: the mean square of the gradient forgets with a time constant of 100 blocks
+
+
+class Evidence(NamedTuple):
+    """The history network's learned weights, per seed (manip.scheme2.networks.HistoryNetwork)."""
+
+    theta: np.ndarray     # (N, B) log weight of each complete block, newest first
+    log_prec: np.ndarray  # (N, P) log prior precision, per unit^2
+    grad: np.ndarray      # (N, B + P) ascent direction on (theta, log_prec) summed over the block being filled
+    msq: np.ndarray       # (N, B + P) running mean square of the block gradients (history_step)
+
+
+class Solve(NamedTuple):
+    """Scratch of one solve, kept for the gradient."""
+
+    A: np.ndarray    # (P, P) the normal matrix
+    r: np.ndarray    # (P,) right-hand side
+    L: np.ndarray    # (P, P) Cholesky factor of D A D, D = diag(A)^-1/2
+    dsc: np.ndarray  # (P,) D
+    pt: np.ndarray   # (P,) the solution p~ (before clipping)
+    w: np.ndarray    # (B,) block weights exp(theta)
+
+
+@numba.njit(cache=True)
+def sample_stats(phi, y, unit, out):
+    """out = (S, c, yy) of one sample, S row-major: S_pq = sum_d Phi~_pd Phi~_qd,
+    c_p = sum_d Phi~_pd y_d, yy = sum_d y_d^2."""
+    P, nd = phi.shape
+    for p in range(P):
+        for q in range(P):
+            a = 0.0
+            for d in range(nd):
+                a += phi[p, d] * phi[q, d]
+            out[p * P + q] = a * unit[p] * unit[q]
+        a = 0.0
+        for d in range(nd):
+            a += phi[p, d] * y[d]
+        out[P * P + p] = a * unit[p]
+    a = 0.0
+    for d in range(nd):
+        a += y[d] * y[d]
+    out[P * P + P] = a
+
+
+@numba.njit(cache=True)
+def window_push(window, total, s, stats):
+    """Sample s into the sliding window (R, Q) ring and its running sum total (Q), summed
+    afresh once per turn of the ring so that rounding in the running sum cannot build up."""
+    R, Q = window.shape
+    slot = s % R
+    for i in range(Q):
+        if s >= R:
+            total[i] -= window[slot, i]
+        window[slot, i] = stats[i]
+        total[i] += stats[i]
+    if slot == R - 1:
+        for i in range(Q):
+            a = 0.0
+            for r in range(R):
+                a += window[r, i]
+            total[i] = a
+
+
+@numba.njit(cache=True)
+def block_push(blocks, s, tap, stats):
+    """Sample s into its block: blocks of ``tap`` samples in a ring of B + horizon + 1 slots
+    (the blocks the network sees now, those it saw ``horizon`` blocks ago, and the one being filled)."""
+    n, Q = blocks.shape
+    slot = (s // tap) % n
+    for i in range(Q):
+        if s % tap == 0:  # a new block starts: its slot held the oldest block
+            blocks[slot, i] = 0.0
+        blocks[slot, i] += stats[i]
+
+
+@numba.njit(cache=True)
+def cholesky(sol) -> bool:
+    """Factor D A D = L L^T with D = diag(A)^-1/2; False if A is not of full rank."""
+    P = sol.A.shape[0]
+    for i in range(P):
+        if not sol.A[i, i] > 0.0:
+            return False
+        sol.dsc[i] = 1.0 / math.sqrt(sol.A[i, i])
+    for i in range(P):
+        for jj in range(i + 1):
+            a = sol.A[i, jj] * sol.dsc[i] * sol.dsc[jj]
+            for kk in range(jj):
+                a -= sol.L[i, kk] * sol.L[jj, kk]
+            if i == jj:
+                if not a > PIVOT_TOL:
+                    return False
+                sol.L[i, i] = math.sqrt(a)
+            else:
+                sol.L[i, jj] = a / sol.L[jj, jj]
+    return True
+
+
+@numba.njit(cache=True)
+def cho_solve(sol, b, x):
+    """x = A^-1 b with the factor of `cholesky`."""
+    P = b.shape[0]
+    for i in range(P):  # L z = D b
+        a = b[i] * sol.dsc[i]
+        for kk in range(i):
+            a -= sol.L[i, kk] * x[kk]
+        x[i] = a / sol.L[i, i]
+    for i in range(P - 1, -1, -1):  # L^T (D^-1 x) = z
+        a = x[i]
+        for kk in range(i + 1, P):
+            a -= sol.L[kk, i] * x[kk]
+        x[i] = a / sol.L[i, i]
+    for i in range(P):
+        x[i] *= sol.dsc[i]
+
+
+@numba.njit(cache=True)
+def _clip_to_estimate(sol, c, est):
+    for p in range(est.shape[0]):
+        est[p] = min(max(c.unit[p] * sol.pt[p], 0.0), c.top[p])
+
+
+@numba.njit(cache=True)
+def window_solve(total, c, sol, est) -> bool:
+    """Least squares over the window: est = unit (sum S)^-1 sum c, clipped to [0, top];
+    False (est untouched) while the window's equations are not of full rank."""
+    P = est.shape[0]
+    for p in range(P):
+        for q in range(P):
+            sol.A[p, q] = total[p * P + q]
+        sol.r[p] = total[P * P + p]
+    if not cholesky(sol):
+        return False
+    cho_solve(sol, sol.r, sol.pt)
+    _clip_to_estimate(sol, c, est)
+    return True
+
+
+@numba.njit(cache=True)
+def _slot(count, tap, n, age):
+    """Ring slot of the block of ``age`` after ``count`` samples: age 0 is the block the next
+    sample goes to, age 1 the newest complete one. Slots of blocks that do not exist yet hold
+    zeros."""
+    return ((count // tap - age) % n + n) % n
+
+
+@numba.njit(cache=True)
+def history_solve(blocks, theta, log_prec, count, shift, c, sol):
+    """sol.pt = the history network's p~ from the B blocks of ages shift + 1 ... shift + B:
+    with ``shift`` = 0 the estimate now, with ``shift`` = G the estimate it made G blocks ago."""
+    n = blocks.shape[0]
+    B, P = theta.shape[0], log_prec.shape[0]
+    for p in range(P):
+        lp = math.exp(log_prec[p])
+        for q in range(P):
+            sol.A[p, q] = lp if p == q else 0.0
+        sol.r[p] = lp * c.prior[p]
+    for b in range(B):
+        w = math.exp(theta[b])
+        sol.w[b] = w
+        sl = _slot(count, c.tap, n, shift + b + 1)
+        for p in range(P):
+            for q in range(P):
+                sol.A[p, q] += w * blocks[sl, p * P + q]
+            sol.r[p] += w * blocks[sl, P * P + p]
+    cholesky(sol)  # positive definite: the prior precision is > 0
+    cho_solve(sol, sol.r, sol.pt)
+
+
+@numba.njit(cache=True)
+def history_forward(blocks, theta, log_prec, count, c, sol, est):
+    """The history network's estimate after ``count`` samples since the last reset (module doc)."""
+    history_solve(blocks, theta, log_prec, count, 0, c, sol)
+    _clip_to_estimate(sol, c, est)
+
+
+@numba.njit(cache=True)
+def history_gradient(blocks, theta, log_prec, count, shift, c, sol, gt, weight, grad):
+    """grad += weight * the ascent direction on (theta, log_prec) given gt (P), the ascent
+    direction on p~ of the solve in ``sol`` (made with ``shift``), zero where the estimate is
+    clipped. With v = A^-1 gt: d p~ / d theta_b = w_b A^-1 (c_b - S_b p~) and
+    d p~ / d log_prec_p = Lambda_p A^-1 e_p (p~0_p - p~_p)."""
+    n = blocks.shape[0]
+    B, P = theta.shape[0], log_prec.shape[0]
+    v = np.empty(P)
+    for p in range(P):
+        if not 0.0 < c.unit[p] * sol.pt[p] < c.top[p]:
+            gt[p] = 0.0
+    cho_solve(sol, gt, v)
+    for b in range(B):
+        sl = _slot(count, c.tap, n, shift + b + 1)
+        a = 0.0
+        for p in range(P):
+            res = blocks[sl, P * P + p]
+            for q in range(P):
+                res -= blocks[sl, p * P + q] * sol.pt[q]
+            a += v[p] * res
+        grad[b] += weight * sol.w[b] * a
+    for p in range(P):
+        grad[B + p] += weight * math.exp(log_prec[p]) * v[p] * (c.prior[p] - sol.pt[p])
+
+
+@numba.njit(cache=True)
+def history_learn_fel(blocks, theta, log_prec, count, c, sol, g, grad):
+    """Feedback-error-learning through the latest `history_forward`: g (P) = u_fb . Psi_j(desired),
+    the ascent direction on the estimate (eqn 11's d u_ff / d p_hat_j times the error u_fb)."""
+    P = g.shape[0]
+    gt = np.empty(P)
+    for p in range(P):
+        gt[p] = c.unit[p] * g[p]
+    history_gradient(blocks, theta, log_prec, count, 0, c, sol, gt, 1.0, grad)
+
+
+@numba.njit(cache=True)
+def history_learn_prediction(blocks, theta, log_prec, count, c, sol, weight, grad):
+    """The payload-torque prediction error over the history the network sees, once per complete
+    block: the estimate the network made G = c.horizon blocks ago (from the blocks then in its
+    memory) predicts the torque y of the G blocks since, with the relative mean square error
+    e = sum_{b <= G} (p~^T S_b p~ - 2 c_b^T p~ + yy_b) / sum_b yy_b; grad += weight * (-d L) for
+    L = log(e + FLOOR) / 2. It rewards estimates that stay right when the trajectory excites other
+    directions (identification) and forgetting an object that is gone; the log makes the loss
+    relative, so that the large errors just after a switch, which no estimate from before it can
+    avoid, do not outweigh the small ones that decide identification."""
+    n = blocks.shape[0]
+    P = c.prior.shape[0]
+    history_solve(blocks, theta, log_prec, count, c.horizon, c, sol)
+    gt = np.zeros(P)
+    sq, yy = 0.0, 0.0
+    for b in range(c.horizon):
+        sl = _slot(count, c.tap, n, b + 1)
+        yy += blocks[sl, P * P + P]
+        sq += blocks[sl, P * P + P]
+        for p in range(P):
+            a = blocks[sl, P * P + p]
+            sq -= 2.0 * a * sol.pt[p]
+            for q in range(P):
+                a -= blocks[sl, p * P + q] * sol.pt[q]
+                sq += blocks[sl, p * P + q] * sol.pt[p] * sol.pt[q]
+            gt[p] += a
+    if not yy > 0.0:
+        return
+    for p in range(P):
+        gt[p] /= max(sq, 0.0) + FLOOR * yy
+    history_gradient(blocks, theta, log_prec, count, c.horizon, c, sol, gt, weight, grad)
+
+
+@numba.njit(cache=True)
+def history_step(theta, log_prec, grad, msq, rate):
+    """One normalised (RMSprop) ascent step with the gradient summed over the last block, then
+    grad = 0: each weight moves by about ``rate`` per block in the direction of its gradient,
+    whatever the gradient's scale (the kernel's weights and the prior's precisions differ in
+    scale by orders of magnitude). msq: the running mean square of each weight's gradient."""
+    B = theta.shape[0]
+    for i in range(grad.shape[0]):
+        g2 = grad[i] * grad[i]
+        msq[i] = g2 if msq[i] == 0.0 else RMS_DECAY * msq[i] + (1.0 - RMS_DECAY) * g2
+        if msq[i] > 0.0:
+            step = rate * grad[i] / math.sqrt(msq[i])
+            if i < B:
+                theta[i] += step
+            else:
+                log_prec[i - B] += step
+        grad[i] = 0.0

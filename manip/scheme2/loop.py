@@ -1,0 +1,204 @@
+"""Scheme 2 (Section 5, Fig. 14): an estimation network outputs the object's physical
+parameters, expert preprocessing Psi turns them into the feedforward command, all trained by
+feedback-error-learning with u_fb as the command error.
+
+    u_ff = tau_known(desired) + sum_j p_hat_j Psi_j(desired)                        (eqn 11)
+
+Cart: Psi_M, Psi_B, Psi_K = x_d'', x_d', x_d (the 1-DOF case of eqn 11; the paper's Fig. 16
+estimates M alone). Arm: tau_known = tau_idm, the bare arm's analytic inverse dynamics (eqn
+10, checked against mj_inverse by `manip verify`), and Psi either the verified analytic
+eqns 12-17 or small expert networks learned jointly. Parameters not estimated are known:
+their training range is a single value, used in tau_known.
+
+``estimator`` replaces the paper's network by the rungs of a ladder measured the same way
+(manip.scheme2.estimators); the test phase measures recognition after switches
+(manip.scheme2.record, manip.scheme2.recognition). This module holds the closed loop.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+
+from ..paper import N_SOMATIC
+from ..physics import sensors, twolink
+from ..physics.dynamics import body_of
+from ..physics.trajectory import POS, VEL, OUSpec, OUTrajectory
+from ..runs.loop import BatchedPlants, load_rng_states, rng_states
+from .config import EstimationConfig, known_and_psi, psi_features, psi_rms
+from ..physics.stepping import PlantIO
+from .estimators import ESTIMATORS, Consts, Epoch, Experts, Memory, Net, est_epoch, est_step
+from .evidence import Evidence
+from .networks import EstimationNetwork, HistoryNetwork, PsiExperts
+
+HISTORY_INIT_LOG_WEIGHT = math.log(1e-3)  # initial block weight of the history network: the prior rules at first
+
+
+
+
+def reference_update(est: EstimationNetwork, experts: PsiExperts | None, x, psi, tau_known, u_fb, eta_est, eta_psi,
+                     held=None, hold2=None):
+    """The network's update by autograd: gradient descent on 1/2 |u_target - u_ff|^2 with the
+    fixed target u_target = u_ff + u_fb (feedback-error-learning), i.e. d w = eta u_fb . d u_ff/d w.
+    ``psi`` is the analytic Psi (N, P, ndof), or the Psi experts' features (N, F) when learned.
+    With ``held``/``hold2`` the estimate used is held + beta (p_hat - held) (manip.scheme2.estimators.est_step)."""
+    p_hat = est(x)
+    ps = experts(psi) if experts is not None else psi
+    if held is not None:
+        psi2 = (ps.detach() ** 2).sum(-1)
+        p_hat = held + psi2 / (psi2 + hold2) * (p_hat - held)
+    u_ff = tau_known + torch.einsum("np,npi->ni", p_hat, ps)
+    loss = 0.5 * (((u_ff + u_fb).detach() - u_ff) ** 2).sum()
+    params = [est.V1, est.c1, est.V2, est.c2] + ([experts.A1, experts.a1, experts.A2, experts.a2] if experts else [])
+    grads = torch.autograd.grad(loss, params)
+    with torch.no_grad():
+        for i, (p, g) in enumerate(zip(params, grads)):
+            p -= (eta_est if i < 4 else eta_psi) * g
+
+
+# ---- the closed loop -----------------------------------------------------------------------
+class Scheme2(BatchedPlants):
+    """The closed loop of Fig. 14 for N seeds; holds every piece of state needed to resume."""
+
+    def __init__(self, cfg: EstimationConfig, seed_seqs: list[np.random.SeedSequence], threads: int | None = None,
+                 compiled: bool = True):
+        n = len(seed_seqs)
+        super().__init__(cfg.model, n, threads if threads is not None else cfg.threads, compiled)
+        self.cfg = cfg
+        streams = [s.spawn(4) for s in seed_seqs]  # per seed: trajectory, task (objects), init, sensor noise
+        self.T = int(round(cfg.epoch / self.dt))
+        self.T_hold = int(round(cfg.test_hold / self.dt))
+        self.spec = OUSpec(cfg.traj_lam, cfg.traj_std, cfg.traj_center)
+        self.traj = OUTrajectory(self.spec, self.dt, [np.random.default_rng(s[0]) for s in streams])
+        self.task_rngs = [np.random.default_rng(s[1]) for s in streams]
+        init = [np.random.default_rng(s[2]) for s in streams]
+        self.noise_rngs = [np.random.default_rng(s[3]) for s in streams]
+        self.noise_std = sensors.noise_std(cfg.sensor_noise, cfg.model)
+        nd, est = cfg.ndof, cfg.est_index
+        P = len(est)
+        self.ranges = cfg.ranges()
+        self.known = self.ranges.mean(axis=1)  # used only where a parameter is known
+        self.start = self.known[est]  # every estimate starts in the middle of its range
+        pscale = self.ranges[est, 1]
+        self.est = EstimationNetwork(n, 16 * nd, cfg.hidden, (2 * pscale).tolist()).init_(init, start=self.start.tolist())
+        F = 3 * nd
+        self.experts = PsiExperts(n, P, F, cfg.psi_hidden if cfg.psi == "learned" else 1, nd).init_(init)
+        self.arm = twolink.arm_params(self.plants[0].model) if cfg.model == "arm" else None
+        rms = psi_rms(cfg, self.spec, self.known, self.arm)
+        B = cfg.history_blocks if cfg.estimator == "history" else 0
+        self.history = HistoryNetwork(n, B, P, self.start * rms).init_(HISTORY_INIT_LOG_WEIGHT)
+        kp, kd = np.array(cfg.kp, float), np.array(cfg.kd, float)
+        Q = P * P + P + 1
+        self.mem = Memory(
+            soma=np.zeros((n, (N_SOMATIC - 1) * cfg.somatic_stride + 1, nd, 4)), last=np.zeros((n, nd, 4)),
+            est=np.tile(self.start, (n, 1)), phi=np.zeros((n, P, nd)), y=np.zeros((n, nd)),
+            window=np.zeros((n, cfg.window_samples(self.dt) if cfg.estimator == "least-squares" else 1, Q)),
+            total=np.zeros((n, Q)), blocks=np.zeros((n, B + cfg.history_horizon + 1 if B else 1, Q)))
+        known = self.known.copy()
+        known[est] = 0.0
+        self.consts = Consts(
+            estimator=ESTIMATORS[cfg.estimator], body=body_of(cfg.model, self.arm), dt=self.dt,
+            top=self.est.top.numpy(), pscale=pscale, unit=1.0 / rms, prior=self.history.prior.numpy(),
+            hold2=(cfg.hold * rms) ** 2,
+            gamma=cfg.adapt_rate / rms**2, est_idx=np.array(est, dtype=np.int64), known=known, kp=kp, kd=kd,
+            lam=kp / kd, kd_mean=float(kd.mean()), composite=cfg.composite_weight,
+            scale=np.array(cfg.somatic_scale, dtype=float).reshape(nd, 4), center=np.array(cfg.traj_center, float),
+            stride=cfg.somatic_stride, tap=max(1, int(round(cfg.history_tap / self.dt))), horizon=cfg.history_horizon,
+            eta_est=cfg.eta_est, eta_psi=cfg.eta_psi, eta_hist=cfg.eta_hist, learn=True, use_ff=True,
+            learned_psi=cfg.psi == "learned", normalize=cfg.normalize_samples, exact_error=cfg.error_signal == "exact")
+        self.trace = np.zeros((n, self.T, 3 * nd + P))
+        self.k_reset = 0
+        self.test_traj: OUTrajectory | None = None
+        self.test_noise_rngs: list | None = None
+        self.net = Net(*(p.detach().numpy() for p in (self.est.V1, self.est.c1, self.est.V2, self.est.c2)))
+        self.xp = Experts(*(p.detach().numpy() for p in (self.experts.A1, self.experts.a1, self.experts.A2,
+                                                          self.experts.a2)))
+        self.ev = Evidence(*(t.detach().numpy() for t in (self.history.theta, self.history.log_prec, self.history.grad,
+                                                            self.history.msq)))
+
+    def draw_training_payloads(self) -> np.ndarray:
+        """(N, 3): one of cfg.objects per seed, or M, B, K uniform in their ranges."""
+        if self.cfg.objects:
+            return np.array([self.cfg.objects[r.integers(len(self.cfg.objects))].params for r in self.task_rngs])
+        lo, hi = self.ranges[:, 0], self.ranges[:, 1]
+        return np.array([lo + (hi - lo) * r.random(3) for r in self.task_rngs])
+
+    def reset_memory(self) -> None:
+        """Empty every buffer and restart each estimate in the middle of its range (after a reset)."""
+        for name, a in self.mem._asdict().items():
+            a[:] = self.start if name == "est" else 0.0
+        self.k_reset = self.step_count
+
+    def start_test_pass(self, seed: int) -> None:
+        """Start a pass of the test phase: a fresh stream of desired trajectory and sensor noise
+        per seed (the same for every pass), plant at the trajectory's start, buffers empty."""
+        key = lambda i, s: np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(i, s)))  # noqa: E731
+        self.test_traj = OUTrajectory(self.spec, self.dt, [key(i, 2) for i in range(self.n)])
+        self.test_noise_rngs = [key(i, 4) for i in range(self.n)]
+        self.reset(*self.test_traj.position_velocity())
+        self.reset_memory()
+
+    def run_epoch(self, payloads: np.ndarray, xd: np.ndarray, learn: bool, use_ff: bool = True,
+                  noise_rngs: list | None = None) -> None:
+        """Hold payloads (N, 3) for desired trajectory xd (N, T, ndof, 3); sensor noise from
+        ``noise_rngs`` (default: the learning phase's)."""
+        cfg, n, T = self.cfg, self.n, xd.shape[1]
+        self.set_payloads(payloads)
+        tau_known, psi = known_and_psi(cfg.model, xd, self.known, cfg.est_index, self.arm)
+        feat = psi_features(xd, self.consts.scale, self.consts.center) if cfg.psi == "learned" else np.zeros((n, T, 1))
+        noise = (sensors.draw(noise_rngs or self.noise_rngs, T, cfg.ndof, self.noise_std) if any(self.noise_std)
+                 else np.zeros(xd.shape))
+        ep = Epoch(xd, psi, tau_known, feat, noise, np.ascontiguousarray(payloads[:, cfg.est_index]))
+        if self.step_count == 0:
+            self.reset(xd[:, 0, :, POS], xd[:, 0, :, VEL])
+        self.consts = self.consts._replace(learn=learn, use_ff=use_ff)
+        if self.trace.shape[1] != T:
+            self.trace = np.zeros((n, T, self.trace.shape[2]))
+        self.trace.fill(np.nan)
+        k_reset = self.k_reset
+
+        def args_of(g, p):
+            return (Epoch(*(a[g] for a in ep)), PlantIO(p.qpos, p.qvel, p.qacc, p.ctrl),
+                    Memory(*(a[g] for a in self.mem)), Net(*(a[g] for a in self.net)),
+                    Experts(*(a[g] for a in self.xp)), Evidence(*(a[g] for a in self.ev)), self.consts,
+                    self.status[g], self.trace[g])
+        self.run(lambda *a: est_epoch(*a[:4], k_reset, *a[4:]), lambda j, k, *a: est_step(j, k, k_reset, *a),
+                 args_of, T)
+        self.epochs_done += 1
+
+    def p_hat(self) -> np.ndarray:
+        """Estimates used in the command (N, T, P) in the epoch just run."""
+        return self.trace[:, :, 3 * self.cfg.ndof:]
+
+    def tracking_sq_error(self, xd: np.ndarray) -> np.ndarray:
+        """Sum over the epoch and dofs of (x_d - x)^2, per seed (N,)."""
+        nd = self.cfg.ndof
+        return ((xd[..., POS] - self.trace[:, :, 2 * nd: 3 * nd]) ** 2).sum(axis=(1, 2))
+
+    def state_dict(self) -> dict:
+        s = {**super().state_dict(), "est": self.est.state_dict(), "experts": self.experts.state_dict(),
+             "history": self.history.state_dict(),
+             "memory": {k: torch.from_numpy(v.copy()) for k, v in self.mem._asdict().items()},
+             "k_reset": self.k_reset, "traj_state": torch.from_numpy(self.traj.state.copy()),
+             "rngs": rng_states((*self.traj.rngs, *self.task_rngs, *self.noise_rngs))}
+        if self.test_traj is not None:
+            s["test_traj_state"] = torch.from_numpy(self.test_traj.state.copy())
+            s["test_rngs"] = rng_states((*self.test_traj.rngs, *self.test_noise_rngs))
+        return s
+
+    def load_state_dict(self, s: dict) -> None:
+        super().load_state_dict(s)
+        self.est.load_state_dict(s["est"])  # copies into the same memory: the kernel's views stay valid
+        self.experts.load_state_dict(s["experts"])
+        self.history.load_state_dict(s["history"])
+        for k, v in self.mem._asdict().items():
+            v[:] = s["memory"][k].numpy()
+        self.k_reset = s["k_reset"]
+        self.traj.state[:] = s["traj_state"].numpy()
+        load_rng_states((*self.traj.rngs, *self.task_rngs, *self.noise_rngs), s["rngs"])
+        if "test_traj_state" in s:
+            self.test_traj = OUTrajectory(self.spec, self.dt, [np.random.default_rng(0) for _ in range(self.n)])
+            self.test_noise_rngs = [np.random.default_rng(0) for _ in range(self.n)]
+            self.test_traj.state[:] = s["test_traj_state"].numpy()
+            load_rng_states((*self.test_traj.rngs, *self.test_noise_rngs), s["test_rngs"])

@@ -1,0 +1,106 @@
+"""Torch modules of scheme 2 (Fig. 14), batched over N independent seeds, float64: the
+estimation network, the learned Psi experts and the estimation network with memory. As in
+scheme 1 the compiled loop (manip.scheme2.estimators) updates their memory in place.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+from torch import nn
+
+DTYPE = torch.float64
+
+
+def _param(*shape):
+    return nn.Parameter(torch.zeros(shape, dtype=DTYPE))
+
+
+class EstimationNetwork(nn.Module):
+    """Scheme 2's estimation network (Fig. 14): somatic input -> tanh hidden layer -> sigmoid
+    outputs scaled to (0, top_j): the object's parameters p_hat_j (M [kg], B [N s/m], K [N/m];
+    those estimated). The bound keeps the feedforward finite while the network is wrong."""
+
+    def __init__(self, n_seeds: int, n_in: int, n_hidden: int, top):
+        super().__init__()
+        P = len(top)
+        self.V1, self.c1 = _param(n_seeds, n_hidden, n_in), _param(n_seeds, n_hidden)
+        self.V2, self.c2 = _param(n_seeds, P, n_hidden), _param(n_seeds, P)
+        self.register_buffer("top", torch.tensor(top, dtype=DTYPE))
+
+    def init_(self, rngs: list[np.random.Generator], start, out_std: float = 0.01) -> "EstimationNetwork":
+        """Hidden layer uniform in +-1/sqrt(fan_in); output weights small; output bias such that
+        every estimate starts at ``start`` (the middle of its training range)."""
+        with torch.no_grad():
+            b = 1.0 / math.sqrt(self.V1.shape[2])
+            for m, rng in enumerate(rngs):
+                self.V1[m] = torch.from_numpy(rng.uniform(-b, b, self.V1.shape[1:]))
+                self.c1[m] = torch.from_numpy(rng.uniform(-b, b, self.c1.shape[1:]))
+                self.V2[m] = torch.from_numpy(rng.normal(0.0, out_std, self.V2.shape[1:]))
+            self.c2[:] = torch.logit(torch.tensor(start, dtype=DTYPE) / self.top)
+        return self
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """p_hat (N, P) for somatic input x (N, n_in)."""
+        h = torch.tanh(torch.einsum("nhd,nd->nh", self.V1, x) + self.c1)
+        return self.top * torch.sigmoid(torch.einsum("nph,nh->np", self.V2, h) + self.c2)
+
+
+class PsiExperts(nn.Module):
+    """Scheme 2's expert networks (Fig. 14), one small MLP per estimated parameter j:
+    features of the desired trajectory -> tanh hidden layer -> Psi_hat_j, one value per joint.
+    Trained by feedback-error-learning, they should come to equal the analytic Psi_j of
+    eqns 12-17 up to a scale per parameter (Section 5)."""
+
+    def __init__(self, n_seeds: int, n_params: int, n_features: int, n_hidden: int, n_dof: int):
+        super().__init__()
+        self.A1, self.a1 = _param(n_seeds, n_params, n_hidden, n_features), _param(n_seeds, n_params, n_hidden)
+        self.A2, self.a2 = _param(n_seeds, n_params, n_dof, n_hidden), _param(n_seeds, n_params, n_dof)
+
+    def init_(self, rngs: list[np.random.Generator], out_std: float = 1e-3) -> "PsiExperts":
+        """Hidden layer uniform in +-1/sqrt(fan_in); output weights small, bias zero, so that
+        the experts start near Psi_hat = 0 (a random Psi would drive the arm hard at once)."""
+        with torch.no_grad():
+            b1 = 1.0 / math.sqrt(self.A1.shape[3])
+            for m, rng in enumerate(rngs):
+                self.A1[m] = torch.from_numpy(rng.uniform(-b1, b1, self.A1.shape[1:]))
+                self.a1[m] = torch.from_numpy(rng.uniform(-b1, b1, self.a1.shape[1:]))
+                self.A2[m] = torch.from_numpy(rng.normal(0.0, out_std, self.A2.shape[1:]))
+        return self
+
+    def forward(self, f: torch.Tensor) -> torch.Tensor:
+        """Psi_hat (..., N, P, n_dof) for trajectory features f (..., N, n_features)."""
+        h = torch.tanh(torch.einsum("npkf,...nf->...npk", self.A1, f) + self.a1)
+        return torch.einsum("npik,...npk->...npi", self.A2, h) + self.a2
+
+
+class HistoryNetwork(nn.Module):
+    """The estimation network with memory (manip.scheme2.evidence): a least-squares layer over the
+    history of per-block statistics of the measured samples, whose learned weights are a
+    memory kernel (log weight theta_b per block age) and a prior precision (log_prec_p); the
+    prior mean is fixed (the middle of the training range)."""
+
+    def __init__(self, n_seeds: int, n_blocks: int, n_params: int, prior):
+        super().__init__()
+        self.theta = _param(n_seeds, n_blocks)
+        self.log_prec = _param(n_seeds, n_params)
+        self.register_buffer("prior", torch.as_tensor(prior, dtype=DTYPE))
+        # the compiled learning rule's state (manip.scheme2.evidence.history_step)
+        self.register_buffer("grad", torch.zeros(n_seeds, n_blocks + n_params, dtype=DTYPE))
+        self.register_buffer("msq", torch.zeros(n_seeds, n_blocks + n_params, dtype=DTYPE))
+
+    def init_(self, log_weight: float) -> "HistoryNetwork":
+        """Every block weight exp(log_weight), unit prior precision."""
+        with torch.no_grad():
+            self.theta.fill_(log_weight)
+            self.log_prec.zero_()
+        return self
+
+    def forward(self, S: torch.Tensor, c: torch.Tensor) -> torch.Tensor:
+        """p~ (N, P) for block statistics S (N, B, P, P) and c (N, B, P), blocks newest first."""
+        w = torch.exp(self.theta)
+        lam = torch.exp(self.log_prec)
+        A = torch.diag_embed(lam) + torch.einsum("nb,nbpq->npq", w, S)
+        r = lam * self.prior + torch.einsum("nb,nbp->np", w, c)
+        return torch.linalg.solve(A, r)

@@ -1,0 +1,115 @@
+"""What a scheme-2 run records: learning metrics, the last seconds of learning, and the test
+holds (each entered by a switch; manip.scheme2.recognition measures them), checkpointed."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..physics.payloads import Payload
+from ..runs import folders
+from ..runs.loop import ArrayRecorder
+from . import recognition
+from .config import EstimationConfig
+from .loop import Scheme2
+
+
+def test_schedule(cfg: EstimationConfig) -> np.ndarray:
+    """Object index of every hold of a test pass, the warm-up hold first (manip.scheme2.recognition)."""
+    return recognition.hold_sequence(len(cfg.test_objects), cfg.test_holds, cfg.seed)
+
+
+def n_test_epochs(cfg: EstimationConfig) -> int:
+    """Two passes over the holds: with the estimate's feedforward, then with feedback alone."""
+    return 2 * len(test_schedule(cfg))
+
+
+class Recorder2(ArrayRecorder):
+    """Learning metrics, the last seconds of learning, and the test holds (checkpointed)."""
+
+    def __init__(self, cfg: EstimationConfig, n: int, T: int, T_hold: int, n_learn: int):
+        P, nd = len(cfg.estimate), cfg.ndof
+        self.cfg, self.T, self.T_hold, self.n_learn = cfg, T, T_hold, n_learn
+        self.seq = test_schedule(cfg)
+        H = len(self.seq) - 1
+        self.per_window = max(1, int(round(cfg.metric_every / cfg.epoch)))
+        W = -(-n_learn // self.per_window)
+        self.n_trace = min(n_learn, max(1, int(round(cfg.trace_seconds / cfg.epoch))))
+        C = 3 * nd + P
+        dt = cfg.test_hold / T_hold
+        G = recognition.error_curve(np.zeros((T_hold, 1)), dt).shape[0]
+        self.a = {
+            "window_end_s": np.full(W, np.nan), "ufb_ms": np.full((W, n), np.nan),
+            "est_rel_err": np.full((W, n, P), np.nan), "acc_ufb": np.zeros(n), "acc_err": np.zeros((n, P)),
+            "acc_n": np.zeros(1),
+            "learn_trace": np.full((self.n_trace * T, C), np.nan),
+            "learn_desired": np.full((self.n_trace * T, nd, 3), np.nan), "learn_true": np.full((self.n_trace, 3), np.nan),
+            "hold_err": np.full((n, H, len(recognition.PROBES) + 1, P), np.nan), "hold_rec": np.full((n, H), np.nan),
+            "hold_curve": np.full((n, H, G, P), np.nan), "hold_est": np.full((n, H, P), np.nan),
+            "hold_sq_learned": np.full((n, H), np.nan), "hold_sq_fb": np.full((n, H), np.nan),
+            "test_trace": np.full((H + 1, T_hold, C), np.nan), "test_desired": np.full((H + 1, T_hold, nd, 3), np.nan),
+            "test_fb_trace": np.full((H + 1, T_hold, C), np.nan),  # the feedback-only pass (side-by-side video)
+        }
+
+    def learning_epoch(self, e: int, sim: Scheme2, payloads: np.ndarray, xd: np.ndarray) -> None:
+        a, cfg, T = self.a, self.cfg, self.T
+        half = sim.p_hat()[:, T // 2:].mean(axis=1)  # (N, P): mean estimate over the epoch's second half
+        true = payloads[:, cfg.est_index]
+        a["acc_ufb"] += (sim.trace[:, :, cfg.ndof:2 * cfg.ndof] ** 2).mean(axis=(1, 2))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            a["acc_err"] += np.abs(half - true) / true
+        a["acc_n"] += 1
+        if (e + 1) % self.per_window == 0 or e + 1 == self.n_learn:
+            w = e // self.per_window
+            a["window_end_s"][w] = (e + 1) * cfg.epoch
+            a["ufb_ms"][w], a["est_rel_err"][w] = a["acc_ufb"] / a["acc_n"], a["acc_err"] / a["acc_n"]
+            for k in ("acc_ufb", "acc_err", "acc_n"):
+                a[k][...] = 0
+        te = e - (self.n_learn - self.n_trace)
+        if te >= 0:
+            span = slice(te * T, (te + 1) * T)
+            a["learn_trace"][span], a["learn_desired"][span], a["learn_true"][te] = sim.trace[0], xd[0], payloads[0]
+
+    def test_hold(self, h: int, fb_only: bool, sim: Scheme2, payloads: np.ndarray, xd: np.ndarray) -> None:
+        """Hold h of a test pass (0: the warm-up, not measured)."""
+        a = self.a
+        if fb_only:
+            a["test_fb_trace"][h] = sim.trace[0]
+        else:
+            a["test_trace"][h], a["test_desired"][h] = sim.trace[0], xd[0]
+        if h == 0:
+            return
+        i = h - 1
+        if fb_only:
+            a["hold_sq_fb"][:, i] = sim.tracking_sq_error(xd)
+            return
+        dt = self.cfg.test_hold / self.T_hold
+        rel = recognition.relative_error(sim.p_hat(), payloads[:, self.cfg.est_index])  # (N, T, P)
+        a["hold_err"][:, i] = rel[:, recognition.probe_indices(self.T_hold, dt)]
+        a["hold_rec"][:, i] = recognition.recognition_time(rel, dt)
+        a["hold_curve"][:, i] = recognition.error_curve(rel, dt)
+        a["hold_est"][:, i] = sim.p_hat()[:, self.T_hold // 2:].mean(axis=1)
+        a["hold_sq_learned"][:, i] = sim.tracking_sq_error(xd)
+
+    def save(self, out: Path, traces: bool = True) -> None:
+        """metrics.npz (when there was learning), recognition.npz, and with ``traces`` the trace files."""
+        a, cfg = self.a, self.cfg
+        if self.n_learn:
+            folders.write_npz(out / "metrics.npz", **{k: a[k] for k in ("window_end_s", "ufb_ms", "est_rel_err")},
+                           estimate=np.array(list(cfg.estimate)))
+        true = np.array([o.params for o in cfg.test_objects])
+        folders.write_npz(out / "recognition.npz", **{k: a[k] for k in ("hold_err", "hold_rec", "hold_curve")},
+                       hold_object=self.seq[1:], probes=np.array(recognition.PROBES), curve_dt=recognition.CURVE_DT,
+                       true=true, estimate=np.array(list(cfg.estimate)),
+                       in_range=np.array([in_range(o, cfg.ranges()) for o in cfg.test_objects]))
+        if not traces:
+            return
+        if self.n_learn:
+            folders.write_npz(out / "trace_learn.npz", trace=a["learn_trace"], desired=a["learn_desired"],
+                           true=a["learn_true"], dt=np.array(cfg.epoch / self.T))
+        folders.write_npz(out / "trace_test.npz", trace=a["test_trace"], desired=a["test_desired"],
+                       trace_fb=a["test_fb_trace"], dt=np.array(cfg.test_hold / self.T_hold), true=true, hold_object=self.seq)
+
+
+def in_range(o: Payload, ranges: np.ndarray) -> bool:
+    return bool(all(lo <= v <= hi for v, (lo, hi) in zip(o.params, ranges)))

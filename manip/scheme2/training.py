@@ -1,0 +1,104 @@
+"""Scheme 2 (Section 5): `train` runs the learning phase (estimators that learn nothing skip it)
+and the test holds, and writes a run folder; `evaluate` runs a trained run's frozen test phase
+on other objects. Neither draws figures: whoever asked for the run draws them from its folder."""
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..physics.payloads import Payload
+from ..runs import folders
+from ..runs.loop import Kind
+from ..runs.loop import train as loop_train
+from .config import EstimationConfig, config_from_json, config_to_json
+from .loop import Scheme2
+from .record import Recorder2, n_test_epochs
+from .summary import summarise
+
+
+def _n_learn(cfg: EstimationConfig) -> int:
+    return int(round(cfg.sim_seconds / cfg.epoch)) if cfg.learns else 0
+
+
+def _build(cfg: EstimationConfig):
+    sim = Scheme2(cfg, folders.seed_sequences(cfg.seed, cfg.seeds)[0])
+    n_learn = _n_learn(cfg)
+    return sim, Recorder2(cfg, sim.n, sim.T, sim.T_hold, n_learn), n_learn, n_test_epochs(cfg)
+
+
+def _epoch_seconds(cfg: EstimationConfig, e: int, n_learn: int) -> float:
+    return cfg.epoch if e < n_learn else cfg.test_hold
+
+
+def _epoch(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, e: int, n_learn: int) -> str:
+    if e < n_learn:
+        payloads, xd = sim.draw_training_payloads(), sim.traj.sample(sim.T)
+        decay = cfg.eta_final ** (e / n_learn)
+        sim.consts = sim.consts._replace(eta_est=cfg.eta_est * decay, eta_psi=cfg.eta_psi * decay,
+                                         eta_hist=cfg.eta_hist * decay)
+        sim.run_epoch(payloads, xd, learn=True)
+        rec.learning_epoch(e, sim, payloads, xd)
+        if e % 10:
+            return ""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            err = np.nanmedian(np.abs(sim.p_hat()[:, sim.T // 2:].mean(1) - payloads[:, cfg.est_index]) /
+                               payloads[:, cfg.est_index])
+        return f"learn u_fb^2 {np.nanmedian((sim.trace[:, :, cfg.ndof:2 * cfg.ndof] ** 2).mean((1, 2))):.3g} " \
+               f"|p_hat-p|/p {err:.3f}"
+    fb_only, h = divmod(e - n_learn, len(rec.seq))
+    if h == 0:
+        sim.start_test_pass(cfg.seed)
+    obj = cfg.test_objects[rec.seq[h]]
+    payloads = np.tile(obj.params, (sim.n, 1))
+    xd = sim.test_traj.sample(sim.T_hold)
+    sim.run_epoch(payloads, xd, learn=False, use_ff=not fb_only, noise_rngs=sim.test_noise_rngs)
+    rec.test_hold(h, bool(fb_only), sim, payloads, xd)
+    return f"test {obj.name}{' feedback only' if fb_only else ''}"
+
+
+KIND = Kind(config_to_json, config_from_json, _build, _epoch, summarise, _epoch_seconds)
+
+
+def train(cfg: EstimationConfig | None = None, out: Path | None = None, resume: Path | None = None,
+          stop_after_epochs: int | None = None, quiet: bool = False) -> Path:
+    """Run (or resume) a scheme-2 experiment into a run folder (manip.runs.loop.train)."""
+    return loop_train(KIND, cfg, out, resume, stop_after_epochs, quiet)
+
+
+def evaluate(run: Path, objects: tuple[Payload, ...], set_name: str = "custom", out: Path | None = None,
+             quiet: bool = False) -> Path:
+    """The frozen test phase of a trained scheme-2 run on other objects: holds cycling through
+    ``objects`` (and the run's own test objects when fewer than two are given, so that every
+    hold is entered from another object). Writes a folder with the fields of `train`'s summary."""
+    run = Path(run)
+    ckpt = folders.load_checkpoint(run / "checkpoint.pt")
+    trained = folders.read_summary(run)
+    if trained.get("status") != "complete":
+        raise InputError(f"{run}: the run is not complete (status {trained.get('status')}); resume it first")
+    base = config_from_json(json.loads(ckpt["config"]))
+    objs = tuple(objects)
+    if len(objs) < 2:
+        objs += tuple(o for o in base.test_objects if o.name not in {x.name for x in objs})
+    cfg = dataclasses.replace(base, test_objects=objs).resolved()  # checks the objects against what is known
+    out = folders.check_new_run_dir(Path(out) if out else run / f"eval-{set_name}")
+    sim = Scheme2(cfg, folders.seed_sequences(cfg.seed, cfg.seeds)[0])
+    sim.load_state_dict(ckpt["sim"])
+    rec = Recorder2(cfg, sim.n, sim.T, sim.T_hold, 0)
+    n_test = n_test_epochs(cfg)
+    t0 = time.perf_counter()
+    with folders.lock(run), folders.staged_dir(out) as tmp, folders.progress(n_test * cfg.test_hold, 0, f"eval {set_name}", quiet) as bar:
+        for e in range(n_test):
+            _epoch(cfg, sim, rec, e, 0)
+            bar.update(cfg.test_hold)
+        summary = summarise(cfg, sim, rec, time.perf_counter() - t0, "complete", trained["sim_seconds"])
+        summary.update({"evaluated_on": set_name, "trained_run": folders.relative(run, out)})
+        folders.write_json(tmp / "config.json", {"command": "eval", "trained_run": folders.relative(run, out), "set": set_name,
+                                              **config_to_json(cfg), **folders.metadata()})
+        folders.write_json(tmp / "summary.json", summary)
+        rec.save(tmp)
+    return out

@@ -1,0 +1,4 @@
+"""Pictures drawn from run folders and nothing else, so any run can be re-plotted or re-rendered
+later: one style (`style`), the paper's figure layouts (`figures`), sweep maps (`sweep_figure`),
+offscreen MP4 with a live strip chart (`video`, `chart`, `render`). May import manip.scheme1,
+manip.scheme2, manip.runs, manip.physics, manip.paper, manip.errors."""

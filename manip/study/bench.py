@@ -1,0 +1,197 @@
+"""`manip bench`: speed of the training loops against the physics, measured side by side."""
+from __future__ import annotations
+
+import dataclasses
+import os
+import tempfile
+import time
+from pathlib import Path
+
+import mujoco
+import numba
+import numpy as np
+import torch
+
+from .. import scheme1, scheme2
+from ..physics.feedback import GAINS
+from ..physics.plant import Plant
+from ..physics.stepping import mujoco_step_function
+from ..physics.trajectory import OUSpec, OUTrajectory
+from ..runs import folders
+from ..scheme1 import fel
+from ..scheme1.loop import Scheme1
+from ..scheme1.networks import GatingNetwork, LinearExperts
+from ..scheme2.loop import Scheme2
+from ..show.video import render_benchmark
+
+
+def _per_step(fn, steps: int, repeats: int = 3) -> float:
+    """Microseconds per step of ``fn()``, which runs ``steps`` steps: the fastest of ``repeats``
+    timed calls after one warm-up call (as timeit does: on a shared machine the slower repeats
+    measure the neighbours, not the code)."""
+    fn()
+    best = float("inf")
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t)
+    return best / steps * 1e6
+
+
+@numba.njit(nogil=True, cache=True)
+def _pd_loop(mj_step, model_ptr, data_ptr, xd, qpos, qvel, ctrl, kp, kd):
+    for j in range(xd.shape[0]):
+        ctrl[0, 0] = kp * (xd[j, 2] - qpos[0, 0]) + kd * (xd[j, 1] - qvel[0, 0])
+        mj_step(model_ptr, data_ptr)
+
+
+def physics_loops(steps: int = 50000) -> dict:
+    """(a) The cart under the fixed-gain feedback controller alone, one seed: a plain Python
+    loop over mj_step, and the same loop compiled; plus mj_step alone."""
+    plant = Plant("cart", 1)
+    plant.set_payloads([[5.0, 7.0, 4.0]])
+    xd = OUTrajectory(OUSpec(3.0, (1.6,), (0.0,)), plant.dt, [np.random.default_rng(0)]).sample(steps)[0, :, 0]
+    (kp,), (kd,) = GAINS["cart"]
+    m, d, qpos, qvel, ctrl = plant.model, plant.data, plant.qpos, plant.qvel, plant.ctrl
+
+    def python_loop():
+        plant.reset()
+        for j in range(steps):
+            ctrl[0, 0] = kp * (xd[j, 2] - qpos[0, 0]) + kd * (xd[j, 1] - qvel[0, 0])
+            mujoco.mj_step(m, d)
+
+    def mj_step_only():
+        for _ in range(steps):
+            mujoco.mj_step(m, d)
+
+    step = mujoco_step_function()
+    return {"mj_step_us": _per_step(mj_step_only, steps), "python_us": _per_step(python_loop, steps),
+            "compiled_us": _per_step(lambda: _pd_loop(step, m._address, d._address, xd, qpos, qvel, ctrl, kp, kd),
+                                     steps)}
+
+
+def scheme1_step(n_seeds: int, epochs: int = 10) -> float:
+    """(b, c) The full scheme-1 training step (physics, feedback, gate and experts forward and
+    update, trajectories, payload changes): microseconds per step of all n_seeds."""
+    cfg = dataclasses.replace(scheme1.EXPERIMENTS["gating-somatic"], seeds=n_seeds).resolved()
+    sim = Scheme1(cfg, folders.seed_sequences(0, n_seeds)[0])
+    return _per_step(lambda: [sim.run_epoch(cfg.objects, learn=True) for _ in range(epochs)], epochs * sim.T)
+
+
+def scheme1_train_run(n_seeds: int = 16, sim_seconds: float | None = None) -> float:
+    """(c') `manip train gating-somatic` itself at its default budget (recorder, checkpoints,
+    summary, all included; its figures are drawn by whoever asked for the run): microseconds per seed-step, from its wall time."""
+    cfg = dataclasses.replace(scheme1.EXPERIMENTS["gating-somatic"], seeds=n_seeds)
+    if sim_seconds is not None:
+        cfg = dataclasses.replace(cfg, sim_seconds=sim_seconds, test_seconds=10.0)
+    with tempfile.TemporaryDirectory() as tmp:
+        t = time.perf_counter()
+        scheme1.train(cfg, Path(tmp) / "run", quiet=True)
+        wall = time.perf_counter() - t
+    return wall / (n_seeds * (cfg.sim_seconds + cfg.test_seconds) * 500) * 1e6
+
+
+def naive_scheme1_step(steps: int = 2000) -> float:
+    """(d) The same work done naively for one seed: torch modules forward, autograd of eqn 2
+    and an SGD step, every sample, from a Python loop."""
+    cfg = scheme1.EXPERIMENTS["gating-somatic"].resolved()
+    plant = Plant("cart", 1)
+    plant.set_payloads([[5.0, 7.0, 4.0]])
+    rng = [np.random.default_rng(0)]
+    gate = GatingNetwork(1, 16, cfg.hidden, cfg.n_experts).init_(rng)
+    experts = LinearExperts(1, cfg.n_experts).init_(rng, cfg.expert_init_std)
+    opt = torch.optim.SGD([*gate.parameters(), experts.W], lr=1.0)
+    xd = OUTrajectory(OUSpec(cfg.traj_lam, (cfg.traj_std,), (0.0,)), plant.dt, rng).sample(steps)[0, :, 0]
+    scale = torch.tensor(cfg.somatic_scale, dtype=torch.float64)
+    soma = torch.zeros(4, 4, dtype=torch.float64)
+
+    def loop():
+        for j in range(steps):
+            z = torch.from_numpy(xd[j : j + 1])
+            g = gate((soma / scale).reshape(1, 16))
+            ui = experts(z)
+            u_ff = fel.mixture_output(g, ui)
+            u_fb = cfg.kp * (xd[j, 2] - plant.qpos[0, 0]) + cfg.kd * (xd[j, 1] - plant.qvel[0, 0])
+            u = u_ff.detach() + u_fb
+            target = fel.quasi_target(u, u_ff.detach(), torch.tensor([u_fb], dtype=torch.float64))
+            loss = -fel.log_likelihood(g, ui, target, cfg.sigma).sum()
+            opt.zero_grad()
+            loss.backward()
+            for p in gate.parameters():
+                p.grad *= cfg.eta_gate
+            experts.W.grad *= cfg.eta_expert
+            opt.step()
+            pos, vel = plant.qpos[0, 0], plant.qvel[0, 0]
+            plant.ctrl[0, 0] = float(u)
+            mujoco.mj_step(plant.model, plant.data)
+            soma[1:] = soma[:-1].clone()
+            soma[0] = torch.tensor([plant.qacc[0, 0], vel, pos, float(u)])
+
+    return _per_step(loop, steps)
+
+
+def arm_step(n_seeds: int, epochs: int = 4, experiment: str = "estimation-arm") -> float:
+    """(e) An estimation-arm training step (analytic Psi): microseconds per step of all seeds."""
+    cfg = dataclasses.replace(scheme2.EXPERIMENTS[experiment], seeds=n_seeds).resolved()
+    sim = Scheme2(cfg, folders.seed_sequences(0, n_seeds)[0])
+
+    def run():
+        for _ in range(epochs):
+            sim.run_epoch(sim.draw_training_payloads(), sim.traj.sample(sim.T), learn=True)
+    return _per_step(run, epochs * sim.T)
+
+
+def run(quick: bool = False) -> dict:
+    """Every figure of the benchmark; ``quick`` shortens each measurement (for tests)."""
+    t0 = time.perf_counter()
+    s = scheme1_step(1, 1)  # first call: numba cache load (or compile), model build
+    warmup = time.perf_counter() - t0
+    phys = physics_loops(5000 if quick else 50000)
+    ep = 1 if quick else 10
+    out = {
+        "warmup_seconds": warmup,
+        "mj_step_us": phys["mj_step_us"],
+        "physics_us_per_step": phys["compiled_us"],
+        "physics_python_us_per_step": phys["python_us"],
+        "train_us_per_step": scheme1_step(1, ep) if not quick else s,
+        "train_us_per_seed_step": {str(n): scheme1_step(n, max(1, ep // (1 + n // 64))) / n for n in (16, 64, 256)},
+        "train_run_us_per_seed_step": scheme1_train_run(16, 20.0 if quick else None),
+        "naive_us_per_step": naive_scheme1_step(200 if quick else 2000),
+        "arm_us_per_step": arm_step(1, 1 if quick else 4),
+        "arm_us_per_seed_step_64": arm_step(64, 1) / 64,
+        "history_arm_us_per_seed_step": arm_step(64, 1, "estimation-arm-history") / 64,
+        "render_fps": render_benchmark("cart", (640, 480), 30 if quick else 300),
+        "render_fps_arm": render_benchmark("arm", (640, 480), 30 if quick else 300),
+        "render_fps_chart": render_benchmark("cart", (640, 480), 30 if quick else 300, chart=True),
+        "threads": os.cpu_count(),
+    }
+    out["ratio_train_to_physics"] = out["train_us_per_step"] / out["physics_us_per_step"]
+    out["ratio_train_to_physics_python"] = out["train_us_per_step"] / out["physics_python_us_per_step"]
+    out["ratio_naive_to_train"] = out["naive_us_per_step"] / out["train_us_per_step"]
+    out["ratio_train_run_to_mj_step"] = out["train_run_us_per_seed_step"] / out["mj_step_us"]
+    return out
+
+
+def format_table(r: dict) -> str:
+    a = r["physics_us_per_step"]
+    rows = [
+        ("(a) physics + feedback, compiled loop, 1 seed", r["physics_us_per_step"]),
+        ("(a') physics + feedback, Python loop, 1 seed", r["physics_python_us_per_step"]),
+        ("    mj_step alone, Python loop, 1 cart", r["mj_step_us"]),
+        ("(b) scheme-1 training step, 1 seed", r["train_us_per_step"]),
+        *((f"(c) scheme-1 training, {n} seeds, per seed-step", v) for n, v in r["train_us_per_seed_step"].items()),
+        ("(c') manip train gating-somatic, 16 seeds, per seed-step", r["train_run_us_per_seed_step"]),
+        ("(d) naive: torch autograd + SGD, 1 seed", r["naive_us_per_step"]),
+        ("(e) estimation-arm training step, 1 seed", r["arm_us_per_step"]),
+        ("(e) estimation-arm training, 64 seeds, per seed-step", r["arm_us_per_seed_step_64"]),
+        ("(g) estimation-arm-history training, 64 seeds, per seed-step", r["history_arm_us_per_seed_step"]),
+    ]
+    lines = [f"{'loop':54s} {'us/step':>9s} {'steps/s':>11s} {'x (a)':>7s}"]
+    lines += [f"{name:54s} {v:9.3f} {1e6 / v:11.0f} {v / a:7.2f}" for name, v in rows]
+    lines += ["", f"(f) rendering 640x480: cart {r['render_fps']:.0f} frames/s, arm {r['render_fps_arm']:.0f} frames/s; "
+              f"cart with the strip chart {r['render_fps_chart']:.0f} frames/s",
+              f"first call (numba cache load or compile, model build): {r['warmup_seconds']:.2f} s",
+              f"targets: (b)/(a) = {r['ratio_train_to_physics']:.2f} (<= 5); (c) at 64 = "
+              f"{r['train_us_per_seed_step']['64']:.3f} us (<= 1.0); (g) {r['history_arm_us_per_seed_step']:.2f} us "
+              f"(<= 5); render {r['render_fps']:.0f} fps (>= 100)"]
+    return "\n".join(lines)

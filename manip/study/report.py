@@ -1,0 +1,387 @@
+"""`manip report`: the paper's values beside ours, per experiment, as Markdown and one
+self-contained HTML page. Everything comes from run folders (and `manip verify`)."""
+from __future__ import annotations
+
+import base64
+import dataclasses
+import html
+import re
+from pathlib import Path
+
+import numpy as np
+
+from .. import scheme1, scheme2
+from ..errors import InputError
+from ..paper import PAPER
+from ..physics import verify
+from ..runs import folders
+from ..scheme2 import ladder
+from ..scheme2.config import config_from_json, regression_condition
+from ..show.figures import condition_curves, recognition_curves, recognition_median_curve
+from ..show.sweep_figure import headline
+from . import claims, sweep
+
+
+def _mean_sd(values) -> str:
+    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], dtype=float)
+    return "n/a" if v.size == 0 else f"{v.mean():.2f} ± {v.std():.2f}"
+
+
+def _rate(flags) -> str:
+    flags = list(flags)
+    return f"{sum(flags)}/{len(flags)} seeds" if flags else "n/a"
+
+
+def _command(run: Path, cfg: dict, out: Path) -> str:
+    if cfg.get("command") == "eval":
+        trained = folders.relative(run / cfg["trained_run"], out)  # recorded relative to the eval folder
+        if cfg["set"] == "custom":
+            objs = " ".join(f"--object {o['name']}={o['M']:g},{o['B']:g},{o['K']:g}" for o in cfg["test_objects"])
+            return f"manip eval {trained} {objs}"
+        return f"manip eval {trained} --objects {cfg['set']}"
+    return (f"manip train {cfg['experiment']} --seeds {cfg['seeds']} --seed {cfg['seed']} "
+            f"--sim-seconds {cfg['sim_seconds']:g}{_variant(cfg)}")
+
+
+def _variant(cfg: dict) -> str:
+    """--set options for the fields of VARIANT_FIELDS where they differ from the experiment's."""
+    exps = scheme2.EXPERIMENTS if "estimator" in cfg else scheme1.EXPERIMENTS
+    if cfg["experiment"] not in exps:
+        return ""
+    base = dataclasses.asdict(exps[cfg["experiment"]])
+    return "".join(f" --set {k}={cfg[k]}" for k in VARIANT_FIELDS if k in base and k in cfg and cfg[k] != base[k])
+
+
+LADDER_FIELDS = ("estimator", "window", "adapt_rate", "composite_weight", "eta_est", "sensor_noise")
+VARIANT_FIELDS = LADDER_FIELDS + ("error_signal", "quasi_target")
+LADDER_ORDER = ("true", "least-squares", "adaptive", "composite", "supervised", "network", "history")
+
+
+def _rung(cfg: dict) -> str:
+    """A ladder row's name: the estimator and what sets it apart."""
+    e = cfg["estimator"]
+    if e == "least-squares":
+        n = config_from_json(cfg).window_samples(0.002)
+        e += f", {n} samples ({(n - 1) * 2} ms)"
+    elif e in ("adaptive", "composite"):
+        e += f", γ {cfg['adapt_rate']:g}/s" + (f", κ {cfg['composite_weight']:g}" if e == "composite" else "")
+    if cfg["psi"] == "learned":
+        e += ", learned Ψ"
+    if cfg.get("command") == "eval":
+        e += f", eval on {', '.join(o['name'] for o in cfg['test_objects'])}"
+    return e
+
+
+def _ladder(members: list[tuple[Path, dict, dict]], out: Path) -> tuple[list[str], list[Path]]:
+    """The scheme-2 ladder (manip.scheme2.ladder): a section per model and sensor noise with one table
+    row per run and recognition-<model>[-<noise>].png; then the condition number against the
+    window length. Returns the Markdown lines and the figures written."""
+    groups: dict[tuple[str, str], list] = {}
+    for run, s, cfg in members:
+        groups.setdefault((s["model"], s["sensor_noise"]), []).append((run, s, cfg))
+    md, pngs = ["## Scheme 2: the ladder of estimators", "",
+                "What the same signals allow, measured the same way: after each switch to a test object (the "
+                "plant running, no reset), the median over seeds and in-range test objects of each estimate's "
+                "relative error at 0.1 / 0.25 / 0.5 s, the recognition time (from then on every estimate stays "
+                "within 10 % until the end of the hold; ∞ if never, counted as +∞ in the median) and the tracking "
+                "gain RMSE(feedback alone) / RMSE(with the estimate); spreads are the 25–75 % range. Each row's "
+                "command is in its run's section below.", ""], []
+    for (model, noise), rows in sorted(groups.items()):
+        rows.sort(key=lambda r: (LADDER_ORDER.index(r[1]["estimator"]), r[2]["psi"], r[2]["window"],
+                                 r[2]["composite_weight"], r[2]["adapt_rate"], str(r[0])))
+        est = rows[0][1]["estimate"]
+        std = rows[0][1]["noise_std"]
+        md += [f"### {model}, sensor noise {noise}" + (f" (std of q, q', q'': {', '.join(f'{v:g}' for v in std)})"
+                                                      if noise != "off" else ""), "",
+               "| estimator | run | seeds, learning | " + " | ".join(f"{p} at 0.1 / 0.25 / 0.5 s" for p in est) +
+               " | recognition time [s] | tracking gain [×] |", "|---" * (5 + len(est)) + "|"]
+        curves = []
+        names = [_rung(cfg) for _, _, cfg in rows]
+        for (run, s, cfg), label in zip(rows, names):
+            r = ladder.row(s)
+            e = r["error"]
+            errs = " | ".join(" / ".join(ladder.fmt(e[lab][p]["median"], True) for lab in ("0.1", "0.25", "0.5"))
+                              for p in est)
+            rt, g = r["recognition_time"], r["gain"]
+            md.append(f"| {label} | `{folders.relative(run, out)}` | {r['seeds']}, {r['sim_seconds']:g} s | {errs} | "
+                      f"{ladder.fmt(rt['median'])} ({ladder.fmt(rt['q25'])}–{ladder.fmt(rt['q75'])}) | "
+                      f"{ladder.fmt(g['median'])} ({ladder.fmt(g['q25'])}–{ladder.fmt(g['q75'])}) |")
+            t, err, _ = recognition_median_curve(run)
+            curves.append((label + (f" ({run.name})" if names.count(label) > 1 else ""), t, err))
+        png = out / (f"recognition-{model}" + ("" if noise == "off" else f"-{noise}") + ".png")
+        recognition_curves(curves, est, png, f"{model}, sensor noise {noise}: median relative error "
+                                                     "after a switch")
+        md += ["", f"![{png.name}]({png.name})", ""]
+        pngs.append(png)
+    cond = []
+    for model in sorted({s["model"] for _, s, _ in members}):
+        c = config_from_json(next(cfg for _, s, cfg in members if s["model"] == model))
+        n = np.unique(np.geomspace(4, 250, 9).astype(int))
+        cond.append((f"{model}, {c.estimate}", (n - 1) * 0.002, np.array([regression_condition(c, k, 1) for k in n])))
+    png = out / "condition.png"
+    condition_curves(cond, png)
+    md += ["The condition number of the stacked equations y = Σ_j p_j Ψ_j over a window of consecutive samples "
+           "(`manip.scheme2.config.regression_condition`, columns scaled to unit norm; the network's four samples are "
+           "the 6 ms point):", "", "| window [s] | " + " | ".join(lab for lab, _, _ in cond) + " |",
+           "|---" * (1 + len(cond)) + "|"]
+    md += [f"| {w:.3f} | " + " | ".join(f"{c[i]:.0f}" for _, _, c in cond) + " |" for i, w in enumerate(cond[0][1])]
+    md += ["", f"![{png.name}]({png.name})", ""]
+    return md, pngs + [png]
+
+
+def _scheme1_section(run: Path, s: dict, cfg: dict) -> list[str]:
+    kind = s.get("evaluated_on", s["experiment"])
+    paper = PAPER.get(kind)
+    rows = [r for r in s["per_seed"] if "assessment" in r]
+    if s.get("network") == "monolithic":  # Section 6.4: no experts, no gate to assess
+        ok = [r for r in s["per_seed"] if r["status"] == "ok"]
+        return [f"One network of {cfg['hidden']} hidden units (Section 6.4). Seeds: {len(s['per_seed'])} (root seed "
+                f"{s['root_seed']}), learning {s['sim_seconds']:g} s; diverged: {len(s['per_seed']) - len(ok)}.", "",
+                "| measure | over seeds |", "|---|---|",
+                f"| u_fb shrinks: test-phase mean square ≤ 0.1 × first 10 s | "
+                f"{_rate(r['ufb_ms_end'] <= 0.1 * r['ufb_ms_start'] for r in ok)} |",
+                f"| test tracking RMSE [m], mean ± sd | {_mean_sd(r['tracking_rmse_test'] for r in ok)} |"]
+    out = [f"Seeds: {len(s['per_seed'])} (root seed {s['root_seed']}), learning {s['sim_seconds']:g} s, "
+           f"test {s['test_seconds']:g} s; diverged: {sum(r['status'] != 'ok' for r in s['per_seed'])}.", "",
+           "| object | M B K | paper: expert weights (x_d'', x_d', x_d) | ours: weights of the expert it went to "
+           "(mean ± sd over seeds) | ours: its mean gate output |", "|---|---|---|---|---|"]
+    for name, o in s["objects"].items():
+        pw = "—"
+        if paper and name in paper["expert_of"]:
+            pw = " ".join(f"{v:g}" for v in paper["weights"][paper["expert_of"][name] - 1]) + \
+                f" (expert {paper['expert_of'][name]})"
+        own = [r["expert_weights"][r["assessment"]["expert_of"][name]] for r in rows if name in r["assessment"]["expert_of"]]
+        ours = " / ".join(_mean_sd([w[p] for w in own]) for p in range(3))
+        g = [max(r["gating_mean"][name]) for r in rows if name in r["gating_mean"]]
+        out.append(f"| {name} | {o['M']:g} {o['B']:g} {o['K']:g} | {pw} | {ours} | {_mean_sd(g)} |")
+    out += ["", "| claim of the paper | held in |", "|---|---|"]
+    if "evaluated_on" in s:
+        out.append(f"| unknown objects go to the expert whose weights are nearest their (M, B, K) (Section 4.4) | "
+                   f"{_rate(r['assessment']['goes_to_nearest'] for r in rows)} |")
+    else:
+        names = list(s["objects"])
+        out.append(f"| each object's expert holds its M, B, K within 10 % (Figs 6, 8, 10) | "
+                   f"{_rate(all(v <= 0.1 for v in r['assessment']['rel_err'].values()) for r in rows)} |")
+        out.append(f"| objects with different physics get different experts, the same physics share one | "
+                   f"{_rate(not any('share' in x for x in r['assessment']['reasons']) for r in rows)} |")
+        out.append(f"| u_fb shrinks: test-phase mean square ≤ 0.1 × first 10 s (Fig. 4) | "
+                   f"{_rate(r['ufb_ms_end'] <= 0.1 * r['ufb_ms_start'] for r in rows)} |")
+        out.append(f"| all of the above (a seed succeeds), {len(names)} objects | "
+                   f"{_rate(r['assessment']['success'] for r in rows)} |")
+    return out
+
+
+def _scheme2_section(run: Path, s: dict, cfg: dict) -> list[str]:
+    rows = [r for r in s["per_seed"] if r["status"] == "ok" and r["test"]]
+    est = s["estimate"]
+    key = "estimated"  # the network's own outputs; with learned Psi, summary.json also has estimated_rescaled
+    c = config_from_json(cfg)
+    cond = "" if len(est) == 1 else (
+        f" The four somatic samples ({c.somatic_stride} step(s) apart) determine {est} with a median condition "
+        f"number of {regression_condition(c):.0f} (`manip.scheme2.config.regression_condition`; 1 would be ideal).")
+    out = [f"Seeds: {len(s['per_seed'])} (root seed {s['root_seed']}), learning {s['sim_seconds']:g} s, "
+           f"estimating {est} with {s['psi']} Psi; training ranges {s['train_ranges']}; diverged: "
+           f"{sum(r['status'] != 'ok' for r in s['per_seed'])}.{cond}", "",
+           f"| object | trained | in range | true {' '.join(est)} | {key} (mean ± sd over seeds) | "
+           "rel. error (median) | tracking RMSE learned | feedback only | ratio |", "|---|---|---|---|---|---|---|---|---|"]
+    if not rows:
+        return out + ["", "No seed finished its test phase."]
+    for i, t in enumerate(rows[0]["test"]):
+        tests = [r["test"][i] for r in rows]
+        true = " ".join(f"{t['true'][p]:g}" for p in est)
+        e = " / ".join(_mean_sd([x[key][p] for x in tests]) for p in est)
+        rel = " / ".join(f"{np.median([abs(x[key][p] - x['true'][p]) / x['true'][p] for x in tests]):.3f}"
+                         if t["true"][p] else "—" for p in est)
+        rl, rf = np.mean([x["rmse_learned"] for x in tests]), np.mean([x["rmse_feedback_only"] for x in tests])
+        out.append(f"| {t['object']} | {'yes' if t['trained'] else 'no'} | {'yes' if t['in_range'] else 'no'} | "
+                   f"{true} | {e} | {rel} | {rl:.4f} | {rf:.4f} | {rf / rl:.1f} |")
+    if s["psi"] == "learned":
+        out += ["", "Learned Psi experts against the analytic Psi (`psi_fit` in summary.json; the estimates p_hat_j / c_j "
+                "are `estimated_rescaled`):", "",
+                "| parameter | best scale c (Psi ≈ c Psi_hat) | relative residual after the fit | after the best mix "
+                "of all experts | rescaled estimate's rel. error (median over objects and seeds) |",
+                "|---|---|---|---|---|"]
+        for p in est:
+            resc = [abs(x["estimated_rescaled"][p] - x["true"][p]) / x["true"][p] for r in rows for x in r["test"]
+                    if x["in_range"] and x["true"][p] and x["estimated_rescaled"][p] is not None]
+            out.append(f"| {p} | {_mean_sd([r['psi_fit'][p]['scale'] for r in rows])} | "
+                       f"{_mean_sd([r['psi_fit'][p]['rel_residual'] for r in rows])} | "
+                       f"{_mean_sd([r['psi_fit'][p]['mix_residual'] for r in rows])} | "
+                       f"{np.median(resc) if resc else float('nan'):.3f} |")
+
+    def held(pred):
+        return _rate(all(pred(x) for x in r["test"]) for r in rows)
+    tol = {True: 0.05, False: 0.10}
+    out += ["", "| claim | held in |", "|---|---|",
+            "| every estimate within 5 % (trained objects) / 10 % (unseen, inside the range) | " + held(
+                lambda x: not x["in_range"] or all(abs(x[key][p] - x["true"][p]) <= tol[x["trained"]] * x["true"][p]
+                                                  for p in est)) + " |",
+            "| tracking RMSE with the learned feedforward ≥ 5× smaller than feedback alone (inside the range) | "
+            + held(lambda x: not x["in_range"] or x["rmse_feedback_only"] >= 5 * x["rmse_learned"]) + " |",
+            "| recognition: 0.5 s after a switch M within 5 %, B and K within 10 %, recognised within 0.5 s, tracking "
+            "≥ 10× (inside the range, median over holds) | " + held(lambda x: not x["in_range"] or _recognises(x)) + " |"]
+    return out
+
+
+def _sweep_section(folder: Path, out: Path) -> list[str]:
+    """A sweep: its command, a row per cell (fields, status, headline metrics with spreads), its map."""
+    rec = sweep.read_sweep(folder)
+    counts = ", ".join(f"{sum(c['status'] == k for c in rec['cells'])} {k}" for k in ("complete", "failed", "pending"))
+    wall = sum(c.get("wall_seconds") or 0 for c in rec["cells"])
+    md = [f"## Sweep: {rec['experiment']} over {' × '.join(rec['grid'])}", "",
+          f"Sweep folder `{folders.relative(folder, out)}`; {len(rec['cells'])} cells ({counts}), {rec['seeds']} seeds each, "
+          f"root seed {rec['seed']} in every cell; training wall time {wall:.0f} s summed over cells.", "",
+          f"    {sweep.command(rec, folders.relative(folder, out))}", ""]
+    keys = next((headline(c["metrics"]) for c in rec["cells"] if c["metrics"]), [])
+    heads = [_SWEEP_HEADS.get(k, k.split("_")[0] + " error at 0.5 s, median (25–75 %)") for k in keys]
+    md += ["| " + " | ".join([*rec["grid"], "status", *heads, "error"]) + " |",
+           "|" + "---|" * (len(rec["grid"]) + 2 + len(keys))]
+    for c in rec["cells"]:
+        m = c["metrics"] or {}
+        cols = [_sweep_value(m, k) if m else "" for k in keys]
+        md.append("| " + " | ".join([*(str(c["fields"][f]) for f in rec["grid"]), c["status"], *cols,
+                                     c["error"] or ""]) + " |")
+    return md + ["", f"![{folder.name}/sweep.png]({folders.relative(folder / 'sweep.png', out)})", ""]
+
+
+_SWEEP_HEADS = {"success_rate": "success rate (95 % CI)", "gain_median": "tracking gain, median (25–75 %)",
+                "ufb_ratio_median": "u_fb mean square, test / first 10 s, median",
+                "tracking_rmse_median": "test tracking RMSE [m], median"}
+
+
+def _sweep_value(m: dict, key: str) -> str:
+    """A headline metric with its spread (the 95 % interval of a success rate, else 25-75 %)."""
+    lo, hi = ("success_ci95_low", "success_ci95_high") if key == "success_rate" else \
+        (key.replace("_median", "_q25"), key.replace("_median", "_q75"))
+    if key == "success_rate":
+        f = (lambda x: "—" if x is None else f"{x:.2f}")
+    elif "_err_" in key:
+        f = (lambda x: ladder.fmt(x, True))
+    else:
+        f = (lambda x: "∞" if x is None else f"{x:.3g}" + ("×" if key.startswith("gain") else ""))
+    return f"{f(m.get(key))}" + (f" ({f(m.get(lo))}–{f(m.get(hi))})" if lo in m else "")
+
+
+def _recognises(t: dict) -> bool:
+    """Issue 10's targets for one seed's test object (its median over holds)."""
+    tol = {"M": 0.05, "B": 0.10, "K": 0.10}
+    e = t["error_vs_time"]["0.5"]
+    return (all(e[p] is not None and e[p] <= tol[p] for p in e) and t["recognition_time"] is not None
+            and t["recognition_time"] <= 0.5 and t["rmse_feedback_only"] >= 10 * t["rmse_learned"])
+
+
+def build(run_dirs: list[Path], out: Path, verify_states: int = 1000) -> tuple[Path, Path]:
+    """Write report.md and report.html (figures embedded) into ``out``; returns both paths."""
+    out = Path(out)
+    if not out.exists():  # created only now: manip.cli checks the runs first
+        folders.new_run_dir(out)
+    md = ["# manip: Gomi & Kawato (1993) reproduced on MuJoCo", "",
+          "Each section below is one run folder. Every number comes from the run's `summary.json`, "
+          "and the command under each heading, run in this report's folder, reproduces it.", ""]
+    figures, scheme2_runs, members, studies = [], [], [], []
+    for run in map(Path, run_dirs):
+        if (run / "objects_experts.json").exists():  # Section 6.3: its two sweeps and its figure
+            studies.append(run)
+            for sub in ("scheme1", "scheme2"):
+                md += _sweep_section(run / sub, out)
+                figures.append(run / sub / "sweep.png")
+            md += [f"![Section 6.3]({folders.relative(run / 'objects_experts.png', out)})", ""]
+            figures.append(run / "objects_experts.png")
+            continue
+        if (run / "sweep.json").exists():
+            md += _sweep_section(run, out)
+            figures.append(run / "sweep.png")
+            continue
+        s, cfg = folders.read_json(run / "summary.json"), folders.read_json(run / "config.json")
+        members.append((run, s, cfg))
+        if "estimator" in cfg and s["status"] == "complete":
+            scheme2_runs.append((run, s, cfg))
+        title = s.get("evaluated_on") and f"{s['experiment']} on {s['evaluated_on']} objects" or s["experiment"]
+        if cfg.get("command") == "eval" and "estimator" in cfg:
+            title = f"{s['experiment']} on {', '.join(o['name'] for o in cfg['test_objects'])}"
+        title += _variant(cfg).replace(" --set ", ", ").replace(",", " with", 1)
+        md += [f"## {title}", "", f"Run folder `{folders.relative(run, out)}`; status {s['status']}; wall time {s['wall_seconds']:.0f} s.", "",
+               f"    {_command(run, cfg, out)}", ""]
+        md += _scheme1_section(run, s, cfg) if "gate_input" in cfg else _scheme2_section(run, s, cfg)
+        md.append("")
+        for png in sorted(run.glob("*.png"), key=lambda p: [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", p.name)]):
+            md += [f"![{run.name}/{png.name}]({folders.relative(png, out)})", ""]
+            figures.append(png)
+    if scheme2_runs:
+        lines, pngs = _ladder(scheme2_runs, out)
+        md[4:4] = lines  # before the per-run sections
+        figures += pngs
+    md[4:4] = claims.section(members, lambda r, c: _command(r, c, out), studies)
+    r = verify.run(verify_states, 0)
+    md += ["## The Psi equations (eqns 12–17) against MuJoCo", "", "    manip verify", "",
+           f"The verified terms agree with `mj_inverse` to a relative error of {r['cart_max_rel_err']:.1e} (cart), "
+           f"{r['arm_payload_max_rel_err']:.1e} (arm payload, Psi) and {r['arm_full_max_rel_err']:.1e} (arm, eqn 10), "
+           f"over {r['n_states']} random states.", "",
+           "| Psi | eqn | printed form vs verified: max abs difference | verdict (ERRATA.md) |", "|---|---|---|---|"]
+    for k in verify.PSI_KEYS:
+        d = r["printed_max_abs_diff"][k]
+        md.append(f"| {k} | {verify.PSI_EQNS[k]} | {d:.3g} | {'correct' if d <= 1e-9 else 'wrong as printed'} |")
+    md_path, html_path = out / "report.md", out / "report.html"
+    text = "\n".join(md) + "\n"
+    _write(md_path, text)
+    _write(html_path, _html(text, out))
+    return md_path, html_path
+
+
+def _write(path: Path, text: str) -> None:
+    folders._atomic(path, lambda f: f.write(text.encode()))
+
+
+def _html(md: str, base: Path) -> str:
+    """A minimal Markdown-to-HTML for what `build` writes: headings, tables, code lines,
+    paragraphs and images (embedded as data URIs, so the page stands alone)."""
+    body, table = [], []
+
+    def flush():
+        if table:
+            rows = [r.strip("|").split("|") for r in table if not set(r.replace("|", "").strip()) <= set("-: ")]
+            head, *rest = rows
+            body.append("<table><tr>" + "".join(f"<th>{html.escape(c.strip())}</th>" for c in head) + "</tr>" +
+                        "".join("<tr>" + "".join(f"<td>{html.escape(c.strip())}</td>" for c in r) + "</tr>" for r in rest)
+                        + "</table>")
+            table.clear()
+    for line in md.splitlines():
+        if line.startswith("|"):
+            table.append(line)
+            continue
+        flush()
+        if m := re.match(r"!\[(.*)\]\((.*)\)", line):
+            data = base64.b64encode((Path(base) / m.group(2)).read_bytes()).decode()
+            body.append(f'<p><img alt="{html.escape(m.group(1))}" src="data:image/png;base64,{data}"></p>')
+        elif line.startswith("#"):
+            level = len(line) - len(line.lstrip("#"))
+            body.append(f"<h{level}>{html.escape(line.lstrip('# '))}</h{level}>")
+        elif line.startswith("    "):
+            body.append(f"<pre>{html.escape(line.strip())}</pre>")
+        elif line.strip():
+            body.append(f"<p>{html.escape(line)}</p>".replace("`", ""))
+    flush()
+    style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em}table{border-collapse:collapse}"
+             "td,th{border:1px solid #bbb;padding:3px 8px;font-size:90%}img{max-width:100%}pre{background:#f4f4f4;padding:4px}")
+    return f"<!doctype html><html><head><meta charset='utf-8'><title>manip report</title><style>{style}</style></head>" \
+           f"<body>{''.join(body)}</body></html>\n"
+
+
+def find_runs(paths: list[Path]) -> list[Path]:
+    """Run folders and sweep folders among ``paths`` and one level below them, with the evals
+    inside those runs (so a reproduce folder works)."""
+    found = []
+    for p in map(Path, paths):
+        if (p / "sweep.json").exists() or (p / "objects_experts.json").exists() or \
+                (p / "summary.json").exists() and (p / "config.json").exists():
+            found.append(p)
+        elif p.is_dir():
+            for run in sorted(q.parent for q in p.glob("*/summary.json") if (q.parent / "config.json").exists()):
+                found += [run, *sorted(q.parent for q in run.glob("eval-*/summary.json"))]  # and its evals
+            found += sorted(q.parent for q in p.glob("*/sweep.json"))
+            found += sorted(q.parent for q in p.glob("*/objects_experts.json"))
+        else:
+            raise InputError(f"{p}: not a folder")
+    if not found:
+        raise InputError(f"no run or sweep folders (with summary.json and config.json, or sweep.json) in {', '.join(map(str, paths))}")
+    return found

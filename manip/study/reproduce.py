@@ -1,0 +1,114 @@
+"""`manip reproduce`: every experiment at its default budget and the scheme-2 ladder beside it,
+then the report and one video per experiment, into one folder; ``--full`` adds the learned-Psi
+experiments and the ladder with sensor noise."""
+from __future__ import annotations
+
+import dataclasses
+import sys
+import time
+from pathlib import Path
+
+from .. import scheme1, scheme2
+from ..errors import InputError
+from ..physics.payloads import object_set
+from ..runs import folders
+from ..show.figures import run_figures
+from ..show.render import render_run
+from . import report
+from .objects_experts import study
+
+
+# The scheme-2 ladder beside each estimation experiment (issue "Scheme 2 measured against what the
+# signals allow"): (run name suffix, config changes, seeds or None for the experiment's own).
+# Estimators that do not learn skip the learning phase; the supervised oracle runs 2 seeds and
+# 2000 s to keep `manip reproduce` within 15 min (its errors change little after 2000 s and are
+# orders of magnitude from its neighbours').
+LADDER = (("true", dict(estimator="true"), None),
+          ("least-squares", dict(estimator="least-squares"), None),
+          ("least-squares-0.25", dict(estimator="least-squares", window=0.25), None),
+          ("adaptive", dict(estimator="adaptive"), None),
+          ("composite", dict(estimator="composite"), None),
+          ("supervised", dict(estimator="supervised", sim_seconds=2000.0), 2))
+FULL_ONLY = ("estimation-arm-learned", "estimation-arm-history-learned",  # learned Psi: behind --full
+             "monolithic-both")
+# Section 6.2's pairs (manip.study.claims): the same runs with the exact target. Scheme 1 beside
+# gating-somatic itself; scheme 2 a cart pair of 4 seeds and 2000 s (criterion reached in
+# about 100 s) to keep the default within 15 min.
+EXACT_PAIRS = (("gating-somatic-exact", "gating-somatic", dict(quasi_target="exact")),
+               ("estimation-cart-fel-4seeds", "estimation-cart", dict(seeds=4, sim_seconds=2000.0)),
+               ("estimation-cart-exact-4seeds", "estimation-cart", dict(seeds=4, sim_seconds=2000.0,
+                                                                         error_signal="exact")))
+EVALUATED = ("gating-somatic", "monolithic-somatic", "monolithic-both")  # also tested on the unknown objects
+# Per model, what each rung was tuned to. Adaptive gains: chosen by scripts/adaptive_grid.sh on
+# training objects only (the least mean over M, B, K of the median error 0.5 s after a switch;
+# gamma in 3 ... 1000 1/s, kappa in 1, 10); Lambda = kp / kd of the feedback (5 1/s), so that
+# -K_D s is the PD feedback. Supervised: its best rate among 1e-4, 1e-3, 1e-2 in 2000 s runs (an
+# oracle may have its best; the cart network's FEL rate, 3e-6, is far too small for it).
+TUNED = {"cart": {"adaptive": dict(adapt_rate=30.0), "composite": dict(adapt_rate=10.0, composite_weight=10.0),
+                  "supervised": dict(eta_est=1e-3)},
+         "arm": {"adaptive": dict(adapt_rate=300.0), "composite": dict(adapt_rate=10.0, composite_weight=10.0)}}
+NOISY = dict(sensor_noise="realistic")
+
+
+def plan(quick: bool = False, full: bool = False) -> list[tuple[str, object, object]]:
+    """(run name, config, scheme package) for each run: every experiment (but FULL_ONLY), the
+    noise-free ladder of the cart and the arm, and with ``full`` FULL_ONLY and the ladder again
+    with the sensor-noise preset; ``quick``: tiny budgets (a smoke test of every experiment)."""
+    out = [(k, v, scheme1) for k, v in scheme1.EXPERIMENTS.items() if full or quick or k not in FULL_ONLY] + \
+          [(k, v, scheme2) for k, v in scheme2.EXPERIMENTS.items() if full or quick or k not in FULL_ONLY]
+    for name, base, changes in EXACT_PAIRS:
+        m = scheme1 if base in scheme1.EXPERIMENTS else scheme2
+        out.append((name, dataclasses.replace(m.EXPERIMENTS[base], **changes), m))
+    for model in ("cart", "arm"):
+        base = scheme2.EXPERIMENTS[f"estimation-{model}"]
+        out += [(f"estimation-{model}-{name}", dataclasses.replace(
+            base, **changes, **TUNED[model].get(name, {}), seeds=seeds or base.seeds), scheme2)
+            for name, changes, seeds in LADDER]
+    if full:
+        noisy = [(k, c) for k, c, m in out if m is scheme2 and c.psi == "analytic"]
+        noisy += [(f"estimation-{model}-least-squares-{w:g}", dataclasses.replace(
+            scheme2.EXPERIMENTS[f"estimation-{model}"], estimator="least-squares", window=w))
+            for model in ("cart", "arm") for w in (0.1, 0.5, 1.4)]
+        out += [(k + "-noisy", dataclasses.replace(c, **NOISY), scheme2) for k, c in noisy]
+    if quick:
+        small1 = dict(seeds=2, sim_seconds=4.0, test_seconds=3.0, trace_seconds=2.0)
+        small2 = dict(seeds=2, sim_seconds=4.0, test_holds=1, test_hold=0.6, trace_seconds=2.0)
+        out = [(k, dataclasses.replace(c, **(small1 if m is scheme1 else small2)), m) for k, c, m in out]
+    return out
+
+
+def reproduce(out: Path | None = None, quick: bool = False, quiet: bool = False, full: bool = False) -> Path:
+    """Train every experiment and the ladder's rungs (module doc of `plan`), evaluate
+    gating-somatic and the single networks on the unknown objects (Sections 4.4, 6.4), write the report and a video of each
+    experiment's test phase (not of the rungs). Returns the folder."""
+    out = folders.check_new_run_dir(Path(out) if out else folders.default_run_dir("reproduce"))
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    done, filmed = [], []
+    for name, cfg, scheme in plan(quick, full):
+        run = scheme.train(cfg, out / name, quiet=quiet)
+        run_figures(run)
+        done.append(run)
+        if name in scheme.EXPERIMENTS:
+            filmed.append(run)
+        if name in EVALUATED:
+            filmed.append(scheme1.evaluate(run, object_set("fig12"), "unknown", quiet=quiet,
+                                           test_seconds=3.0 if quick else None))
+            run_figures(filmed[-1])
+            done.append(filmed[-1])
+    if full or quick:  # Section 6.3: two sweeps and their evaluations
+        done.append(study(out / "objects-experts", quick=quick, quiet=quiet))
+    report.build(done, out, verify_states=100 if quick else 1000)
+    videos = {}  # last: the report stands even if a video fails
+    for run in filmed:
+        key = folders.relative(run, out)
+        try:
+            video = render_run(run, run / "test.mp4", seconds=2.0 if quick else None, progress=not quiet)[0]
+            videos[key] = folders.relative(video, out)
+        except InputError as exc:  # e.g. seed 0 diverged: the run still counts, its video cannot be made
+            videos[key] = f"no video: {exc}"
+            print(f"manip: {run.name}: no video ({exc})", file=sys.stderr)
+    folders.write_json(out / "reproduce.json", {"runs": [folders.relative(r, out) for r in done], "videos": videos,
+                                             "wall_seconds": time.perf_counter() - t0, "quick": quick, "full": full,
+                                             **folders.metadata()})
+    return out

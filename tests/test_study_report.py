@@ -1,0 +1,55 @@
+"""`manip reproduce --quick`: every experiment, the eval, videos and the report, at tiny budgets."""
+import json
+
+import imageio.v2 as iio
+
+from manip import scheme1, scheme2
+from manip.study import reproduce
+
+
+def test_reproduce_quick_writes_report_with_every_table_and_videos(cli, tmp_path):
+    out = tmp_path / "rep"
+    r = cli("reproduce", "--quick", "--quiet", "--out", out)
+    assert r.returncode == 0, r.stderr
+    md = (out / "report.md").read_text()
+    for title in ("## gating-somatic", "## gating-visual", "## gating-both", "## gating-somatic on unknown objects",
+                  "## estimation-cart", "## estimation-arm", "## estimation-arm-learned",
+                  "## estimation-cart-history", "## estimation-arm-history",
+                  "## estimation-arm with estimator=least-squares, window=0.25",
+                  "## Scheme 2: the ladder of estimators", "### cart, sensor noise off", "### arm, sensor noise off",
+                  "## The Psi equations (eqns 12–17) against MuJoCo"):
+        assert title + "\n" in md, title
+    # the ladder: one row per estimator and model, its figures beside the report, linked relatively
+    ladder = md.split("## Scheme 2: the ladder of estimators")[1].split("\n## ")[0]
+    for est in ("true", "least-squares", "adaptive", "composite", "supervised", "network", "history"):
+        assert ladder.count(f"| {est}") >= 2, est
+    for png in ("recognition-cart.png", "recognition-arm.png", "condition.png"):
+        assert f"]({png})" in ladder and (out / png).exists()
+    assert str(tmp_path) not in md
+    assert md.count("| claim") >= 7 and "| psi32 | 17 |" in md
+    assert "manip train gating-both --seeds 2 --seed 0 --sim-seconds 4" in md
+    page = (out / "report.html").read_text()
+    assert page.count("data:image/png;base64,") >= 10 and "<table>" in page
+    # the report's numbers are the runs' numbers
+    s = json.loads((out / "gating-visual" / "summary.json").read_text())
+    n_ok = sum(r["assessment"]["success"] for r in s["per_seed"] if "assessment" in r)
+    assert f"{n_ok}/2 seeds |" in md.split("## gating-both")[0].split("## gating-visual")[1]
+    videos = json.loads((out / "reproduce.json").read_text())["videos"]
+    # every experiment (--quick runs them all) and the evals; the ladder's rungs have none
+    assert len(videos) == len(scheme1.EXPERIMENTS) + len(scheme2.EXPERIMENTS) + len(reproduce.EVALUATED)
+    # Section 6's claims, each with its row, and the 6.3 study's sweeps
+    claims = md.split("## Discussion claims (Section 6)")[1].split("\n## ")[0]
+    for row in ("| 6.2 |", "| 6.3 |", "| 6.4 |"):
+        assert row in claims, row
+    assert claims.count("| 6.2 |") == 2  # scheme 1 and scheme 2
+    assert "## Sweep: gating-somatic over n_experts × objects" in md
+    # `manip report` on the reproduction rebuilds the same claims: its runs, their evals, the 6.3 study
+    r = cli("report", out, "--out", tmp_path / "again")
+    assert r.returncode == 0, r.stderr
+    again = (tmp_path / "again" / "report.md").read_text().split("## Discussion claims (Section 6)")[1].split("\n## ")[0]
+    assert again.count("| 6.") == claims.count("| 6.") and "unknown objects (Section 4.4)" in again
+    for run, video in videos.items():
+        if video.startswith("no video"):
+            continue
+        reader = iio.get_reader(out / video)
+        assert reader.get_meta_data()["fps"] == 30 and reader.count_frames() == 60
