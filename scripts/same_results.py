@@ -31,6 +31,8 @@ RUNS = {
     "estimation-arm-history-noisy": ["estimation-arm-history", *SHORT2, "--set", "sensor_noise=realistic"],
     "estimation-arm-history-learned": ["estimation-arm-history-learned", *SHORT2],
     "estimation-cart-history-exact": ["estimation-cart-history", *SHORT2, "--set", "error_signal=exact"],
+    "estimation-arm-least-squares-noisy": ["estimation-arm", *SHORT2, "--set", "estimator=least-squares", "--set",
+                                           "sensor_noise=realistic", "--set", "window=0.1"],
     **{f"estimation-arm-{e}": ["estimation-arm", *SHORT2, "--set", f"estimator={e}"]
        for e in ("supervised", "true", "least-squares", "adaptive", "composite")},
 }

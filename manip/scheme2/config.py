@@ -31,6 +31,7 @@ class EstimationConfig:
     estimate: str = "M"                         # which parameters the network outputs: M or MBK
     psi: str = "analytic"                       # analytic | learned (arm: expert networks)
     estimator: str = "network"                  # network | supervised | true | least-squares | adaptive | composite | history
+                                                # | window-fit
     M_range: tuple[float, ...] = (1.0, 9.0)     # training range [kg]; one value = known
     B_range: tuple[float, ...] = (0.0,)         # [N s/m]
     K_range: tuple[float, ...] = (0.0,)         # [N/m]
@@ -50,7 +51,9 @@ class EstimationConfig:
     history_blocks: int = 24                    # history network: complete blocks of past samples it sees
     history_tap: float = 0.016                  # history network: block length [s]
     history_horizon: int = 8                    # history network: blocks over which its prediction error is measured
-    sensor_noise: str = "off"                   # off | realistic | "sq,sv,sa": std of white noise on measured q, q', q'' (manip.physics.sensors)
+    sensor_noise: str = "off"                   # off | realistic[:S] | encoder[:S] | "sq,sv,sa": what is measured (manip.physics.sensors)
+    sensor_delay: float = 0.0                   # sensor latency [s], a whole number of 2 ms steps
+    model_error: float = 0.0                    # the controller's bare-arm model: link masses and inertias x (1 + model_error)
     seeds: int = 8
     seed: int = 0
     sim_seconds: float = 2000.0                 # learning phase [s] (estimators that do not learn skip it)
@@ -149,7 +152,11 @@ class EstimationConfig:
                self.history_blocks, self.history_horizon) < 1 or self.seed < 0:
             raise InputError("hidden, psi_hidden, seeds, somatic_stride, test_holds, history_blocks, history_horizon "
                              "must be >= 1, seed >= 0")
-        sensors.noise_std(self.sensor_noise, self.model)  # validates
+        sensors.parse(self.sensor_noise, self.model)  # validates
+        if not (0 <= self.sensor_delay <= 1.0) or abs(self.sensor_delay / 0.002 - round(self.sensor_delay / 0.002)) > 1e-6:
+            raise InputError(f"sensor_delay={self.sensor_delay!r}: expected a whole number of 2 ms steps from 0 to 1 s")
+        if not -0.5 < self.model_error < 0.5:
+            raise InputError(f"model_error={self.model_error!r}: expected a fraction between -0.5 and 0.5")
         scale = self.somatic_scale or auto_somatic_scale(self)
         if len(scale) != 4 * nd or min(scale) <= 0:
             raise InputError(f"somatic_scale {scale}: expected {4 * nd} numbers > 0")

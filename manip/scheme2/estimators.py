@@ -14,7 +14,10 @@ measured state for all.
                  p_hat' = -Gamma Y^T s, s = (q' - q_d') + Lambda (q - q_d)
   composite      the same plus the payload torque's prediction error: -Gamma W^T e
   history        an estimation network with memory (manip.scheme2.evidence): a least-squares layer
-                 over blocks of past samples whose memory kernel and prior are learned
+                 over blocks of past samples whose memory kernel and prior are learned; under sensor
+                 noise over the weak-form evidence of the segment since the last detected switch
+  window-fit     least squares of the weak form of the equation of motion, from the measured q
+                 alone, over the segment since the last detected switch (manip.scheme2.weakform)
 
 The state a sample needs travels in named tuples: `Epoch` (what one epoch feeds in),
 `manip.physics.stepping.PlantIO` (live MuJoCo arrays), `Memory` (buffers carried across
@@ -32,11 +35,13 @@ import numpy as np
 from ..paper import N_SOMATIC
 from ..physics.dynamics import Body, bare_torque, payload_regressor
 from ..physics.stepping import COMMAND_BOUND, STATE_BOUND, hold_still
-from . import evidence
+from . import evidence, weakform
+from .measure import Sensing, completed_sample, read_sensors, record_command
+from .weakform import WeakForm
 
-NETWORK, SUPERVISED, TRUE, LEAST_SQUARES, ADAPTIVE, COMPOSITE, HISTORY = range(7)
+NETWORK, SUPERVISED, TRUE, LEAST_SQUARES, ADAPTIVE, COMPOSITE, HISTORY, WINDOW_FIT = range(8)
 ESTIMATORS = {"network": NETWORK, "supervised": SUPERVISED, "true": TRUE, "least-squares": LEAST_SQUARES,
-              "adaptive": ADAPTIVE, "composite": COMPOSITE, "history": HISTORY}
+              "adaptive": ADAPTIVE, "composite": COMPOSITE, "history": HISTORY, "window-fit": WINDOW_FIT}
 LEARNING = ("network", "supervised", "history")  # the others have nothing to learn and skip the learning phase
 
 
@@ -54,8 +59,8 @@ class Epoch(NamedTuple):
 class Memory(NamedTuple):
     """Buffers carried from sample to sample (checkpointed; cleared at a reset, kept at a switch)."""
 
-    soma: np.ndarray    # (N, L, nd, 4) measured (x'', x', x, u) of the last L = 3 stride + 1 steps, step k in slot k % L
-    last: np.ndarray    # (N, nd, 4) measured x, x', the command u of the step just taken, and its x'' noise
+    soma: np.ndarray    # (N, L, nd, 4) measured (x'', x', x, u) of the last L = 3 stride + 1 samples, of time t in slot t % L
+    ring: np.ndarray    # (N, delay + 2, nd, 7) true and measured state, command, per step (manip.scheme2.measure)
     est: np.ndarray     # (N, P) the estimate used at the previous sample (adaptive: the next one)
     phi: np.ndarray     # (N, P, nd) newest completed sample: Psi (analytic or learned) of the estimated parameters at the measured state
     y: np.ndarray       # (N, nd) ... and its measured payload torque u - tau_known(measured) [N or N m]
@@ -114,33 +119,36 @@ class Consts(NamedTuple):
     learned_psi: bool     # Psi from the learned experts (else analytic)
     normalize: bool       # each somatic sample of the network's input to unit length
     exact_error: bool     # learn from the exact command error u - u_ff instead of u_fb (Section 6.2)
+    sensing: Sensing      # what the sensors give (manip.scheme2.measure)
+    weak: WeakForm        # the weak-form evidence's settings (manip.scheme2.weakform)
+    weak_on: bool         # regress on the weak form of the measured q (sensor noise) instead of each sample
 
 
 # ---- pieces of one sample ----------------------------------------------------------------
 @numba.njit(cache=True)
-def store_sample(m, s, io, mem, c, xp, meas, psi_all, tau0, hh, stats):
-    """Sample s (counted from the last reset) is complete now that its x'' is known: store the
-    measured (x'', x', x, u) in the somatic ring buffer (eqn 7's input) and, for the estimators
-    that regress, its Psi (analytic, or the learned Psi experts' at the measured state),
-    payload torque and statistics. meas (3, nd), psi_all (3, nd), tau0 (nd) and hh (P, H)
-    are scratch."""
-    nd = io.qpos.shape[1]
+def store_sample(m, s, t, u, meas, mem, seg, c, xp, psi_all, tau0, hh, stats, ws):
+    """Sample s (counted from the last reset; of time t) is complete: its measured (x'', x', x)
+    in meas (3, nd) and its command u (nd). Store it in the somatic ring buffer (eqn 7's input)
+    and, for the estimators that regress, its Psi (analytic, or the learned Psi experts' at the
+    measured state), payload torque and statistics, or its weak-form terms (`weak_sample`).
+    psi_all (3, nd), tau0 (nd), hh (P, H), stats (Q) and ws (`weak_sample`'s) are scratch."""
+    nd = meas.shape[1]
     L = mem.soma.shape[1]
     P = c.top.shape[0]
-    slot = s % L
+    slot = t % L
     for d in range(nd):
-        meas[0, d] = io.qacc[m, d] + mem.last[m, d, 3]
-        meas[1, d] = mem.last[m, d, 1]
-        meas[2, d] = mem.last[m, d, 0]
         for i in range(3):
             mem.soma[m, slot, d, i] = meas[i, d]
-        mem.soma[m, slot, d, 3] = mem.last[m, d, 2]
+        mem.soma[m, slot, d, 3] = u[d]
     if c.estimator == NETWORK or c.estimator == SUPERVISED or c.estimator == TRUE:
+        return
+    if c.weak_on and (c.estimator == WINDOW_FIT or c.estimator == HISTORY):
+        weak_sample(m, s, meas[2], u, mem, seg, c, ws)
         return
     payload_regressor(c.body, meas[2], meas[1], meas[1], meas[0], psi_all)
     bare_torque(c.body, meas[2], meas[1], meas[1], meas[0], tau0)
     for d in range(nd):
-        y = mem.last[m, d, 2] - tau0[d]
+        y = u[d] - tau0[d]
         for i in range(3):
             y -= c.known[i] * psi_all[i, d]
         mem.y[m, d] = y
@@ -158,6 +166,28 @@ def store_sample(m, s, io, mem, c, xp, meas, psi_all, tau0, hh, stats):
     elif c.estimator == HISTORY:
         evidence.sample_stats(mem.phi[m], mem.y[m], c.unit, stats)
         evidence.block_push(mem.blocks[m], s, c.tap, stats)
+
+
+@numba.njit(cache=True)
+def weak_sample(m, s, q, u, mem, seg, c, ws):
+    """The weak-form evidence of sample s with measured q and command u (manip.scheme2.weakform):
+    its terms into the segment's moments, and at a block's end the detector, the segment's
+    statistics per weight (seg.items) and the window fit (seg.fit)."""
+    nd, P = q.shape[0], c.top.shape[0]
+    F = seg.moments.shape[2]
+    R = seg.ring.shape[1]
+    row = seg.ring[m, s % R]
+    weakform.sample_terms(c.body, q, u, seg.prev[m], c.known, c.est_idx, c.dt, row[:F], row[F:], ws.H, ws.G,
+                          ws.col, ws.Y, ws.zero, ws.e)
+    if s == 0:  # no difference yet: the segment starts at sample 1
+        return
+    first = seg.first[m, 0]
+    weakform.add_moments(seg.moments[m], row[:F], s - first + 1)
+    if (s + 1) % c.tap:
+        return
+    weakform.block_end(m, s, seg, c, mem.est[m], ws)
+    if s - seg.first[m, 0] + 1 >= c.weak.min_samples:
+        weakform.window_fit(m, s, seg, c, ws)
 
 
 @numba.njit(cache=True)
@@ -312,32 +342,42 @@ def adapt(m, mem, c, Y, s, est, e):
 
 # ---- one sample ----------------------------------------------------------------------------
 @numba.njit(nogil=True, cache=True)  # strict IEEE order: see manip.scheme1.fel
-def est_step(j, k, k_reset, ep, io, mem, net, xp, ev, c, status, trace):
-    """One 2 ms sample of scheme 2 for every seed: store the completed sample, estimate,
-    command u = u_ff + u_fb into ctrl, then learn (network, supervised, history, when
-    c.learn) or adapt (adaptive, composite, always).
+def est_step(j, k, k_reset, ep, io, mem, seg, net, xp, ev, c, status, trace):
+    """One 2 ms sample of scheme 2 for every seed: read the sensors (manip.scheme2.measure),
+    store the completed sample, estimate, command u = u_ff + u_fb into ctrl, then learn
+    (network, supervised, history, when c.learn) or adapt (adaptive, composite, always).
 
     j: sample within the epoch; k: global step count; k_reset: the step of the last reset;
-    status (N, 3): [alive, step of divergence, cause]; trace (N, T, 3 nd + P) receives
-    u_ff, u_fb, x (true) and the estimate used."""
+    seg: the weak-form evidence (manip.scheme2.weakform.Segment); status (N, 3): [alive, step
+    of divergence, cause]; trace (N, T, 3 nd + P) receives u_ff, u_fb, x (true) and the
+    estimate used."""
     n_seeds, nd, P = ep.xd.shape[0], ep.xd.shape[2], c.top.shape[0]
     n_hid, n_in = net.V1.shape[1], net.V1.shape[2]
     learned = c.learned_psi
     est_kind = c.estimator
+    weak_history = est_kind == HISTORY and c.weak_on
     x, h, o = np.empty(n_in), np.empty(n_hid), np.empty(P)
     est, beta, gs, g = np.empty(P), np.empty(P), np.empty(P), np.empty(P)
     ps, hh = np.empty((P, nd)), np.empty((P, xp.A1.shape[2]))
     q, v, u_ff, u_fb, err = np.empty(nd), np.empty(nd), np.empty(nd), np.empty(nd), np.empty(nd)
     Y, tau0, vr, ar, s, e = np.empty((3, nd)), np.empty(nd), np.empty(nd), np.empty(nd), np.empty(nd), np.empty(nd)
-    stats, meas = np.empty(P * P + P + 1), np.empty((3, nd))
-    sol = evidence.Solve(np.empty((P, P)), np.empty(P), np.empty((P, P)), np.empty(P), np.empty(P),
-                         np.empty(ev.theta.shape[1]))
+    Q = P * P + P + 1
+    stats, meas, u_s = np.empty(Q), np.empty((3, nd)), np.empty(nd)
+    B = ev.theta.shape[1]
+    sol = evidence.Solve(np.empty((P, P)), np.empty(P), np.empty((P, P)), np.empty(P), np.empty(P), np.empty(B),
+                         np.empty((B, Q)))
+    ws = weakform.Scratch(np.empty((nd, nd)), np.empty((nd, nd)), np.empty(nd), np.empty((3, nd)), np.empty(nd),
+                          np.empty(nd), np.empty(nd), np.empty((P, nd)), np.empty(Q), np.empty(P),
+                          evidence.Solve(np.empty((P, P)), np.empty(P), np.empty((P, P)), np.empty(P), np.empty(P),
+                                         np.empty(1), np.empty((1, Q))))
     for m in range(n_seeds):
         if status[m, 0] == 0:  # diverged earlier
             hold_still(m, io.ctrl, io.qpos, io.qvel)
             continue
-        if k > k_reset:
-            store_sample(m, k - 1 - k_reset, io, mem, c, xp, meas, Y, tau0, hh, stats)
+        read_sensors(m, j, k, k_reset, ep, io, mem, c.sensing, q, v)
+        count = completed_sample(m, k, k_reset, mem, c.sensing, meas, u_s)
+        if count >= 0:
+            store_sample(m, count, k - 1 - c.sensing.delay, u_s, meas, mem, seg, c, xp, Y, tau0, hh, stats, ws)
         ok = True
         for d in range(nd):
             if not (abs(io.qpos[m, d]) < STATE_BOUND and abs(io.qvel[m, d]) < STATE_BOUND and abs(io.qacc[m, d]) < math.inf):
@@ -346,9 +386,7 @@ def est_step(j, k, k_reset, ep, io, mem, net, xp, ev, c, status, trace):
             status[m, 0], status[m, 1], status[m, 2] = 0, k, 1
             hold_still(m, io.ctrl, io.qpos, io.qvel)
             continue
-        for d in range(nd):  # what the sensors report, and the feedback on it
-            q[d] = io.qpos[m, d] + ep.noise[m, j, d, 2]
-            v[d] = io.qvel[m, d] + ep.noise[m, j, d, 1]
+        for d in range(nd):  # the feedback on what the sensors report
             u_fb[d] = c.kp[d] * (ep.xd[m, j, d, 2] - q[d]) + c.kd[d] * (ep.xd[m, j, d, 1] - v[d])
         if learned:
             experts_forward(m, xp, ep.feat[m, j], hh, ps)
@@ -358,7 +396,7 @@ def est_step(j, k, k_reset, ep, io, mem, net, xp, ev, c, status, trace):
                     ps[p, d] = ep.psi[m, j, p, d]
         # the estimate
         if est_kind == NETWORK or est_kind == SUPERVISED:
-            network_input(m, k, mem, c, x)
+            network_input(m, k - c.sensing.delay, mem, c, x)
             network_forward(m, net, c, x, h, o)
             for p in range(P):  # network: held where the command hardly depends on it
                 beta[p] = 1.0
@@ -376,6 +414,12 @@ def est_step(j, k, k_reset, ep, io, mem, net, xp, ev, c, status, trace):
         elif est_kind == LEAST_SQUARES:
             if not evidence.window_solve(mem.total[m], c, sol, est):
                 est[:] = mem.est[m]  # not yet full rank: keep the previous estimate
+        elif est_kind == WINDOW_FIT:
+            est[:] = seg.fit[m]
+        elif weak_history:
+            evidence.weighted_solve(seg.items[m], ev.theta[m], ev.log_prec[m], c, sol)
+            for p in range(P):
+                est[p] = min(max(c.unit[p] * sol.pt[p], 0.0), c.top[p])
         elif est_kind == HISTORY:
             evidence.history_forward(mem.blocks[m], ev.theta[m], ev.log_prec[m], k - k_reset, c, sol, est)
         else:  # adaptive, composite
@@ -403,9 +447,9 @@ def est_step(j, k, k_reset, ep, io, mem, net, xp, ev, c, status, trace):
         for d in range(nd):
             u = u_ff[d] + u_fb[d]
             io.ctrl[m, d] = u
-            mem.last[m, d, 0], mem.last[m, d, 1], mem.last[m, d, 2] = q[d], v[d], u
-            mem.last[m, d, 3] = ep.noise[m, j, d, 0]
+            e[d] = u
             trace[m, j, d], trace[m, j, nd + d], trace[m, j, 2 * nd + d] = u_ff[d], u_fb[d], io.qpos[m, d]
+        record_command(m, k, mem, e)
         for p in range(P):
             trace[m, j, 3 * nd + p] = est[p]
             mem.est[m, p] = est[p]
@@ -441,19 +485,44 @@ def est_step(j, k, k_reset, ep, io, mem, net, xp, ev, c, status, trace):
                 for d in range(nd):
                     gp += err[d] * ps[p, d]
                 g[p] = gp
-            count = k - k_reset
-            evidence.history_learn_fel(mem.blocks[m], ev.theta[m], ev.log_prec[m], count, c, sol, g, ev.grad[m])
-            if count > 0 and count % c.tap == 0:
-                evidence.history_learn_prediction(mem.blocks[m], ev.theta[m], ev.log_prec[m], count, c, sol,
-                                                  c.composite, ev.grad[m])
-                evidence.history_step(ev.theta[m], ev.log_prec[m], ev.grad[m], ev.msq[m], c.eta_hist)
+            if weak_history:
+                history_learn_weak(m, count, seg, ev, c, sol, g)
+            else:
+                count = k - k_reset
+                evidence.history_learn_fel(mem.blocks[m], ev.theta[m], ev.log_prec[m], count, c, sol, g, ev.grad[m])
+                if count > 0 and count % c.tap == 0:
+                    evidence.history_learn_prediction(mem.blocks[m], ev.theta[m], ev.log_prec[m], count, c, sol,
+                                                      c.composite, ev.grad[m])
+                    evidence.history_step(ev.theta[m], ev.log_prec[m], ev.grad[m], ev.msq[m], c.eta_hist)
         if learned:
             experts_learn(m, xp, ep.feat[m, j], hh, est, err, c.eta_psi)
 
 
+@numba.njit(cache=True)
+def history_learn_weak(m, count, seg, ev, c, sol, g):
+    """The history network's learning on the weak-form evidence (seg): feedback-error-learning
+    through the solve just made (g: u_fb . Psi_j(desired)), and at a block's end, when the
+    detector's window lies in the segment, the payload-torque prediction error of the estimate
+    made before that window on the window (manip.scheme2.evidence.predict_gradient); then the
+    normalised step."""
+    P = g.shape[0]
+    gt = np.empty(P)
+    for p in range(P):
+        gt[p] = c.unit[p] * g[p]
+    evidence.weighted_gradient(seg.items[m], ev.theta[m], ev.log_prec[m], c, sol, gt, 1.0, ev.grad[m])
+    if count < 1 or (count + 1) % c.tap:
+        return
+    if seg.learn_ok[m]:
+        L = seg.snaps.shape[1]
+        old = seg.snaps[m, ((count + 1) // c.tap - 1 - weakform.DETECT_BLOCKS) % L]
+        evidence.weighted_solve(old, ev.theta[m], ev.log_prec[m], c, sol)
+        evidence.predict_gradient(old, seg.target[m], ev.theta[m], ev.log_prec[m], c, sol, c.composite, ev.grad[m])
+    evidence.history_step(ev.theta[m], ev.log_prec[m], ev.grad[m], ev.msq[m], c.eta_hist)
+
+
 @numba.njit(nogil=True, cache=True)
-def est_epoch(mj_step, model_ptr, data_ptr, k0, k_reset, ep, io, mem, net, xp, ev, c, status, trace):
+def est_epoch(mj_step, model_ptr, data_ptr, k0, k_reset, ep, io, mem, seg, net, xp, ev, c, status, trace):
     """A whole epoch of est_step and mj_step, compiled and without the GIL."""
     for j in range(ep.xd.shape[1]):
-        est_step(j, k0 + j, k_reset, ep, io, mem, net, xp, ev, c, status, trace)
+        est_step(j, k0 + j, k_reset, ep, io, mem, seg, net, xp, ev, c, status, trace)
         mj_step(model_ptr, data_ptr)

@@ -16,6 +16,7 @@ their training range is a single value, used in tau_known.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -29,10 +30,14 @@ from ..runs.loop import BatchedPlants, load_rng_states, rng_states
 from .config import EstimationConfig, known_and_psi, psi_features, psi_rms
 from ..physics.stepping import PlantIO
 from .estimators import ESTIMATORS, Consts, Epoch, Experts, Memory, Net, est_epoch, est_step
+from . import weakform
 from .evidence import Evidence
+from .measure import COMMAND, MEAS_A, MEAS_Q, MEAS_V, RING_FIELDS, Sensing, ring_slots
 from .networks import EstimationNetwork, HistoryNetwork, PsiExperts
 
 HISTORY_INIT_LOG_WEIGHT = math.log(1e-3)  # initial block weight of the history network: the prior rules at first
+WEAK_INIT_LOG_WEIGHT = math.log(1e-6)     # the same on the weak-form evidence, whose statistics are larger
+SIGMA_FLOOR = 1e-9  # [rad or m] the q error the switch detector assumes of exact sensing (the weak form's rounding)
 
 
 
@@ -74,7 +79,8 @@ class Scheme2(BatchedPlants):
         self.task_rngs = [np.random.default_rng(s[1]) for s in streams]
         init = [np.random.default_rng(s[2]) for s in streams]
         self.noise_rngs = [np.random.default_rng(s[3]) for s in streams]
-        self.noise_std = sensors.noise_std(cfg.sensor_noise, cfg.model)
+        self.sensor = sensors.parse(cfg.sensor_noise, cfg.model)
+        self.noise_std = self.sensor.std
         nd, est = cfg.ndof, cfg.est_index
         P = len(est)
         self.ranges = cfg.ranges()
@@ -85,16 +91,26 @@ class Scheme2(BatchedPlants):
         F = 3 * nd
         self.experts = PsiExperts(n, P, F, cfg.psi_hidden if cfg.psi == "learned" else 1, nd).init_(init)
         self.arm = twolink.arm_params(self.plants[0].model) if cfg.model == "arm" else None
+        if self.arm is not None and cfg.model_error:  # the controller's model of the bare arm (lengths exact)
+            f = 1.0 + cfg.model_error
+            self.arm = dataclasses.replace(self.arm, m1=self.arm.m1 * f, m2=self.arm.m2 * f, I1=self.arm.I1 * f,
+                                           I2=self.arm.I2 * f)
         rms = psi_rms(cfg, self.spec, self.known, self.arm)
-        B = cfg.history_blocks if cfg.estimator == "history" else 0
-        self.history = HistoryNetwork(n, B, P, self.start * rms).init_(HISTORY_INIT_LOG_WEIGHT)
+        self.weak_on = cfg.estimator == "window-fit" or (cfg.estimator == "history" and not self.sensor.exact)
+        B = (weakform.N_ITEMS if self.weak_on else cfg.history_blocks) if cfg.estimator == "history" else 0
+        self.history = HistoryNetwork(n, B, P, self.start * rms).init_(
+            WEAK_INIT_LOG_WEIGHT if self.weak_on else HISTORY_INIT_LOG_WEIGHT)
+        tap = max(1, int(round(cfg.history_tap / self.dt)))
+        delay = int(round(cfg.sensor_delay / self.dt))
         kp, kd = np.array(cfg.kp, float), np.array(cfg.kd, float)
         Q = P * P + P + 1
         self.mem = Memory(
-            soma=np.zeros((n, (N_SOMATIC - 1) * cfg.somatic_stride + 1, nd, 4)), last=np.zeros((n, nd, 4)),
+            soma=np.zeros((n, (N_SOMATIC - 1) * cfg.somatic_stride + 1, nd, 4)),
+            ring=np.zeros((n, ring_slots(delay), nd, RING_FIELDS)),
             est=np.tile(self.start, (n, 1)), phi=np.zeros((n, P, nd)), y=np.zeros((n, nd)),
             window=np.zeros((n, cfg.window_samples(self.dt) if cfg.estimator == "least-squares" else 1, Q)),
-            total=np.zeros((n, Q)), blocks=np.zeros((n, B + cfg.history_horizon + 1 if B else 1, Q)))
+            total=np.zeros((n, Q)), blocks=np.zeros((n, B + cfg.history_horizon + 1 if B and not self.weak_on else 1, Q)))
+        self.seg = weakform.segment_arrays(n, nd, P, tap if self.weak_on else 1, self.start)
         known = self.known.copy()
         known[est] = 0.0
         self.consts = Consts(
@@ -104,9 +120,11 @@ class Scheme2(BatchedPlants):
             gamma=cfg.adapt_rate / rms**2, est_idx=np.array(est, dtype=np.int64), known=known, kp=kp, kd=kd,
             lam=kp / kd, kd_mean=float(kd.mean()), composite=cfg.composite_weight,
             scale=np.array(cfg.somatic_scale, dtype=float).reshape(nd, 4), center=np.array(cfg.traj_center, float),
-            stride=cfg.somatic_stride, tap=max(1, int(round(cfg.history_tap / self.dt))), horizon=cfg.history_horizon,
+            stride=cfg.somatic_stride, tap=tap, horizon=cfg.history_horizon,
             eta_est=cfg.eta_est, eta_psi=cfg.eta_psi, eta_hist=cfg.eta_hist, learn=True, use_ff=True,
-            learned_psi=cfg.psi == "learned", normalize=cfg.normalize_samples, exact_error=cfg.error_signal == "exact")
+            learned_psi=cfg.psi == "learned", normalize=cfg.normalize_samples, exact_error=cfg.error_signal == "exact",
+            sensing=Sensing(*sensors.encoder_of(self.sensor, self.dt)[:4], delay),
+            weak=weakform.weak_form(max(self.sensor.q_error_std, SIGMA_FLOOR), tap, self.dt), weak_on=self.weak_on)
         self.trace = np.zeros((n, self.T, 3 * nd + P))
         self.k_reset = 0
         self.test_traj: OUTrajectory | None = None
@@ -128,6 +146,7 @@ class Scheme2(BatchedPlants):
         """Empty every buffer and restart each estimate in the middle of its range (after a reset)."""
         for name, a in self.mem._asdict().items():
             a[:] = self.start if name == "est" else 0.0
+        weakform.clear(self.seg, self.start)
         self.k_reset = self.step_count
 
     def start_test_pass(self, seed: int) -> None:
@@ -160,7 +179,8 @@ class Scheme2(BatchedPlants):
 
         def args_of(g, p):
             return (Epoch(*(a[g] for a in ep)), PlantIO(p.qpos, p.qvel, p.qacc, p.ctrl),
-                    Memory(*(a[g] for a in self.mem)), Net(*(a[g] for a in self.net)),
+                    Memory(*(a[g] for a in self.mem)), weakform.Segment(*(a[g] for a in self.seg)),
+                    Net(*(a[g] for a in self.net)),
                     Experts(*(a[g] for a in self.xp)), Evidence(*(a[g] for a in self.ev)), self.consts,
                     self.status[g], self.trace[g])
         self.run(lambda *a: est_epoch(*a[:4], k_reset, *a[4:]), lambda j, k, *a: est_step(j, k, k_reset, *a),
@@ -180,6 +200,7 @@ class Scheme2(BatchedPlants):
         s = {**super().state_dict(), "est": self.est.state_dict(), "experts": self.experts.state_dict(),
              "history": self.history.state_dict(),
              "memory": {k: torch.from_numpy(v.copy()) for k, v in self.mem._asdict().items()},
+             "segment": {k: torch.from_numpy(v.copy()) for k, v in self.seg._asdict().items()},
              "k_reset": self.k_reset, "traj_state": torch.from_numpy(self.traj.state.copy()),
              "rngs": rng_states((*self.traj.rngs, *self.task_rngs, *self.noise_rngs))}
         if self.test_traj is not None:
@@ -192,8 +213,14 @@ class Scheme2(BatchedPlants):
         self.est.load_state_dict(s["est"])  # copies into the same memory: the kernel's views stay valid
         self.experts.load_state_dict(s["experts"])
         self.history.load_state_dict(s["history"])
+        memory = dict(s["memory"])
+        if "last" in memory and "ring" not in memory:  # a checkpoint from before the sensing ring (manip 0.1.0)
+            memory["ring"] = _ring_of_last(memory.pop("last").numpy(), self.mem.ring.shape, s["step_count"])
         for k, v in self.mem._asdict().items():
-            v[:] = s["memory"][k].numpy()
+            v[:] = memory[k].numpy() if hasattr(memory[k], "numpy") else memory[k]
+        for k, v in self.seg._asdict().items():
+            if "segment" in s:
+                v[:] = s["segment"][k].numpy()
         self.k_reset = s["k_reset"]
         self.traj.state[:] = s["traj_state"].numpy()
         load_rng_states((*self.traj.rngs, *self.task_rngs, *self.noise_rngs), s["rngs"])
@@ -202,3 +229,13 @@ class Scheme2(BatchedPlants):
             self.test_noise_rngs = [np.random.default_rng(0) for _ in range(self.n)]
             self.test_traj.state[:] = s["test_traj_state"].numpy()
             load_rng_states((*self.test_traj.rngs, *self.test_noise_rngs), s["test_rngs"])
+
+
+def _ring_of_last(last: np.ndarray, shape: tuple, step_count: int) -> np.ndarray:
+    """The sensing ring of a checkpoint that kept only ``last`` (N, nd, 4): the measured x, x',
+    the command and the x'' noise of the step just taken (step_count - 1), as its ring slot."""
+    ring = np.zeros(shape)
+    slot = (step_count - 1) % shape[1]
+    ring[:, slot, :, MEAS_Q], ring[:, slot, :, MEAS_V] = last[..., 0], last[..., 1]
+    ring[:, slot, :, COMMAND], ring[:, slot, :, MEAS_A] = last[..., 2], last[..., 3]
+    return ring

@@ -1,0 +1,97 @@
+"""What scheme 2's controller measures each 2 ms sample, compiled: the sensor reading and the
+completed sample (manip.physics.sensors names the settings).
+
+At step k the plant is at (q_k, q'_k) and MuJoCo holds the acceleration a_{k-1} that the command
+u_{k-1} produced. The sensors read the state of time t = k - delay (``sensor_delay``): with white
+noise q_t + n_q, q'_t + n_v, and later a_t + n_a; with an encoder the count of q_t and q', q''
+derived from it (manip.physics.sensors.derive). A sample is complete once its acceleration is
+read: the sample of time s = k - 1 - delay, with the command u_s that was applied at that time
+(the controller keeps its own commands), is what the estimators learn from.
+
+Everything passes through ``ring`` (Memory), one slot per step: true q, q', a, the command u,
+the measured q, q', and the acceleration's reading (white: its noise n_a; encoder: the derived
+q'' of the reading).
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numba
+import numpy as np
+
+from ..physics.sensors import derive, quantise
+
+TRUE_Q, TRUE_V, TRUE_A, COMMAND, MEAS_Q, MEAS_V, MEAS_A = range(7)
+RING_FIELDS = 7
+
+
+class Sensing(NamedTuple):
+    """What the kernel needs of the sensing setting."""
+
+    encoder: bool   # only q is measured, quantised; q', q'' derived (manip.physics.sensors.Encoder)
+    count: float    # encoder count [rad or m]
+    alpha: float    # derivative filter gain
+    dt: float       # [s]
+    delay: int      # sensor latency [samples]
+
+
+def ring_slots(delay: int) -> int:
+    """Slots of the ring: the completed sample k - 1 - delay back to the step k."""
+    return delay + 2
+
+
+@numba.njit(cache=True)
+def read_sensors(m, j, k, k_reset, ep, io, mem, sens, q, v):
+    """Step k of seed m: record the true state and the last step's acceleration, then read the
+    sensors: q, v (nd) = the measured q, q' of time t = max(k - delay, k_reset) (the feedback's)."""
+    nd = q.shape[0]
+    R = mem.ring.shape[1]
+    sk = k % R
+    for d in range(nd):
+        mem.ring[m, sk, d, TRUE_Q] = io.qpos[m, d]
+        mem.ring[m, sk, d, TRUE_V] = io.qvel[m, d]
+        if k > k_reset:
+            mem.ring[m, (k - 1) % R, d, TRUE_A] = io.qacc[m, d]
+    t = max(k - sens.delay, k_reset)
+    st, sp = t % R, (t - 1) % R
+    out = np.empty(2)
+    for d in range(nd):
+        r = mem.ring[m, st, d]
+        if sens.encoder:
+            q[d] = quantise(r[TRUE_Q], sens.count)
+            p = mem.ring[m, sp, d]
+            derive(sens, q[d], p[MEAS_Q], p[MEAS_V], p[MEAS_A], t > k_reset, out)
+            v[d] = out[0]
+            r[MEAS_A] = out[1]
+        else:
+            q[d] = r[TRUE_Q] + ep.noise[m, j, d, 2]
+            v[d] = r[TRUE_V] + ep.noise[m, j, d, 1]
+            r[MEAS_A] = ep.noise[m, j, d, 0]
+        r[MEAS_Q] = q[d]
+        r[MEAS_V] = v[d]
+
+
+@numba.njit(cache=True)
+def record_command(m, k, mem, u):
+    """The command u (nd) applied at step k."""
+    sk = k % mem.ring.shape[1]
+    for d in range(u.shape[0]):
+        mem.ring[m, sk, d, COMMAND] = u[d]
+
+
+@numba.njit(cache=True)
+def completed_sample(m, k, k_reset, mem, sens, meas, u):
+    """The sample completed at step k, of time s = k - 1 - delay: its measured (q'', q', q) into
+    meas (3, nd) and its command into u (nd); returns s - k_reset, its count since the reset
+    (negative: none yet)."""
+    s = k - 1 - sens.delay
+    if s < k_reset:
+        return -1
+    R = mem.ring.shape[1]
+    r0, r1 = mem.ring[m, s % R], mem.ring[m, (s + 1) % R]
+    for d in range(u.shape[0]):
+        meas[0, d] = r1[d, MEAS_A] if sens.encoder else r0[d, TRUE_A] + r0[d, MEAS_A]
+        meas[1, d] = r0[d, MEAS_V]
+        meas[2, d] = r0[d, MEAS_Q]
+        u[d] = r0[d, COMMAND]
+    return s - k_reset

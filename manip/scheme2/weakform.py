@@ -1,0 +1,368 @@
+"""Evidence from the measured q alone, for sensing with noise: the weak form of the equation of
+motion over the segment since the last detected switch, and the switch detector.
+
+The plant's step is Euler's: v_{k+1} = v_k + dt a_k, q_{k+1} = q_k + dt v_{k+1}, so the backward
+difference v_k = (q_k - q_{k-1}) / dt of exact positions is the velocity and the equation of
+motion at step k, A(q_k) a_k + c(q_k, v_k) + B Psi_B + K Psi_K = u_k with A = H + M G (H the bare
+arm's mass matrix, G = J^T J the payload's), holds with a_k = (v_{k+1} - v_k) / dt. Multiplied by
+a weight w_k that vanishes at both ends of a window and summed (summation by parts), the
+acceleration leaves the equation:
+
+    sum_k w_k A_k a_k = - sum_k [w_k (A_k - A_{k-1}) + (w_k - w_{k-1}) A_{k-1}] v_k / dt,
+
+so each window gives, per joint, y = sum_j p_j Phi_j with (``sample_terms``)
+    y   = sum_k w_k [u_k - c(q_k, v_k) + (H_k - H_{k-1}) v_k / dt] + sum_k (w_k - w_{k-1}) / dt H_{k-1} v_k
+    Phi_M = sum_k w_k [-(G_k - G_{k-1}) v_k / dt + J_k^T J'_k v_k] - sum_k (w_k - w_{k-1}) / dt G_{k-1} v_k
+    Phi_B = sum_k w_k J_k^T e_x e_x^T J_k v_k,   Phi_K = sum_k w_k J_k^T e_x x_k,
+exact to rounding for exact q (tested), and with noisy q its noise enters through differences
+of q, which the smooth weights sum away (README, "Sensing"). Cart: A = M, c = 0, G = 1.
+
+Three weights over the segment's samples i = 1 .. N (sigma = i / N; w = 0 at i = 0 and i = N),
+w_f = 16 sigma^2 (1 - sigma)^2 (1 - 2 sigma)^(f - 1) scaled to a maximum of 1: zero with their
+slopes at both ends, which keeps the noise of the window's first and last samples out. The
+segment's power moments sum_i i^m f_i (m <= 6) give their sums at any N (``window_stats``).
+
+The detector (``detect``) tests, once per block, the last DETECT_BLOCKS blocks under the current
+estimate: its residual r over the residual's noise predicted from the sensor's q error sigma_q,
+z = |r|^2 / (sigma_q^2 sum_i (Delta^2 w_i)^2 / dt^2 |A|_F^2) (the noise of the differenced q
+dominates; measured: `tests/test_scheme2_weakform.py`), and declares a switch when z > KAPPA,
+starting a new segment one block into the tested window.
+"""
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numba
+import numpy as np
+
+from ..physics.dynamics import bare_torque, payload_regressor
+from . import evidence
+
+DEGREE = 5           # of the weight polynomials
+N_FUNCTIONS = 2      # weights over the segment
+DETECT_BLOCKS = 4    # blocks of the detector's window
+REFRACTORY = 4       # blocks of a new segment before the detector tests again
+KAPPA = 30.0         # detector threshold on z (stationary z: median 0.45, 99.9 % about 11-13, measured)
+MIN_BLOCKS = 2       # window-fit: blocks of a segment before its first estimate
+
+
+def _weight_polynomials() -> np.ndarray:
+    """(N_FUNCTIONS, DEGREE + 1) monomial coefficients in sigma of the segment's weights."""
+    out = np.zeros((N_FUNCTIONS, DEGREE + 1))
+    base = np.polynomial.polynomial.polymul([0, 0, 16.0], np.polynomial.polynomial.polypow([1.0, -1.0], 2))
+    grid = np.linspace(0, 1, 2001)
+    for f in range(N_FUNCTIONS):
+        c = np.polynomial.polynomial.polymul(base, np.polynomial.polynomial.polypow([1.0, -2.0], f))
+        c = c / np.abs(np.polynomial.polynomial.polyval(grid, c)).max()
+        out[f, :len(c)] = c
+    return out
+
+
+def detector_weights(n: int, dt: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """The detector window's weights w_i and differences (w_i - w_{i-1}) / dt for samples
+    i = 1 .. n (w_0 = w_n = 0), and sum_i (Delta^2 w_i)^2 / dt^4, its noise factor: the variance
+    of a window's residual per unit |A|_F^2 sigma_q^2 (the b-type term's differenced q)."""
+    s = np.arange(n + 1) / n
+    w = 16 * s**2 * (1 - s) ** 2
+    d = np.diff(w)
+    d2 = np.diff(np.concatenate([[0.0], d, [0.0]]))
+    return np.ascontiguousarray(w[1:]), d / dt, float(np.sum(d2**2) / dt**4)
+
+
+class WeakForm(NamedTuple):
+    """Settings of the weak-form evidence (one run)."""
+
+    coef: np.ndarray     # (N_FUNCTIONS, DEGREE + 1) weight polynomials in sigma
+    binom: np.ndarray    # (DEGREE + 1, DEGREE + 1) binomial coefficients
+    det_w: np.ndarray    # (n,) detector weights, samples of the window
+    det_dw: np.ndarray   # (n,) their differences / dt [1/s]
+    det_c: float         # the detector window's noise factor [1/s^4]
+    dt: float            # [s]
+    sigma_q: float       # the sensor's q error std [rad or m]; 0 = exact sensing (this evidence unused)
+    kappa: float
+    min_samples: int     # window-fit: samples of a segment before its first estimate
+    refractory: int      # samples of a new segment before the detector tests
+    back: int            # a switch restarts the segment this many samples before the window's end (+1)
+    known_period: int    # DEBUG: switches at multiples of this many samples are known (0: detect)
+
+
+def weak_form(sigma_q: float, tap: int, dt: float) -> WeakForm:
+    w, dw, c = detector_weights(DETECT_BLOCKS * tap, dt)
+    binom = np.array([[math.comb(m, i) for i in range(DEGREE + 1)] for m in range(DEGREE + 1)], dtype=float)
+    import os
+    return WeakForm(_weight_polynomials(), binom, w, dw, c, dt, float(sigma_q), float(os.environ.get("KAPPA", KAPPA)), MIN_BLOCKS * tap,
+                    (DETECT_BLOCKS + REFRACTORY) * tap, int(float(os.environ.get("BACK", 2)) * tap),
+                    int(os.environ.get("KNOWN", 0)))
+
+
+def n_terms(nd: int, P: int) -> int:
+    """F, the per-sample terms: per joint y_a, y_b, Phi_a (P), Phi_b (P)."""
+    return nd * (2 + 2 * P)
+
+
+@numba.njit(cache=True)
+def sample_terms(body, q, u, prev, known, est_idx, dt, f, ring_extra, H, G, col, Y, zero, e):
+    """f (F,) of a sample with measured q (nd) and command u (nd), the previous sample's q, H, G
+    in ``prev`` (updated to this sample's); ring_extra (3,) = |H|^2, <H, G>, |G|^2. H, G (nd, nd),
+    col (nd), Y (3, nd), zero (nd), e (nd) are scratch. Layout per joint d, at d (2 + 2P):
+    y_a, y_b, Phi_a[0..P), Phi_b[0..P)."""
+    nd = q.shape[0]
+    P = est_idx.shape[0]
+    v = np.empty(nd)
+    for i in range(nd):
+        v[i] = (q[i] - prev[i]) / dt
+        zero[i] = 0.0
+    for i in range(nd):  # columns of H and G: the accelerations' coefficients
+        for k in range(nd):
+            e[k] = 1.0 if k == i else 0.0
+        bare_torque(body, q, zero, zero, e, col)
+        payload_regressor(body, q, zero, zero, e, Y)
+        for d in range(nd):
+            H[d, i] = col[d]
+            G[d, i] = Y[0, d]
+    bare_torque(body, q, v, v, zero, col)      # c(q, v) of the bare arm
+    payload_regressor(body, q, v, v, zero, Y)  # J^T J' v, Psi_B, Psi_K at (q, v)
+    hh, hg, gg = 0.0, 0.0, 0.0
+    for d in range(nd):
+        dHv, dGv, Hpv, Gpv = 0.0, 0.0, 0.0, 0.0
+        for i in range(nd):
+            Hp, Gp = prev[nd + d * nd + i], prev[nd + nd * nd + d * nd + i]
+            dHv += (H[d, i] - Hp) * v[i]
+            dGv += (G[d, i] - Gp) * v[i]
+            Hpv += Hp * v[i]
+            Gpv += Gp * v[i]
+            hh += H[d, i] * H[d, i]
+            hg += H[d, i] * G[d, i]
+            gg += G[d, i] * G[d, i]
+        pa0, pb0 = -dGv / dt + Y[0, d], -Gpv   # M
+        ya = u[d] - col[d] + dHv / dt - known[0] * pa0 - known[1] * Y[1, d] - known[2] * Y[2, d]
+        yb = Hpv - known[0] * pb0
+        o = d * (2 + 2 * P)
+        f[o], f[o + 1] = ya, yb
+        for p in range(P):
+            j = est_idx[p]
+            f[o + 2 + p] = pa0 if j == 0 else Y[j, d]
+            f[o + 2 + P + p] = pb0 if j == 0 else 0.0
+    ring_extra[0], ring_extra[1], ring_extra[2] = hh, hg, gg
+    for i in range(nd):
+        prev[i] = q[i]
+        for k in range(nd):
+            prev[nd + i * nd + k] = H[i, k]
+            prev[nd + nd * nd + i * nd + k] = G[i, k]
+
+
+@numba.njit(cache=True)
+def add_moments(moments, f, i):
+    """moments[m] += i^m f for m = 0 .. DEGREE (sample i = 1, 2, ... of the segment)."""
+    pw = 1.0
+    for m in range(moments.shape[0]):
+        for q in range(f.shape[0]):
+            moments[m, q] += pw * f[q]
+        pw *= i
+
+
+@numba.njit(cache=True)
+def restart(seg, m, first, s):
+    """Start seed m's segment at sample ``first`` (<= s, still in the ring): its moments afresh."""
+    R, F = seg.ring.shape[1], seg.moments.shape[2]
+    seg.first[m, 1] = seg.first[m, 0]
+    seg.first[m, 0] = first
+    seg.moments[m, :, :] = 0.0
+    for k in range(first, s + 1):
+        add_moments(seg.moments[m], seg.ring[m, k % R, :F], k - first + 1)
+
+
+@numba.njit(cache=True)
+def window_stats(moments, n, wf, fn, nd, P, unit, out):
+    """out (Q) = (S, c, yy) of weight function fn over a segment of n samples: S = Phi~ Phi~^T,
+    c = Phi~ y, yy = |y|^2 summed over the joints, Phi~ = unit Phi (manip.scheme2.evidence)."""
+    D = wf.coef.shape[1]
+    A = np.empty(D)   # coefficients of i^m in w(i / n)
+    b = np.zeros(D)   # ... in (w(i / n) - w((i - 1) / n)) / dt: the b-type weights
+    scale = 1.0
+    for m in range(D):
+        A[m] = wf.coef[fn, m] * scale
+        scale /= n
+    for m in range(D):  # (i - 1)^m = sum_l C(m, l) i^l (-1)^(m - l)
+        for l in range(m + 1):
+            b[l] -= A[m] * wf.binom[m, l] * (-1.0) ** (m - l)
+        b[m] += A[m]
+    for m in range(D):
+        b[m] /= wf.dt
+    Q = out.shape[0]
+    for i in range(Q):
+        out[i] = 0.0
+    phi = np.empty(P)
+    for d in range(nd):
+        o = d * (2 + 2 * P)
+        y = 0.0
+        for m in range(D):
+            y += A[m] * moments[m, o] + b[m] * moments[m, o + 1]
+        for p in range(P):
+            a = 0.0
+            for m in range(D):
+                a += A[m] * moments[m, o + 2 + p] + b[m] * moments[m, o + 2 + P + p]
+            phi[p] = a * unit[p]
+        for p in range(P):
+            for r in range(P):
+                out[p * P + r] += phi[p] * phi[r]
+            out[P * P + p] += phi[p] * y
+        out[P * P + P] += y * y
+
+
+class Segment(NamedTuple):
+    """Per seed, the weak-form evidence's state (checkpointed; cleared at a reset)."""
+
+    prev: np.ndarray        # (N, nd + 2 nd^2) the last sample's measured q, H(q), G(q) (row-major)
+    ring: np.ndarray        # (N, R, F + 3) the last R samples' terms f and |H|^2, <H, G>, |G|^2; sample s in slot s % R
+    moments: np.ndarray     # (N, DEGREE + 1, F) sum_i i^m f_i over the segment, i = s - first + 1
+    first: np.ndarray       # (N, 2) int: the segment's first sample, the previous segment's
+    items: np.ndarray       # (N, N_ITEMS, Q) statistics of the segment per weight, and those carried from the last segment
+    snaps: np.ndarray       # (N, DETECT_BLOCKS + 1, N_ITEMS, Q) items at the ends of the last blocks, block b in slot b % L
+    snap_first: np.ndarray  # (N, DETECT_BLOCKS + 1) int: the segment's first sample at each snapshot
+    target: np.ndarray      # (N, Q) statistics of the detector's window (what the history network learns to predict)
+    learn_ok: np.ndarray    # (N,) int: 1 where target and the snapshot before its window belong to the segment
+    fit: np.ndarray         # (N, P) window-fit's estimate [kg, N s/m, N/m]
+
+
+N_ITEMS = N_FUNCTIONS + 1  # the history network's evidence: the segment per weight, and the carried segment
+
+
+def segment_arrays(n: int, nd: int, P: int, tap: int, start) -> Segment:
+    F, Q, L = n_terms(nd, P), P * P + P + 1, DETECT_BLOCKS + 1
+    first = np.zeros((n, 2), dtype=np.int64)
+    first[:, 0], first[:, 1] = 1, -1
+    return Segment(np.zeros((n, nd + 2 * nd * nd)), np.zeros((n, DETECT_BLOCKS * tap, F + 3)),
+                   np.zeros((n, DEGREE + 1, F)), first, np.zeros((n, N_ITEMS, Q)), np.zeros((n, L, N_ITEMS, Q)),
+                   np.full((n, L), -1, dtype=np.int64), np.zeros((n, Q)), np.zeros(n, dtype=np.int64),
+                   np.tile(np.asarray(start, float), (n, 1)))
+
+
+def clear(seg: Segment, start) -> None:
+    """Empty every buffer (after a reset): the segment starts at sample 1."""
+    for name, a in seg._asdict().items():
+        a[...] = {"first": 0, "snap_first": -1, "fit": 0.0}.get(name, 0.0)
+    seg.first[:, 0], seg.first[:, 1] = 1, -1
+    seg.fit[:] = start
+
+
+class Scratch(NamedTuple):
+    """Scratch arrays of one sample."""
+
+    H: np.ndarray      # (nd, nd)
+    G: np.ndarray      # (nd, nd)
+    col: np.ndarray    # (nd,)
+    Y: np.ndarray      # (3, nd)
+    zero: np.ndarray   # (nd,)
+    e: np.ndarray      # (nd,)
+    y: np.ndarray      # (nd,) a window's equations
+    phi: np.ndarray    # (P, nd)
+    total: np.ndarray  # (Q,)
+    est: np.ndarray    # (P,)
+    sol: object        # evidence.Solve
+
+
+@numba.njit(cache=True)
+def detector_window(m, s, seg, c, ws):
+    """ws.y, ws.phi: the equations of the detector's window, the last n samples up to s."""
+    wf = c.weak
+    nd, P = ws.y.shape[0], ws.phi.shape[0]
+    R = seg.ring.shape[1]
+    n = wf.det_w.shape[0]
+    for d in range(nd):
+        ws.y[d] = 0.0
+        for p in range(P):
+            ws.phi[p, d] = 0.0
+    for i in range(n):
+        row = seg.ring[m, (s - n + 1 + i) % R]
+        w, dw = wf.det_w[i], wf.det_dw[i]
+        for d in range(nd):
+            o = d * (2 + 2 * P)
+            ws.y[d] += w * row[o] + dw * row[o + 1]
+            for p in range(P):
+                ws.phi[p, d] += w * row[o + 2 + p] + dw * row[o + 2 + P + p]
+
+
+@numba.njit(cache=True)
+def detector_z(m, s, seg, c, est, ws):
+    """The detector's statistic on its window (ws.y, ws.phi) under the estimate est: the
+    residual's square over the noise predicted from sigma_q (module doc)."""
+    wf = c.weak
+    nd, P = ws.y.shape[0], ws.phi.shape[0]
+    F = seg.moments.shape[2]
+    mass = c.known[0]
+    for p in range(P):
+        if c.est_idx[p] == 0:
+            mass = est[p]
+    rr = 0.0
+    for d in range(nd):
+        r = ws.y[d]
+        for p in range(P):
+            r -= est[p] * ws.phi[p, d]
+        rr += r * r
+    mid = seg.ring[m, (s - wf.det_w.shape[0] // 2) % seg.ring.shape[1]]
+    a2 = mid[F] + 2.0 * mass * mid[F + 1] + mass * mass * mid[F + 2]
+    return rr / (wf.sigma_q * wf.sigma_q * wf.det_c * a2)
+
+
+@numba.njit(cache=True)
+def block_end(m, s, seg, c, est, ws):
+    """At the end of the block holding sample s: test the detector's window for a switch under
+    the current estimate est (a switch starts a new segment one block into the window and
+    carries the old segment's statistics from before the window), then the segment's
+    statistics per weight, and a snapshot of them."""
+    wf = c.weak
+    nd, P = ws.y.shape[0], ws.phi.shape[0]
+    n = wf.det_w.shape[0]
+    L = seg.snaps.shape[1]
+    bi = (s + 1) // c.tap - 1
+    first = seg.first[m, 0]
+    seg.learn_ok[m] = 0
+    if wf.known_period > 0:
+        h0 = (s // wf.known_period) * wf.known_period
+        if first < h0 and s >= h0 + c.tap:
+            restart(seg, m, max(h0, 1), s)
+    elif s - n + 1 >= first:
+        detector_window(m, s, seg, c, ws)
+        for i in range(seg.target.shape[1]):
+            seg.target[m, i] = 0.0
+        for d in range(nd):
+            for p in range(P):
+                for r in range(P):
+                    seg.target[m, p * P + r] += ws.phi[p, d] * ws.phi[r, d] * c.unit[p] * c.unit[r]
+                seg.target[m, P * P + p] += ws.phi[p, d] * c.unit[p] * ws.y[d]
+            seg.target[m, P * P + P] += ws.y[d] * ws.y[d]
+        old = (bi - DETECT_BLOCKS) % L
+        same = seg.snap_first[m, old] == first
+        seg.learn_ok[m] = 1 if same else 0
+        if s - first + 1 >= wf.refractory and detector_z(m, s, seg, c, est, ws) > wf.kappa:
+            for i in range(seg.items.shape[2]):
+                a = 0.0
+                if same:
+                    for f in range(N_FUNCTIONS):
+                        a += seg.snaps[m, old, f, i]
+                seg.items[m, N_FUNCTIONS, i] = a
+            restart(seg, m, s - wf.back + 1, s)
+            seg.learn_ok[m] = 0
+    N = s - seg.first[m, 0] + 1
+    for f in range(N_FUNCTIONS):
+        window_stats(seg.moments[m], N, wf, f, nd, P, c.unit, seg.items[m, f])
+    for f in range(N_ITEMS):
+        for i in range(seg.items.shape[2]):
+            seg.snaps[m, bi % L, f, i] = seg.items[m, f, i]
+    seg.snap_first[m, bi % L] = seg.first[m, 0]
+
+
+@numba.njit(cache=True)
+def window_fit(m, s, seg, c, ws):
+    """Window-fit's estimate (seg.fit) at the end of a block: least squares of the segment's
+    equations over all its weights, clipped to [0, top]; kept while they are not of full rank."""
+    Q = ws.total.shape[0]
+    for i in range(Q):
+        ws.total[i] = 0.0
+        for f in range(N_FUNCTIONS):
+            ws.total[i] += seg.items[m, f, i]
+    if evidence.window_solve(ws.total, c, ws.sol, ws.est):
+        for p in range(ws.est.shape[0]):
+            seg.fit[m, p] = ws.est[p]
