@@ -16,6 +16,7 @@ from manip.physics.stepping import PlantIO
 from manip.runs import folders
 from manip.scheme2 import evidence
 from manip.scheme2.estimators import Epoch, est_step
+from manip.scheme2.measure import COMMAND, MEAS_Q, MEAS_V
 from manip.scheme2.loop import Scheme2, reference_update
 from manip.scheme2.networks import HistoryNetwork
 from manip.scheme2.config import EXPERIMENTS, known_and_psi, psi_features, psi_rms
@@ -41,7 +42,7 @@ def _epoch(sim, xd, payloads, noise=None):
 
 def _step(sim, ep, j, k, k_reset=0):
     p = sim.plants[0]
-    est_step(j, k, k_reset, ep, PlantIO(p.qpos, p.qvel, p.qacc, p.ctrl), sim.mem, sim.net, sim.xp, sim.ev,
+    est_step(j, k, k_reset, ep, PlantIO(p.qpos, p.qvel, p.qacc, p.ctrl), sim.mem, sim.seg, sim.net, sim.xp, sim.ev,
              sim.consts, sim.status, sim.trace)
 
 
@@ -58,7 +59,8 @@ def _perturbed(name, estimator="network", **kw):
     plant.reset(xd[:, 0, :, 2] + rng.normal(0, 0.05, (2, nd)), xd[:, 0, :, 1])
     sim.mem.soma[:] = rng.normal(0, 2, sim.mem.soma.shape)
     sim.mem.est[:] = rng.uniform(1, 5, sim.mem.est.shape)
-    sim.mem.last[:, :, :3] = rng.normal(0, 1, (2, nd, 3))
+    for f in (MEAS_Q, MEAS_V, COMMAND):  # step 0's reading and command, the sample that completes at k = 1
+        sim.mem.ring[:, 0, :, f] = rng.normal(0, 1, (2, nd))
     with torch.no_grad():  # move away from the initial weights so every term matters
         for p in (*sim.est.parameters(), *sim.experts.parameters()):
             p += torch.from_numpy(rng.normal(0, 0.3, p.shape))
@@ -69,7 +71,8 @@ def _network_input(sim, cfg):
     """The network's input at sample k = 1, built independently of the kernel: step 0's sample
     goes to slot 0 of the ring, then the slots of steps 0, -stride, -2 stride, -3 stride are read."""
     plant = sim.plants[0]
-    new = np.stack([plant.qacc, sim.mem.last[:, :, 1], sim.mem.last[:, :, 0], sim.mem.last[:, :, 2]], -1)
+    r = sim.mem.ring[:, 0]
+    new = np.stack([plant.qacc, r[..., MEAS_V], r[..., MEAS_Q], r[..., COMMAND]], -1)
     ring = sim.mem.soma.copy()
     ring[:, 0] = new
     L = ring.shape[1]
@@ -201,7 +204,8 @@ def test_history_prediction_gradient_and_step_equal_autograd():
     count = 40 * sim.consts.tap  # block 39 completes: ages 1 ... are the slots 39, 38, ... mod n
     ev, c = sim.ev, sim.consts
     grad, msq = np.zeros_like(ev.grad[0]), rng.uniform(0.5, 2.0, ev.msq[0].shape)
-    sol = evidence.Solve(np.empty((P, P)), np.empty(P), np.empty((P, P)), np.empty(P), np.empty(P), np.empty(B))
+    sol = evidence.Solve(np.empty((P, P)), np.empty(P), np.empty((P, P)), np.empty(P), np.empty(P), np.empty(B),
+                         np.arange(B))
     m = 1
     evidence.history_learn_prediction(sim.mem.blocks[m], ev.theta[m], ev.log_prec[m], count, c, sol, 1.0, grad)
     slot = lambda age: (40 - age) % n  # noqa: E731
@@ -241,7 +245,8 @@ def test_history_with_learned_psi_regresses_on_the_experts_at_the_measured_state
     against torch's PsiExperts on psi_features of the same (x'', x', x)."""
     cfg, sim, xd, payloads, rng = _perturbed("estimation-arm-history-learned", "history")
     plant = sim.plants[0]
-    measured = np.stack([plant.qacc, sim.mem.last[:, :, 1], sim.mem.last[:, :, 0]], -1)[:, None]  # (N, 1, nd, 3)
+    r = sim.mem.ring[:, 0]
+    measured = np.stack([plant.qacc, r[..., MEAS_V], r[..., MEAS_Q]], -1)[:, None]  # (N, 1, nd, 3)
     f = torch.from_numpy(psi_features(measured, sim.consts.scale, sim.consts.center))[:, 0]  # (N, F)
     with torch.no_grad():
         want = sim.experts(f).numpy()  # (N, P, nd), before the step's learning moves the experts

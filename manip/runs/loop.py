@@ -205,6 +205,11 @@ def _resume_state(kind: Kind, out: Path):
                          f"({type(exc).__name__}: {str(exc)[:200]})") from None
     recorded = folders.read_json(out / "config.json")
     saved = json.loads(json.dumps(kind.config_to_json(cfg), default=folders._jsonable))
+    try:  # a field added since the run was made counts as its default
+        recorded = {**json.loads(json.dumps(kind.config_to_json(kind.config_from_json(recorded)),
+                                            default=folders._jsonable)), **recorded}
+    except (ValueError, KeyError, TypeError, AttributeError):
+        pass  # not a configuration: the comparison below refuses it
     if any(recorded.get(k) != v for k, v in saved.items()):
         raise InputError(f"{out}: checkpoint.pt and config.json describe different runs; refusing to resume")
     if folders.read_seeds(out) != json.loads(json.dumps(folders.seed_sequences(cfg.seed, cfg.seeds)[1])):

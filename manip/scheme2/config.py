@@ -51,6 +51,9 @@ class EstimationConfig:
     history_blocks: int = 24                    # history network: complete blocks of past samples it sees
     history_tap: float = 0.016                  # history network: block length [s]
     history_horizon: int = 8                    # history network: blocks over which its prediction error is measured
+    evidence: str = "auto"                      # history network: sample (each sample's Psi of the measured q, q', q'')
+                                                # | weak (the weak form of the measured q, manip.scheme2.weakform)
+                                                # | auto: weak under sensor noise, sample without
     sensor_noise: str = "off"                   # off | realistic[:S] | encoder[:S] | "sq,sv,sa": what is measured (manip.physics.sensors)
     sensor_delay: float = 0.0                   # sensor latency [s], a whole number of 2 ms steps
     model_error: float = 0.0                    # the controller's bare-arm model: link masses and inertias x (1 + model_error)
@@ -90,6 +93,15 @@ class EstimationConfig:
         """(3, 2) lower and upper bound of M, B, K."""
         return np.array([[r[0], r[-1]] for r in (self.M_range, self.B_range, self.K_range)], dtype=float)
 
+    @property
+    def weak_evidence(self) -> bool:
+        """The estimator regresses on the weak form of the measured q (window-fit; history as ``evidence`` says)."""
+        if self.estimator == "window-fit":
+            return True
+        if self.estimator != "history":
+            return False
+        return self.evidence == "weak" or (self.evidence == "auto" and not sensors.parse(self.sensor_noise, self.model).exact)
+
     def window_samples(self, dt: float) -> int:
         """Samples in the least-squares window: those no older than ``window`` seconds."""
         w = self.window or 3 * self.somatic_stride * dt
@@ -104,6 +116,8 @@ class EstimationConfig:
             raise InputError(f"psi {self.psi!r}: expected analytic or learned")
         if self.estimator not in ESTIMATORS:
             raise InputError(f"estimator {self.estimator!r}: expected one of {', '.join(ESTIMATORS)}")
+        if self.evidence not in ("auto", "sample", "weak"):
+            raise InputError(f"evidence {self.evidence!r}: expected auto, sample or weak")
         if self.error_signal not in ("feedback", "exact"):
             raise InputError(f"error_signal {self.error_signal!r}: expected feedback or exact")
         if self.error_signal == "exact" and self.estimator not in ("network", "history"):
@@ -236,6 +250,8 @@ def config_to_json(cfg: EstimationConfig) -> dict:
 
 def config_from_json(d: dict) -> EstimationConfig:
     names = {f.name for f in dataclasses.fields(EstimationConfig)}
+    if "sensor_delay" not in d:  # a run made before the weak-form evidence: its history network regressed on samples
+        d = {**d, "evidence": "sample"}
     d = {k: v for k, v in d.items() if k in names}
     try:
         for k in ("objects", "test_objects"):

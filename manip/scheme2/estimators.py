@@ -365,11 +365,11 @@ def est_step(j, k, k_reset, ep, io, mem, seg, net, xp, ev, c, status, trace):
     stats, meas, u_s = np.empty(Q), np.empty((3, nd)), np.empty(nd)
     B = ev.theta.shape[1]
     sol = evidence.Solve(np.empty((P, P)), np.empty(P), np.empty((P, P)), np.empty(P), np.empty(P), np.empty(B),
-                         np.empty((B, Q)))
+                         np.arange(B))
     ws = weakform.Scratch(np.empty((nd, nd)), np.empty((nd, nd)), np.empty(nd), np.empty((3, nd)), np.empty(nd),
-                          np.empty(nd), np.empty(nd), np.empty((P, nd)), np.empty(Q), np.empty(P),
+                          np.empty(nd), np.empty(nd), np.empty((P, nd)), np.empty(Q), np.empty(P), np.empty(P),
                           evidence.Solve(np.empty((P, P)), np.empty(P), np.empty((P, P)), np.empty(P), np.empty(P),
-                                         np.empty(1), np.empty((1, Q))))
+                                         np.empty(1), np.arange(1)))
     for m in range(n_seeds):
         if status[m, 0] == 0:  # diverged earlier
             hold_still(m, io.ctrl, io.qpos, io.qvel)
@@ -417,7 +417,7 @@ def est_step(j, k, k_reset, ep, io, mem, seg, net, xp, ev, c, status, trace):
         elif est_kind == WINDOW_FIT:
             est[:] = seg.fit[m]
         elif weak_history:
-            evidence.weighted_solve(seg.items[m], ev.theta[m], ev.log_prec[m], c, sol)
+            evidence.weighted_solve(seg.items[m], sol.idx, ev.theta[m], ev.log_prec[m], c, sol)
             for p in range(P):
                 est[p] = min(max(c.unit[p] * sol.pt[p], 0.0), c.top[p])
         elif est_kind == HISTORY:
@@ -509,14 +509,15 @@ def history_learn_weak(m, count, seg, ev, c, sol, g):
     gt = np.empty(P)
     for p in range(P):
         gt[p] = c.unit[p] * g[p]
-    evidence.weighted_gradient(seg.items[m], ev.theta[m], ev.log_prec[m], c, sol, gt, 1.0, ev.grad[m])
+    evidence.weighted_gradient(seg.items[m], sol.idx, ev.theta[m], ev.log_prec[m], c, sol, gt, 1.0, ev.grad[m])
     if count < 1 or (count + 1) % c.tap:
         return
     if seg.learn_ok[m]:
         L = seg.snaps.shape[1]
         old = seg.snaps[m, ((count + 1) // c.tap - 1 - weakform.DETECT_BLOCKS) % L]
-        evidence.weighted_solve(old, ev.theta[m], ev.log_prec[m], c, sol)
-        evidence.predict_gradient(old, seg.target[m], ev.theta[m], ev.log_prec[m], c, sol, c.composite, ev.grad[m])
+        evidence.weighted_solve(old, sol.idx, ev.theta[m], ev.log_prec[m], c, sol)
+        evidence.predict_gradient(old, sol.idx, seg.target[m], ev.theta[m], ev.log_prec[m], c, sol, c.composite,
+                                  ev.grad[m])
     evidence.history_step(ev.theta[m], ev.log_prec[m], ev.grad[m], ev.msq[m], c.eta_hist)
 
 

@@ -55,7 +55,7 @@ class Solve(NamedTuple):
     dsc: np.ndarray  # (P,) D
     pt: np.ndarray   # (P,) the solution p~ (before clipping)
     w: np.ndarray    # (B,) block weights exp(theta)
-    items: np.ndarray  # (B, Q) the evidence of the solve (gathered blocks, or the weak-form items)
+    idx: np.ndarray  # (B,) int: the rows of the evidence each weight multiplies (ring slots of blocks, or items)
 
 
 @numba.njit(cache=True)
@@ -181,9 +181,10 @@ def _slot(count, tap, n, age):
 
 
 @numba.njit(cache=True)
-def weighted_solve(items, theta, log_prec, c, sol):
+def weighted_solve(rows, idx, theta, log_prec, c, sol):
     """sol.pt = (Lambda + sum_b w_b S_b)^-1 (Lambda p~0 + sum_b w_b c_b) over the evidence items
-    (n, Q), w_b = exp(theta_b): the history network's layer (module doc)."""
+    b = 0 .. B - 1, item b the row idx[b] of ``rows`` (n, Q), w_b = exp(theta_b): the history
+    network's layer (module doc)."""
     B, P = theta.shape[0], log_prec.shape[0]
     for p in range(P):
         lp = math.exp(log_prec[p])
@@ -193,18 +194,19 @@ def weighted_solve(items, theta, log_prec, c, sol):
     for b in range(B):
         w = math.exp(theta[b])
         sol.w[b] = w
+        item = rows[idx[b]]
         for p in range(P):
             for q in range(P):
-                sol.A[p, q] += w * items[b, p * P + q]
-            sol.r[p] += w * items[b, P * P + p]
+                sol.A[p, q] += w * item[p * P + q]
+            sol.r[p] += w * item[P * P + p]
     cholesky(sol)  # positive definite: the prior precision is > 0
     cho_solve(sol, sol.r, sol.pt)
 
 
 @numba.njit(cache=True)
-def weighted_gradient(items, theta, log_prec, c, sol, gt, weight, grad):
+def weighted_gradient(rows, idx, theta, log_prec, c, sol, gt, weight, grad):
     """grad += weight * the ascent direction on (theta, log_prec) given gt (P), the ascent
-    direction on p~ of the solve in ``sol`` over ``items``, zero where the estimate is
+    direction on p~ of the solve in ``sol`` over the items rows[idx], zero where the estimate is
     clipped. With v = A^-1 gt: d p~ / d theta_b = w_b A^-1 (c_b - S_b p~) and
     d p~ / d log_prec_p = Lambda_p A^-1 e_p (p~0_p - p~_p)."""
     B, P = theta.shape[0], log_prec.shape[0]
@@ -214,11 +216,12 @@ def weighted_gradient(items, theta, log_prec, c, sol, gt, weight, grad):
             gt[p] = 0.0
     cho_solve(sol, gt, v)
     for b in range(B):
+        item = rows[idx[b]]
         a = 0.0
         for p in range(P):
-            res = items[b, P * P + p]
+            res = item[P * P + p]
             for q in range(P):
-                res -= items[b, p * P + q] * sol.pt[q]
+                res -= item[p * P + q] * sol.pt[q]
             a += v[p] * res
         grad[b] += weight * sol.w[b] * a
     for p in range(P):
@@ -226,22 +229,14 @@ def weighted_gradient(items, theta, log_prec, c, sol, gt, weight, grad):
 
 
 @numba.njit(cache=True)
-def gather_blocks(blocks, count, shift, tap, items):
-    """items[b] = the block of age shift + b + 1 after ``count`` samples (b = 0 .. B - 1)."""
-    n = blocks.shape[0]
-    for b in range(items.shape[0]):
-        sl = _slot(count, tap, n, shift + b + 1)
-        for i in range(blocks.shape[1]):
-            items[b, i] = blocks[sl, i]
-
-
-@numba.njit(cache=True)
 def history_solve(blocks, theta, log_prec, count, shift, c, sol):
     """sol.pt = the history network's p~ from the B blocks of ages shift + 1 ... shift + B:
     with ``shift`` = 0 the estimate now, with ``shift`` = G the estimate it made G blocks ago.
-    The blocks are gathered into sol.items, which `weighted_gradient` then reads."""
-    gather_blocks(blocks, count, shift, c.tap, sol.items)
-    weighted_solve(sol.items, theta, log_prec, c, sol)
+    Their ring slots go to sol.idx, which `weighted_gradient` then reads."""
+    n = blocks.shape[0]
+    for b in range(theta.shape[0]):
+        sol.idx[b] = _slot(count, c.tap, n, shift + b + 1)
+    weighted_solve(blocks, sol.idx, theta, log_prec, c, sol)
 
 
 @numba.njit(cache=True)
@@ -259,7 +254,7 @@ def history_learn_fel(blocks, theta, log_prec, count, c, sol, g, grad):
     gt = np.empty(P)
     for p in range(P):
         gt[p] = c.unit[p] * g[p]
-    weighted_gradient(sol.items, theta, log_prec, c, sol, gt, 1.0, grad)
+    weighted_gradient(blocks, sol.idx, theta, log_prec, c, sol, gt, 1.0, grad)
 
 
 @numba.njit(cache=True)
@@ -292,7 +287,7 @@ def history_learn_prediction(blocks, theta, log_prec, count, c, sol, weight, gra
         return
     for p in range(P):
         gt[p] /= max(sq, 0.0) + FLOOR * yy
-    weighted_gradient(sol.items, theta, log_prec, c, sol, gt, weight, grad)
+    weighted_gradient(blocks, sol.idx, theta, log_prec, c, sol, gt, weight, grad)
 
 
 @numba.njit(cache=True)
@@ -315,9 +310,9 @@ def history_step(theta, log_prec, grad, msq, rate):
 
 
 @numba.njit(cache=True)
-def predict_gradient(items, target, theta, log_prec, c, sol, weight, grad):
+def predict_gradient(rows, idx, target, theta, log_prec, c, sol, weight, grad):
     """grad += weight * (-d L) for the prediction error of the solve in ``sol`` (made over
-    ``items``) on the statistics ``target`` (Q) of torque it did not see: L = log(e + FLOOR) / 2,
+    rows[idx]) on the statistics ``target`` (Q) of torque it did not see: L = log(e + FLOOR) / 2,
     e = (p~^T S p~ - 2 c^T p~ + yy) / yy, as `history_learn_prediction` on its blocks."""
     P = c.prior.shape[0]
     yy = target[P * P + P]
@@ -334,4 +329,4 @@ def predict_gradient(items, target, theta, log_prec, c, sol, weight, grad):
         gt[p] = a
     for p in range(P):
         gt[p] /= max(sq, 0.0) + FLOOR * yy
-    weighted_gradient(items, theta, log_prec, c, sol, gt, weight, grad)
+    weighted_gradient(rows, idx, theta, log_prec, c, sol, gt, weight, grad)

@@ -96,7 +96,7 @@ class Scheme2(BatchedPlants):
             self.arm = dataclasses.replace(self.arm, m1=self.arm.m1 * f, m2=self.arm.m2 * f, I1=self.arm.I1 * f,
                                            I2=self.arm.I2 * f)
         rms = psi_rms(cfg, self.spec, self.known, self.arm)
-        self.weak_on = cfg.estimator == "window-fit" or (cfg.estimator == "history" and not self.sensor.exact)
+        self.weak_on = cfg.weak_evidence
         B = (weakform.N_ITEMS if self.weak_on else cfg.history_blocks) if cfg.estimator == "history" else 0
         self.history = HistoryNetwork(n, B, P, self.start * rms).init_(
             WEAK_INIT_LOG_WEIGHT if self.weak_on else HISTORY_INIT_LOG_WEIGHT)

@@ -17,16 +17,20 @@ so each window gives, per joint, y = sum_j p_j Phi_j with (``sample_terms``)
 exact to rounding for exact q (tested), and with noisy q its noise enters through differences
 of q, which the smooth weights sum away (README, "Sensing"). Cart: A = M, c = 0, G = 1.
 
-Three weights over the segment's samples i = 1 .. N (sigma = i / N; w = 0 at i = 0 and i = N),
+Two weights over the segment's samples i = 1 .. N (sigma = i / N; w = 0 at i = 0 and i = N),
 w_f = 16 sigma^2 (1 - sigma)^2 (1 - 2 sigma)^(f - 1) scaled to a maximum of 1: zero with their
-slopes at both ends, which keeps the noise of the window's first and last samples out. The
-segment's power moments sum_i i^m f_i (m <= 6) give their sums at any N (``window_stats``).
+slopes at both ends, which keeps the noise of the segment's first and last samples out (weights
+with a slope at the ends, or a third weight, gave larger errors: README, "Recognition under
+sensor noise"). The segment's power moments sum_i i^m f_i (m <= DEGREE) give their sums at any N
+(``window_stats``), so the segment grows until the next switch at a constant cost per sample.
 
-The detector (``detect``) tests, once per block, the last DETECT_BLOCKS blocks under the current
-estimate: its residual r over the residual's noise predicted from the sensor's q error sigma_q,
-z = |r|^2 / (sigma_q^2 sum_i (Delta^2 w_i)^2 / dt^2 |A|_F^2) (the noise of the differenced q
-dominates; measured: `tests/test_scheme2_weakform.py`), and declares a switch when z > KAPPA,
-starting a new segment one block into the tested window.
+The detector (``block_end``) tests, once per block, the last DETECT_BLOCKS blocks, and the last
+DETECT_SHORT, under the current estimate: the window's residual r (one weight, w_1) over the
+variance predicted from the sensor's q error sigma_q, that of the window's own noise,
+sigma_q^2 |A|_F^2 sum_i (Delta^2 w_i)^2 / dt^4 (the noise of the differenced q dominates), plus
+that of the estimate fitted on the segment, z = |r|^2 / var. z > KAPPA declares a switch and
+starts a new segment BACK_BLOCKS blocks before the window's end; the old segment's statistics from
+before the window are kept as the history network's carried evidence.
 """
 from __future__ import annotations
 
@@ -42,9 +46,11 @@ from . import evidence
 DEGREE = 5           # of the weight polynomials
 N_FUNCTIONS = 2      # weights over the segment
 DETECT_BLOCKS = 4    # blocks of the detector's window
+DETECT_SHORT = 2     # blocks of its short window, which sees a large switch sooner
 REFRACTORY = 4       # blocks of a new segment before the detector tests again
-KAPPA = 30.0         # detector threshold on z (stationary z: median 0.45, 99.9 % about 11-13, measured)
+KAPPA = 60.0         # detector threshold on z (z without a switch: README, "Recognition under sensor noise")
 MIN_BLOCKS = 2       # window-fit: blocks of a segment before its first estimate
+BACK_BLOCKS = 2      # a switch restarts the segment this many blocks before the end of the tested window
 
 
 def _weight_polynomials() -> np.ndarray:
@@ -78,22 +84,37 @@ class WeakForm(NamedTuple):
     det_w: np.ndarray    # (n,) detector weights, samples of the window
     det_dw: np.ndarray   # (n,) their differences / dt [1/s]
     det_c: float         # the detector window's noise factor [1/s^4]
+    det_w2: np.ndarray   # the same for the short window of DETECT_SHORT blocks
+    det_dw2: np.ndarray
+    det_c2: float
     dt: float            # [s]
     sigma_q: float       # the sensor's q error std [rad or m]; 0 = exact sensing (this evidence unused)
     kappa: float
     min_samples: int     # window-fit: samples of a segment before its first estimate
     refractory: int      # samples of a new segment before the detector tests
-    back: int            # a switch restarts the segment this many samples before the window's end (+1)
-    known_period: int    # DEBUG: switches at multiples of this many samples are known (0: detect)
+    back: int            # a switch restarts the segment at the last ``back`` samples
+    fit_c: float         # the segment weights' noise factor sum_i (Delta^2 w_i)^2 / dt^4 at FIT_REF samples (the largest)
+
+
+FIT_REF = 256  # samples at which the segment weights' noise factor is tabulated (it scales as (FIT_REF / n)^3)
+
+
+def _segment_noise_factor(dt: float) -> float:
+    """The largest of the segment weights' sum_i (Delta^2 w_i)^2 / dt^4 over FIT_REF samples."""
+    s = np.arange(FIT_REF + 1) / FIT_REF
+    out = 0.0
+    for c in _weight_polynomials():
+        d2 = np.diff(np.concatenate([[0.0], np.diff(np.polynomial.polynomial.polyval(s, c)), [0.0]]))
+        out = max(out, float(np.sum(d2**2)) / dt**4)
+    return out
 
 
 def weak_form(sigma_q: float, tap: int, dt: float) -> WeakForm:
     w, dw, c = detector_weights(DETECT_BLOCKS * tap, dt)
+    w2, dw2, c2 = detector_weights(DETECT_SHORT * tap, dt)
     binom = np.array([[math.comb(m, i) for i in range(DEGREE + 1)] for m in range(DEGREE + 1)], dtype=float)
-    import os
-    return WeakForm(_weight_polynomials(), binom, w, dw, c, dt, float(sigma_q), float(os.environ.get("KAPPA", KAPPA)), MIN_BLOCKS * tap,
-                    (DETECT_BLOCKS + REFRACTORY) * tap, int(float(os.environ.get("BACK", 2)) * tap),
-                    int(os.environ.get("KNOWN", 0)))
+    return WeakForm(_weight_polynomials(), binom, w, dw, c, w2, dw2, c2, dt, float(sigma_q), KAPPA, MIN_BLOCKS * tap,
+                    (DETECT_BLOCKS + REFRACTORY) * tap, BACK_BLOCKS * tap, _segment_noise_factor(dt))
 
 
 def n_terms(nd: int, P: int) -> int:
@@ -218,7 +239,7 @@ class Segment(NamedTuple):
     ring: np.ndarray        # (N, R, F + 3) the last R samples' terms f and |H|^2, <H, G>, |G|^2; sample s in slot s % R
     moments: np.ndarray     # (N, DEGREE + 1, F) sum_i i^m f_i over the segment, i = s - first + 1
     first: np.ndarray       # (N, 2) int: the segment's first sample, the previous segment's
-    items: np.ndarray       # (N, N_ITEMS, Q) statistics of the segment per weight, and those carried from the last segment
+    items: np.ndarray       # (N, N_ITEMS, Q) statistics of the segment (all weights), and those carried from the last one
     snaps: np.ndarray       # (N, DETECT_BLOCKS + 1, N_ITEMS, Q) items at the ends of the last blocks, block b in slot b % L
     snap_first: np.ndarray  # (N, DETECT_BLOCKS + 1) int: the segment's first sample at each snapshot
     target: np.ndarray      # (N, Q) statistics of the detector's window (what the history network learns to predict)
@@ -226,7 +247,8 @@ class Segment(NamedTuple):
     fit: np.ndarray         # (N, P) window-fit's estimate [kg, N s/m, N/m]
 
 
-N_ITEMS = N_FUNCTIONS + 1  # the history network's evidence: the segment per weight, and the carried segment
+SEGMENT, CARRIED = 0, 1  # the history network's evidence: the segment, and the last segment (before its switch)
+N_ITEMS = 2
 
 
 def segment_arrays(n: int, nd: int, P: int, tap: int, start) -> Segment:
@@ -260,23 +282,24 @@ class Scratch(NamedTuple):
     phi: np.ndarray    # (P, nd)
     total: np.ndarray  # (Q,)
     est: np.ndarray    # (P,)
+    e2: np.ndarray     # (P,)
     sol: object        # evidence.Solve
 
 
 @numba.njit(cache=True)
-def detector_window(m, s, seg, c, ws):
-    """ws.y, ws.phi: the equations of the detector's window, the last n samples up to s."""
-    wf = c.weak
+def detector_window(m, s, seg, det_w, det_dw, ws):
+    """ws.y, ws.phi: the equations of a detector window with weights det_w, det_dw, the last
+    n = len(det_w) samples up to s."""
     nd, P = ws.y.shape[0], ws.phi.shape[0]
     R = seg.ring.shape[1]
-    n = wf.det_w.shape[0]
+    n = det_w.shape[0]
     for d in range(nd):
         ws.y[d] = 0.0
         for p in range(P):
             ws.phi[p, d] = 0.0
     for i in range(n):
         row = seg.ring[m, (s - n + 1 + i) % R]
-        w, dw = wf.det_w[i], wf.det_dw[i]
+        w, dw = det_w[i], det_dw[i]
         for d in range(nd):
             o = d * (2 + 2 * P)
             ws.y[d] += w * row[o] + dw * row[o + 1]
@@ -285,9 +308,11 @@ def detector_window(m, s, seg, c, ws):
 
 
 @numba.njit(cache=True)
-def detector_z(m, s, seg, c, est, ws):
+def detector_z(m, s, seg, c, est, ws, n_window, det_c):
     """The detector's statistic on its window (ws.y, ws.phi) under the estimate est: the
-    residual's square over the noise predicted from sigma_q (module doc)."""
+    residual's square over the variance predicted from sigma_q (module doc), that of the
+    window's own noise plus that of the estimate, fitted on the segment's n samples (its
+    equations' noise, a factor (FIT_REF / n)^3 of the FIT_REF samples', through S^-1)."""
     wf = c.weak
     nd, P = ws.y.shape[0], ws.phi.shape[0]
     F = seg.moments.shape[2]
@@ -301,9 +326,24 @@ def detector_z(m, s, seg, c, est, ws):
         for p in range(P):
             r -= est[p] * ws.phi[p, d]
         rr += r * r
-    mid = seg.ring[m, (s - wf.det_w.shape[0] // 2) % seg.ring.shape[1]]
-    a2 = mid[F] + 2.0 * mass * mid[F + 1] + mass * mass * mid[F + 2]
-    return rr / (wf.sigma_q * wf.sigma_q * wf.det_c * a2)
+    mid = seg.ring[m, (s - n_window // 2) % seg.ring.shape[1]]
+    a2 = wf.sigma_q * wf.sigma_q * (mid[F] + 2.0 * mass * mid[F + 1] + mass * mass * mid[F + 2])
+    var = det_c * a2
+    sol = ws.sol
+    for p in range(P):  # the segment's normal matrix S (unit-scaled)
+        for q in range(P):
+            sol.A[p, q] = seg.items[m, SEGMENT, p * P + q]
+    if evidence.cholesky(sol):
+        n = s - seg.first[m, 0] + 1
+        v_fit = wf.fit_c * (FIT_REF / n) ** 3 * a2
+        x = np.empty(P)
+        for d in range(nd):
+            for p in range(P):
+                ws.e2[p] = ws.phi[p, d] * c.unit[p]
+            evidence.cho_solve(sol, ws.e2, x)
+            for p in range(P):
+                var += v_fit * ws.phi[p, d] * c.unit[p] * x[p]
+    return rr / var if var > 0.0 else 0.0
 
 
 @numba.njit(cache=True)
@@ -319,12 +359,8 @@ def block_end(m, s, seg, c, est, ws):
     bi = (s + 1) // c.tap - 1
     first = seg.first[m, 0]
     seg.learn_ok[m] = 0
-    if wf.known_period > 0:
-        h0 = (s // wf.known_period) * wf.known_period
-        if first < h0 and s >= h0 + c.tap:
-            restart(seg, m, max(h0, 1), s)
-    elif s - n + 1 >= first:
-        detector_window(m, s, seg, c, ws)
+    if s - n + 1 >= first:
+        detector_window(m, s, seg, wf.det_w, wf.det_dw, ws)
         for i in range(seg.target.shape[1]):
             seg.target[m, i] = 0.0
         for d in range(nd):
@@ -336,18 +372,24 @@ def block_end(m, s, seg, c, est, ws):
         old = (bi - DETECT_BLOCKS) % L
         same = seg.snap_first[m, old] == first
         seg.learn_ok[m] = 1 if same else 0
-        if s - first + 1 >= wf.refractory and detector_z(m, s, seg, c, est, ws) > wf.kappa:
+        switch = False
+        if s - first + 1 >= wf.refractory:
+            switch = detector_z(m, s, seg, c, est, ws, n, wf.det_c) > wf.kappa
+            if not switch:  # the short window sees a large switch sooner
+                detector_window(m, s, seg, wf.det_w2, wf.det_dw2, ws)
+                switch = detector_z(m, s, seg, c, est, ws, wf.det_w2.shape[0], wf.det_c2) > wf.kappa
+        if switch:
             for i in range(seg.items.shape[2]):
-                a = 0.0
-                if same:
-                    for f in range(N_FUNCTIONS):
-                        a += seg.snaps[m, old, f, i]
-                seg.items[m, N_FUNCTIONS, i] = a
+                seg.items[m, CARRIED, i] = seg.snaps[m, old, SEGMENT, i] if same else 0.0
             restart(seg, m, s - wf.back + 1, s)
             seg.learn_ok[m] = 0
     N = s - seg.first[m, 0] + 1
+    for i in range(seg.items.shape[2]):
+        seg.items[m, SEGMENT, i] = 0.0
     for f in range(N_FUNCTIONS):
-        window_stats(seg.moments[m], N, wf, f, nd, P, c.unit, seg.items[m, f])
+        window_stats(seg.moments[m], N, wf, f, nd, P, c.unit, ws.total)
+        for i in range(seg.items.shape[2]):
+            seg.items[m, SEGMENT, i] += ws.total[i]
     for f in range(N_ITEMS):
         for i in range(seg.items.shape[2]):
             seg.snaps[m, bi % L, f, i] = seg.items[m, f, i]
@@ -358,11 +400,6 @@ def block_end(m, s, seg, c, est, ws):
 def window_fit(m, s, seg, c, ws):
     """Window-fit's estimate (seg.fit) at the end of a block: least squares of the segment's
     equations over all its weights, clipped to [0, top]; kept while they are not of full rank."""
-    Q = ws.total.shape[0]
-    for i in range(Q):
-        ws.total[i] = 0.0
-        for f in range(N_FUNCTIONS):
-            ws.total[i] += seg.items[m, f, i]
-    if evidence.window_solve(ws.total, c, ws.sol, ws.est):
+    if evidence.window_solve(seg.items[m, SEGMENT], c, ws.sol, ws.est):
         for p in range(ws.est.shape[0]):
             seg.fit[m, p] = ws.est[p]

@@ -1,0 +1,149 @@
+"""The weak-form evidence of the measured q (manip.scheme2.weakform) and what the sensors give."""
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from manip.physics import twolink
+from manip.physics.stepping import PlantIO
+from manip.runs import folders
+from manip.scheme2 import EXPERIMENTS, train, weakform
+from manip.scheme2.estimators import Epoch, Memory
+from manip.scheme2.loop import Scheme2
+from manip.scheme2.measure import MEAS_Q, MEAS_V, RING_FIELDS, Sensing, read_sensors, ring_slots
+
+
+def _sim(name="estimation-arm", n=2, **kw):
+    cfg = dataclasses.replace(EXPERIMENTS[name], seeds=n, **kw).resolved()
+    return cfg, Scheme2(cfg, folders.seed_sequences(0, n)[0], threads=1)
+
+
+def _reference_terms(q, u, arm, dt):
+    """Per-sample terms (y_a, y_b, Phi_a, Phi_b) of the arm from q alone, in numpy (module doc)."""
+    v = np.zeros_like(q)
+    v[1:] = (q[1:] - q[:-1]) / dt
+    c2, s2 = np.cos(q[:, 1]), np.sin(q[:, 1])
+    a = arm.I1 + arm.m1 * arm.r1**2 + arm.I2 + arm.m2 * (arm.l1**2 + arm.r2**2)
+    b, d = arm.m2 * arm.l1 * arm.r2, arm.I2 + arm.m2 * arm.r2**2
+    H = np.stack([np.stack([a + 2 * b * c2, d + b * c2], -1), np.stack([d + b * c2, d + 0 * c2], -1)], -2)
+    J = twolink.jacobian(q, arm.l1, arm.l2)
+    G = np.einsum("tki,tkj->tij", J, J)
+    cv = twolink.arm_inverse_dynamics(q, v, np.zeros_like(q), arm)  # C(q, v) v
+    jdv = twolink.tip_acceleration(q, v, np.zeros_like(q), arm.l1, arm.l2)  # J' v
+    x = twolink.tip_position(q, arm.l1, arm.l2)[:, 0]
+    vx = np.einsum("tj,tj->t", J[:, 0], v)
+    dH, dG = H[1:] - H[:-1], G[1:] - G[:-1]
+    t = slice(1, None)
+    ya = u[t] - cv[t] + np.einsum("tij,tj->ti", dH, v[t]) / dt
+    yb = np.einsum("tij,tj->ti", H[:-1], v[t])
+    pa = np.stack([-np.einsum("tij,tj->ti", dG, v[t]) / dt + np.einsum("tki,tk->ti", J[t], jdv[t]),
+                   J[t, 0] * vx[t, None], J[t, 0] * x[t, None]], 1)
+    pb = np.stack([-np.einsum("tij,tj->ti", G[:-1], v[t]), 0 * v[t], 0 * v[t]], 1)
+    return ya, yb, pa, pb
+
+
+def test_sample_terms_equal_the_numpy_reference():
+    cfg, sim = _sim()
+    c = sim.consts
+    rng = np.random.default_rng(0)
+    T = 40
+    q = np.cumsum(rng.normal(0, 0.01, (T, 2)), 0) + np.array([0.3, 1.2])
+    u = rng.normal(0, 1, (T, 2))
+    F = weakform.n_terms(2, 3)
+    prev, f, extra = np.zeros(2 + 8), np.zeros(F), np.zeros(3)
+    got = []
+    scratch = [np.empty((2, 2)), np.empty((2, 2)), np.empty(2), np.empty((3, 2)), np.empty(2), np.empty(2)]
+    for k in range(T):
+        weakform.sample_terms(c.body, q[k], u[k], prev, c.known, c.est_idx, c.dt, f, extra, *scratch)
+        got.append(f.copy())
+    got = np.array(got)[1:].reshape(T - 1, 2, 8)  # per joint: y_a, y_b, Phi_a (3), Phi_b (3)
+    ya, yb, pa, pb = _reference_terms(q, u, sim.arm, c.dt)
+    np.testing.assert_allclose(got[:, :, 0], ya, rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(got[:, :, 1], yb, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(got[:, :, 2:5].transpose(0, 2, 1), pa, rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(got[:, :, 5:8].transpose(0, 2, 1), pb, rtol=1e-10, atol=1e-12)
+
+
+def test_window_statistics_from_moments_equal_direct_weighted_sums():
+    cfg, sim = _sim()
+    wf, c = sim.consts.weak, sim.consts
+    rng = np.random.default_rng(1)
+    nd, P = 2, 3
+    F = weakform.n_terms(nd, P)
+    for n in (9, 57, 400):
+        f = rng.normal(0, 1, (n, F))
+        moments = np.zeros((weakform.DEGREE + 1, F))
+        for i in range(n):
+            weakform.add_moments(moments, f[i], i + 1)
+        out = np.zeros(P * P + P + 1)
+        want = np.zeros_like(out)
+        sigma = np.arange(n + 1) / n
+        for fn in range(weakform.N_FUNCTIONS):
+            weakform.window_stats(moments, n, wf, fn, nd, P, c.unit, out)
+            w = np.polynomial.polynomial.polyval(sigma, wf.coef[fn])
+            assert abs(w[0]) < 1e-12 and abs(w[-1]) < 1e-12  # zero at both ends of the window
+            wi, dwi = w[1:], np.diff(w) / c.dt
+            g = f.reshape(n, nd, 2 + 2 * P)
+            y = wi @ g[:, :, 0] + dwi @ g[:, :, 1]
+            phi = (np.einsum("i,idp->pd", wi, g[:, :, 2:2 + P]) + np.einsum("i,idp->pd", dwi, g[:, :, 2 + P:])) \
+                * c.unit[:, None]
+            want[:P * P] = (phi @ phi.T).ravel()
+            want[P * P:P * P + P] = phi @ y
+            want[-1] = y @ y
+            np.testing.assert_allclose(out, want, rtol=1e-9, atol=1e-9 * np.abs(want).max())
+
+
+def test_window_fit_of_exact_sensing_is_exact_after_each_switch(tmp_path):
+    """Noise-free, the weak form of q is the equation of motion to rounding: from 0.25 s after
+    a switch window-fit's estimates are the payload's (the detector restarts at every switch)."""
+    cfg = dataclasses.replace(EXPERIMENTS["estimation-arm"], estimator="window-fit", seeds=2, test_holds=1)
+    s = json.loads((train(cfg, tmp_path / "run", quiet=True) / "summary.json").read_text())
+    for row in s["per_seed"]:
+        for t in row["test"]:
+            for lab in ("0.25", "0.5", "end"):
+                assert max(t["error_vs_time"][lab].values()) < 1e-6, (t["object"], lab, t["error_vs_time"][lab])
+
+
+def test_the_detector_holds_still_without_a_switch_and_restarts_at_one():
+    """Realistic noise, one object for 3 s: the segment never restarts; then another object: it
+    restarts within 0.1 s, at most two blocks before the switch."""
+    cfg, sim = _sim(estimator="window-fit", sensor_noise="realistic")
+    a, b = np.tile([5.0, 7.0, 4.0], (2, 1)), np.tile([8.0, 3.0, 1.0], (2, 1))
+    for _ in range(3):
+        sim.run_epoch(a, sim.traj.sample(sim.T), learn=False)
+    first = sim.seg.first[:, 0].copy()
+    assert (first == 1).all()
+    switch = 3 * sim.T
+    sim.run_epoch(b, sim.traj.sample(50), learn=False)
+    after = sim.seg.first[:, 0]
+    assert (after >= switch - 2 * sim.consts.tap).all() and (after <= switch + 50).all(), after - switch
+    np.testing.assert_allclose(sim.seg.fit[:, 0], 8.0, rtol=0.3)
+
+
+def test_the_sensors_read_the_state_of_delay_steps_ago():
+    delay, nd, n = 5, 2, 1
+    mem = Memory(*(np.zeros((n, 4, nd, 4)) if k == "soma" else np.zeros((n, ring_slots(delay), nd, RING_FIELDS))
+                   if k == "ring" else np.zeros((n, 2)) for k in Memory._fields))
+    sens = Sensing(False, 0.0, 1.0, 0.002, delay)
+    ep = Epoch(*(np.zeros((n, 20, nd, 3)) if k == "noise" else np.zeros(1) for k in Epoch._fields))
+    q, v = np.empty(nd), np.empty(nd)
+    for k in range(12):
+        pos = np.full((n, nd), float(k))
+        io = PlantIO(pos, -pos, np.zeros((n, nd)), np.zeros((n, nd)))
+        read_sensors(0, k, k, 0, ep, io, mem, sens, q, v)
+        np.testing.assert_array_equal(q, max(k - delay, 0))
+        np.testing.assert_array_equal(v, -max(k - delay, 0))
+        np.testing.assert_array_equal(mem.ring[0, max(k - delay, 0) % ring_slots(delay), :, MEAS_Q], max(k - delay, 0))
+        assert MEAS_V == MEAS_Q + 1
+
+
+def test_model_error_scales_the_controllers_arm_only():
+    _, exact = _sim()
+    _, off = _sim(model_error=0.05)
+    for name in ("m1", "m2", "I1", "I2"):
+        assert getattr(off.arm, name) == pytest.approx(1.05 * getattr(exact.arm, name))
+    assert (off.arm.l1, off.arm.l2) == (exact.arm.l1, exact.arm.l2)
+    for name in ("a", "b", "d"):
+        assert getattr(off.consts.body, name) == pytest.approx(1.05 * getattr(exact.consts.body, name))
+    assert off.plants[0].model.body_mass.sum() == exact.plants[0].model.body_mass.sum()  # the plant is exact
