@@ -204,6 +204,10 @@ def _cmd_report(args) -> int:
             folders.read_json(Path(run) / "objects_experts.json")
             for sub in ("scheme1", "scheme2"):
                 read_sweep(Path(run) / sub)
+        elif (Path(run) / "noise.json").exists():  # the noise study: its sweeps
+            path = Path(run) / "noise.json"
+            for row in folders.check_shape(path, folders.read_json(path), {"rows": [{"run": str}]})["rows"]:
+                read_sweep((Path(run) / row["run"]).parent.parent)
         elif (Path(run) / "sweep.json").exists():
             read_sweep(run)
         else:

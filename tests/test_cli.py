@@ -54,9 +54,14 @@ def test_simulate_writes_run_folder_and_is_reproducible(cli, tmp_path):
     (["verify", "--states", "0"], "expected an integer >= 1"),
     (["verify", "--bogus"], "unrecognized arguments"),
     (["frobnicate"], "invalid choice"),
+    *((["train", "estimation-arm", "--set", f"sensor_noise={v}"], "sensor_noise=")
+      for v in ("realistic:-1", "realistic:nan", "encoder:x", "sonar")),
+    (["train", "estimation-arm", "--set", "sensor_delay=0.003"], "whole number of 2 ms steps"),
+    (["train", "estimation-arm", "--set", "model_error=2"], "model_error=2.0"),
+    (["train", "estimation-arm", "--set", "evidence=magic"], "evidence 'magic'"),
 ])
 def test_bad_input_one_line_exit_2(cli, tmp_path, args, needle):
-    r = cli(*args, "--out", tmp_path / "run") if args[0] == "simulate" else cli(*args)
+    r = cli(*args, "--out", tmp_path / "run") if args[0] in ("simulate", "train") else cli(*args)
     assert r.returncode == 2
     assert needle in r.stderr and len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
     assert not (tmp_path / "run").exists()

@@ -130,8 +130,8 @@ def store_sample(m, s, t, u, meas, mem, seg, c, xp, psi_all, tau0, hh, stats, ws
     """Sample s (counted from the last reset; of time t) is complete: its measured (x'', x', x)
     in meas (3, nd) and its command u (nd). Store it in the somatic ring buffer (eqn 7's input)
     and, for the estimators that regress, its Psi (analytic, or the learned Psi experts' at the
-    measured state), payload torque and statistics, or its weak-form terms (`weak_sample`).
-    psi_all (3, nd), tau0 (nd), hh (P, H), stats (Q) and ws (`weak_sample`'s) are scratch."""
+    measured state), payload torque and statistics, or its weak-form terms (manip.scheme2.weakform.add_sample).
+    psi_all (3, nd), tau0 (nd), hh (P, H), stats (Q) and ws (weakform.Scratch) are scratch."""
     nd = meas.shape[1]
     L = mem.soma.shape[1]
     P = c.top.shape[0]
@@ -143,7 +143,7 @@ def store_sample(m, s, t, u, meas, mem, seg, c, xp, psi_all, tau0, hh, stats, ws
     if c.estimator == NETWORK or c.estimator == SUPERVISED or c.estimator == TRUE:
         return
     if c.weak_on and (c.estimator == WINDOW_FIT or c.estimator == HISTORY):
-        weak_sample(m, s, meas[2], u, mem, seg, c, ws)
+        weakform.add_sample(m, s, meas[2], u, mem.est[m], seg, c, ws)
         return
     payload_regressor(c.body, meas[2], meas[1], meas[1], meas[0], psi_all)
     bare_torque(c.body, meas[2], meas[1], meas[1], meas[0], tau0)
@@ -166,28 +166,6 @@ def store_sample(m, s, t, u, meas, mem, seg, c, xp, psi_all, tau0, hh, stats, ws
     elif c.estimator == HISTORY:
         evidence.sample_stats(mem.phi[m], mem.y[m], c.unit, stats)
         evidence.block_push(mem.blocks[m], s, c.tap, stats)
-
-
-@numba.njit(cache=True)
-def weak_sample(m, s, q, u, mem, seg, c, ws):
-    """The weak-form evidence of sample s with measured q and command u (manip.scheme2.weakform):
-    its terms into the segment's moments, and at a block's end the detector, the segment's
-    statistics per weight (seg.items) and the window fit (seg.fit)."""
-    nd, P = q.shape[0], c.top.shape[0]
-    F = seg.moments.shape[2]
-    R = seg.ring.shape[1]
-    row = seg.ring[m, s % R]
-    weakform.sample_terms(c.body, q, u, seg.prev[m], c.known, c.est_idx, c.dt, row[:F], row[F:], ws.H, ws.G,
-                          ws.col, ws.Y, ws.zero, ws.e)
-    if s == 0:  # no difference yet: the segment starts at sample 1
-        return
-    first = seg.first[m, 0]
-    weakform.add_moments(seg.moments[m], row[:F], s - first + 1)
-    if (s + 1) % c.tap:
-        return
-    weakform.block_end(m, s, seg, c, mem.est[m], ws)
-    if s - seg.first[m, 0] + 1 >= c.weak.min_samples:
-        weakform.window_fit(m, s, seg, c, ws)
 
 
 @numba.njit(cache=True)
@@ -486,7 +464,7 @@ def est_step(j, k, k_reset, ep, io, mem, seg, net, xp, ev, c, status, trace):
                     gp += err[d] * ps[p, d]
                 g[p] = gp
             if weak_history:
-                history_learn_weak(m, count, seg, ev, c, sol, g)
+                weakform.learn_history(m, count, seg, ev, c, sol, g)
             else:
                 count = k - k_reset
                 evidence.history_learn_fel(mem.blocks[m], ev.theta[m], ev.log_prec[m], count, c, sol, g, ev.grad[m])
@@ -496,29 +474,6 @@ def est_step(j, k, k_reset, ep, io, mem, seg, net, xp, ev, c, status, trace):
                     evidence.history_step(ev.theta[m], ev.log_prec[m], ev.grad[m], ev.msq[m], c.eta_hist)
         if learned:
             experts_learn(m, xp, ep.feat[m, j], hh, est, err, c.eta_psi)
-
-
-@numba.njit(cache=True)
-def history_learn_weak(m, count, seg, ev, c, sol, g):
-    """The history network's learning on the weak-form evidence (seg): feedback-error-learning
-    through the solve just made (g: u_fb . Psi_j(desired)), and at a block's end, when the
-    detector's window lies in the segment, the payload-torque prediction error of the estimate
-    made before that window on the window (manip.scheme2.evidence.predict_gradient); then the
-    normalised step."""
-    P = g.shape[0]
-    gt = np.empty(P)
-    for p in range(P):
-        gt[p] = c.unit[p] * g[p]
-    evidence.weighted_gradient(seg.items[m], sol.idx, ev.theta[m], ev.log_prec[m], c, sol, gt, 1.0, ev.grad[m])
-    if count < 1 or (count + 1) % c.tap:
-        return
-    if seg.learn_ok[m]:
-        L = seg.snaps.shape[1]
-        old = seg.snaps[m, ((count + 1) // c.tap - 1 - weakform.DETECT_BLOCKS) % L]
-        evidence.weighted_solve(old, sol.idx, ev.theta[m], ev.log_prec[m], c, sol)
-        evidence.predict_gradient(old, sol.idx, seg.target[m], ev.theta[m], ev.log_prec[m], c, sol, c.composite,
-                                  ev.grad[m])
-    evidence.history_step(ev.theta[m], ev.log_prec[m], ev.grad[m], ev.msq[m], c.eta_hist)
 
 
 @numba.njit(nogil=True, cache=True)

@@ -403,3 +403,46 @@ def window_fit(m, s, seg, c, ws):
     if evidence.window_solve(seg.items[m, SEGMENT], c, ws.sol, ws.est):
         for p in range(ws.est.shape[0]):
             seg.fit[m, p] = ws.est[p]
+
+
+@numba.njit(cache=True)
+def add_sample(m, s, q, u, est, seg, c, ws):
+    """Sample s with measured q and command u: its terms into the segment's moments, and at a
+    block's end the detector (under the current estimate est), the segment's statistics
+    (seg.items) and the window fit (seg.fit)."""
+    F = seg.moments.shape[2]
+    row = seg.ring[m, s % seg.ring.shape[1]]
+    sample_terms(c.body, q, u, seg.prev[m], c.known, c.est_idx, c.dt, row[:F], row[F:], ws.H, ws.G, ws.col, ws.Y,
+                 ws.zero, ws.e)
+    if s == 0:  # no difference yet: the segment starts at sample 1
+        return
+    first = seg.first[m, 0]
+    add_moments(seg.moments[m], row[:F], s - first + 1)
+    if (s + 1) % c.tap:
+        return
+    block_end(m, s, seg, c, est, ws)
+    if s - seg.first[m, 0] + 1 >= c.weak.min_samples:
+        window_fit(m, s, seg, c, ws)
+
+
+@numba.njit(cache=True)
+def learn_history(m, count, seg, ev, c, sol, g):
+    """The history network's learning on the weak-form evidence (seg): feedback-error-learning
+    through the solve just made (g: u_fb . Psi_j(desired)), and at a block's end, when the
+    detector's window lies in the segment, the payload-torque prediction error of the estimate
+    made before that window on the window (manip.scheme2.evidence.predict_gradient); then the
+    normalised step."""
+    P = g.shape[0]
+    gt = np.empty(P)
+    for p in range(P):
+        gt[p] = c.unit[p] * g[p]
+    evidence.weighted_gradient(seg.items[m], sol.idx, ev.theta[m], ev.log_prec[m], c, sol, gt, 1.0, ev.grad[m])
+    if count < 1 or (count + 1) % c.tap:
+        return
+    if seg.learn_ok[m]:
+        L = seg.snaps.shape[1]
+        old = seg.snaps[m, ((count + 1) // c.tap - 1 - DETECT_BLOCKS) % L]
+        evidence.weighted_solve(old, sol.idx, ev.theta[m], ev.log_prec[m], c, sol)
+        evidence.predict_gradient(old, sol.idx, seg.target[m], ev.theta[m], ev.log_prec[m], c, sol, c.composite,
+                                  ev.grad[m])
+    evidence.history_step(ev.theta[m], ev.log_prec[m], ev.grad[m], ev.msq[m], c.eta_hist)

@@ -130,9 +130,9 @@ def naive_scheme1_step(steps: int = 2000) -> float:
     return _per_step(loop, steps)
 
 
-def arm_step(n_seeds: int, epochs: int = 4, experiment: str = "estimation-arm") -> float:
+def arm_step(n_seeds: int, epochs: int = 4, experiment: str = "estimation-arm", sensor_noise: str = "off") -> float:
     """(e) An estimation-arm training step (analytic Psi): microseconds per step of all seeds."""
-    cfg = dataclasses.replace(scheme2.EXPERIMENTS[experiment], seeds=n_seeds).resolved()
+    cfg = dataclasses.replace(scheme2.EXPERIMENTS[experiment], seeds=n_seeds, sensor_noise=sensor_noise).resolved()
     sim = Scheme2(cfg, folders.seed_sequences(0, n_seeds)[0])
 
     def run():
@@ -160,6 +160,7 @@ def run(quick: bool = False) -> dict:
         "arm_us_per_step": arm_step(1, 1 if quick else 4),
         "arm_us_per_seed_step_64": arm_step(64, 1) / 64,
         "history_arm_us_per_seed_step": arm_step(64, 1, "estimation-arm-history") / 64,
+        "history_arm_noisy_us_per_seed_step": arm_step(64, 1, "estimation-arm-history", "realistic") / 64,
         "render_fps": render_benchmark("cart", (640, 480), 30 if quick else 300),
         "render_fps_arm": render_benchmark("arm", (640, 480), 30 if quick else 300),
         "render_fps_chart": render_benchmark("cart", (640, 480), 30 if quick else 300, chart=True),
@@ -185,6 +186,7 @@ def format_table(r: dict) -> str:
         ("(e) estimation-arm training step, 1 seed", r["arm_us_per_step"]),
         ("(e) estimation-arm training, 64 seeds, per seed-step", r["arm_us_per_seed_step_64"]),
         ("(g) estimation-arm-history training, 64 seeds, per seed-step", r["history_arm_us_per_seed_step"]),
+        ("(g') the same with sensor_noise=realistic (weak-form evidence)", r["history_arm_noisy_us_per_seed_step"]),
     ]
     lines = [f"{'loop':54s} {'us/step':>9s} {'steps/s':>11s} {'x (a)':>7s}"]
     lines += [f"{name:54s} {v:9.3f} {1e6 / v:11.0f} {v / a:7.2f}" for name, v in rows]
@@ -193,5 +195,5 @@ def format_table(r: dict) -> str:
               f"first call (numba cache load or compile, model build): {r['warmup_seconds']:.2f} s",
               f"targets: (b)/(a) = {r['ratio_train_to_physics']:.2f} (<= 5); (c) at 64 = "
               f"{r['train_us_per_seed_step']['64']:.3f} us (<= 1.0); (g) {r['history_arm_us_per_seed_step']:.2f} us "
-              f"(<= 5); render {r['render_fps']:.0f} fps (>= 100)"]
+              f"(<= 5); (g') {r['history_arm_noisy_us_per_seed_step']:.2f} us (<= 5); render {r['render_fps']:.0f} fps (>= 100)"]
     return "\n".join(lines)

@@ -52,9 +52,10 @@ def _variant(cfg: dict) -> str:
     return "".join(f" --set {k}={cfg[k]}" for k in VARIANT_FIELDS if k in base and k in cfg and cfg[k] != base[k])
 
 
-LADDER_FIELDS = ("estimator", "window", "adapt_rate", "composite_weight", "eta_est", "sensor_noise")
+LADDER_FIELDS = ("estimator", "window", "adapt_rate", "composite_weight", "eta_est", "sensor_noise", "evidence",
+                 "sensor_delay", "model_error")
 VARIANT_FIELDS = LADDER_FIELDS + ("error_signal", "quasi_target")
-LADDER_ORDER = ("true", "least-squares", "adaptive", "composite", "supervised", "network", "history")
+LADDER_ORDER = ("true", "least-squares", "window-fit", "adaptive", "composite", "supervised", "network", "history")
 
 
 def _rung(cfg: dict) -> str:
@@ -65,6 +66,13 @@ def _rung(cfg: dict) -> str:
         e += f", {n} samples ({(n - 1) * 2} ms)"
     elif e in ("adaptive", "composite"):
         e += f", γ {cfg['adapt_rate']:g}/s" + (f", κ {cfg['composite_weight']:g}" if e == "composite" else "")
+    c = config_from_json(cfg)
+    if e == "history" and c.sensor_noise != "off":
+        e += ", weak-form evidence" if c.weak_evidence else ", per-sample evidence"
+    if c.sensor_delay:
+        e += f", sensor delay {1e3 * c.sensor_delay:g} ms"
+    if c.model_error:
+        e += f", arm model off by {100 * c.model_error:+g} %"
     if cfg["psi"] == "learned":
         e += ", learned Ψ"
     if cfg.get("command") == "eval":
@@ -88,7 +96,8 @@ def _ladder(members: list[tuple[Path, dict, dict]], out: Path) -> tuple[list[str
                 "command is in its run's section below.", ""], []
     for (model, noise), rows in sorted(groups.items()):
         rows.sort(key=lambda r: (LADDER_ORDER.index(r[1]["estimator"]), r[2]["psi"], r[2]["window"],
-                                 r[2]["composite_weight"], r[2]["adapt_rate"], str(r[0])))
+                                 r[2]["composite_weight"], r[2]["adapt_rate"], r[1].get("sensor_delay", 0.0),
+                                 r[1].get("model_error", 0.0), str(r[0])))
         est = rows[0][1]["estimate"]
         std = rows[0][1]["noise_std"]
         md += [f"### {model}, sensor noise {noise}" + (f" (std of q, q', q'': {', '.join(f'{v:g}' for v in std)})"
@@ -113,6 +122,7 @@ def _ladder(members: list[tuple[Path, dict, dict]], out: Path) -> tuple[list[str
                                                      "after a switch")
         md += ["", f"![{png.name}]({png.name})", ""]
         pngs.append(png)
+    md += _learned_weights(members, out)
     cond = []
     for model in sorted({s["model"] for _, s, _ in members}):
         c = config_from_json(next(cfg for _, s, cfg in members if s["model"] == model))
@@ -127,6 +137,56 @@ def _ladder(members: list[tuple[Path, dict, dict]], out: Path) -> tuple[list[str
     md += [f"| {w:.3f} | " + " | ".join(f"{c[i]:.0f}" for _, _, c in cond) + " |" for i, w in enumerate(cond[0][1])]
     md += ["", f"![{png.name}]({png.name})", ""]
     return md, pngs + [png]
+
+
+def _learned_weights(members: list[tuple[Path, dict, dict]], out: Path) -> list[str]:
+    """What each history network learned (summary.json's history_weights): per run the median over
+    seeds of its log weights (per block of evidence, newest first; on weak-form evidence: the
+    segment since the detected switch, the segment before it) and log prior precisions."""
+    rows = [(run, s) for run, s, cfg in members if s["estimator"] == "history" and cfg.get("command") != "eval"
+            and all("history_weights" in r for r in s["per_seed"])]
+    if not rows:
+        return []
+    md = ["### What the history network learned", "",
+          "Median over seeds of its learned log weights θ (how much each item of evidence counts: per-sample evidence, "
+          "blocks of 16 ms newest first, the first 3 shown; weak-form evidence, the segment since the last detected switch "
+          "and the carried segment before it) and log prior precisions (how much evidence it takes to leave the "
+          "middle of the range), per sensing setting.", "",
+          "| run | sensing | evidence | log weight θ | log prior precision (per parameter) |", "|---|---|---|---|---|"]
+    for run, s in sorted(rows, key=lambda r: (r[1]["model"], r[1]["sensor_noise"], str(r[0]))):
+        w = np.median([r["history_weights"]["log_weight"] for r in s["per_seed"]], axis=0)
+        lp = np.median([r["history_weights"]["log_prior_precision"] for r in s["per_seed"]], axis=0)
+        shown = w if s.get("evidence") == "weak" else w[:3]
+        md.append(f"| `{folders.relative(run, out)}` | {s['sensor_noise']} | {s.get('evidence', 'sample')} | "
+                  f"{', '.join(f'{v:.1f}' for v in shown)} | "
+                  f"{', '.join(f'{p} {v:.1f}' for p, v in zip(s['estimate'], lp))} |")
+    return md + [""]
+
+
+def _noise_section(folder: Path, out: Path) -> list[str]:
+    """The noise study (manip.study.noise): the error 0.5 s after a switch and the tracking gain
+    per model, rung and noise scale, its commands and recognition-noise.png."""
+    rec = folders.read_json(folder / "noise.json")
+    md = ["## Recognition against sensor noise", "",
+          f"Each estimator on the cart and the arm with `sensor_noise={rec['preset']}:S`, S the noise scale, the median "
+          "over seeds and in-range test objects of each estimate's relative error 0.5 s after a switch (25–75 %) and "
+          "the tracking gain; the commands, run in this folder:", ""]
+    md += [f"    {c}" for c in rec["commands"]] + ["", "| model | estimator | " +
+                                                   " | ".join(f"×{v:g}" for v in rec["scales"]) + " |",
+                                                   "|---" * (2 + len(rec["scales"])) + "|"]
+    for model in dict.fromkeys(r["model"] for r in rec["rows"]):
+        for rung in dict.fromkeys(r["rung"] for r in rec["rows"] if r["model"] == model):
+            cells = []
+            for v in rec["scales"]:
+                r = next((r for r in rec["rows"] if r["model"] == model and r["rung"] == rung and r["scale"] == v), None)
+                if r is None or r["status"] != "complete":
+                    cells.append(r["status"] if r else "—")
+                    continue
+                cells.append(" / ".join(ladder.fmt(e[0], True) for e in r["error_0.5"].values()) +
+                             f", {ladder.fmt(r['gain'])}")
+            md.append(f"| {model} | {rung} | " + " | ".join(cells) + " |")
+    png = folder / "recognition-noise.png"
+    return md + ["", f"![recognition-noise.png]({folders.relative(png, out)})", ""]
 
 
 def _scheme1_section(run: Path, s: dict, cfg: dict) -> list[str]:
@@ -280,6 +340,10 @@ def build(run_dirs: list[Path], out: Path, verify_states: int = 1000) -> tuple[P
           "and the command under each heading, run in this report's folder, reproduces it.", ""]
     figures, scheme2_runs, members, studies = [], [], [], []
     for run in map(Path, run_dirs):
+        if (run / "noise.json").exists():  # the noise study: its sweeps in one table and one figure
+            md += _noise_section(run, out)
+            figures.append(run / "recognition-noise.png")
+            continue
         if (run / "objects_experts.json").exists():  # Section 6.3: its two sweeps and its figure
             studies.append(run)
             for sub in ("scheme1", "scheme2"):
@@ -372,7 +436,7 @@ def find_runs(paths: list[Path]) -> list[Path]:
     inside those runs (so a reproduce folder works)."""
     found = []
     for p in map(Path, paths):
-        if (p / "sweep.json").exists() or (p / "objects_experts.json").exists() or \
+        if (p / "sweep.json").exists() or (p / "objects_experts.json").exists() or (p / "noise.json").exists() or \
                 (p / "summary.json").exists() and (p / "config.json").exists():
             found.append(p)
         elif p.is_dir():
@@ -380,6 +444,7 @@ def find_runs(paths: list[Path]) -> list[Path]:
                 found += [run, *sorted(q.parent for q in run.glob("eval-*/summary.json"))]  # and its evals
             found += sorted(q.parent for q in p.glob("*/sweep.json"))
             found += sorted(q.parent for q in p.glob("*/objects_experts.json"))
+            found += sorted(q.parent for q in p.glob("*/noise.json"))
         else:
             raise InputError(f"{p}: not a folder")
     if not found:

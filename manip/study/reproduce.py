@@ -1,6 +1,7 @@
 """`manip reproduce`: every experiment at its default budget and the scheme-2 ladder beside it,
-then the report and one video per experiment, into one folder; ``--full`` adds the learned-Psi
-experiments and the ladder with sensor noise."""
+the arm's history network under realistic sensor noise, then the report and one video per
+experiment, into one folder; ``--full`` adds the learned-Psi experiments, the ladder under each
+noisy sensing setting, what model error and sensor delay cost, and the noise curve."""
 from __future__ import annotations
 
 import dataclasses
@@ -14,7 +15,7 @@ from ..physics.payloads import object_set
 from ..runs import folders
 from ..show.figures import run_figures
 from ..show.render import render_run
-from . import report
+from . import noise, report
 from .objects_experts import study
 
 
@@ -26,6 +27,7 @@ from .objects_experts import study
 LADDER = (("true", dict(estimator="true"), None),
           ("least-squares", dict(estimator="least-squares"), None),
           ("least-squares-0.25", dict(estimator="least-squares", window=0.25), None),
+          ("window-fit", dict(estimator="window-fit"), None),
           ("adaptive", dict(estimator="adaptive"), None),
           ("composite", dict(estimator="composite"), None),
           ("supervised", dict(estimator="supervised", sim_seconds=2000.0), 2))
@@ -47,13 +49,18 @@ EVALUATED = ("gating-somatic", "monolithic-somatic", "monolithic-both")  # also 
 TUNED = {"cart": {"adaptive": dict(adapt_rate=30.0), "composite": dict(adapt_rate=10.0, composite_weight=10.0),
                   "supervised": dict(eta_est=1e-3)},
          "arm": {"adaptive": dict(adapt_rate=300.0), "composite": dict(adapt_rate=10.0, composite_weight=10.0)}}
-NOISY = dict(sensor_noise="realistic")
+SENSING = ("realistic", "encoder")  # the noisy settings of the --full ladder
+NOISY_DEFAULT = ("estimation-arm-history", "realistic")  # the one noisy run of the default reproduction
+# what the controller's model error and the sensors' delay cost (issue: measured, no target)
+IMPERFECT = (("model-error-0.05", dict(model_error=0.05)), ("delay-0.01", dict(sensor_delay=0.01)))
 
 
 def plan(quick: bool = False, full: bool = False) -> list[tuple[str, object, object]]:
     """(run name, config, scheme package) for each run: every experiment (but FULL_ONLY), the
-    noise-free ladder of the cart and the arm, and with ``full`` FULL_ONLY and the ladder again
-    with the sensor-noise preset; ``quick``: tiny budgets (a smoke test of every experiment)."""
+    noise-free ladder of the cart and the arm, the arm's history network with realistic sensing,
+    and with ``full`` FULL_ONLY, the ladder again under each setting of SENSING, and the arm's
+    history network and window-fit with IMPERFECT models and sensors; ``quick``: tiny budgets (a
+    smoke test of every experiment)."""
     out = [(k, v, scheme1) for k, v in scheme1.EXPERIMENTS.items() if full or quick or k not in FULL_ONLY] + \
           [(k, v, scheme2) for k, v in scheme2.EXPERIMENTS.items() if full or quick or k not in FULL_ONLY]
     for name, base, changes in EXACT_PAIRS:
@@ -64,12 +71,20 @@ def plan(quick: bool = False, full: bool = False) -> list[tuple[str, object, obj
         out += [(f"estimation-{model}-{name}", dataclasses.replace(
             base, **changes, **TUNED[model].get(name, {}), seeds=seeds or base.seeds), scheme2)
             for name, changes, seeds in LADDER]
+    name, setting = NOISY_DEFAULT
+    out.append((f"{name}-{setting}", dataclasses.replace(scheme2.EXPERIMENTS[name], sensor_noise=setting), scheme2))
     if full:
-        noisy = [(k, c) for k, c, m in out if m is scheme2 and c.psi == "analytic"]
+        noisy = [(k, c) for k, c, m in out if m is scheme2 and c.psi == "analytic" and c.sensor_noise == "off"]
         noisy += [(f"estimation-{model}-least-squares-{w:g}", dataclasses.replace(
             scheme2.EXPERIMENTS[f"estimation-{model}"], estimator="least-squares", window=w))
             for model in ("cart", "arm") for w in (0.1, 0.5, 1.4)]
-        out += [(k + "-noisy", dataclasses.replace(c, **NOISY), scheme2) for k, c in noisy]
+        out += [(f"{k}-{setting}", dataclasses.replace(c, sensor_noise=setting), scheme2) for setting in SENSING
+                for k, c in noisy if (k, setting) != NOISY_DEFAULT]
+        arm = {"estimation-arm-history": scheme2.EXPERIMENTS["estimation-arm-history"],
+               "estimation-arm-window-fit": dataclasses.replace(scheme2.EXPERIMENTS["estimation-arm"],
+                                                                estimator="window-fit")}
+        out += [(f"{k}-realistic-{suffix}", dataclasses.replace(c, sensor_noise="realistic", **changes), scheme2)
+                for suffix, changes in IMPERFECT for k, c in arm.items()]
     if quick:
         small1 = dict(seeds=2, sim_seconds=4.0, test_seconds=3.0, trace_seconds=2.0)
         small2 = dict(seeds=2, sim_seconds=4.0, test_holds=1, test_hold=0.6, trace_seconds=2.0)
@@ -96,8 +111,9 @@ def reproduce(out: Path | None = None, quick: bool = False, quiet: bool = False,
                                            test_seconds=3.0 if quick else None))
             run_figures(filmed[-1])
             done.append(filmed[-1])
-    if full or quick:  # Section 6.3: two sweeps and their evaluations
+    if full or quick:  # Section 6.3: two sweeps and their evaluations; the noise curve
         done.append(study(out / "objects-experts", quick=quick, quiet=quiet))
+        done.append(noise.study(out / "noise", quick=quick, quiet=quiet))
     report.build(done, out, verify_states=100 if quick else 1000)
     videos = {}  # last: the report stands even if a video fails
     for run in filmed:
