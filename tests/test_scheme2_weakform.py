@@ -23,7 +23,7 @@ def _reference_terms(q, u, arm, dt):
     """Per-sample terms (y_a, y_b, Phi_a, Phi_b) of the arm from q alone, in numpy (module doc)."""
     v = np.zeros_like(q)
     v[1:] = (q[1:] - q[:-1]) / dt
-    c2, s2 = np.cos(q[:, 1]), np.sin(q[:, 1])
+    c2 = np.cos(q[:, 1])
     a = arm.I1 + arm.m1 * arm.r1**2 + arm.I2 + arm.m2 * (arm.l1**2 + arm.r2**2)
     b, d = arm.m2 * arm.l1 * arm.r2, arm.I2 + arm.m2 * arm.r2**2
     H = np.stack([np.stack([a + 2 * b * c2, d + b * c2], -1), np.stack([d + b * c2, d + 0 * c2], -1)], -2)

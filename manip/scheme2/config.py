@@ -54,9 +54,10 @@ class EstimationConfig:
     evidence: str = "auto"                      # history network: sample (each sample's Psi of the measured q, q', q'')
                                                 # | weak (the weak form of the measured q, manip.scheme2.weakform)
                                                 # | auto: weak under sensor noise, sample without
-    sensor_noise: str = "off"                   # off | realistic[:S] | encoder[:S] | "sq,sv,sa": what is measured (manip.physics.sensors)
+    sensor_noise: str = "off"                   # off | realistic[:S] | encoder[:S] | "sq,sv,sa": what is measured
+                                                # (manip.physics.sensors)
     sensor_delay: float = 0.0                   # sensor latency [s], a whole number of 2 ms steps
-    model_error: float = 0.0                    # the controller's bare-arm model: link masses and inertias x (1 + model_error)
+    model_error: float = 0.0                    # the controller's bare-arm model: link masses, inertias x (1 + model_error)
     seeds: int = 8
     seed: int = 0
     sim_seconds: float = 2000.0                 # learning phase [s] (estimators that do not learn skip it)
@@ -100,7 +101,8 @@ class EstimationConfig:
             return True
         if self.estimator != "history":
             return False
-        return self.evidence == "weak" or (self.evidence == "auto" and not sensors.parse(self.sensor_noise, self.model).exact)
+        noisy = not sensors.parse(self.sensor_noise, self.model).exact
+        return self.evidence == "weak" or (self.evidence == "auto" and noisy)
 
     def window_samples(self, dt: float) -> int:
         """Samples in the least-squares window: those no older than ``window`` seconds."""
@@ -167,7 +169,8 @@ class EstimationConfig:
             raise InputError("hidden, psi_hidden, seeds, somatic_stride, test_holds, history_blocks, history_horizon "
                              "must be >= 1, seed >= 0")
         sensors.parse(self.sensor_noise, self.model)  # validates
-        if not (0 <= self.sensor_delay <= 1.0) or abs(self.sensor_delay / 0.002 - round(self.sensor_delay / 0.002)) > 1e-6:
+        steps = self.sensor_delay / 0.002
+        if not (0 <= self.sensor_delay <= 1.0) or abs(steps - round(steps)) > 1e-6:
             raise InputError(f"sensor_delay={self.sensor_delay!r}: expected a whole number of 2 ms steps from 0 to 1 s")
         if not -0.5 < self.model_error < 0.5:
             raise InputError(f"model_error={self.model_error!r}: expected a fraction between -0.5 and 0.5")

@@ -59,7 +59,7 @@ class Epoch(NamedTuple):
 class Memory(NamedTuple):
     """Buffers carried from sample to sample (checkpointed; cleared at a reset, kept at a switch)."""
 
-    soma: np.ndarray    # (N, L, nd, 4) measured (x'', x', x, u) of the last L = 3 stride + 1 samples, of time t in slot t % L
+    soma: np.ndarray    # (N, L, nd, 4) measured (x'', x', x, u) of the last L = 3 stride + 1 samples, time t in slot t % L
     ring: np.ndarray    # (N, delay + 2, nd, 7) true and measured state, command, per step (manip.scheme2.measure)
     est: np.ndarray     # (N, P) the estimate used at the previous sample (adaptive: the next one)
     phi: np.ndarray     # (N, P, nd) newest completed sample: Psi (analytic or learned) of the estimated parameters at the measured state

@@ -25,12 +25,12 @@ import torch
 from ..paper import N_SOMATIC
 from ..physics import sensors, twolink
 from ..physics.dynamics import body_of
+from ..physics.stepping import PlantIO
 from ..physics.trajectory import POS, VEL, OUSpec, OUTrajectory
 from ..runs.loop import BatchedPlants, load_rng_states, rng_states
-from .config import EstimationConfig, known_and_psi, psi_features, psi_rms
-from ..physics.stepping import PlantIO
-from .estimators import ESTIMATORS, Consts, Epoch, Experts, Memory, Net, est_epoch, est_step
 from . import weakform
+from .config import EstimationConfig, known_and_psi, psi_features, psi_rms
+from .estimators import ESTIMATORS, Consts, Epoch, Experts, Memory, Net, est_epoch, est_step
 from .evidence import Evidence
 from .measure import COMMAND, MEAS_A, MEAS_Q, MEAS_V, RING_FIELDS, Sensing, ring_slots
 from .networks import EstimationNetwork, HistoryNetwork, PsiExperts
@@ -109,7 +109,8 @@ class Scheme2(BatchedPlants):
             ring=np.zeros((n, ring_slots(delay), nd, RING_FIELDS)),
             est=np.tile(self.start, (n, 1)), phi=np.zeros((n, P, nd)), y=np.zeros((n, nd)),
             window=np.zeros((n, cfg.window_samples(self.dt) if cfg.estimator == "least-squares" else 1, Q)),
-            total=np.zeros((n, Q)), blocks=np.zeros((n, B + cfg.history_horizon + 1 if B and not self.weak_on else 1, Q)))
+            total=np.zeros((n, Q)),
+            blocks=np.zeros((n, B + cfg.history_horizon + 1 if B and not self.weak_on else 1, Q)))
         self.seg = weakform.segment_arrays(n, nd, P, tap if self.weak_on else 1, self.start)
         known = self.known.copy()
         known[est] = 0.0
@@ -217,10 +218,9 @@ class Scheme2(BatchedPlants):
         if "last" in memory and "ring" not in memory:  # a checkpoint from before the sensing ring (manip 0.1.0)
             memory["ring"] = _ring_of_last(memory.pop("last").numpy(), self.mem.ring.shape, s["step_count"])
         for k, v in self.mem._asdict().items():
-            v[:] = memory[k].numpy() if hasattr(memory[k], "numpy") else memory[k]
-        for k, v in self.seg._asdict().items():
-            if "segment" in s:
-                v[:] = s["segment"][k].numpy()
+            v[:] = np.asarray(memory[k])
+        for k, v in self.seg._asdict().items() if "segment" in s else ():
+            v[:] = s["segment"][k].numpy()
         self.k_reset = s["k_reset"]
         self.traj.state[:] = s["traj_state"].numpy()
         load_rng_states((*self.traj.rngs, *self.task_rngs, *self.noise_rngs), s["rngs"])

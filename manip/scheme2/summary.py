@@ -101,11 +101,13 @@ def summarise(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, wall: float, 
         if fits is not None:
             row["psi_fit"] = fits[m]
         if cfg.estimator == "history":  # what the network learned (README, "Recognition under sensor noise")
-            row["history_weights"] = {"log_weight": sim.ev.theta[m].tolist(), "log_prior_precision": sim.ev.log_prec[m].tolist()}
+            row["history_weights"] = {"log_weight": sim.ev.theta[m].tolist(),
+                                      "log_prior_precision": sim.ev.log_prec[m].tolist()}
         per_seed.append(row)
     return {"experiment": cfg.experiment, "status": status, "model": cfg.model, "estimate": cfg.estimate,
             "psi": cfg.psi, "estimator": cfg.estimator, "error_signal": cfg.error_signal, "sensor_noise": cfg.sensor_noise,
-            "evidence": "weak" if sim.weak_on else "sample", "sensor_delay": cfg.sensor_delay, "model_error": cfg.model_error,
+            "evidence": "weak" if sim.weak_on else "sample", "sensor_delay": cfg.sensor_delay,
+            "model_error": cfg.model_error,
             "noise_std": list(sim.noise_std), "root_seed": cfg.seed, "seeds": list(range(sim.n)),
             "sim_seconds": sim_seconds, "test_hold": cfg.test_hold, "test_holds": cfg.test_holds,
             "wall_seconds": wall, "train_ranges": {p: list(r) for p, r in zip(PARAMS, ranges)},

@@ -93,7 +93,7 @@ class WeakForm(NamedTuple):
     min_samples: int     # window-fit: samples of a segment before its first estimate
     refractory: int      # samples of a new segment before the detector tests
     back: int            # a switch restarts the segment at the last ``back`` samples
-    fit_c: float         # the segment weights' noise factor sum_i (Delta^2 w_i)^2 / dt^4 at FIT_REF samples (the largest)
+    fit_c: float         # the segment weights' largest noise factor sum_i (Delta^2 w_i)^2 / dt^4 at FIT_REF samples
 
 
 FIT_REF = 256  # samples at which the segment weights' noise factor is tabulated (it scales as (FIT_REF / n)^3)
@@ -239,8 +239,8 @@ class Segment(NamedTuple):
     ring: np.ndarray        # (N, R, F + 3) the last R samples' terms f and |H|^2, <H, G>, |G|^2; sample s in slot s % R
     moments: np.ndarray     # (N, DEGREE + 1, F) sum_i i^m f_i over the segment, i = s - first + 1
     first: np.ndarray       # (N, 2) int: the segment's first sample, the previous segment's
-    items: np.ndarray       # (N, N_ITEMS, Q) statistics of the segment (all weights), and those carried from the last one
-    snaps: np.ndarray       # (N, DETECT_BLOCKS + 1, N_ITEMS, Q) items at the ends of the last blocks, block b in slot b % L
+    items: np.ndarray       # (N, N_ITEMS, Q) statistics of the segment (all weights), and those carried from the last
+    snaps: np.ndarray       # (N, DETECT_BLOCKS + 1, N_ITEMS, Q) items at the last blocks' ends, block b in slot b % L
     snap_first: np.ndarray  # (N, DETECT_BLOCKS + 1) int: the segment's first sample at each snapshot
     target: np.ndarray      # (N, Q) statistics of the detector's window (what the history network learns to predict)
     learn_ok: np.ndarray    # (N,) int: 1 where target and the snapshot before its window belong to the segment

@@ -195,5 +195,6 @@ def format_table(r: dict) -> str:
               f"first call (numba cache load or compile, model build): {r['warmup_seconds']:.2f} s",
               f"targets: (b)/(a) = {r['ratio_train_to_physics']:.2f} (<= 5); (c) at 64 = "
               f"{r['train_us_per_seed_step']['64']:.3f} us (<= 1.0); (g) {r['history_arm_us_per_seed_step']:.2f} us "
-              f"(<= 5); (g') {r['history_arm_noisy_us_per_seed_step']:.2f} us (<= 5); render {r['render_fps']:.0f} fps (>= 100)"]
+              f"(<= 5); (g') {r['history_arm_noisy_us_per_seed_step']:.2f} us (<= 5); "
+              f"render {r['render_fps']:.0f} fps (>= 100)"]
     return "\n".join(lines)

@@ -148,10 +148,10 @@ def _learned_weights(members: list[tuple[Path, dict, dict]], out: Path) -> list[
     if not rows:
         return []
     md = ["### What the history network learned", "",
-          "Median over seeds of its learned log weights θ (how much each item of evidence counts: per-sample evidence, "
-          "blocks of 16 ms newest first, the first 3 shown; weak-form evidence, the segment since the last detected switch "
-          "and the carried segment before it) and log prior precisions (how much evidence it takes to leave the "
-          "middle of the range), per sensing setting.", "",
+          "Median over seeds of its learned log weights θ (how much each item of evidence counts: per-sample "
+          "evidence, blocks of 16 ms newest first, the first 3 shown; weak-form evidence, the segment since the last "
+          "detected switch and the carried segment before it) and log prior precisions (how much evidence it takes "
+          "to leave the middle of the range), per sensing setting.", "",
           "| run | sensing | evidence | log weight θ | log prior precision (per parameter) |", "|---|---|---|---|---|"]
     for run, s in sorted(rows, key=lambda r: (r[1]["model"], r[1]["sensor_noise"], str(r[0]))):
         w = np.median([r["history_weights"]["log_weight"] for r in s["per_seed"]], axis=0)
@@ -168,9 +168,9 @@ def _noise_section(folder: Path, out: Path) -> list[str]:
     per model, rung and noise scale, its commands and recognition-noise.png."""
     rec = folders.read_json(folder / "noise.json")
     md = ["## Recognition against sensor noise", "",
-          f"Each estimator on the cart and the arm with `sensor_noise={rec['preset']}:S`, S the noise scale, the median "
-          "over seeds and in-range test objects of each estimate's relative error 0.5 s after a switch (25–75 %) and "
-          "the tracking gain; the commands, run in this folder:", ""]
+          f"Each estimator on the cart and the arm with `sensor_noise={rec['preset']}:S`, S the noise scale, the "
+          "median over seeds and in-range test objects of each estimate's relative error 0.5 s after a switch and the "
+          "tracking gain; the commands, run in this folder:", ""]
     md += [f"    {c}" for c in rec["commands"]] + ["", "| model | estimator | " +
                                                    " | ".join(f"×{v:g}" for v in rec["scales"]) + " |",
                                                    "|---" * (2 + len(rec["scales"])) + "|"]
@@ -178,7 +178,7 @@ def _noise_section(folder: Path, out: Path) -> list[str]:
         for rung in dict.fromkeys(r["rung"] for r in rec["rows"] if r["model"] == model):
             cells = []
             for v in rec["scales"]:
-                r = next((r for r in rec["rows"] if r["model"] == model and r["rung"] == rung and r["scale"] == v), None)
+                r = next((r for r in rec["rows"] if (r["model"], r["rung"], r["scale"]) == (model, rung, v)), None)
                 if r is None or r["status"] != "complete":
                     cells.append(r["status"] if r else "—")
                     continue
