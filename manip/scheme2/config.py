@@ -31,6 +31,7 @@ class EstimationConfig:
     estimate: str = "M"                         # which parameters the network outputs: M or MBK
     psi: str = "analytic"                       # analytic | learned (arm: expert networks)
     estimator: str = "network"                  # network | supervised | true | least-squares | adaptive | composite | history
+                                                # | window-fit
     M_range: tuple[float, ...] = (1.0, 9.0)     # training range [kg]; one value = known
     B_range: tuple[float, ...] = (0.0,)         # [N s/m]
     K_range: tuple[float, ...] = (0.0,)         # [N/m]
@@ -50,7 +51,13 @@ class EstimationConfig:
     history_blocks: int = 24                    # history network: complete blocks of past samples it sees
     history_tap: float = 0.016                  # history network: block length [s]
     history_horizon: int = 8                    # history network: blocks over which its prediction error is measured
-    sensor_noise: str = "off"                   # off | realistic | "sq,sv,sa": std of white noise on measured q, q', q'' (manip.physics.sensors)
+    evidence: str = "auto"                      # history network: sample (each sample's Psi of the measured q, q', q'')
+                                                # | weak (the weak form of the measured q, manip.scheme2.weakform)
+                                                # | auto: weak under sensor noise, sample without
+    sensor_noise: str = "off"                   # off | realistic[:S] | encoder[:S] | "sq,sv,sa": what is measured
+                                                # (manip.physics.sensors)
+    sensor_delay: float = 0.0                   # sensor latency [s], a whole number of 2 ms steps
+    model_error: float = 0.0                    # the controller's bare-arm model: link masses, inertias x (1 + model_error)
     seeds: int = 8
     seed: int = 0
     sim_seconds: float = 2000.0                 # learning phase [s] (estimators that do not learn skip it)
@@ -87,6 +94,16 @@ class EstimationConfig:
         """(3, 2) lower and upper bound of M, B, K."""
         return np.array([[r[0], r[-1]] for r in (self.M_range, self.B_range, self.K_range)], dtype=float)
 
+    @property
+    def weak_evidence(self) -> bool:
+        """The estimator regresses on the weak form of the measured q (window-fit; history as ``evidence`` says)."""
+        if self.estimator == "window-fit":
+            return True
+        if self.estimator != "history":
+            return False
+        noisy = not sensors.parse(self.sensor_noise, self.model).exact
+        return self.evidence == "weak" or (self.evidence == "auto" and noisy)
+
     def window_samples(self, dt: float) -> int:
         """Samples in the least-squares window: those no older than ``window`` seconds."""
         w = self.window or 3 * self.somatic_stride * dt
@@ -101,6 +118,8 @@ class EstimationConfig:
             raise InputError(f"psi {self.psi!r}: expected analytic or learned")
         if self.estimator not in ESTIMATORS:
             raise InputError(f"estimator {self.estimator!r}: expected one of {', '.join(ESTIMATORS)}")
+        if self.evidence not in ("auto", "sample", "weak"):
+            raise InputError(f"evidence {self.evidence!r}: expected auto, sample or weak")
         if self.error_signal not in ("feedback", "exact"):
             raise InputError(f"error_signal {self.error_signal!r}: expected feedback or exact")
         if self.error_signal == "exact" and self.estimator not in ("network", "history"):
@@ -149,7 +168,12 @@ class EstimationConfig:
                self.history_blocks, self.history_horizon) < 1 or self.seed < 0:
             raise InputError("hidden, psi_hidden, seeds, somatic_stride, test_holds, history_blocks, history_horizon "
                              "must be >= 1, seed >= 0")
-        sensors.noise_std(self.sensor_noise, self.model)  # validates
+        sensors.parse(self.sensor_noise, self.model)  # validates
+        steps = self.sensor_delay / 0.002
+        if not (0 <= self.sensor_delay <= 1.0) or abs(steps - round(steps)) > 1e-6:
+            raise InputError(f"sensor_delay={self.sensor_delay!r}: expected a whole number of 2 ms steps from 0 to 1 s")
+        if not -0.5 < self.model_error < 0.5:
+            raise InputError(f"model_error={self.model_error!r}: expected a fraction between -0.5 and 0.5")
         scale = self.somatic_scale or auto_somatic_scale(self)
         if len(scale) != 4 * nd or min(scale) <= 0:
             raise InputError(f"somatic_scale {scale}: expected {4 * nd} numbers > 0")
@@ -229,6 +253,8 @@ def config_to_json(cfg: EstimationConfig) -> dict:
 
 def config_from_json(d: dict) -> EstimationConfig:
     names = {f.name for f in dataclasses.fields(EstimationConfig)}
+    if "sensor_delay" not in d:  # a run made before the weak-form evidence: its history network regressed on samples
+        d = {**d, "evidence": "sample"}
     d = {k: v for k, v in d.items() if k in names}
     try:
         for k in ("objects", "test_objects"):
