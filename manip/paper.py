@@ -33,3 +33,8 @@ SECTION6 = {
     "6.4": "a single network \"will not be successful because the network has too many degrees of freedom\"",
 }
 SECTION6_RATIO = 5.0  # 6.2: FEL was "about five times slower" than learning from exact targets
+
+# Section 5's expectation for learned Psi (manip.study.report's "Learned Psi" measures it)
+SECTION5_LEARNED_PSI = ("\"We expect that these preprocessings are obtained for each expert network and that the "
+                        "parameters, M, B, K, will be compellingly represented as the estimation network outputs by "
+                        "using the constraint of the limited number of estimation-network outputs.\"")

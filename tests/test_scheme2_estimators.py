@@ -37,13 +37,13 @@ def _epoch(sim, xd, payloads, noise=None):
     tau_known, psi = known_and_psi(cfg.model, xd, sim.known, cfg.est_index, sim.arm)
     feat = psi_features(xd, sim.consts.scale, sim.consts.center) if cfg.psi == "learned" else np.zeros(xd.shape[:2] + (1,))
     return Epoch(xd, psi, tau_known, feat, np.zeros(xd.shape) if noise is None else noise,
-                 np.ascontiguousarray(payloads[:, cfg.est_index]))
+                 np.ascontiguousarray(payloads[:, cfg.est_index]), np.zeros(xd.shape[:3] + (4,)))
 
 
 def _step(sim, ep, j, k, k_reset=0):
     p = sim.plants[0]
-    est_step(j, k, k_reset, ep, PlantIO(p.qpos, p.qvel, p.qacc, p.ctrl), sim.mem, sim.seg, sim.net, sim.xp, sim.ev,
-             sim.consts, sim.status, sim.trace)
+    est_step(j, k, k_reset, ep, PlantIO(p.qpos, p.qvel, p.qacc, p.ctrl), sim.mem, sim.seg, sim.net, sim.xp, sim.kin,
+             sim.ev, sim.consts, sim.status, sim.trace)
 
 
 def _perturbed(name, estimator="network", **kw):

@@ -29,7 +29,8 @@ class EstimationConfig:
     experiment: str = "estimation-cart"
     model: str = "cart"                         # cart | arm
     estimate: str = "M"                         # which parameters the network outputs: M or MBK
-    psi: str = "analytic"                       # analytic | learned (arm: expert networks)
+    psi: str = "analytic"                       # analytic | learned (arm: expert networks) | structured (arm: experts
+                                                # on a learned tip kinematics, manip.scheme2.kinematic)
     estimator: str = "network"                  # network | supervised | true | least-squares | adaptive | composite | history
                                                 # | window-fit
     M_range: tuple[float, ...] = (1.0, 9.0)     # training range [kg]; one value = known
@@ -40,7 +41,10 @@ class EstimationConfig:
     hidden: int = 30                            # estimation network hidden units
     psi_hidden: int = 32                        # hidden units of each learned Psi expert
     eta_est: float = 1e-3                       # learning rate of the estimation network (network, supervised), per sample
-    eta_psi: float = 1e-5                       # learning rate of the Psi experts, per sample
+    eta_psi: float = 1e-5                       # learning rate of the Psi experts, per sample (structured: Adam's, per step)
+    calibration: str = "middle"                 # structured: the calibration object, held after learning: middle (of
+                                                # the ranges) | M,B,K [kg, N s/m, N/m] | none (the outputs up to a scale)
+    calibration_seconds: float = 10.0           # how long it is held [s]; its last half gives the scale
     eta_hist: float = 0.01                      # history network: step of its normalised update per block [log units]
     eta_final: float = 1.0                      # the rates decay exponentially to this fraction by the end of learning
     error_signal: str = "feedback"              # network, history: what they learn from: feedback (u_fb, FEL) | exact
@@ -104,6 +108,23 @@ class EstimationConfig:
         noisy = not sensors.parse(self.sensor_noise, self.model).exact
         return self.evidence == "weak" or (self.evidence == "auto" and noisy)
 
+    def calibration_object(self) -> Payload | None:
+        """The calibration object of psi=structured (None: none, or another Psi)."""
+        if self.psi != "structured" or self.calibration.strip().lower() == "none":
+            return None
+        if self.calibration.strip().lower() == "middle":
+            return Payload("calibration", *(float(v) for v in self.ranges().mean(axis=1)))
+        try:
+            values = [float(v) for v in self.calibration.split(",")]
+        except ValueError:
+            values = []
+        if len(values) != 3:
+            raise InputError(f"calibration={self.calibration!r}: expected middle, none or M,B,K such as 5,4.5,5")
+        obj = Payload("calibration", *values)
+        if not all(lo <= v <= hi for v, (lo, hi) in zip(obj.params, self.ranges())):
+            raise InputError(f"calibration={self.calibration!r}: expected an object inside the training ranges")
+        return obj
+
     def window_samples(self, dt: float) -> int:
         """Samples in the least-squares window: those no older than ``window`` seconds."""
         w = self.window or 3 * self.somatic_stride * dt
@@ -114,8 +135,13 @@ class EstimationConfig:
             raise InputError(f"model {self.model!r}: expected cart or arm")
         if self.estimate not in ("M", "MBK"):
             raise InputError(f"estimate {self.estimate!r}: expected M or MBK")
-        if self.psi not in ("analytic", "learned"):
-            raise InputError(f"psi {self.psi!r}: expected analytic or learned")
+        if self.psi not in ("analytic", "learned", "structured"):
+            raise InputError(f"psi {self.psi!r}: expected analytic, learned or structured")
+        if self.psi == "structured" and (self.model != "arm" or self.estimate != "MBK"):
+            raise InputError("psi=structured: the arm with M, B and K estimated (model=arm, estimate=MBK)")
+        if not 0 < self.calibration_seconds <= 10.0:
+            raise InputError(f"calibration_seconds={self.calibration_seconds!r}: expected more than 0 and at most 10 s")
+        self.calibration_object()  # validates
         if self.estimator not in ESTIMATORS:
             raise InputError(f"estimator {self.estimator!r}: expected one of {', '.join(ESTIMATORS)}")
         if self.evidence not in ("auto", "sample", "weak"):
@@ -125,6 +151,8 @@ class EstimationConfig:
         if self.error_signal == "exact" and self.estimator not in ("network", "history"):
             raise InputError(f"error_signal=exact is for the estimators that learn by FEL (network, history), "
                              f"not {self.estimator}")
+        if self.psi == "structured" and self.estimator != "history":
+            raise InputError(f"psi=structured learns beside the history network: estimator=history, not {self.estimator}")
         if self.psi == "learned" and self.estimator not in ("network", "supervised", "history"):
             raise InputError(f"estimator {self.estimator} works with the analytic Psi: use psi=analytic")
         nd = 1 if self.model == "cart" else 2
@@ -294,6 +322,10 @@ EXPERIMENTS["estimation-arm-learned"] = dataclasses.replace(EXPERIMENTS["estimat
 for _name in ("estimation-cart", "estimation-arm", "estimation-arm-learned"):
     _new = _name.replace("-learned", "") + "-history" + ("-learned" if "learned" in _name else "")
     EXPERIMENTS[_new] = dataclasses.replace(EXPERIMENTS[_name], experiment=_new, estimator="history", sim_seconds=600.0)
+# Issue "learned Psi made to hold": experts that can only be scaled copies of Psi (manip.scheme2.kinematic)
+EXPERIMENTS["estimation-arm-history-structured"] = dataclasses.replace(
+    EXPERIMENTS["estimation-arm-history"], experiment="estimation-arm-history-structured", psi="structured",
+    psi_hidden=32, eta_psi=3e-3, sim_seconds=2000.0)
 # Section 6.3: the cart with M, B and K all estimated, over the ranges of manip.physics.payloads.SPREAD_RANGES,
 # tested on held-out objects inside them (manip.study.objects_experts)
 EXPERIMENTS["estimation-cart-mbk-history"] = dataclasses.replace(

@@ -36,6 +36,7 @@ from ..paper import N_SOMATIC
 from ..physics.dynamics import Body, bare_torque, payload_regressor
 from ..physics.stepping import COMMAND_BOUND, STATE_BOUND, hold_still
 from . import evidence, weakform
+from .kinematic import kinematic_psi
 from .measure import Sensing, completed_sample, read_sensors, record_command
 from .weakform import WeakForm
 
@@ -54,6 +55,7 @@ class Epoch(NamedTuple):
     feat: np.ndarray       # (N, T, F) inputs of learned Psi experts
     noise: np.ndarray      # (N, T, nd, 3) sensor noise on the measured (x'', x', x); zeros when off
     true: np.ndarray       # (N, P) the payload's estimated parameters (read by `true` and `supervised` only)
+    log: np.ndarray        # (N, T, nd, 4) structured Psi: the measured (x'', x', x, u) of each sample completed in the epoch
 
 
 class Memory(NamedTuple):
@@ -117,6 +119,7 @@ class Consts(NamedTuple):
     learn: bool           # learn after the command (the learning phase)
     use_ff: bool          # command u_ff + u_fb (False: feedback alone)
     learned_psi: bool     # Psi from the learned experts (else analytic)
+    kinematic: bool       # Psi from the experts on a learned tip kinematics (manip.scheme2.kinematic)
     normalize: bool       # each somatic sample of the network's input to unit length
     exact_error: bool     # learn from the exact command error u - u_ff instead of u_fb (Section 6.2)
     sensing: Sensing      # what the sensors give (manip.scheme2.measure)
@@ -126,12 +129,12 @@ class Consts(NamedTuple):
 
 # ---- pieces of one sample ----------------------------------------------------------------
 @numba.njit(cache=True)
-def store_sample(m, s, t, u, meas, mem, seg, c, xp, psi_all, tau0, hh, stats, ws):
+def store_sample(m, s, t, u, meas, mem, seg, c, xp, kin, psi_all, tau0, hh, kh, stats, ws):
     """Sample s (counted from the last reset; of time t) is complete: its measured (x'', x', x)
     in meas (3, nd) and its command u (nd). Store it in the somatic ring buffer (eqn 7's input)
     and, for the estimators that regress, its Psi (analytic, or the learned Psi experts' at the
     measured state), payload torque and statistics, or its weak-form terms (manip.scheme2.weakform.add_sample).
-    psi_all (3, nd), tau0 (nd), hh (P, H), stats (Q) and ws (weakform.Scratch) are scratch."""
+    psi_all (3, nd), tau0 (nd), hh (P, H), kh (3, H), stats (Q) and ws (weakform.Scratch) are scratch."""
     nd = meas.shape[1]
     L = mem.soma.shape[1]
     P = c.top.shape[0]
@@ -160,6 +163,8 @@ def store_sample(m, s, t, u, meas, mem, seg, c, xp, psi_all, tau0, hh, stats, ws
             for i in range(3):
                 f[3 * d + i] = (meas[i, d] - (c.center[d] if i == 2 else 0.0)) / c.scale[d, i]
         experts_forward(m, xp, f, hh, mem.phi[m])
+    elif c.kinematic:  # the structured experts at the measured state
+        kinematic_psi(m, kin, meas[2], meas[1], meas[0], c.est_idx, mem.phi[m], kh)
     if c.estimator == LEAST_SQUARES:
         evidence.sample_stats(mem.phi[m], mem.y[m], c.unit, stats)
         evidence.window_push(mem.window[m], mem.total[m], s, stats)
@@ -320,7 +325,7 @@ def adapt(m, mem, c, Y, s, est, e):
 
 # ---- one sample ----------------------------------------------------------------------------
 @numba.njit(nogil=True, cache=True)  # strict IEEE order: see manip.scheme1.fel
-def est_step(j, k, k_reset, ep, io, mem, seg, net, xp, ev, c, status, trace):
+def est_step(j, k, k_reset, ep, io, mem, seg, net, xp, kin, ev, c, status, trace):
     """One 2 ms sample of scheme 2 for every seed: read the sensors (manip.scheme2.measure),
     store the completed sample, estimate, command u = u_ff + u_fb into ctrl, then learn
     (network, supervised, history, when c.learn) or adapt (adaptive, composite, always).
@@ -336,7 +341,8 @@ def est_step(j, k, k_reset, ep, io, mem, seg, net, xp, ev, c, status, trace):
     weak_history = est_kind == HISTORY and c.weak_on
     x, h, o = np.empty(n_in), np.empty(n_hid), np.empty(P)
     est, beta, gs, g = np.empty(P), np.empty(P), np.empty(P), np.empty(P)
-    ps, hh = np.empty((P, nd)), np.empty((P, xp.A1.shape[2]))
+    ps, hh, kh = np.empty((P, nd)), np.empty((P, xp.A1.shape[2])), np.empty((3, kin.W1.shape[1]))
+    xq, xv, xa = np.empty(nd), np.empty(nd), np.empty(nd)  # the desired state (structured Psi)
     q, v, u_ff, u_fb, err = np.empty(nd), np.empty(nd), np.empty(nd), np.empty(nd), np.empty(nd)
     Y, tau0, vr, ar, s, e = np.empty((3, nd)), np.empty(nd), np.empty(nd), np.empty(nd), np.empty(nd), np.empty(nd)
     Q = P * P + P + 1
@@ -355,7 +361,12 @@ def est_step(j, k, k_reset, ep, io, mem, seg, net, xp, ev, c, status, trace):
         read_sensors(m, j, k, k_reset, ep, io, mem, c.sensing, q, v)
         count = completed_sample(m, k, k_reset, mem, c.sensing, meas, u_s)
         if count >= 0:
-            store_sample(m, count, k - 1 - c.sensing.delay, u_s, meas, mem, seg, c, xp, Y, tau0, hh, stats, ws)
+            store_sample(m, count, k - 1 - c.sensing.delay, u_s, meas, mem, seg, c, xp, kin, Y, tau0, hh, kh, stats, ws)
+            if c.kinematic and j > c.sensing.delay:  # the epoch's samples, for the experts' learning (tip_learning)
+                for d in range(nd):
+                    for i in range(3):
+                        ep.log[m, j - 1 - c.sensing.delay, d, i] = meas[i, d]
+                    ep.log[m, j - 1 - c.sensing.delay, d, 3] = u_s[d]
         ok = True
         for d in range(nd):
             if not (abs(io.qpos[m, d]) < STATE_BOUND and abs(io.qvel[m, d]) < STATE_BOUND and abs(io.qacc[m, d]) < math.inf):
@@ -368,6 +379,10 @@ def est_step(j, k, k_reset, ep, io, mem, seg, net, xp, ev, c, status, trace):
             u_fb[d] = c.kp[d] * (ep.xd[m, j, d, 2] - q[d]) + c.kd[d] * (ep.xd[m, j, d, 1] - v[d])
         if learned:
             experts_forward(m, xp, ep.feat[m, j], hh, ps)
+        elif c.kinematic:
+            for d in range(nd):
+                xq[d], xv[d], xa[d] = ep.xd[m, j, d, 2], ep.xd[m, j, d, 1], ep.xd[m, j, d, 0]
+            kinematic_psi(m, kin, xq, xv, xa, c.est_idx, ps, kh)
         else:
             for p in range(P):
                 for d in range(nd):
@@ -477,8 +492,8 @@ def est_step(j, k, k_reset, ep, io, mem, seg, net, xp, ev, c, status, trace):
 
 
 @numba.njit(nogil=True, cache=True)
-def est_epoch(mj_step, model_ptr, data_ptr, k0, k_reset, ep, io, mem, seg, net, xp, ev, c, status, trace):
+def est_epoch(mj_step, model_ptr, data_ptr, k0, k_reset, ep, io, mem, seg, net, xp, kin, ev, c, status, trace):
     """A whole epoch of est_step and mj_step, compiled and without the GIL."""
     for j in range(ep.xd.shape[1]):
-        est_step(j, k0 + j, k_reset, ep, io, mem, seg, net, xp, ev, c, status, trace)
+        est_step(j, k0 + j, k_reset, ep, io, mem, seg, net, xp, kin, ev, c, status, trace)
         mj_step(model_ptr, data_ptr)

@@ -33,7 +33,9 @@ from .config import EstimationConfig, known_and_psi, psi_features, psi_rms
 from .estimators import ESTIMATORS, Consts, Epoch, Experts, Memory, Net, est_epoch, est_step
 from .evidence import Evidence
 from .measure import COMMAND, MEAS_A, MEAS_Q, MEAS_V, RING_FIELDS, Sensing, ring_slots
-from .networks import EstimationNetwork, HistoryNetwork, PsiExperts
+from .kinematic import Kinematics
+from .networks import EstimationNetwork, HistoryNetwork, KinematicExperts, PsiExperts
+from .tip_learning import TipLearner
 
 HISTORY_INIT_LOG_WEIGHT = math.log(1e-3)  # initial block weight of the history network: the prior rules at first
 WEAK_INIT_LOG_WEIGHT = math.log(1e-6)     # the same on the weak-form evidence, whose statistics are larger
@@ -90,6 +92,8 @@ class Scheme2(BatchedPlants):
         self.est = EstimationNetwork(n, 16 * nd, cfg.hidden, (2 * pscale).tolist()).init_(init, start=self.start.tolist())
         F = 3 * nd
         self.experts = PsiExperts(n, P, F, cfg.psi_hidden if cfg.psi == "learned" else 1, nd).init_(init)
+        self.kinematics = KinematicExperts(n, cfg.psi_hidden if cfg.psi == "structured" else 1, cfg.traj_center,
+                                           cfg.traj_std).init_(init)
         self.arm = twolink.arm_params(self.plants[0].model) if cfg.model == "arm" else None
         if self.arm is not None and cfg.model_error:  # the controller's model of the bare arm (lengths exact)
             f = 1.0 + cfg.model_error
@@ -123,7 +127,8 @@ class Scheme2(BatchedPlants):
             scale=np.array(cfg.somatic_scale, dtype=float).reshape(nd, 4), center=np.array(cfg.traj_center, float),
             stride=cfg.somatic_stride, tap=tap, horizon=cfg.history_horizon,
             eta_est=cfg.eta_est, eta_psi=cfg.eta_psi, eta_hist=cfg.eta_hist, learn=True, use_ff=True,
-            learned_psi=cfg.psi == "learned", normalize=cfg.normalize_samples, exact_error=cfg.error_signal == "exact",
+            learned_psi=cfg.psi == "learned", kinematic=cfg.psi == "structured", normalize=cfg.normalize_samples,
+            exact_error=cfg.error_signal == "exact",
             sensing=Sensing(*sensors.encoder_of(self.sensor, self.dt)[:4], delay),
             weak=weakform.weak_form(max(self.sensor.q_error_std, SIGMA_FLOOR), tap, self.dt), weak_on=self.weak_on)
         self.trace = np.zeros((n, self.T, 3 * nd + P))
@@ -135,6 +140,12 @@ class Scheme2(BatchedPlants):
                                                           self.experts.a2)))
         self.ev = Evidence(*(t.detach().numpy() for t in (self.history.theta, self.history.log_prec, self.history.grad,
                                                             self.history.msq)))
+        k = self.kinematics
+        self.kin = Kinematics(*(t.detach().numpy() for t in (k.W1, k.b1, k.W2, k.b2, k.scale, k.center, k.std)))
+        self.log = np.zeros((n, self.T, nd, 4))  # structured Psi: the measured samples of the epoch just run
+        self.tip_learner = TipLearner(k, self.arm, self.ranges.mean(axis=1), cfg.eta_psi, n, self.T, nd, seed_seqs) \
+            if cfg.psi == "structured" else None
+        self.n_calibration = 0  # epochs of the calibration object after learning (manip.scheme2.training sets it)
 
     def draw_training_payloads(self) -> np.ndarray:
         """(N, 3): one of cfg.objects per seed, or M, B, K uniform in their ranges."""
@@ -169,7 +180,10 @@ class Scheme2(BatchedPlants):
         feat = psi_features(xd, self.consts.scale, self.consts.center) if cfg.psi == "learned" else np.zeros((n, T, 1))
         noise = (sensors.draw(noise_rngs or self.noise_rngs, T, cfg.ndof, self.noise_std) if any(self.noise_std)
                  else np.zeros(xd.shape))
-        ep = Epoch(xd, psi, tau_known, feat, noise, np.ascontiguousarray(payloads[:, cfg.est_index]))
+        if self.log.shape[1] != T:
+            self.log = np.zeros((n, T, cfg.ndof, 4))
+        self.log.fill(np.nan)
+        ep = Epoch(xd, psi, tau_known, feat, noise, np.ascontiguousarray(payloads[:, cfg.est_index]), self.log)
         if self.step_count == 0:
             self.reset(xd[:, 0, :, POS], xd[:, 0, :, VEL])
         self.consts = self.consts._replace(learn=learn, use_ff=use_ff)
@@ -181,8 +195,9 @@ class Scheme2(BatchedPlants):
         def args_of(g, p):
             return (Epoch(*(a[g] for a in ep)), PlantIO(p.qpos, p.qvel, p.qacc, p.ctrl),
                     Memory(*(a[g] for a in self.mem)), weakform.Segment(*(a[g] for a in self.seg)),
-                    Net(*(a[g] for a in self.net)),
-                    Experts(*(a[g] for a in self.xp)), Evidence(*(a[g] for a in self.ev)), self.consts,
+                    Net(*(a[g] for a in self.net)), Experts(*(a[g] for a in self.xp)),
+                    Kinematics(*(a[g] for a in self.kin[:5]), *self.kin[5:]), Evidence(*(a[g] for a in self.ev)),
+                    self.consts,
                     self.status[g], self.trace[g])
         self.run(lambda *a: est_epoch(*a[:4], k_reset, *a[4:]), lambda j, k, *a: est_step(j, k, k_reset, *a),
                  args_of, T)
@@ -199,6 +214,8 @@ class Scheme2(BatchedPlants):
 
     def state_dict(self) -> dict:
         s = {**super().state_dict(), "est": self.est.state_dict(), "experts": self.experts.state_dict(),
+             "kinematics": self.kinematics.state_dict(),
+             **({"tip_learner": self.tip_learner.state_dict()} if self.tip_learner else {}),
              "history": self.history.state_dict(),
              "memory": {k: torch.from_numpy(v.copy()) for k, v in self.mem._asdict().items()},
              "segment": {k: torch.from_numpy(v.copy()) for k, v in self.seg._asdict().items()},
@@ -213,6 +230,10 @@ class Scheme2(BatchedPlants):
         super().load_state_dict(s)
         self.est.load_state_dict(s["est"])  # copies into the same memory: the kernel's views stay valid
         self.experts.load_state_dict(s["experts"])
+        if "kinematics" in s:  # runs made before the structured experts have none
+            self.kinematics.load_state_dict(s["kinematics"])
+        if self.tip_learner:
+            self.tip_learner.load_state_dict(s["tip_learner"])
         self.history.load_state_dict(s["history"])
         memory = dict(s["memory"])
         if "last" in memory and "ring" not in memory:  # a checkpoint from before the sensing ring (manip 0.1.0)

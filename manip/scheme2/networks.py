@@ -104,3 +104,49 @@ class HistoryNetwork(nn.Module):
         A = torch.diag_embed(lam) + torch.einsum("nb,nbpq->npq", w, S)
         r = lam * self.prior + torch.einsum("nb,nbp->np", w, c)
         return torch.linalg.solve(A, r)
+
+
+class KinematicExperts(nn.Module):
+    """Psi experts built on a learned tip kinematics x^(q) = W2 tanh(W1 z + b1) + b2,
+    z = (q - center) / std (manip.scheme2.kinematic has the structure and the compiled twin):
+    Psi^_M = J^T (J q'' + J' q'), Psi^_B = J^T e_x e_x^T J q', Psi^_K = J^T e_x x^, each times
+    its ``scale`` (set by the calibration object, not by gradients)."""
+
+    def __init__(self, n_seeds: int, n_hidden: int, center, std):
+        super().__init__()
+        nd = len(center)
+        self.W1, self.b1 = _param(n_seeds, n_hidden, nd), _param(n_seeds, n_hidden)
+        self.W2, self.b2 = _param(n_seeds, 2, n_hidden), _param(n_seeds, 2)
+        self.register_buffer("scale", torch.ones(n_seeds, 3, dtype=DTYPE))
+        self.register_buffer("center", torch.as_tensor(center, dtype=DTYPE))
+        self.register_buffer("std", torch.as_tensor(std, dtype=DTYPE))
+
+    def init_(self, rngs: list[np.random.Generator], out_std: float = 0.1) -> "KinematicExperts":
+        """Hidden layer uniform in +-1/sqrt(fan_in); output weights N(0, out_std^2) [m], bias zero."""
+        with torch.no_grad():
+            b = 1.0 / math.sqrt(self.W1.shape[2])
+            for m, rng in enumerate(rngs):
+                self.W1[m] = torch.from_numpy(rng.uniform(-b, b, self.W1.shape[1:]))
+                self.b1[m] = torch.from_numpy(rng.uniform(-b, b, self.b1.shape[1:]))
+                self.W2[m] = torch.from_numpy(rng.normal(0.0, out_std, self.W2.shape[1:]))
+        return self
+
+    def tip(self, q: torch.Tensor):
+        """x^ (..., N, 2) [m], J^ (..., N, 2, nd) and the hidden layer's (tanh, its slope) at q (..., N, nd)."""
+        z = (q - self.center) / self.std
+        t = torch.tanh(torch.einsum("nhd,...nd->...nh", self.W1, z) + self.b1)
+        g = 1.0 - t * t
+        x = torch.einsum("nah,...nh->...na", self.W2, t) + self.b2
+        J = torch.einsum("nah,...nh,nhd->...nad", self.W2, g, self.W1 / self.std)
+        return x, J, t, g
+
+    def forward(self, q: torch.Tensor, qd: torch.Tensor, qdd: torch.Tensor) -> torch.Tensor:
+        """Psi^ (..., N, 3, nd) of M, B, K at (q, q', q'') (..., N, nd)."""
+        x, J, t, g = self.tip(q)
+        r = torch.einsum("nhd,...nd->...nh", self.W1 / self.std, qd)
+        jdv = torch.einsum("nah,...nh->...na", self.W2, -2.0 * t * g * r * r)
+        acc = torch.einsum("...nad,...nd->...na", J, qdd) + jdv
+        psi_m = torch.einsum("...nad,...na->...nd", J, acc)
+        psi_b = J[..., 0, :] * torch.einsum("...nd,...nd->...n", J[..., 0, :], qd)[..., None]
+        psi_k = J[..., 0, :] * x[..., 0:1]
+        return torch.stack([psi_m, psi_b, psi_k], dim=-2) * self.scale[..., None]

@@ -13,6 +13,8 @@ from . import recognition
 from .config import EstimationConfig
 from .loop import Scheme2
 
+FIT_STEPS = 2000  # samples of the trajectory learned Psi is measured on (psi_fit) [2 ms]
+
 
 def test_schedule(cfg: EstimationConfig) -> np.ndarray:
     """Object index of every hold of a test pass, the warm-up hold first (manip.scheme2.recognition)."""
@@ -49,6 +51,11 @@ class Recorder2(ArrayRecorder):
             "hold_sq_learned": np.full((n, H), np.nan), "hold_sq_fb": np.full((n, H), np.nan),
             "test_trace": np.full((H + 1, T_hold, C), np.nan), "test_desired": np.full((H + 1, T_hold, nd, 3), np.nan),
             "test_fb_trace": np.full((H + 1, T_hold, C), np.nan),  # the feedback-only pass (side-by-side video)
+            # structured Psi: the calibration object's summed mean estimates, their count, the units they set
+            "cal_sum": np.zeros((n, P)), "cal_n": np.zeros(1), "cal_scale": np.full((n, P), np.nan),
+            # learned Psi: analytic and learned along psi_fit's trajectory, seed 0 (psi_fit.npz, the report's figure)
+            **({"fit_analytic": np.full((FIT_STEPS, P, nd), np.nan), "fit_learned": np.full((FIT_STEPS, P, nd), np.nan)}
+               if cfg.psi != "analytic" else {}),
         }
 
     def learning_epoch(self, e: int, sim: Scheme2, payloads: np.ndarray, xd: np.ndarray) -> None:
@@ -109,6 +116,9 @@ class Recorder2(ArrayRecorder):
                            true=a["learn_true"], dt=np.array(cfg.epoch / self.T))
         folders.write_npz(out / "trace_test.npz", trace=a["test_trace"], desired=a["test_desired"],
                        trace_fb=a["test_fb_trace"], dt=np.array(cfg.test_hold / self.T_hold), true=true, hold_object=self.seq)
+        if "fit_learned" in a:
+            folders.write_npz(out / "psi_fit.npz", analytic=a["fit_analytic"], learned=a["fit_learned"],
+                              dt=np.array(cfg.test_hold / self.T_hold), estimate=np.array(list(cfg.estimate)))
 
 
 def in_range(o: Payload, ranges: np.ndarray) -> bool:

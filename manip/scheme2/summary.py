@@ -12,22 +12,17 @@ from ..runs import convergence, folders
 from . import recognition
 from .config import PARAMS, EstimationConfig, known_and_psi, psi_features
 from .loop import Scheme2
-from .record import Recorder2, in_range
+from .record import FIT_STEPS, Recorder2, in_range
 
 
-def psi_fit(sim: Scheme2, n_steps: int = 2000) -> list[dict]:
+def psi_fit(sim: Scheme2, n_steps: int = FIT_STEPS) -> list[dict]:
     """Learned Psi experts against the analytic Psi on a fresh desired trajectory: per seed and
     parameter the best scale c (Psi ~ c Psi_hat, least squares) and the relative residual
     |c Psi_hat - Psi| / |Psi|, and the relative residual of the best linear combination of all
     the experts, mix_residual (the feedforward sum_j p_hat_j Psi_hat_j alone cannot tell
     Psi_hat from an invertible mix A Psi_hat with p_hat A^-1)."""
     cfg = sim.cfg
-    seqs = [np.random.SeedSequence(cfg.seed, spawn_key=(i, 3)) for i in range(sim.n)]
-    xd = OUTrajectory(sim.spec, sim.dt, [np.random.default_rng(s) for s in seqs]).sample(n_steps)
-    _, psi = known_and_psi(cfg.model, xd, sim.known, cfg.est_index, sim.arm)  # (N, T, P, nd)
-    f = torch.from_numpy(psi_features(xd, sim.consts.scale, sim.consts.center)).transpose(0, 1)  # (T, N, F)
-    with torch.no_grad():
-        learned = sim.experts(f).numpy().transpose(1, 0, 2, 3)  # (N, T, P, nd)
+    psi, learned = psi_along_trajectory(sim, n_steps)
     out = []
     for m in range(sim.n):
         row = {}
@@ -40,6 +35,26 @@ def psi_fit(sim: Scheme2, n_steps: int = 2000) -> list[dict]:
                          "mix_residual": float(np.linalg.norm(fit - b) / np.linalg.norm(b))}
         out.append(row)
     return out
+
+
+def psi_along_trajectory(sim: Scheme2, n_steps: int = FIT_STEPS) -> tuple[np.ndarray, np.ndarray]:
+    """The analytic Psi and the learned experts' (N, T, P, nd) along a fresh desired trajectory
+    of each seed (spawn key 3), the one psi_fit measures on."""
+    cfg = sim.cfg
+    seqs = [np.random.SeedSequence(cfg.seed, spawn_key=(i, 3)) for i in range(sim.n)]
+    xd = OUTrajectory(sim.spec, sim.dt, [np.random.default_rng(s) for s in seqs]).sample(n_steps)
+    return known_and_psi(cfg.model, xd, sim.known, cfg.est_index, sim.arm)[1], learned_psi(sim, xd)
+
+
+def learned_psi(sim: Scheme2, xd: np.ndarray) -> np.ndarray:
+    """The learned experts' Psi^ (N, T, P, nd) along desired trajectories xd (N, T, nd, 3)."""
+    cfg = sim.cfg
+    with torch.no_grad():
+        if cfg.psi == "structured":
+            q, v, a = (torch.from_numpy(np.ascontiguousarray(xd[..., i].transpose(1, 0, 2))) for i in (2, 1, 0))
+            return sim.kinematics(q, v, a).numpy()[:, :, cfg.est_index].transpose(1, 0, 2, 3)
+        f = torch.from_numpy(psi_features(xd, sim.consts.scale, sim.consts.center)).transpose(0, 1)  # (T, N, F)
+        return sim.experts(f).numpy().transpose(1, 0, 2, 3)
 
 
 def _num(x) -> float | None:
@@ -66,7 +81,7 @@ def summarise(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, wall: float, 
     a = rec.a
     ranges = cfg.ranges()
     trained = {o.params for o in cfg.objects}
-    fits = psi_fit(sim) if cfg.psi == "learned" else None
+    fits = psi_fit(sim) if cfg.psi != "analytic" else None
     done = status == "complete"
     labels = [f"{t:g}" for t in recognition.PROBES] + ["end"]
     ref = feedback_alone_ms(cfg) if done and rec.n_learn else None
@@ -104,7 +119,11 @@ def summarise(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, wall: float, 
             row["history_weights"] = {"log_weight": sim.ev.theta[m].tolist(),
                                       "log_prior_precision": sim.ev.log_prec[m].tolist()}
         per_seed.append(row)
-    return {"experiment": cfg.experiment, "status": status, "model": cfg.model, "estimate": cfg.estimate,
+    cal = cfg.calibration_object()
+    extra = {} if cal is None else {"calibration": {
+        "object": cal.as_dict(), "seconds": cfg.calibration_seconds,
+        "unit_factor": [[_num(v) for v in row] for row in a["cal_scale"]]}}  # estimate / true during calibration
+    return {**extra, "experiment": cfg.experiment, "status": status, "model": cfg.model, "estimate": cfg.estimate,
             "psi": cfg.psi, "estimator": cfg.estimator, "error_signal": cfg.error_signal, "sensor_noise": cfg.sensor_noise,
             "evidence": "weak" if sim.weak_on else "sample", "sensor_delay": cfg.sensor_delay,
             "model_error": cfg.model_error,

@@ -18,21 +18,28 @@ from ..runs.loop import train as loop_train
 from .config import EstimationConfig, config_from_json, config_to_json
 from .loop import Scheme2
 from .record import Recorder2, n_test_epochs
-from .summary import summarise
+from .summary import psi_along_trajectory, summarise
 
 
 def _n_learn(cfg: EstimationConfig) -> int:
     return int(round(cfg.sim_seconds / cfg.epoch)) if cfg.learns else 0
 
 
+def calibration_epochs(cfg: EstimationConfig) -> int:
+    """Epochs of the calibration object after learning (psi=structured)."""
+    return max(1, int(round(cfg.calibration_seconds / cfg.epoch))) if cfg.calibration_object() else 0
+
+
 def _build(cfg: EstimationConfig):
     sim = Scheme2(cfg, folders.seed_sequences(cfg.seed, cfg.seeds)[0])
     n_learn = _n_learn(cfg)
-    return sim, Recorder2(cfg, sim.n, sim.T, sim.T_hold, n_learn), n_learn, n_test_epochs(cfg)
+    sim.n_calibration = calibration_epochs(cfg)
+    rec = Recorder2(cfg, sim.n, sim.T, sim.T_hold, n_learn)
+    return sim, rec, n_learn, sim.n_calibration + n_test_epochs(cfg)
 
 
 def _epoch_seconds(cfg: EstimationConfig, e: int, n_learn: int) -> float:
-    return cfg.epoch if e < n_learn else cfg.test_hold
+    return cfg.epoch if e < n_learn + calibration_epochs(cfg) else cfg.test_hold
 
 
 def _epoch(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, e: int, n_learn: int) -> str:
@@ -43,6 +50,9 @@ def _epoch(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, e: int, n_learn:
                                          eta_hist=cfg.eta_hist * decay)
         sim.run_epoch(payloads, xd, learn=True)
         rec.learning_epoch(e, sim, payloads, xd)
+        if sim.tip_learner is not None:  # the structured experts' variable projection (manip.scheme2.tip_learning)
+            sim.tip_learner.add(sim.log)
+            sim.tip_learner.step(cfg.eta_psi * decay)
         if e % 10:
             return ""
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -50,7 +60,9 @@ def _epoch(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, e: int, n_learn:
                                payloads[:, cfg.est_index])
         return f"learn u_fb^2 {np.nanmedian((sim.trace[:, :, cfg.ndof:2 * cfg.ndof] ** 2).mean((1, 2))):.3g} " \
                f"|p_hat-p|/p {err:.3f}"
-    fb_only, h = divmod(e - n_learn, len(rec.seq))
+    if e - n_learn < sim.n_calibration:
+        return _calibration_epoch(cfg, sim, rec, e - n_learn)
+    fb_only, h = divmod(e - n_learn - sim.n_calibration, len(rec.seq))
     if h == 0:
         sim.start_test_pass(cfg.seed)
     obj = cfg.test_objects[rec.seq[h]]
@@ -58,7 +70,28 @@ def _epoch(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, e: int, n_learn:
     xd = sim.test_traj.sample(sim.T_hold)
     sim.run_epoch(payloads, xd, learn=False, use_ff=not fb_only, noise_rngs=sim.test_noise_rngs)
     rec.test_hold(h, bool(fb_only), sim, payloads, xd)
+    if "fit_learned" in rec.a and fb_only and h == len(rec.seq) - 1:  # the end: learned Psi along a trajectory
+        psi, learned = psi_along_trajectory(sim)
+        rec.a["fit_analytic"][:], rec.a["fit_learned"][:] = psi[0], learned[0]
     return f"test {obj.name}{' feedback only' if fb_only else ''}"
+
+
+def _calibration_epoch(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, i: int) -> str:
+    """Epoch i of holding the calibration object after learning (learning frozen): its second
+    half's mean estimates against the object's parameters set each structured expert's unit, so
+    that the estimates are M, B, K (Psi^_j / c_j with p_hat_j c_j; recorded as cal_scale)."""
+    obj = cfg.calibration_object()
+    payloads = np.tile(obj.params, (sim.n, 1))
+    sim.run_epoch(payloads, sim.traj.sample(sim.T), learn=False)
+    if 2 * (i + 1) > sim.n_calibration:
+        rec.a["cal_sum"] += sim.p_hat().mean(axis=1)
+        rec.a["cal_n"] += 1
+    if i + 1 == sim.n_calibration:
+        factor = rec.a["cal_sum"] / rec.a["cal_n"] / payloads[:, cfg.est_index]  # (N, P) estimate / true
+        factor = np.where(np.isfinite(factor) & (factor > 0), factor, 1.0)
+        sim.kinematics.scale.numpy()[:, cfg.est_index] *= factor
+        rec.a["cal_scale"][:] = factor
+    return f"calibration {obj.name}"
 
 
 KIND = Kind(config_to_json, config_from_json, _build, _epoch, summarise, _epoch_seconds)

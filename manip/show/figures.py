@@ -344,7 +344,38 @@ def scheme2_figures(run: Path) -> list[Path]:
     fig.suptitle(f"Mean estimate over the second half of each hold, {len(rows)} seeds "
                  "(o inside the training range, x outside)")
     _save(fig, run / "estimates.png")
-    return written + [run / "estimates.png"]
+    fit = psi_fit_figure(run)
+    return written + [run / "estimates.png"] + ([fit] if fit else [])
+
+
+def psi_fit_figure(run: Path) -> Path | None:
+    """Learned Psi^_j (times its best scale) against the analytic Psi_j along psi_fit's desired
+    trajectory, seed 0, a panel per parameter and joint (psi_fit.npz)."""
+    f = Path(run) / "psi_fit.npz"
+    if not f.exists():
+        return None
+    with np.load(f) as z:
+        psi, learned, dt, est = z["analytic"], z["learned"], float(z["dt"]), "".join(z["estimate"])
+    if not np.isfinite(learned).all():
+        return None
+    P, nd = psi.shape[1], psi.shape[2]
+    t = np.arange(psi.shape[0]) * dt
+    fig, ax = plt.subplots(P, nd, figsize=(4.2 * nd, 2.0 * P + 0.6), sharex=True, squeeze=False)
+    units = {"M": "m^2/s^2", "B": "m^2/s", "K": "m^2"}
+    for j, name in enumerate(est):
+        x, y = learned[:, j].ravel(), psi[:, j].ravel()
+        c = float(x @ y / (x @ x)) if x @ x > 0 else float("nan")
+        for d in range(nd):
+            ax[j, d].plot(t, psi[:, j, d], color="k", lw=1.2, label=f"analytic Psi_{name}")
+            ax[j, d].plot(t, c * learned[:, j, d], lw=1.0, ls="--", label=f"learned x {c:.3g}")
+            ax[j, d].set_ylabel(f"Psi_{name}, joint {d + 1} [{units.get(name, '1')}]")
+            ax[j, d].legend(loc="upper right")
+    for d in range(nd):
+        ax[-1, d].set_xlabel("time along the trajectory [s]")
+    fig.suptitle("Learned Psi against the analytic (seed 0, each after its best scale)")
+    out = Path(run) / "psi_fit.png"
+    _save(fig, out)
+    return out
 
 
 def run_figures(run: Path) -> list[Path]:

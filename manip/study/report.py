@@ -12,7 +12,7 @@ import numpy as np
 
 from .. import scheme1, scheme2
 from ..errors import InputError
-from ..paper import PAPER
+from ..paper import PAPER, SECTION5_LEARNED_PSI
 from ..physics import verify
 from ..runs import folders
 from ..scheme2 import ladder
@@ -163,6 +163,42 @@ def _learned_weights(members: list[tuple[Path, dict, dict]], out: Path) -> list[
     return md + [""]
 
 
+def _learned_psi(members: list[tuple[Path, dict, dict]], out: Path) -> list[str]:
+    """Section 5's expectation for learned Psi, measured: per run with learned experts (trained
+    runs), each expert against the analytic Psi (residual after its best scale, after the best mix
+    of all experts, medians over seeds), the estimates' error 0.5 s after a switch (calibrated
+    where a calibration object was held; else after the best scale), and the verdict."""
+    rows = [(run, s) for run, s, cfg in members if s["psi"] != "analytic" and cfg.get("command") != "eval"
+            and s["status"] == "complete" and all("psi_fit" in r for r in s["per_seed"])]
+    if not rows:
+        return []
+    md = ["## Learned Ψ (Section 5)", "", f"The paper: {SECTION5_LEARNED_PSI}", "",
+          "| run | experts | residual after the best scale: M / B / K | after the best mix | error 0.5 s after a switch: "
+          "M / B / K | calibration |", "|---|---|---|---|---|---|"]
+    verdicts = {}
+    for run, s in rows:
+        est = s["estimate"]
+        scale = {p: np.median([r["psi_fit"][p]["rel_residual"] for r in s["per_seed"]]) for p in est}
+        mix = {p: np.median([r["psi_fit"][p]["mix_residual"] for r in s["per_seed"]]) for p in est}
+        key = "estimated" if "calibration" in s else "estimated_rescaled"
+        err = {p: np.median([abs(t[key][p] - t["true"][p]) / t["true"][p] for r in s["per_seed"] for t in r["test"]
+                             if t["in_range"] and t[key][p] is not None]) for p in est}
+        if "calibration" in s:
+            err = {p: ladder.row(s)["error"]["0.5"][p]["median"] for p in est}
+        cal = s.get("calibration")
+        md.append(f"| `{folders.relative(run, out)}` | {s['psi']} | {' / '.join(f'{scale[p]:.3f}' for p in est)} | "
+                  f"{' / '.join(f'{mix[p]:.3f}' for p in est)} | {' / '.join(ladder.fmt(err[p], True) for p in est)} | "
+                  + (f"{cal['object']['M']:g}, {cal['object']['B']:g}, {cal['object']['K']:g} for {cal['seconds']:g} s"
+                     if cal else "none (after the best scale)") + " |")
+        ok = max(scale.values()) <= 0.05 and max(mix[p] - scale[p] for p in est) > -0.02 and \
+            err.get("M", 1) <= 0.02 and all(err[p] <= 0.05 for p in est if p != "M")
+        verdicts[s["psi"]] = verdicts.get(s["psi"], True) and ok
+    verdict = "holds as stated" if verdicts.get("learned") else \
+        "holds with structure and one calibration object" if verdicts.get("structured") else "does not hold"
+    return md + ["", f"Verdict: {verdict} (experts within 0.05 of Ψ after one scale each with no mix left, "
+                 "estimates within 2 / 5 / 5 % 0.5 s after a switch).", ""]
+
+
 def _noise_section(folder: Path, out: Path) -> list[str]:
     """The noise study (manip.study.noise): the error 0.5 s after a switch and the tracking gain
     per model, rung and noise scale, its commands and recognition-noise.png."""
@@ -255,7 +291,7 @@ def _scheme2_section(run: Path, s: dict, cfg: dict) -> list[str]:
         rl, rf = np.mean([x["rmse_learned"] for x in tests]), np.mean([x["rmse_feedback_only"] for x in tests])
         out.append(f"| {t['object']} | {'yes' if t['trained'] else 'no'} | {'yes' if t['in_range'] else 'no'} | "
                    f"{true} | {e} | {rel} | {rl:.4f} | {rf:.4f} | {rf / rl:.1f} |")
-    if s["psi"] == "learned":
+    if s["psi"] != "analytic":
         out += ["", "Learned Psi experts against the analytic Psi (`psi_fit` in summary.json; the estimates p_hat_j / c_j "
                 "are `estimated_rescaled`):", "",
                 "| parameter | best scale c (Psi ≈ c Psi_hat) | relative residual after the fit | after the best mix "
@@ -375,6 +411,7 @@ def build(run_dirs: list[Path], out: Path, verify_states: int = 1000) -> tuple[P
         lines, pngs = _ladder(scheme2_runs, out)
         md[4:4] = lines  # before the per-run sections
         figures += pngs
+    md[4:4] = _learned_psi(members, out)
     md[4:4] = claims.section(members, lambda r, c: _command(r, c, out), studies)
     r = verify.run(verify_states, 0)
     md += ["## The Psi equations (eqns 12–17) against MuJoCo", "", "    manip verify", "",

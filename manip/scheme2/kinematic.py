@@ -1,0 +1,78 @@
+"""Psi experts with the structure of a point payload at the tip, built on a learned tip
+kinematics, compiled (manip.scheme2.networks.KinematicExperts is the torch twin).
+
+Eqns 10-11 say the payload is a mass M, a viscosity B and a stiffness K at the tip, the last two
+along Cartesian x. Whatever the tip's kinematics x(q), its torque is then
+
+    M J^T (J q'' + J' q') + B J^T e_x e_x^T J q' + K J^T e_x x,   J = dx/dq,
+
+the mass term the only one with the acceleration, quadratic in q' through J' q', the viscous
+term linear in q', the spring term a function of q alone. So the experts learn only the tip's
+position, x^(q) = W2 tanh(W1 z + b1) + b2 with z = (q - center) / std, and take J^ and J'^ q' as
+its closed-form derivatives; they never see the analytic Psi nor the arm's kinematics. An
+invertible mix of the experts would change their form, so none is left; a scale per parameter
+is (``scale``, fixed by one calibration object).
+"""
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numba
+import numpy as np
+
+
+class Kinematics(NamedTuple):
+    """The learned tip kinematics of every seed (KinematicExperts' parameters and buffers)."""
+
+    W1: np.ndarray      # (N, H, nd)
+    b1: np.ndarray      # (N, H)
+    W2: np.ndarray      # (N, 2, H) tip x, y [m]
+    b2: np.ndarray      # (N, 2)
+    scale: np.ndarray   # (N, 3) per parameter M, B, K: the expert's unit (1 until calibrated)
+    center: np.ndarray  # (nd,) joint angles the input is centred on [rad]
+    std: np.ndarray     # (nd,) and scaled by [rad]
+
+
+@numba.njit(cache=True)
+def kinematic_psi(m, kin, q, v, a, est_idx, out, h):
+    """out (P, nd): the experts' Psi^_j at (q, q', q'') [rad, rad/s, rad/s^2] for the estimated
+    parameters est_idx (0 M, 1 B, 2 K), module doc. h (3, H) is scratch."""
+    H, nd = kin.W1.shape[1], kin.W1.shape[2]
+    x0 = kin.b2[m, 0]
+    jv0, jv1, jdv0, jdv1, ja0, ja1 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    for i in range(H):
+        s = kin.b1[m, i]
+        r = 0.0
+        for d in range(nd):
+            s += kin.W1[m, i, d] * (q[d] - kin.center[d]) / kin.std[d]
+            r += kin.W1[m, i, d] * v[d] / kin.std[d]
+        t = math.tanh(s)
+        g = 1.0 - t * t
+        h[0, i], h[1, i] = t, g
+        ra = 0.0
+        for d in range(nd):
+            ra += kin.W1[m, i, d] * a[d] / kin.std[d]
+        c = -2.0 * t * g * r * r
+        x0 += kin.W2[m, 0, i] * t
+        jv0 += kin.W2[m, 0, i] * g * r
+        jv1 += kin.W2[m, 1, i] * g * r
+        jdv0 += kin.W2[m, 0, i] * c
+        jdv1 += kin.W2[m, 1, i] * c
+        ja0 += kin.W2[m, 0, i] * g * ra
+        ja1 += kin.W2[m, 1, i] * g * ra
+    for d in range(nd):
+        j0, j1 = 0.0, 0.0  # column d of J^
+        for i in range(H):
+            w = h[1, i] * kin.W1[m, i, d] / kin.std[d]
+            j0 += kin.W2[m, 0, i] * w
+            j1 += kin.W2[m, 1, i] * w
+        for p in range(est_idx.shape[0]):
+            k = est_idx[p]
+            if k == 0:
+                val = j0 * (ja0 + jdv0) + j1 * (ja1 + jdv1)
+            elif k == 1:
+                val = j0 * jv0
+            else:
+                val = j0 * x0
+            out[p, d] = kin.scale[m, k] * val

@@ -1,0 +1,87 @@
+"""How the structured Psi experts (manip.scheme2.kinematic) learn, without labels: variable
+projection on the measured payload torque of recent segments (one object held each).
+
+Each learning epoch's measured samples (q, q', q'', and the torque y = u - tau_idm(q, q', q'')
+that the bare arm's model leaves for the payload) join a ring of the last BUFFER segments. After
+each epoch, STEPS times: BATCH segments are drawn, each gets the parameters p* that explain its
+torque best given the current experts (least squares, held fixed), and the experts take an Adam
+step on what remains, the relative mean square of y - sum_j p*_j Psi^_j. A scale per expert is
+left free by this loss (p* absorbs it); it is kept so that the median p*_j over the batch is the
+middle of parameter j's range (the prior the history network starts from, no label), until one
+calibration object fixes it (manip.scheme2.training).
+"""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import torch
+
+from ..physics import twolink
+from .networks import KinematicExperts
+
+BUFFER = 32      # segments kept
+BATCH = 8        # segments per step
+STEPS = 2        # steps per learning epoch
+STRIDE = 4       # every STRIDE-th sample of a segment enters a step (the torque's content is slow)
+SCALE_RATE = 0.0  # fraction of the log-distance of the median p* to the range's middle closed per step
+
+
+class TipLearner:
+    """Variable projection for N seeds' KinematicExperts (module doc)."""
+
+    def __init__(self, experts: KinematicExperts, arm: twolink.ArmParams, middle: np.ndarray, lr: float,
+                 n_seeds: int, T: int, nd: int, seed_seqs):
+        self.experts, self.arm, self.middle = experts, arm, np.asarray(middle, float)
+        self.opt = torch.optim.Adam([experts.W1, experts.b1, experts.W2, experts.b2], lr=lr)
+        self.buf = np.full((BUFFER, n_seeds, T, nd, 4), np.nan)  # (q, q', q'', y) per sample
+        self.count = 0
+        self.rng = np.random.default_rng(seed_seqs[0].spawn(1)[0]) if seed_seqs else np.random.default_rng(0)
+
+    def add(self, log: np.ndarray) -> None:
+        """An epoch's measured samples log (N, T, nd, 4): (q'', q', q, u) per joint."""
+        a, v, q, u = (log[..., i] for i in range(4))
+        y = u - twolink.arm_inverse_dynamics(q, v, a, self.arm)
+        self.buf[self.count % BUFFER] = np.stack([q, v, a, y], -1)
+        self.count += 1
+
+    def step(self, rate: float) -> float:
+        """STEPS variable-projection steps at ``rate`` (scales the Adam rate); the mean loss."""
+        n = min(self.count, BUFFER)
+        if n < BATCH:
+            return float("nan")
+        for g in self.opt.param_groups:
+            g["lr"] = rate
+        total = 0.0
+        for _ in range(STEPS):
+            pick = self.rng.choice(n, BATCH, replace=False)
+            seg = torch.from_numpy(self.buf[pick, :, ::STRIDE].transpose(0, 2, 1, 3, 4))  # (B, T, N, nd, 4)
+            ok = torch.isfinite(seg).all(-1).all(-1)  # samples of a complete row (not a seed that diverged)
+            seg = torch.nan_to_num(seg)
+            phi = self.experts(seg[..., 0], seg[..., 1], seg[..., 2]) * ok[..., None, None]  # (B, T, N, 3, nd)
+            y = seg[..., 3] * ok[..., None]
+            A = torch.einsum("btnjd,btnkd->bnjk", phi, phi)
+            c = torch.einsum("btnjd,btnd->bnj", phi, y)
+            eye = torch.eye(3, dtype=A.dtype) * (1e-12 * A.diagonal(dim1=-2, dim2=-1).sum(-1)[..., None, None] + 1e-30)
+            p = torch.linalg.solve(A + eye, c).detach()  # (B, N, 3): the best parameters, held
+            r = y - torch.einsum("bnj,btnjd->btnd", p, phi)
+            loss = ((r**2).sum((1, 3)) / ((y**2).sum((1, 3)) + 1e-30)).mean(0).sum()
+            self.opt.zero_grad()
+            loss.backward()
+            self.opt.step()
+            total += float(loss.detach()) / STEPS / self.buf.shape[1]
+            if SCALE_RATE:
+                with torch.no_grad():  # the experts' units: the median p* of parameter j at the middle of its range
+                    med = p.median(dim=0).values.clamp_min(1e-12)  # (N, 3)
+                    self.experts.scale *= (med / torch.from_numpy(self.middle)) ** SCALE_RATE
+        return total
+
+    def state_dict(self) -> dict:
+        return {"buf": torch.from_numpy(self.buf.copy()), "count": self.count, "opt": self.opt.state_dict(),
+                "rng": json.dumps(self.rng.bit_generator.state)}
+
+    def load_state_dict(self, s: dict) -> None:
+        self.buf[:] = s["buf"].numpy()
+        self.count = s["count"]
+        self.opt.load_state_dict(s["opt"])
+        self.rng.bit_generator.state = json.loads(s["rng"])

@@ -1,0 +1,111 @@
+"""The structured Psi experts on a learned tip kinematics (manip.scheme2.kinematic) and how they learn."""
+import numpy as np
+import pytest
+import torch
+
+from manip.physics import twolink
+from manip.physics.plant import Plant
+from manip.scheme2.kinematic import Kinematics, kinematic_psi
+from manip.scheme2.networks import KinematicExperts
+from manip.scheme2.tip_learning import TipLearner
+
+
+def _experts(n=3, hidden=12, seed=0):
+    k = KinematicExperts(n, hidden, [0.3, 1.2], [0.3, 0.3]).init_([np.random.default_rng(seed + i) for i in range(n)])
+    with torch.no_grad():
+        k.scale[:] = torch.from_numpy(np.random.default_rng(9).uniform(0.5, 2.0, (n, 3)))
+    return k
+
+
+def test_compiled_experts_equal_the_torch_module():
+    k = _experts()
+    kin = Kinematics(*(t.detach().numpy() for t in (k.W1, k.b1, k.W2, k.b2, k.scale, k.center, k.std)))
+    rng = np.random.default_rng(1)
+    q, v, a = rng.normal(0.5, 0.5, (3, 2)), rng.normal(0, 1, (3, 2)), rng.normal(0, 2, (3, 2))
+    with torch.no_grad():
+        want = k(*(torch.from_numpy(x) for x in (q, v, a))).numpy()
+    out, h = np.empty((3, 2)), np.empty((3, 12))
+    for m in range(3):
+        kinematic_psi(m, kin, q[m], v[m], a[m], np.array([0, 1, 2]), out, h)
+        np.testing.assert_allclose(out, want[m], rtol=1e-12, atol=1e-14)
+    kinematic_psi(1, kin, q[1], v[1], a[1], np.array([2, 0]), out, h)  # a subset, in the order asked
+    np.testing.assert_allclose(out, want[1, [2, 0]], rtol=1e-12, atol=1e-14)
+
+
+def test_the_mass_expert_is_the_learned_tips_acceleration_and_the_others_its_velocity_and_position():
+    """Psi^_M = J^T x^'' along any path (finite differences of the learned x^), Psi^_B = J^T e_x x^'_x,
+    Psi^_K = J^T e_x x^_x: the structure of a point payload, whatever the learned kinematics."""
+    k = _experts(n=2)
+    with torch.no_grad():
+        k.scale[:] = 1.0
+    rng = np.random.default_rng(2)
+    q0, v0, a0 = rng.normal(0.5, 0.4, (2, 2)), rng.normal(0, 1, (2, 2)), rng.normal(0, 2, (2, 2))
+    eps = 1e-4
+    path = lambda t: q0 + v0 * t + 0.5 * a0 * t * t  # noqa: E731
+    with torch.no_grad():
+        x = [k.tip(torch.from_numpy(path(t)))[0].numpy() for t in (-eps, 0.0, eps)]
+        _, J, _, _ = k.tip(torch.from_numpy(q0))
+        psi = k(*(torch.from_numpy(z) for z in (q0, v0, a0))).numpy()
+    J = J.numpy()
+    xdd = (x[2] - 2 * x[1] + x[0]) / eps**2
+    xd = (x[2] - x[0]) / (2 * eps)
+    np.testing.assert_allclose(psi[:, 0], np.einsum("nad,na->nd", J, xdd), rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(psi[:, 1], J[:, 0] * xd[:, :1], rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(psi[:, 2], J[:, 0] * x[1][:, :1], rtol=1e-12)
+
+
+def test_variable_projection_learns_the_arm_from_payload_torque_alone():
+    """Segments of one payload each, the torque of M J^T x'' + B J^T e_x x'_x + K J^T e_x x_x of the
+    real arm and no labels: a few hundred steps bring the experts' residual after the best scale per
+    parameter well below that of the untrained experts."""
+    arm = twolink.arm_params(Plant("arm", 1).model)
+    n, T = 2, 200
+    k = KinematicExperts(n, 16, [0.3, 1.2], [0.3, 0.3]).init_([np.random.default_rng(i) for i in range(n)])
+    learner = TipLearner(k, arm, np.array([5.0, 4.5, 5.0]), 1e-2, n, T, 2, None)
+    rng = np.random.default_rng(3)
+
+    def segment():
+        t = np.arange(T) * 0.002
+        ph = rng.uniform(0, 6, (n, 1, 2))
+        q = np.array([0.3, 1.2]) + 0.3 * np.sin(2.0 * t[None, :, None] + ph)
+        v = 0.6 * np.cos(2.0 * t[None, :, None] + ph)
+        a = -1.2 * np.sin(2.0 * t[None, :, None] + ph)
+        p = rng.uniform([1, 1, 1], [9, 8, 9], (n, 3))
+        u = twolink.arm_inverse_dynamics(q, v, a, arm) + np.einsum(
+            "nj,ntjd->ntd", p, twolink.psi(q, v, a, arm.l1, arm.l2))
+        return np.stack([a, v, q, u], -1), (q, v, a)
+
+    def residual():
+        _, (q, v, a) = segment()
+        with torch.no_grad():
+            learned = k(*(torch.from_numpy(z.transpose(1, 0, 2).copy()) for z in (q, v, a))).numpy()  # (T, N, 3, 2)
+        true = twolink.psi(q, v, a, arm.l1, arm.l2).transpose(1, 0, 2, 3)
+        worst = 0.0
+        for m in range(n):
+            for j in range(3):
+                x, y = learned[:, m, j].ravel(), true[:, m, j].ravel()
+                c = x @ y / (x @ x)
+                worst = max(worst, np.linalg.norm(c * x - y) / np.linalg.norm(y))
+        return worst
+    before = residual()
+    for _ in range(300):
+        learner.add(segment()[0])
+        learner.step(1e-2)
+    after = residual()
+    assert before > 0.3 and after < 0.5 * before, (before, after)
+    assert learner.count == 300 and np.isfinite(k.scale.numpy()).all()
+
+
+def test_calibration_needs_an_object_in_range():
+    import dataclasses
+
+    from manip.errors import InputError
+    from manip.scheme2 import EXPERIMENTS
+
+    cfg = EXPERIMENTS["estimation-arm-history-structured"]
+    assert cfg.calibration_object().params == (5.0, 4.5, 5.0)
+    assert dataclasses.replace(cfg, calibration="none").calibration_object() is None
+    assert dataclasses.replace(cfg, calibration="4,5,6").calibration_object().params == (4.0, 5.0, 6.0)
+    for bad in ("12,1,1", "x", "1,2"):
+        with pytest.raises(InputError):
+            dataclasses.replace(cfg, calibration=bad).resolved()
