@@ -7,19 +7,20 @@ from manip.physics import twolink
 from manip.physics.plant import Plant
 from manip.scheme2.kinematic import Kinematics, kinematic_psi
 from manip.scheme2.networks import KinematicExperts
-from manip.scheme2.tip_learning import TipLearner
+from manip.scheme2.tip_learning import TipLearner, unit_equations
 
 
-def _experts(n=3, hidden=12, seed=0):
-    k = KinematicExperts(n, hidden, [0.3, 1.2], [0.3, 0.3]).init_([np.random.default_rng(seed + i) for i in range(n)])
+def _experts(n=3, hidden=12, seed=0, sine=False):
+    k = KinematicExperts(n, hidden, [0.3, 1.2], [0.3, 0.3], sine).init_([np.random.default_rng(seed + i) for i in range(n)])
     with torch.no_grad():
         k.scale[:] = torch.from_numpy(np.random.default_rng(9).uniform(0.5, 2.0, (n, 3)))
     return k
 
 
-def test_compiled_experts_equal_the_torch_module():
-    k = _experts()
-    kin = Kinematics(*(t.detach().numpy() for t in (k.W1, k.b1, k.W2, k.b2, k.scale, k.center, k.std)))
+@pytest.mark.parametrize("sine", [False, True])
+def test_compiled_experts_equal_the_torch_module(sine):
+    k = _experts(sine=sine)
+    kin = Kinematics(*(t.detach().numpy() for t in (k.W1, k.b1, k.W2, k.b2, k.scale, k.center, k.std)), sine)
     rng = np.random.default_rng(1)
     q, v, a = rng.normal(0.5, 0.5, (3, 2)), rng.normal(0, 1, (3, 2)), rng.normal(0, 2, (3, 2))
     with torch.no_grad():
@@ -29,13 +30,14 @@ def test_compiled_experts_equal_the_torch_module():
         kinematic_psi(m, kin, q[m], v[m], a[m], np.array([0, 1, 2]), out, h)
         np.testing.assert_allclose(out, want[m], rtol=1e-12, atol=1e-14)
     kinematic_psi(1, kin, q[1], v[1], a[1], np.array([2, 0]), out, h)  # a subset, in the order asked
-    np.testing.assert_allclose(out, want[1, [2, 0]], rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(out[:2], want[1, [2, 0]], rtol=1e-12, atol=1e-14)
 
 
-def test_the_mass_expert_is_the_learned_tips_acceleration_and_the_others_its_velocity_and_position():
+@pytest.mark.parametrize("sine", [False, True])
+def test_the_mass_expert_is_the_learned_tips_acceleration_and_the_others_its_velocity_and_position(sine):
     """Psi^_M = J^T x^'' along any path (finite differences of the learned x^), Psi^_B = J^T e_x x^'_x,
     Psi^_K = J^T e_x x^_x: the structure of a point payload, whatever the learned kinematics."""
-    k = _experts(n=2)
+    k = _experts(n=2, sine=sine)
     with torch.no_grad():
         k.scale[:] = 1.0
     rng = np.random.default_rng(2)
@@ -90,7 +92,7 @@ def test_variable_projection_learns_the_arm_from_payload_torque_alone():
     before = residual()
     for _ in range(300):
         learner.add(segment()[0])
-        learner.step(1e-2)
+        learner.step(0.0)
     after = residual()
     assert before > 0.3 and after < 0.5 * before, (before, after)
     assert learner.count == 300 and np.isfinite(k.scale.numpy()).all()
@@ -109,3 +111,20 @@ def test_calibration_needs_an_object_in_range():
     for bad in ("12,1,1", "x", "1,2"):
         with pytest.raises(InputError):
             dataclasses.replace(cfg, calibration=bad).resolved()
+
+
+def test_the_calibration_object_recovers_each_experts_unit():
+    """A payload torque that is sum_j p_j s_j Psi^_j of the experts themselves: the calibration's
+    least squares on the known p gives back s (manip.scheme2.tip_learning.unit_equations)."""
+    arm = twolink.arm_params(Plant("arm", 1).model)
+    k = _experts(n=2)
+    rng = np.random.default_rng(4)
+    q, v, a = rng.normal(0.5, 0.4, (2, 300, 2)), rng.normal(0, 1, (2, 300, 2)), rng.normal(0, 2, (2, 300, 2))
+    p, s = np.array([[5.0, 4.5, 5.0], [2.0, 7.0, 3.0]]), np.array([[0.5, 2.0, 1.3], [3.0, 0.2, 0.9]])
+    with torch.no_grad():
+        phi = k(*(torch.from_numpy(z.transpose(1, 0, 2).copy()) for z in (q, v, a))).numpy().transpose(1, 0, 2, 3)
+    u = twolink.arm_inverse_dynamics(q, v, a, arm) + np.einsum("nj,ntjd->ntd", p * s, phi)
+    log = np.stack([a, v, q, u], -1)
+    log[0, 7] = np.nan  # an incomplete sample is left out
+    A, b = unit_equations(k, arm, log, p)
+    np.testing.assert_allclose(np.linalg.solve(A, b[..., None])[..., 0], s, rtol=1e-9)

@@ -39,7 +39,8 @@ class EstimationConfig:
     objects: tuple[Payload, ...] = ()           # train on these instead of the range
     test_objects: tuple[Payload, ...] = ()      # tested after learning, frozen (at least two: holds follow switches)
     hidden: int = 30                            # estimation network hidden units
-    psi_hidden: int = 32                        # hidden units of each learned Psi expert
+    psi_hidden: int = 32                        # hidden units of each learned Psi expert (structured: of the tip network)
+    psi_activation: str = "tanh"                # structured: the tip network's activation, tanh | sin
     eta_est: float = 1e-3                       # learning rate of the estimation network (network, supervised), per sample
     eta_psi: float = 1e-5                       # learning rate of the Psi experts, per sample (structured: Adam's, per step)
     calibration: str = "middle"                 # structured: the calibration object, held after learning: middle (of
@@ -139,6 +140,8 @@ class EstimationConfig:
             raise InputError(f"psi {self.psi!r}: expected analytic, learned or structured")
         if self.psi == "structured" and (self.model != "arm" or self.estimate != "MBK"):
             raise InputError("psi=structured: the arm with M, B and K estimated (model=arm, estimate=MBK)")
+        if self.psi_activation not in ("tanh", "sin"):
+            raise InputError(f"psi_activation {self.psi_activation!r}: expected tanh or sin")
         if not 0 < self.calibration_seconds <= 10.0:
             raise InputError(f"calibration_seconds={self.calibration_seconds!r}: expected more than 0 and at most 10 s")
         self.calibration_object()  # validates
@@ -325,7 +328,7 @@ for _name in ("estimation-cart", "estimation-arm", "estimation-arm-learned"):
 # Issue "learned Psi made to hold": experts that can only be scaled copies of Psi (manip.scheme2.kinematic)
 EXPERIMENTS["estimation-arm-history-structured"] = dataclasses.replace(
     EXPERIMENTS["estimation-arm-history"], experiment="estimation-arm-history-structured", psi="structured",
-    psi_hidden=32, eta_psi=3e-3, sim_seconds=2000.0)
+    psi_hidden=8, psi_activation="sin", eta_psi=1e-2, sim_seconds=3000.0)
 # Section 6.3: the cart with M, B and K all estimated, over the ranges of manip.physics.payloads.SPREAD_RANGES,
 # tested on held-out objects inside them (manip.study.objects_experts)
 EXPERIMENTS["estimation-cart-mbk-history"] = dataclasses.replace(

@@ -32,6 +32,7 @@ class Kinematics(NamedTuple):
     scale: np.ndarray   # (N, 3) per parameter M, B, K: the expert's unit (1 until calibrated)
     center: np.ndarray  # (nd,) joint angles the input is centred on [rad]
     std: np.ndarray     # (nd,) and scaled by [rad]
+    sine: bool          # the hidden layer's activation: sin (else tanh)
 
 
 @numba.njit(cache=True)
@@ -47,13 +48,17 @@ def kinematic_psi(m, kin, q, v, a, est_idx, out, h):
         for d in range(nd):
             s += kin.W1[m, i, d] * (q[d] - kin.center[d]) / kin.std[d]
             r += kin.W1[m, i, d] * v[d] / kin.std[d]
-        t = math.tanh(s)
-        g = 1.0 - t * t
+        if kin.sine:  # f, f' and f'' r^2 (the J' q' term)
+            t, g = math.sin(s), math.cos(s)
+            c = -t * r * r
+        else:
+            t = math.tanh(s)
+            g = 1.0 - t * t
+            c = -2.0 * t * g * r * r
         h[0, i], h[1, i] = t, g
         ra = 0.0
         for d in range(nd):
             ra += kin.W1[m, i, d] * a[d] / kin.std[d]
-        c = -2.0 * t * g * r * r
         x0 += kin.W2[m, 0, i] * t
         jv0 += kin.W2[m, 0, i] * g * r
         jv1 += kin.W2[m, 1, i] * g * r

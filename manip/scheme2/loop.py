@@ -93,7 +93,7 @@ class Scheme2(BatchedPlants):
         F = 3 * nd
         self.experts = PsiExperts(n, P, F, cfg.psi_hidden if cfg.psi == "learned" else 1, nd).init_(init)
         self.kinematics = KinematicExperts(n, cfg.psi_hidden if cfg.psi == "structured" else 1, cfg.traj_center,
-                                           cfg.traj_std).init_(init)
+                                           cfg.traj_std, cfg.psi_activation == "sin").init_(init)
         self.arm = twolink.arm_params(self.plants[0].model) if cfg.model == "arm" else None
         if self.arm is not None and cfg.model_error:  # the controller's model of the bare arm (lengths exact)
             f = 1.0 + cfg.model_error
@@ -141,7 +141,7 @@ class Scheme2(BatchedPlants):
         self.ev = Evidence(*(t.detach().numpy() for t in (self.history.theta, self.history.log_prec, self.history.grad,
                                                             self.history.msq)))
         k = self.kinematics
-        self.kin = Kinematics(*(t.detach().numpy() for t in (k.W1, k.b1, k.W2, k.b2, k.scale, k.center, k.std)))
+        self.kin = Kinematics(*(t.detach().numpy() for t in (k.W1, k.b1, k.W2, k.b2, k.scale, k.center, k.std)), k.sine)
         self.log = np.zeros((n, self.T, nd, 4))  # structured Psi: the measured samples of the epoch just run
         self.tip_learner = TipLearner(k, self.arm, self.ranges.mean(axis=1), cfg.eta_psi, n, self.T, nd, seed_seqs) \
             if cfg.psi == "structured" else None

@@ -107,14 +107,15 @@ class HistoryNetwork(nn.Module):
 
 
 class KinematicExperts(nn.Module):
-    """Psi experts built on a learned tip kinematics x^(q) = W2 tanh(W1 z + b1) + b2,
+    """Psi experts built on a learned tip kinematics x^(q) = W2 f(W1 z + b1) + b2, f = tanh or sin,
     z = (q - center) / std (manip.scheme2.kinematic has the structure and the compiled twin):
     Psi^_M = J^T (J q'' + J' q'), Psi^_B = J^T e_x e_x^T J q', Psi^_K = J^T e_x x^, each times
     its ``scale`` (set by the calibration object, not by gradients)."""
 
-    def __init__(self, n_seeds: int, n_hidden: int, center, std):
+    def __init__(self, n_seeds: int, n_hidden: int, center, std, sine: bool = False):
         super().__init__()
         nd = len(center)
+        self.sine = sine
         self.W1, self.b1 = _param(n_seeds, n_hidden, nd), _param(n_seeds, n_hidden)
         self.W2, self.b2 = _param(n_seeds, 2, n_hidden), _param(n_seeds, 2)
         self.register_buffer("scale", torch.ones(n_seeds, 3, dtype=DTYPE))
@@ -132,10 +133,10 @@ class KinematicExperts(nn.Module):
         return self
 
     def tip(self, q: torch.Tensor):
-        """x^ (..., N, 2) [m], J^ (..., N, 2, nd) and the hidden layer's (tanh, its slope) at q (..., N, nd)."""
+        """x^ (..., N, 2) [m], J^ (..., N, 2, nd) and the hidden layer's (f, f') at q (..., N, nd)."""
         z = (q - self.center) / self.std
-        t = torch.tanh(torch.einsum("nhd,...nd->...nh", self.W1, z) + self.b1)
-        g = 1.0 - t * t
+        s = torch.einsum("nhd,...nd->...nh", self.W1, z) + self.b1
+        t, g = (torch.sin(s), torch.cos(s)) if self.sine else (torch.tanh(s), 1.0 - torch.tanh(s) ** 2)
         x = torch.einsum("nah,...nh->...na", self.W2, t) + self.b2
         J = torch.einsum("nah,...nh,nhd->...nad", self.W2, g, self.W1 / self.std)
         return x, J, t, g
@@ -144,7 +145,8 @@ class KinematicExperts(nn.Module):
         """Psi^ (..., N, 3, nd) of M, B, K at (q, q', q'') (..., N, nd)."""
         x, J, t, g = self.tip(q)
         r = torch.einsum("nhd,...nd->...nh", self.W1 / self.std, qd)
-        jdv = torch.einsum("nah,...nh->...na", self.W2, -2.0 * t * g * r * r)
+        f2 = -t if self.sine else -2.0 * t * g  # f''
+        jdv = torch.einsum("nah,...nh->...na", self.W2, f2 * r * r)
         acc = torch.einsum("...nad,...nd->...na", J, qdd) + jdv
         psi_m = torch.einsum("...nad,...na->...nd", J, acc)
         psi_b = J[..., 0, :] * torch.einsum("...nd,...nd->...n", J[..., 0, :], qd)[..., None]

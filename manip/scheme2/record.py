@@ -51,8 +51,8 @@ class Recorder2(ArrayRecorder):
             "hold_sq_learned": np.full((n, H), np.nan), "hold_sq_fb": np.full((n, H), np.nan),
             "test_trace": np.full((H + 1, T_hold, C), np.nan), "test_desired": np.full((H + 1, T_hold, nd, 3), np.nan),
             "test_fb_trace": np.full((H + 1, T_hold, C), np.nan),  # the feedback-only pass (side-by-side video)
-            # structured Psi: the calibration object's summed mean estimates, their count, the units they set
-            "cal_sum": np.zeros((n, P)), "cal_n": np.zeros(1), "cal_scale": np.full((n, P), np.nan),
+            # structured Psi: the calibration hold's normal equations for the experts' units, the units they set
+            "cal_A": np.zeros((n, P, P)), "cal_b": np.zeros((n, P)), "cal_scale": np.full((n, P), np.nan),
             # learned Psi: analytic and learned along psi_fit's trajectory, seed 0 (psi_fit.npz, the report's figure)
             **({"fit_analytic": np.full((FIT_STEPS, P, nd), np.nan), "fit_learned": np.full((FIT_STEPS, P, nd), np.nan)}
                if cfg.psi != "analytic" else {}),

@@ -122,7 +122,7 @@ def summarise(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, wall: float, 
     cal = cfg.calibration_object()
     extra = {} if cal is None else {"calibration": {
         "object": cal.as_dict(), "seconds": cfg.calibration_seconds,
-        "unit_factor": [[_num(v) for v in row] for row in a["cal_scale"]]}}  # estimate / true during calibration
+        "unit_factor": [[_num(v) for v in row] for row in a["cal_scale"]]}}  # what each expert's scale was multiplied by
     return {**extra, "experiment": cfg.experiment, "status": status, "model": cfg.model, "estimate": cfg.estimate,
             "psi": cfg.psi, "estimator": cfg.estimator, "error_signal": cfg.error_signal, "sensor_noise": cfg.sensor_noise,
             "evidence": "weak" if sim.weak_on else "sample", "sensor_delay": cfg.sensor_delay,

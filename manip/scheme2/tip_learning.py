@@ -20,11 +20,31 @@ import torch
 from ..physics import twolink
 from .networks import KinematicExperts
 
-BUFFER = 32      # segments kept
-BATCH = 8        # segments per step
-STEPS = 2        # steps per learning epoch
-STRIDE = 4       # every STRIDE-th sample of a segment enters a step (the torque's content is slow)
+BUFFER = 256      # segments kept
+BATCH = 16        # segments per step
+STEPS = 2         # steps per learning epoch
+STRIDE = 4        # every STRIDE-th sample of a segment is kept (the torque's content is slow)
+FINAL_RATE = 0.01  # the Adam rate decays exponentially to this fraction of eta_psi by the end of learning
 SCALE_RATE = 0.0  # fraction of the log-distance of the median p* to the range's middle closed per step
+
+
+def payload_torque(log: np.ndarray, arm: twolink.ArmParams):
+    """q, q', q'' and the payload torque y = u - tau_idm(q, q', q'') [N m] that the bare arm's
+    model leaves, of measured samples log (N, T, nd, 4): (q'', q', q, u) per joint."""
+    a, v, q, u = (log[..., i] for i in range(4))
+    return q, v, a, u - twolink.arm_inverse_dynamics(q, v, a, arm)
+
+
+def unit_equations(experts: KinematicExperts, arm: twolink.ArmParams, log: np.ndarray, p: np.ndarray):
+    """Normal equations (N, 3, 3), (N, 3) of the factors s that fit the payload torque of samples
+    log (N, T, nd, 4) of a known object p (N, 3) best: y ~ sum_j p_j s_j Psi^_j (incomplete samples left out)."""
+    q, v, a, y = payload_torque(log, arm)
+    ok = np.isfinite(np.stack([q, v, a, y], -1)).all((-1, -2))  # (N, T)
+    with torch.no_grad():
+        phi = experts(*(torch.from_numpy(np.nan_to_num(z).transpose(1, 0, 2).copy()) for z in (q, v, a))).numpy()
+    phi = phi.transpose(1, 0, 2, 3) * ok[..., None, None] * p[:, None, :, None]  # (N, T, 3, nd): p_j Psi^_j
+    y = np.nan_to_num(y) * ok[..., None]
+    return np.einsum("ntjd,ntkd->njk", phi, phi), np.einsum("ntjd,ntd->nj", phi, y)
 
 
 class TipLearner:
@@ -34,28 +54,28 @@ class TipLearner:
                  n_seeds: int, T: int, nd: int, seed_seqs):
         self.experts, self.arm, self.middle = experts, arm, np.asarray(middle, float)
         self.opt = torch.optim.Adam([experts.W1, experts.b1, experts.W2, experts.b2], lr=lr)
-        self.buf = np.full((BUFFER, n_seeds, T, nd, 4), np.nan)  # (q, q', q'', y) per sample
+        self.lr = lr
+        self.buf = np.full((BUFFER, n_seeds, len(range(0, T, STRIDE)), nd, 4), np.nan)  # (q, q', q'', y) per sample
         self.count = 0
         self.rng = np.random.default_rng(seed_seqs[0].spawn(1)[0]) if seed_seqs else np.random.default_rng(0)
 
     def add(self, log: np.ndarray) -> None:
         """An epoch's measured samples log (N, T, nd, 4): (q'', q', q, u) per joint."""
-        a, v, q, u = (log[..., i] for i in range(4))
-        y = u - twolink.arm_inverse_dynamics(q, v, a, self.arm)
-        self.buf[self.count % BUFFER] = np.stack([q, v, a, y], -1)
+        q, v, a, y = payload_torque(log, self.arm)
+        self.buf[self.count % BUFFER] = np.stack([q, v, a, y], -1)[:, ::STRIDE]
         self.count += 1
 
-    def step(self, rate: float) -> float:
-        """STEPS variable-projection steps at ``rate`` (scales the Adam rate); the mean loss."""
+    def step(self, progress: float) -> float:
+        """STEPS variable-projection steps at the rate of ``progress`` (0 to 1) through learning; the mean loss."""
         n = min(self.count, BUFFER)
         if n < BATCH:
             return float("nan")
         for g in self.opt.param_groups:
-            g["lr"] = rate
+            g["lr"] = self.lr * FINAL_RATE ** progress
         total = 0.0
         for _ in range(STEPS):
             pick = self.rng.choice(n, BATCH, replace=False)
-            seg = torch.from_numpy(self.buf[pick, :, ::STRIDE].transpose(0, 2, 1, 3, 4))  # (B, T, N, nd, 4)
+            seg = torch.from_numpy(self.buf[pick].transpose(0, 2, 1, 3, 4))  # (B, T, N, nd, 4)
             ok = torch.isfinite(seg).all(-1).all(-1)  # samples of a complete row (not a seed that diverged)
             seg = torch.nan_to_num(seg)
             phi = self.experts(seg[..., 0], seg[..., 1], seg[..., 2]) * ok[..., None, None]  # (B, T, N, 3, nd)

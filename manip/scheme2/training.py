@@ -15,6 +15,7 @@ from ..physics.payloads import Payload
 from ..runs import folders
 from ..runs.loop import Kind
 from ..runs.loop import train as loop_train
+from . import tip_learning
 from .config import EstimationConfig, config_from_json, config_to_json
 from .loop import Scheme2
 from .record import Recorder2, n_test_epochs
@@ -52,7 +53,7 @@ def _epoch(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, e: int, n_learn:
         rec.learning_epoch(e, sim, payloads, xd)
         if sim.tip_learner is not None:  # the structured experts' variable projection (manip.scheme2.tip_learning)
             sim.tip_learner.add(sim.log)
-            sim.tip_learner.step(cfg.eta_psi * decay)
+            sim.tip_learner.step(e / n_learn)
         if e % 10:
             return ""
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -77,19 +78,23 @@ def _epoch(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, e: int, n_learn:
 
 
 def _calibration_epoch(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, i: int) -> str:
-    """Epoch i of holding the calibration object after learning (learning frozen): its second
-    half's mean estimates against the object's parameters set each structured expert's unit, so
-    that the estimates are M, B, K (Psi^_j / c_j with p_hat_j c_j; recorded as cal_scale)."""
+    """Epoch i of holding the calibration object after learning (learning frozen). Its known
+    parameters p and the measured payload torque y fix each structured expert's unit: the
+    factors s_j of the least-squares fit y ~ sum_j p_j s_j Psi^_j over the whole hold multiply
+    the experts' scale (recorded as cal_scale), so that the estimates are M, B, K, and the
+    history network's prior precision by s_j^2 (its evidence S_jk scales by s_j s_k), so that its
+    balance of prior and evidence is the one it learned."""
     obj = cfg.calibration_object()
     payloads = np.tile(obj.params, (sim.n, 1))
     sim.run_epoch(payloads, sim.traj.sample(sim.T), learn=False)
-    if 2 * (i + 1) > sim.n_calibration:
-        rec.a["cal_sum"] += sim.p_hat().mean(axis=1)
-        rec.a["cal_n"] += 1
+    A, b = tip_learning.unit_equations(sim.kinematics, sim.arm, sim.log, payloads[:, cfg.est_index])
+    rec.a["cal_A"] += A
+    rec.a["cal_b"] += b
     if i + 1 == sim.n_calibration:
-        factor = rec.a["cal_sum"] / rec.a["cal_n"] / payloads[:, cfg.est_index]  # (N, P) estimate / true
+        factor = np.array([np.linalg.lstsq(A_m, b_m, rcond=None)[0] for A_m, b_m in zip(rec.a["cal_A"], rec.a["cal_b"])])
         factor = np.where(np.isfinite(factor) & (factor > 0), factor, 1.0)
         sim.kinematics.scale.numpy()[:, cfg.est_index] *= factor
+        sim.ev.log_prec[:] += 2.0 * np.log(factor)  # the prior's weight against the evidence, kept in the new units
         rec.a["cal_scale"][:] = factor
     return f"calibration {obj.name}"
 
