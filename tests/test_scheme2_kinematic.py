@@ -63,7 +63,7 @@ def test_variable_projection_learns_the_arm_from_payload_torque_alone():
     arm = twolink.arm_params(Plant("arm", 1).model)
     n, T = 2, 200
     k = KinematicExperts(n, 16, [0.3, 1.2], [0.3, 0.3]).init_([np.random.default_rng(i) for i in range(n)])
-    learner = TipLearner(k, arm, np.array([5.0, 4.5, 5.0]), 1e-2, n, T, 2, None)
+    learner = TipLearner(k, arm, 1e-2, n, T, 2, None)
     rng = np.random.default_rng(3)
 
     def segment():

@@ -143,7 +143,7 @@ class Scheme2(BatchedPlants):
         k = self.kinematics
         self.kin = Kinematics(*(t.detach().numpy() for t in (k.W1, k.b1, k.W2, k.b2, k.scale, k.center, k.std)), k.sine)
         self.log = np.zeros((n, self.T, nd, 4))  # structured Psi: the measured samples of the epoch just run
-        self.tip_learner = TipLearner(k, self.arm, self.ranges.mean(axis=1), cfg.eta_psi, n, self.T, nd, seed_seqs) \
+        self.tip_learner = TipLearner(k, self.arm, cfg.eta_psi, n, self.T, nd, seed_seqs) \
             if cfg.psi == "structured" else None
         self.n_calibration = 0  # epochs of the calibration object after learning (manip.scheme2.training sets it)
 

@@ -25,7 +25,7 @@ BATCH = 16        # segments per step
 STEPS = 2         # steps per learning epoch
 STRIDE = 4        # every STRIDE-th sample of a segment is kept (the torque's content is slow)
 FINAL_RATE = 0.01  # the Adam rate decays exponentially to this fraction of eta_psi by the end of learning
-SCALE_RATE = 0.0  # fraction of the log-distance of the median p* to the range's middle closed per step
+ANCHOR_RATE = 0.1  # fraction of the batch's anchor estimate a step moves x^_x by (decaying as the Adam rate)
 
 
 def payload_torque(log: np.ndarray, arm: twolink.ArmParams):
@@ -50,9 +50,9 @@ def unit_equations(experts: KinematicExperts, arm: twolink.ArmParams, log: np.nd
 class TipLearner:
     """Variable projection for N seeds' KinematicExperts (module doc)."""
 
-    def __init__(self, experts: KinematicExperts, arm: twolink.ArmParams, middle: np.ndarray, lr: float,
-                 n_seeds: int, T: int, nd: int, seed_seqs):
-        self.experts, self.arm, self.middle = experts, arm, np.asarray(middle, float)
+    def __init__(self, experts: KinematicExperts, arm: twolink.ArmParams, lr: float, n_seeds: int, T: int, nd: int,
+                 seed_seqs):
+        self.experts, self.arm = experts, arm
         self.opt = torch.optim.Adam([experts.W1, experts.b1, experts.W2, experts.b2], lr=lr)
         self.lr = lr
         self.buf = np.full((BUFFER, n_seeds, len(range(0, T, STRIDE)), nd, 4), np.nan)  # (q, q', q'', y) per sample
@@ -70,30 +70,33 @@ class TipLearner:
         n = min(self.count, BUFFER)
         if n < BATCH:
             return float("nan")
+        decay = FINAL_RATE ** progress
         for g in self.opt.param_groups:
-            g["lr"] = self.lr * FINAL_RATE ** progress
+            g["lr"] = self.lr * decay
         total = 0.0
         for _ in range(STEPS):
             pick = self.rng.choice(n, BATCH, replace=False)
             seg = torch.from_numpy(self.buf[pick].transpose(0, 2, 1, 3, 4))  # (B, T, N, nd, 4)
             ok = torch.isfinite(seg).all(-1).all(-1)  # samples of a complete row (not a seed that diverged)
             seg = torch.nan_to_num(seg)
-            phi = self.experts(seg[..., 0], seg[..., 1], seg[..., 2]) * ok[..., None, None]  # (B, T, N, 3, nd)
+            phi = self.experts(seg[..., 0], seg[..., 1], seg[..., 2])  # (B, T, N, 3, nd)
+            J = self.experts.tip(seg[..., 0])[1]
+            anchor = -J[..., 0, :] * self.experts.scale[:, 2, None]  # d Psi^_K / d(x^_x): a shift of the spring's anchor
+            phi = torch.cat([phi, anchor[..., None, :]], -2) * ok[..., None, None]  # (B, T, N, 4, nd)
             y = seg[..., 3] * ok[..., None]
             A = torch.einsum("btnjd,btnkd->bnjk", phi, phi)
             c = torch.einsum("btnjd,btnd->bnj", phi, y)
-            eye = torch.eye(3, dtype=A.dtype) * (1e-12 * A.diagonal(dim1=-2, dim2=-1).sum(-1)[..., None, None] + 1e-30)
-            p = torch.linalg.solve(A + eye, c).detach()  # (B, N, 3): the best parameters, held
+            eye = torch.eye(4, dtype=A.dtype) * (1e-12 * A.diagonal(dim1=-2, dim2=-1).sum(-1)[..., None, None] + 1e-30)
+            p = torch.linalg.solve(A + eye, c).detach()  # (B, N, 4): the best M, B, K and K x0, held
             r = y - torch.einsum("bnj,btnjd->btnd", p, phi)
             loss = ((r**2).sum((1, 3)) / ((y**2).sum((1, 3)) + 1e-30)).mean(0).sum()
             self.opt.zero_grad()
             loss.backward()
             self.opt.step()
+            with torch.no_grad():  # the anchor x0 where the spring is slack, least squares over the batch: x^_x from it
+                x0 = (p[..., 2] * p[..., 3]).sum(0) / (p[..., 2] ** 2).sum(0).clamp_min(1e-30)
+                self.experts.b2[:, 0] -= ANCHOR_RATE * decay * x0
             total += float(loss.detach()) / STEPS / self.buf.shape[1]
-            if SCALE_RATE:
-                with torch.no_grad():  # the experts' units: the median p* of parameter j at the middle of its range
-                    med = p.median(dim=0).values.clamp_min(1e-12)  # (N, 3)
-                    self.experts.scale *= (med / torch.from_numpy(self.middle)) ** SCALE_RATE
         return total
 
     def state_dict(self) -> dict:
