@@ -79,6 +79,11 @@ class BatchedPlants:
             if self._pool is None:
                 self._pool = ThreadPoolExecutor(len(self.plants))
             list(self._pool.map(one, range(len(self.plants))))
+        self.advance(steps)
+
+    def advance(self, steps: int) -> None:
+        """Count ``steps`` samples stepped (by `run`, or by a caller's own loop over the plants)
+        and check MuJoCo's warnings."""
         self.step_count += steps
         self._check_warnings()
 

@@ -31,7 +31,7 @@ class EstimationConfig:
     estimate: str = "M"                         # which parameters the network outputs: M or MBK
     psi: str = "analytic"                       # analytic | learned (arm: expert networks)
     estimator: str = "network"                  # network | supervised | true | least-squares | adaptive | composite | history
-                                                # | window-fit
+                                                # | window-fit | external (a user's, manip.scheme2.external)
     M_range: tuple[float, ...] = (1.0, 9.0)     # training range [kg]; one value = known
     B_range: tuple[float, ...] = (0.0,)         # [N s/m]
     K_range: tuple[float, ...] = (0.0,)         # [N/m]

@@ -18,6 +18,9 @@ measured state for all.
                  noise over the weak-form evidence of the segment since the last detected switch
   window-fit     least squares of the weak form of the equation of motion, from the measured q
                  alone, over the segment since the last detected switch (manip.scheme2.weakform)
+  external       a user's estimator in Python (manip.scheme2.external): its estimate is written
+                 into Memory.est before each sample; the kernel measures, stores the completed
+                 sample and commands exactly as for the others
 
 The state a sample needs travels in named tuples: `Epoch` (what one epoch feeds in),
 `manip.physics.stepping.PlantIO` (live MuJoCo arrays), `Memory` (buffers carried across
@@ -39,9 +42,10 @@ from . import evidence, weakform
 from .measure import Sensing, completed_sample, read_sensors, record_command
 from .weakform import WeakForm
 
-NETWORK, SUPERVISED, TRUE, LEAST_SQUARES, ADAPTIVE, COMPOSITE, HISTORY, WINDOW_FIT = range(8)
+NETWORK, SUPERVISED, TRUE, LEAST_SQUARES, ADAPTIVE, COMPOSITE, HISTORY, WINDOW_FIT, EXTERNAL = range(9)
 ESTIMATORS = {"network": NETWORK, "supervised": SUPERVISED, "true": TRUE, "least-squares": LEAST_SQUARES,
-              "adaptive": ADAPTIVE, "composite": COMPOSITE, "history": HISTORY, "window-fit": WINDOW_FIT}
+              "adaptive": ADAPTIVE, "composite": COMPOSITE, "history": HISTORY, "window-fit": WINDOW_FIT,
+              "external": EXTERNAL}
 LEARNING = ("network", "supervised", "history")  # the others have nothing to learn and skip the learning phase
 
 
@@ -140,7 +144,7 @@ def store_sample(m, s, t, u, meas, mem, seg, c, xp, psi_all, tau0, hh, stats, ws
         for i in range(3):
             mem.soma[m, slot, d, i] = meas[i, d]
         mem.soma[m, slot, d, 3] = u[d]
-    if c.estimator == NETWORK or c.estimator == SUPERVISED or c.estimator == TRUE:
+    if c.estimator == NETWORK or c.estimator == SUPERVISED or c.estimator == TRUE or c.estimator == EXTERNAL:
         return
     if c.weak_on and (c.estimator == WINDOW_FIT or c.estimator == HISTORY):
         weakform.add_sample(m, s, meas[2], u, mem.est[m], seg, c, ws)
@@ -400,7 +404,7 @@ def est_step(j, k, k_reset, ep, io, mem, seg, net, xp, ev, c, status, trace):
                 est[p] = min(max(c.unit[p] * sol.pt[p], 0.0), c.top[p])
         elif est_kind == HISTORY:
             evidence.history_forward(mem.blocks[m], ev.theta[m], ev.log_prec[m], k - k_reset, c, sol, est)
-        else:  # adaptive, composite
+        else:  # adaptive, composite; external: written from Python before this sample
             est[:] = mem.est[m]
         # the command
         if est_kind == ADAPTIVE or est_kind == COMPOSITE:

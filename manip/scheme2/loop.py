@@ -159,10 +159,12 @@ class Scheme2(BatchedPlants):
         self.reset(*self.test_traj.position_velocity())
         self.reset_memory()
 
-    def run_epoch(self, payloads: np.ndarray, xd: np.ndarray, learn: bool, use_ff: bool = True,
-                  noise_rngs: list | None = None) -> None:
-        """Hold payloads (N, 3) for desired trajectory xd (N, T, ndof, 3); sensor noise from
-        ``noise_rngs`` (default: the learning phase's)."""
+    def prepare_epoch(self, payloads: np.ndarray, xd: np.ndarray, learn: bool, use_ff: bool = True,
+                      noise_rngs: list | None = None) -> Epoch:
+        """Set up an epoch holding payloads (N, 3) for desired trajectory xd (N, T, ndof, 3): the
+        payloads set, the feedforward's Psi and known torque, sensor noise from ``noise_rngs``
+        (default: the learning phase's), the plant at the trajectory's start (first epoch), the
+        trace emptied. Returns the Epoch the kernel steps through."""
         cfg, n, T = self.cfg, self.n, xd.shape[1]
         self.set_payloads(payloads)
         tau_known, psi = known_and_psi(cfg.model, xd, self.known, cfg.est_index, self.arm)
@@ -176,16 +178,24 @@ class Scheme2(BatchedPlants):
         if self.trace.shape[1] != T:
             self.trace = np.zeros((n, T, self.trace.shape[2]))
         self.trace.fill(np.nan)
-        k_reset = self.k_reset
+        return ep
 
-        def args_of(g, p):
-            return (Epoch(*(a[g] for a in ep)), PlantIO(p.qpos, p.qvel, p.qacc, p.ctrl),
-                    Memory(*(a[g] for a in self.mem)), weakform.Segment(*(a[g] for a in self.seg)),
-                    Net(*(a[g] for a in self.net)),
-                    Experts(*(a[g] for a in self.xp)), Evidence(*(a[g] for a in self.ev)), self.consts,
-                    self.status[g], self.trace[g])
+    def step_args(self, ep: Epoch, g: slice, p) -> tuple:
+        """est_step's arguments after (j, k, k_reset) for the seeds of group g, stepped in plant p."""
+        return (Epoch(*(a[g] for a in ep)), PlantIO(p.qpos, p.qvel, p.qacc, p.ctrl),
+                Memory(*(a[g] for a in self.mem)), weakform.Segment(*(a[g] for a in self.seg)),
+                Net(*(a[g] for a in self.net)),
+                Experts(*(a[g] for a in self.xp)), Evidence(*(a[g] for a in self.ev)), self.consts,
+                self.status[g], self.trace[g])
+
+    def run_epoch(self, payloads: np.ndarray, xd: np.ndarray, learn: bool, use_ff: bool = True,
+                  noise_rngs: list | None = None) -> None:
+        """Hold payloads (N, 3) for desired trajectory xd (N, T, ndof, 3), every sample compiled
+        (prepare_epoch says what is set up)."""
+        ep = self.prepare_epoch(payloads, xd, learn, use_ff, noise_rngs)
+        k_reset = self.k_reset
         self.run(lambda *a: est_epoch(*a[:4], k_reset, *a[4:]), lambda j, k, *a: est_step(j, k, k_reset, *a),
-                 args_of, T)
+                 lambda g, p: self.step_args(ep, g, p), xd.shape[1])
         self.epochs_done += 1
 
     def p_hat(self) -> np.ndarray:

@@ -26,6 +26,9 @@ def _n_learn(cfg: EstimationConfig) -> int:
 
 
 def _build(cfg: EstimationConfig):
+    if cfg.estimator == "external":
+        raise InputError("estimator=external is a user's estimator in Python: run it with "
+                         "`manip ladder FILE.py:CLASS` (manip.scheme2.external)")
     sim = Scheme2(cfg, folders.seed_sequences(cfg.seed, cfg.seeds)[0])
     n_learn = _n_learn(cfg)
     return sim, Recorder2(cfg, sim.n, sim.T, sim.T_hold, n_learn), n_learn, n_test_epochs(cfg)
@@ -50,15 +53,23 @@ def _epoch(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, e: int, n_learn:
                                payloads[:, cfg.est_index])
         return f"learn u_fb^2 {np.nanmedian((sim.trace[:, :, cfg.ndof:2 * cfg.ndof] ** 2).mean((1, 2))):.3g} " \
                f"|p_hat-p|/p {err:.3f}"
-    fb_only, h = divmod(e - n_learn, len(rec.seq))
+    obj, fb_only = run_test_hold(cfg, sim, rec, e - n_learn)
+    return f"test {obj.name}{' feedback only' if fb_only else ''}"
+
+
+def run_test_hold(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, i: int, run=None) -> tuple[Payload, bool]:
+    """Hold i of the test phase (two passes over rec.seq: with the estimate's feedforward, then
+    feedback alone; each pass starts afresh), recorded; ``run`` steps it (default sim.run_epoch,
+    with its arguments). Returns the object held and whether the pass is feedback alone."""
+    fb_only, h = divmod(i, len(rec.seq))
     if h == 0:
         sim.start_test_pass(cfg.seed)
     obj = cfg.test_objects[rec.seq[h]]
     payloads = np.tile(obj.params, (sim.n, 1))
     xd = sim.test_traj.sample(sim.T_hold)
-    sim.run_epoch(payloads, xd, learn=False, use_ff=not fb_only, noise_rngs=sim.test_noise_rngs)
+    (run or sim.run_epoch)(payloads, xd, learn=False, use_ff=not fb_only, noise_rngs=sim.test_noise_rngs)
     rec.test_hold(h, bool(fb_only), sim, payloads, xd)
-    return f"test {obj.name}{' feedback only' if fb_only else ''}"
+    return obj, bool(fb_only)
 
 
 KIND = Kind(config_to_json, config_from_json, _build, _epoch, summarise, _epoch_seconds)
