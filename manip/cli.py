@@ -69,6 +69,8 @@ def _scheme_of_run(run) -> object:
     cfg = read_config(_run_dir(run))
     if cfg["command"] == "simulate":
         raise InputError(f"{run}: a simulate folder, not a trained run")
+    if cfg["command"] == "ladder":
+        raise InputError(f"{run}: a manip ladder folder (your estimator's test holds), not a trained run")
     return scheme_of_config(cfg)
 
 
@@ -251,6 +253,17 @@ def _cmd_sweep(args) -> int:
     return 1 if counts["failed"] else 0
 
 
+def _cmd_ladder(args) -> int:
+    from .study import benchmark
+
+    cls, target = benchmark.load_estimator(args.estimator)
+    record = benchmark.run(cls, target, args.model, args.set or (), args.out)
+    print(benchmark.table(record))
+    print(f"wrote {record['out']}: {', '.join(record['runs'])} and ladder.json (manip report {record['out']} --out DIR "
+          "renders them)")
+    return 0
+
+
 def _cmd_plot(args) -> int:
     from .show.figures import run_figures
 
@@ -359,6 +372,19 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--slurm-cpus", type=_pos_int, default=1, help="CPUs per SLURM job (default 1)")
     sw.add_argument("--quiet", action="store_true", help="no progress bar")
     sw.set_defaults(func=_cmd_sweep)
+
+    ld = sub.add_parser("ladder", help="score your own estimator (a Python class: reset(spec), update(q, qd, qdd, "
+                                       "u)) on the scheme-2 ladder's test holds, beside the true-parameter and "
+                                       "least-squares rungs")
+    ld.add_argument("estimator", metavar="FILE.py:CLASS", help="the file and the class in it (README, 'Bring your own "
+                                                                "estimator')")
+    ld.add_argument("--model", default="arm", help="arm (estimation-arm's test holds, M, B, K) or cart "
+                                                    "(estimation-cart's, M); default arm")
+    ld.add_argument("--set", action="append", metavar="FIELD=VALUE",
+                    help="set a field of the experiment's config, as for train (seeds, seed, sensor_noise, "
+                         "test_holds, window, ...; repeatable)")
+    ld.add_argument("--out", help="folder to create (default runs/ladder-<CLASS>-<time>)")
+    ld.set_defaults(func=_cmd_ladder)
 
     pl = sub.add_parser("plot", help="redraw a run folder's figures from its files")
     pl.add_argument("run")

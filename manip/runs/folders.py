@@ -273,7 +273,7 @@ def read_seeds(run: Path) -> dict:
 
 
 def read_config(run: Path) -> dict:
-    """config.json of a run folder (simulate, train or eval), checked for its command and the
+    """config.json of a run folder (simulate, train, eval or ladder), checked for its command and the
     fields every reader uses; whether a train or eval config is a valid configuration of its
     scheme is manip.study.experiments.read_config's question."""
     path = Path(run) / "config.json"
@@ -282,11 +282,13 @@ def read_config(run: Path) -> dict:
     if command == "simulate":
         check_shape(path, cfg, {"model": str, "seconds": NUM, "objects": [{"name": str, **_PAYLOAD}]})
         return cfg
-    if command not in ("train", "eval"):
+    if command not in ("train", "eval", "ladder"):
         raise InputError(f"{path}: not a config.json of manip (its command is {str(command)[:40]!r}, expected "
-                         "simulate, train or eval)")
+                         "simulate, train, eval or ladder)")
     if command == "eval":
         check_shape(path, cfg, {"trained_run": str, "set": str})
+    if command == "ladder":  # a user's estimator on the ladder's test holds (manip.scheme2.external)
+        check_shape(path, cfg, {"estimator_source": str})
     return cfg
 
 

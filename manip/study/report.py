@@ -5,6 +5,7 @@ from __future__ import annotations
 import base64
 import dataclasses
 import html
+import json
 import re
 from pathlib import Path
 
@@ -33,6 +34,12 @@ def _rate(flags) -> str:
 
 
 def _command(run: Path, cfg: dict, out: Path) -> str:
+    if cfg.get("command") == "ladder":  # a user's estimator on an experiment's test holds (manip.study.benchmark)
+        base = json.loads(json.dumps(scheme2.config_to_json(scheme2.EXPERIMENTS[cfg["experiment"]]),
+                                     default=folders._jsonable)) if cfg["experiment"] in scheme2.EXPERIMENTS else {}
+        sets = "".join(f" --set {k}={_field_text(cfg[k])}" for k in sorted(base)
+                       if k not in ("estimator", "experiment", "threads", "somatic_scale") and cfg.get(k) != base[k])
+        return f"manip ladder {cfg['estimator_source']} --model {cfg['model']}{sets}"
     if cfg.get("command") == "eval":
         trained = folders.relative(run / cfg["trained_run"], out)  # recorded relative to the eval folder
         if cfg["set"] == "custom":
@@ -41,6 +48,11 @@ def _command(run: Path, cfg: dict, out: Path) -> str:
         return f"manip eval {trained} --objects {cfg['set']}"
     return (f"manip train {cfg['experiment']} --seeds {cfg['seeds']} --seed {cfg['seed']} "
             f"--sim-seconds {cfg['sim_seconds']:g}{_variant(cfg)}")
+
+
+def _field_text(v) -> str:
+    """A config value as --set takes it: tuples comma-separated."""
+    return ",".join(f"{x:g}" if isinstance(x, float) else str(x) for x in v) if isinstance(v, list) else str(v)
 
 
 def _variant(cfg: dict) -> str:
@@ -55,12 +67,15 @@ def _variant(cfg: dict) -> str:
 LADDER_FIELDS = ("estimator", "window", "adapt_rate", "composite_weight", "eta_est", "sensor_noise", "evidence",
                  "sensor_delay", "model_error")
 VARIANT_FIELDS = LADDER_FIELDS + ("error_signal", "quasi_target")
-LADDER_ORDER = ("true", "least-squares", "window-fit", "adaptive", "composite", "supervised", "network", "history")
+LADDER_ORDER = ("true", "least-squares", "window-fit", "adaptive", "composite", "supervised", "network", "history",
+                "external")
 
 
 def _rung(cfg: dict) -> str:
     """A ladder row's name: the estimator and what sets it apart."""
     e = cfg["estimator"]
+    if e == "external":
+        e = f"yours: {cfg['estimator_source']}"
     if e == "least-squares":
         n = config_from_json(cfg).window_samples(0.002)
         e += f", {n} samples ({(n - 1) * 2} ms)"
@@ -364,6 +379,8 @@ def build(run_dirs: list[Path], out: Path, verify_states: int = 1000) -> tuple[P
         if cfg.get("command") == "eval" and "estimator" in cfg:
             title = f"{s['experiment']} on {', '.join(o['name'] for o in cfg['test_objects'])}"
         title += _variant(cfg).replace(" --set ", ", ").replace(",", " with", 1)
+        if cfg.get("command") == "ladder":
+            title = f"{s['experiment']}'s test holds, your estimator {cfg['estimator_source']}"
         md += [f"## {title}", "", f"Run folder `{folders.relative(run, out)}`; status {s['status']}; wall time {s['wall_seconds']:.0f} s.", "",
                f"    {_command(run, cfg, out)}", ""]
         md += _scheme1_section(run, s, cfg) if "gate_input" in cfg else _scheme2_section(run, s, cfg)

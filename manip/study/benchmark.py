@@ -1,0 +1,120 @@
+"""`manip ladder FILE.py:CLASS`: the scheme-2 ladder as a benchmark for a user's estimator.
+
+The user's class (protocol: manip.scheme2.external) runs on exactly the test holds that
+`manip train estimation-arm --set estimator=least-squares` (or estimation-cart) tests, with the
+same ``--set`` changes: the same seeds, objects, holds, trajectories and sensor noise. Beside it
+the true-parameter and least-squares rungs run on the same holds, as ordinary `manip train` runs.
+The output folder holds the three run folders (the user's named after the class, ``true``,
+``least-squares``), their figures and ``ladder.json``; `manip report OUT` renders them as one
+ladder. Nothing is written unless all three finish."""
+from __future__ import annotations
+
+import dataclasses
+import importlib.util
+import sys
+import time
+from pathlib import Path
+
+from .. import scheme2
+from ..errors import InputError
+from ..runs import folders
+from ..scheme2 import external, ladder
+from ..scheme2.config import EstimationConfig
+from ..show.figures import run_figures
+from .experiments import apply_overrides
+
+BASE = {"arm": "estimation-arm", "cart": "estimation-cart"}  # the experiment whose test holds are the benchmark
+REFERENCES = ("true", "least-squares")
+
+
+def load_estimator(target: str) -> tuple[type, str]:
+    """The class named by ``FILE.py:CLASS`` and that text; one line of InputError if the file or
+    the class is missing, the file does not import, or the class lacks reset and update."""
+    path_text, sep, name = str(target).rpartition(":")
+    if not sep or not path_text or not name:
+        raise InputError(f"estimator {target!r}: expected FILE.py:CLASS, such as examples/rls.py:RLS")
+    path = Path(path_text)
+    if not path.is_file():
+        raise InputError(f"estimator {target!r}: no file {path}")
+    mod_name = f"manip_user_estimator_{abs(hash(str(path.resolve())))}"
+    spec = importlib.util.spec_from_file_location(mod_name, path)
+    if spec is None or spec.loader is None:
+        raise InputError(f"estimator {target!r}: {path} is not a Python file")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[mod_name] = module  # so that dataclasses and pickling inside the user's file work
+    try:
+        spec.loader.exec_module(module)
+    except Exception as exc:  # the user's file: any failure to import is bad input
+        sys.modules.pop(mod_name, None)
+        raise InputError(f"estimator {target!r}: {path} does not import ({type(exc).__name__}: {exc})") from None
+    cls = getattr(module, name, None)
+    if cls is None:
+        found = sorted(k for k, v in vars(module).items() if isinstance(v, type) and v.__module__ == mod_name)
+        raise InputError(f"estimator {target!r}: {path} has no {name!r}" +
+                         (f" (its classes: {', '.join(found)})" if found else ""))
+    if not isinstance(cls, type) or not all(callable(getattr(cls, m, None)) for m in ("reset", "update")):
+        raise InputError(f"estimator {target!r}: {name} is not a class with methods reset(spec) and "
+                         "update(q, qd, qdd, u)")
+    return cls, str(target)
+
+
+def ladder_config(model: str, assignments=()) -> EstimationConfig:
+    """The least-squares rung of the ``model``'s scheme-2 experiment with FIELD=VALUE
+    ``assignments``: the test holds of the benchmark."""
+    if model not in BASE:
+        raise InputError(f"--model {model!r}: expected one of {', '.join(BASE)}")
+    for a in assignments or ():
+        if a.partition("=")[0].strip().replace("-", "_") == "estimator":
+            raise InputError("--set estimator: the ladder runs your estimator beside the true-parameter and "
+                             "least-squares rungs; give no estimator")
+    cfg = apply_overrides(scheme2.EXPERIMENTS[BASE[model]], list(assignments or ()))
+    return dataclasses.replace(cfg, estimator="least-squares").resolved()
+
+
+def run(cls: type, target: str, model: str = "arm", assignments=(), out: Path | None = None) -> dict:
+    """The benchmark (module doc) into ``out``; returns ladder.json's record: per rung its run
+    folder and ladder row (manip.scheme2.ladder.row), and the protocol's timing."""
+    cfg = ladder_config(model, assignments)
+    name = cls.__name__ if cls.__name__.lower() not in REFERENCES else f"external-{cls.__name__}"
+    out = folders.check_new_run_dir(Path(out) if out else folders.default_run_dir(f"ladder-{cls.__name__}"))
+    t0 = time.perf_counter()
+    with folders.staged_dir(out) as tmp:
+        holds = external.run_holds(external.external_config(cfg), cls, cls.__name__)
+        runs = {name: external.write_run(holds, tmp / name, target)}
+        for rung in REFERENCES:
+            runs[rung] = scheme2.train(dataclasses.replace(cfg, estimator=rung), tmp / rung, quiet=True)
+        for folder in runs.values():
+            run_figures(folder)
+        rows = {k: ladder.row(folders.read_summary(v)) for k, v in runs.items()}
+        t = holds.timing
+        record = {"estimator": target, "model": model, "settings": list(assignments or ()), "seeds": cfg.seeds,
+                  "runs": {k: k for k in runs}, "rows": rows, "wall_seconds": time.perf_counter() - t0,
+                  "timing": {"samples": t.samples, "loop_seconds": t.loop_seconds,
+                             "estimator_seconds": t.estimator_seconds,
+                             "protocol_us_per_sample": t.protocol_us_per_sample}}
+        folders.write_json(tmp / "ladder.json", record)
+    return {**record, "out": str(out), "name": name}
+
+
+def table(record: dict) -> str:
+    """The rungs side by side: each estimate's median error at 0.1 / 0.25 / 0.5 s after a switch,
+    recognition time and tracking gain (medians over seeds and in-range test objects)."""
+    rows = record["rows"]
+    params = list(next(iter(rows.values()))["error"]["0.5"])
+    label = {"true": "true parameters", "least-squares": "least squares"}
+    heads = ["rung", *(f"{p} at 0.1 / 0.25 / 0.5 s" for p in params), "recognition [s]", "gain [x]"]
+    body = []
+    for key in (*REFERENCES, record["name"]):
+        r = rows[key]
+        e = r["error"]
+        body.append([label.get(key, f"{key} ({record['estimator']})"),
+                     *(" / ".join(ladder.fmt(e[t][p]["median"], True) for t in ("0.1", "0.25", "0.5")) for p in params),
+                     ladder.fmt(r["recognition_time"]["median"]), ladder.fmt(r["gain"]["median"])])
+    widths = [max(len(str(x[i])) for x in [heads, *body]) for i in range(len(heads))]
+    lines = ["  ".join(str(x).ljust(w) for x, w in zip(row, widths)).rstrip() for row in [heads, *body]]
+    t = record["timing"]
+    lines.append(f"{record['seeds']} seeds, {t['samples']} updates: the protocol cost "
+                 f"{t['protocol_us_per_sample']:.1f} us per sample beyond the estimator's own work "
+                 f"({t['estimator_seconds'] / max(t['samples'], 1) * 1e6:.1f} us per update); "
+                 f"{record['wall_seconds']:.1f} s in all")
+    return "\n".join(lines)
