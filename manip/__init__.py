@@ -5,13 +5,18 @@ The subpackages, each importing only those before it: physics (plants, payloads,
 trajectories, sensors), runs (run folders and the training loop), scheme1 (gating network over
 experts) and scheme2 (estimation network and the ladder), show (figures and videos from run
 folders), study (experiments, sweeps, claims, report, reproduce, bench); the command line
-(cli) on top. paper holds the paper's numbers and words, errors the input error."""
+(cli) on top; envs (Gymnasium environments over the plants, registered here as
+manip/PayloadArm-v0 and manip/PayloadCart-v0) sits above scheme2. paper holds the paper's numbers
+and words, errors the input error."""
 __version__ = "0.1.0"
 
 from .errors import InputError  # noqa: E402
 from .physics.payloads import OBJECT_SETS, OBJECTS, Payload, named_object, object_set, parse_object  # noqa: E402
 from .physics.plant import Plant  # noqa: E402
 from .physics.twolink import psi, psi_printed  # noqa: E402
+from .envs.registration import register_envs  # noqa: E402
+
+register_envs()  # gymnasium.make("manip/PayloadArm-v0"): the entry points load only when made
 
 __all__ = ["InputError", "OBJECTS", "OBJECT_SETS", "Payload", "Plant", "named_object", "object_set",
            "parse_object", "psi", "psi_printed"]
