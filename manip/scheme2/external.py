@@ -89,11 +89,11 @@ class EstimatorSpec:
 
     def _both(self, q, qd, qdd):
         x = [np.asarray(a, dtype=float) for a in (q, qd, qdd)]
-        one = x[0].ndim == 1
-        rows = [np.ascontiguousarray(a.reshape(-1, self.ndof)) for a in x]
         if not (x[0].shape == x[1].shape == x[2].shape and x[0].shape[-1:] == (self.ndof,) and x[0].ndim <= 2):
             raise InputError(f"payload_regressor/known_torque: expected q, qd, qdd of shape ({self.ndof},) or "
                              f"(N, {self.ndof}), got {x[0].shape}, {x[1].shape}, {x[2].shape}")
+        one = x[0].ndim == 1
+        rows = [np.ascontiguousarray(a.reshape(-1, self.ndof)) for a in x]
         n = rows[0].shape[0]
         psi, tau = np.empty((n, len(self.params), self.ndof)), np.empty((n, self.ndof))
         regressors(self.body, self.est_idx, self.known3, rows[0], rows[1], rows[2], psi, tau)

@@ -1,4 +1,5 @@
-"""`manip bench`: speed of the training loops against the physics, measured side by side."""
+"""`manip bench`: speed of the training loops and the Gymnasium environments against the physics,
+measured side by side."""
 from __future__ import annotations
 
 import dataclasses
@@ -7,16 +8,18 @@ import tempfile
 import time
 from pathlib import Path
 
+import gymnasium
 import mujoco
 import numba
 import numpy as np
 import torch
 
 from .. import scheme1, scheme2
+from ..envs.registration import register_envs
 from ..physics.feedback import GAINS
 from ..physics.plant import Plant
 from ..physics.stepping import mujoco_step_function
-from ..physics.trajectory import OUSpec, OUTrajectory
+from ..physics.trajectory import DEFAULT_SPECS, OUSpec, OUTrajectory
 from ..runs import folders
 from ..scheme1 import fel
 from ..scheme1.loop import Scheme1
@@ -141,6 +144,41 @@ def arm_step(n_seeds: int, epochs: int = 4, experiment: str = "estimation-arm", 
     return _per_step(run, epochs * sim.T)
 
 
+def physics_floor(model: str, n: int, steps: int = 2000) -> float:
+    """The batched physics floor: n copies of the model in one MjModel stepped by one mj_step
+    every 2 ms with the fixed PD feedback in numpy, a plain loop on one core; us per seed-step."""
+    plant = Plant(model, n)
+    plant.set_payloads(np.tile([5.0, 4.5, 5.0], (n, 1)))
+    xd = OUTrajectory(DEFAULT_SPECS[model], plant.dt, [np.random.default_rng(i) for i in range(n)]).sample(steps)
+    kp, kd = (np.asarray(g) for g in GAINS[model])
+    m, d, qpos, qvel, ctrl = plant.model, plant.data, plant.qpos, plant.qvel, plant.ctrl
+
+    def loop():
+        plant.reset(xd[:, 0, :, 2], xd[:, 0, :, 1])
+        for j in range(steps):
+            ctrl[:] = kp * (xd[:, j, :, 2] - qpos) + kd * (xd[:, j, :, 1] - qvel)
+            mujoco.mj_step(m, d)
+    return _per_step(loop, steps) / n
+
+
+def env_step(n: int = 64, steps: int = 2000, mode: str = "vector_entry_point") -> float:
+    """(h) The arm's Gymnasium environment, n of them stepped with step() and zero actions (the
+    built-in feedback on; payload switches every 1.5 s): the native vector environment
+    (``vector_entry_point``) or gymnasium's SyncVectorEnv over n single ones (``sync``); us per
+    environment-step."""
+    register_envs()
+    env = gymnasium.make_vec("manip/PayloadArm-v0", n, vectorization_mode=mode)
+    env.reset(seed=0)
+    zero = np.zeros((n, 2))
+
+    def loop():
+        for _ in range(steps):
+            env.step(zero)
+    us = _per_step(loop, steps) / n
+    env.close()
+    return us
+
+
 def run(quick: bool = False) -> dict:
     """Every figure of the benchmark; ``quick`` shortens each measurement (for tests)."""
     t0 = time.perf_counter()
@@ -161,6 +199,9 @@ def run(quick: bool = False) -> dict:
         "arm_us_per_seed_step_64": arm_step(64, 1) / 64,
         "history_arm_us_per_seed_step": arm_step(64, 1, "estimation-arm-history") / 64,
         "history_arm_noisy_us_per_seed_step": arm_step(64, 1, "estimation-arm-history", "realistic") / 64,
+        "vector_env_us_per_env_step": env_step(64, 200 if quick else 2000),
+        "sync_env_us_per_env_step": env_step(64, 20 if quick else 200, "sync"),
+        "vector_env_floor_us_per_env_step": physics_floor("arm", 64, 200 if quick else 2000),
         "render_fps": render_benchmark("cart", (640, 480), 30 if quick else 300),
         "render_fps_arm": render_benchmark("arm", (640, 480), 30 if quick else 300),
         "render_fps_chart": render_benchmark("cart", (640, 480), 30 if quick else 300, chart=True),
@@ -170,6 +211,7 @@ def run(quick: bool = False) -> dict:
     out["ratio_train_to_physics_python"] = out["train_us_per_step"] / out["physics_python_us_per_step"]
     out["ratio_naive_to_train"] = out["naive_us_per_step"] / out["train_us_per_step"]
     out["ratio_train_run_to_mj_step"] = out["train_run_us_per_seed_step"] / out["mj_step_us"]
+    out["ratio_vector_env_to_floor"] = out["vector_env_us_per_env_step"] / out["vector_env_floor_us_per_env_step"]
     return out
 
 
@@ -187,6 +229,9 @@ def format_table(r: dict) -> str:
         ("(e) estimation-arm training, 64 seeds, per seed-step", r["arm_us_per_seed_step_64"]),
         ("(g) estimation-arm-history training, 64 seeds, per seed-step", r["history_arm_us_per_seed_step"]),
         ("(g') the same with sensor_noise=realistic (weak-form evidence)", r["history_arm_noisy_us_per_seed_step"]),
+        ("(h) arm Gymnasium env, native vector of 64, per env-step", r["vector_env_us_per_env_step"]),
+        ("(h') the same, gymnasium's SyncVectorEnv over 64 single envs", r["sync_env_us_per_env_step"]),
+        ("(h'') the batched arm physics floor at 64, per seed-step", r["vector_env_floor_us_per_env_step"]),
     ]
     lines = [f"{'loop':54s} {'us/step':>9s} {'steps/s':>11s} {'x (a)':>7s}"]
     lines += [f"{name:54s} {v:9.3f} {1e6 / v:11.0f} {v / a:7.2f}" for name, v in rows]
@@ -196,5 +241,6 @@ def format_table(r: dict) -> str:
               f"targets: (b)/(a) = {r['ratio_train_to_physics']:.2f} (<= 5); (c) at 64 = "
               f"{r['train_us_per_seed_step']['64']:.3f} us (<= 1.0); (g) {r['history_arm_us_per_seed_step']:.2f} us "
               f"(<= 5); (g') {r['history_arm_noisy_us_per_seed_step']:.2f} us (<= 5); "
-              f"render {r['render_fps']:.0f} fps (>= 100)"]
+              f"render {r['render_fps']:.0f} fps (>= 100); (h)/(h'') = {r['ratio_vector_env_to_floor']:.2f} (<= 3), "
+              f"(h) < (h') {r['vector_env_us_per_env_step'] < r['sync_env_us_per_env_step']}"]
     return "\n".join(lines)

@@ -10,8 +10,6 @@ ladder. Nothing is written unless all three finish."""
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
-import sys
 import time
 from pathlib import Path
 
@@ -21,41 +19,11 @@ from ..runs import folders
 from ..scheme2 import external, ladder
 from ..scheme2.config import EstimationConfig
 from ..show.figures import run_figures
+from .estimator_file import load_estimator  # noqa: F401  (the CLI's entry, re-exported)
 from .experiments import apply_overrides
 
 BASE = {"arm": "estimation-arm", "cart": "estimation-cart"}  # the experiment whose test holds are the benchmark
 REFERENCES = ("true", "least-squares")
-
-
-def load_estimator(target: str) -> tuple[type, str]:
-    """The class named by ``FILE.py:CLASS`` and that text; one line of InputError if the file or
-    the class is missing, the file does not import, or the class lacks reset and update."""
-    path_text, sep, name = str(target).rpartition(":")
-    if not sep or not path_text or not name:
-        raise InputError(f"estimator {target!r}: expected FILE.py:CLASS, such as examples/rls.py:RLS")
-    path = Path(path_text)
-    if not path.is_file():
-        raise InputError(f"estimator {target!r}: no file {path}")
-    mod_name = f"manip_user_estimator_{abs(hash(str(path.resolve())))}"
-    spec = importlib.util.spec_from_file_location(mod_name, path)
-    if spec is None or spec.loader is None:
-        raise InputError(f"estimator {target!r}: {path} is not a Python file")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[mod_name] = module  # so that dataclasses and pickling inside the user's file work
-    try:
-        spec.loader.exec_module(module)
-    except Exception as exc:  # the user's file: any failure to import is bad input
-        sys.modules.pop(mod_name, None)
-        raise InputError(f"estimator {target!r}: {path} does not import ({type(exc).__name__}: {exc})") from None
-    cls = getattr(module, name, None)
-    if cls is None:
-        found = sorted(k for k, v in vars(module).items() if isinstance(v, type) and v.__module__ == mod_name)
-        raise InputError(f"estimator {target!r}: {path} has no {name!r}" +
-                         (f" (its classes: {', '.join(found)})" if found else ""))
-    if not isinstance(cls, type) or not all(callable(getattr(cls, m, None)) for m in ("reset", "update")):
-        raise InputError(f"estimator {target!r}: {name} is not a class with methods reset(spec) and "
-                         "update(q, qd, qdd, u)")
-    return cls, str(target)
 
 
 def ladder_config(model: str, assignments=()) -> EstimationConfig:

@@ -1,0 +1,199 @@
+"""The Gymnasium environments (manip.envs): gymnasium's own checker, the episode against `manip
+simulate`, the native vector environment against gymnasium's SyncVectorEnv, switches and their
+info, schedules, contexts, the sensing model, and the PD-policy example."""
+import importlib.util
+import warnings
+from pathlib import Path
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import manip  # noqa: F401  registers the environments
+from manip.errors import InputError
+from manip.physics import sensors
+from manip.physics.payloads import named_object
+from manip.runs.simulate import SimulateConfig, feedback_rollout
+
+IDS = {"arm": "manip/PayloadArm-v0", "cart": "manip/PayloadCart-v0"}
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def _example(name):
+    spec = importlib.util.spec_from_file_location(name, EXAMPLES / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.mark.parametrize("model", ["arm", "cart"])
+def test_env_checker_passes(model):
+    env = gymnasium.make(IDS[model], sensor_noise="realistic")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env.unwrapped)
+    # the one remark: our action space is in physical units [N m or N], not normalised to [-1, 1]
+    assert [str(w.message) for w in caught if "normalized space" not in str(w.message)] == []
+
+
+@pytest.mark.parametrize("model", ["arm", "cart"])
+def test_fixed_schedule_episode_is_manip_simulate(model):
+    """The same objects in order, 1 s each, the same seed, zero action with the feedback on:
+    the episode's trajectory is manip simulate's (to 1e-12; in fact bit for bit)."""
+    objs = tuple(named_object(n) for n in ("alpha", "beta", "gamma"))
+    sig = feedback_rollout(SimulateConfig(model=model, objects=objs, seconds=3.0, seed=7))
+    env = gymnasium.make(IDS[model], objects=objs, schedule="fixed", hold=1.0, episode_seconds=3.0)
+    obs, info = env.reset(seed=7)
+    nd = len(obs) // 3
+    rows, desired, command, payloads = [obs], [info["desired"]], [], [info["payload"]]
+    truncated = False
+    for _ in range(len(sig.t)):
+        obs, _, terminated, truncated, info = env.step(np.zeros(nd))
+        rows.append(obs)
+        desired.append(info["desired"])
+        command.append(info["command"])
+        payloads.append(info["payload"])
+    assert truncated and not terminated
+    rows = np.array(rows)
+    pos, vel, acc = rows[:-1, :nd], rows[:-1, nd:2 * nd], rows[1:, 2 * nd:]
+    for ours, theirs in ((pos, sig.actual[..., 2]), (vel, sig.actual[..., 1]), (acc, sig.actual[..., 0]),
+                         (np.array(desired[:-1]), sig.desired), (np.array(command), sig.u_fb)):
+        np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-12)
+    held = [(p["M"], p["B"], p["K"]) for p in payloads[:-1]]  # the payload each step acted on
+    assert held == [objs[i].params for i in sig.obj]
+
+
+def _flat(d, pre=""):
+    out = {}
+    for k, v in d.items():
+        out.update(_flat(v, f"{pre}{k}.") if isinstance(v, dict) else {pre + k: v})
+    return out
+
+
+def test_vector_env_is_sync_vector_env_bit_for_bit():
+    """Native vector (N copies in one MjModel) against gymnasium's SyncVectorEnv over N single
+    environments: observations, rewards, ends and infos equal, through switches, autoresets and a
+    partial reset."""
+    kw = dict(sensor_noise="realistic", hold=0.1, episode_seconds=0.3)
+    native = gymnasium.make_vec(IDS["arm"], 3, vectorization_mode="vector_entry_point", **kw)
+    sync = gymnasium.make_vec(IDS["arm"], 3, vectorization_mode="sync", **kw)
+    assert native.metadata["autoreset_mode"] == sync.metadata["autoreset_mode"]
+    rng = np.random.default_rng(0)
+    ends = 0
+    for a, b in ((native.reset(seed=11), sync.reset(seed=11)),):
+        np.testing.assert_array_equal(a[0], b[0])
+    for k in range(400):
+        if k == 200:  # a partial reset of member 1, unseeded: from its own np_random
+            mask = np.array([False, True, False])
+            a, b = native.reset(options={"reset_mask": mask.copy()}), sync.reset(options={"reset_mask": mask.copy()})
+        else:
+            act = rng.normal(0, 2, (3, 2))
+            a, b = native.step(act), sync.step(act)
+            ends += int(a[3].sum())
+        for x, y in zip(a[:-1], b[:-1]):
+            np.testing.assert_array_equal(x, y)
+        fa, fb = _flat(a[-1]), _flat(b[-1])
+        assert fa.keys() == fb.keys()
+        for key in fa:
+            assert fa[key].dtype == fb[key].dtype and np.array_equal(fa[key], fb[key]), (k, key)
+    assert ends >= 6  # episodes of 150 steps: every member was truncated and reset at least twice
+
+
+def test_switches_and_info():
+    """A switch every hold: info says so at the step the new payload takes over, time since the
+    switch restarts at 0, the payload is the plant's own (set through Plant.set_payloads), and
+    a random schedule never repeats the object before."""
+    env = gymnasium.make(IDS["arm"], hold=0.05, episode_seconds=1.0)
+    obs, info = env.reset(seed=3)
+    plant = env.unwrapped._ep.plant
+    T = 25
+    objects, k = [info["object"]], 0
+    while True:
+        obs, _, terminated, truncated, info = env.step(np.zeros(2))
+        k += 1
+        assert info["switched"] == (k % T == 0)  # at the last step too: the next hold has begun
+        assert info["time_since_switch"] == pytest.approx((k % T) * 0.002 if k >= T else k * 0.002)
+        np.testing.assert_array_equal(plant.payloads()[0], [info["payload"][p] for p in "MBK"])
+        if info["switched"]:
+            objects.append(info["object"])
+            assert info["hold"] == len(objects) - 1
+            assert env.unwrapped.objects[info["object"]].params == tuple(info["payload"].values())
+        if terminated or truncated:
+            break
+    assert k == 500 and len(objects) == 21  # 20 holds and the one begun at the end
+    assert all(a != b for a, b in zip(objects, objects[1:]))
+    assert len(set(objects)) > 3
+
+
+def test_schedules_ranges_and_context():
+    env = gymnasium.make(IDS["cart"], hold=0.02, episode_seconds=0.2, schedule="fixed", objects="fig6")
+    _, info = env.reset(seed=0)
+    seen = [info["object"]]
+    for _ in range(99):
+        _, _, _, _, info = env.step(np.zeros(1))
+        seen.append(info["object"])
+    assert seen[::10] == [0, 1, 2, 0, 1, 2, 0, 1, 2, 0]
+    _, info = env.reset(seed=0, options={"schedule": "none"})  # options hold for that episode only
+    assert {env.step(np.zeros(1))[4]["object"] for _ in range(99)} == {0}
+    _, info = env.reset(seed=0, options={"ranges": ((2.0, 3.0), (1.0, 1.5), (0.0, 0.5))})
+    drawn = [tuple(info["payload"].values())]
+    for _ in range(99):
+        info = env.step(np.zeros(1))[4]
+        if info["switched"]:
+            drawn.append(tuple(info["payload"].values()))
+    assert len(drawn) == 10 and len(set(drawn)) == 10
+    assert all(2 <= m <= 3 and 1 <= b <= 1.5 and 0 <= k <= 0.5 for m, b, k in drawn)
+    feats = env.unwrapped.get_context_features()
+    assert set(feats) == {"M", "B", "K"} and all(f.lower <= f.default_value <= f.upper for f in feats.values())
+    ctx = env.unwrapped.sample_context()
+    _, info = env.reset(seed=1, options={"context": ctx})
+    assert tuple(info["payload"].values()) == (ctx["M"], ctx["B"], ctx["K"]) and info["object"] == -1
+    assert not any(env.step(np.zeros(1))[4]["switched"] for _ in range(99))
+    _, info = env.reset(options={"context": {"M": 2.5}})
+    assert info["payload"] == {"M": 2.5, "B": feats["B"].default_value, "K": feats["K"].default_value}
+    for bad in ({"context": {"M": 99.0}}, {"context": {"Q": 1.0}}, {"schedule": "sometimes"}, {"hold": -1.0},
+                {"sensor_noise": "loud"}, {"model": "arm"}, {"colour": 1}):
+        with pytest.raises(InputError):
+            env.reset(options=bad)
+    with pytest.raises(InputError):
+        env.step(np.zeros(3))
+
+
+@pytest.mark.parametrize("setting", ["realistic", "encoder"])
+def test_observation_is_what_the_sensors_measure(setting):
+    """realistic: white noise of the preset's std on the true q, q' (the plant stays exact);
+    encoder: q on the encoder's count, q' derived (zero at the reset, as the controller's filter)."""
+    env = gymnasium.make(IDS["arm"], sensor_noise=setting, episode_seconds=2.0)
+    obs, _ = env.reset(seed=5)
+    plant = env.unwrapped._ep.plant
+    err = [obs[:4] - np.concatenate([plant.qpos[0], plant.qvel[0]])]
+    spec = sensors.parse(setting, "arm")
+    if setting == "encoder":
+        assert obs[2] == obs[3] == 0.0
+    for _ in range(999):
+        obs = env.step(np.zeros(2))[0]
+        err.append(obs[:4] - np.concatenate([plant.qpos[0], plant.qvel[0]]))
+        if setting == "encoder":
+            np.testing.assert_allclose(obs[:2] / spec.count, np.rint(obs[:2] / spec.count), atol=1e-6)
+    err = np.array(err)
+    if setting == "realistic":
+        np.testing.assert_allclose(err[:, :2].std(axis=0), spec.std[0], rtol=0.1)
+        np.testing.assert_allclose(err[:, 2:].std(axis=0), spec.std[1], rtol=0.1)
+    else:
+        assert np.abs(err[:, :2]).max() <= spec.count / 2 + 1e-12
+
+
+def test_same_seed_same_episode_and_pd_example():
+    """The PD-policy example with the built-in gains is the built-in feedback, bit for bit, under
+    noise too; another seed is another episode."""
+    pd = _example("pd_rollout")
+    a, holds = pd.rollout("arm", "realistic", seed=4, seconds=1.6)
+    b, _ = pd.rollout("arm", "realistic", seed=4, seconds=1.6, policy=False)
+    c, _ = pd.rollout("arm", "realistic", seed=5, seconds=1.6)
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, c)
+    assert [h for h, _, _ in holds] == [0, 1] and all(r > 0 for _, _, r in holds)
+    stiff, _ = pd.rollout("arm", "off", seed=4, seconds=1.6, gain=4.0)
+    soft, _ = pd.rollout("arm", "off", seed=4, seconds=1.6, gain=1.0)
+    assert stiff.sum() > soft.sum()  # stiffer feedback tracks better: a larger (less negative) return
