@@ -17,10 +17,10 @@ update that raises, or returns the wrong shape, is one line of InputError.
 
 How it runs. The compiled loop (manip.scheme2.estimators, estimator ``external``) measures,
 stores the completed sample and commands exactly as for the built-in rungs; its estimate is
-Memory.est, written here before each sample. The test holds are stepped from Python one sample
-at a time (one compiled call per sample: `external_step`), so the user's update sees each
-completed sample before the command that uses its estimate, as the built-in least squares does.
-The feedback-alone pass does not depend on the estimate and runs compiled.
+Memory.est, written here before each sample. A hold runs compiled (`external_hold`) and calls
+the user's updates back from compiled code (a ctypes callback) once per sample, after the sample
+completes and before the command that uses its estimate, as the built-in least squares sees it.
+The feedback-alone pass does not depend on the estimate and runs compiled as for any rung.
 
 Under ``encoder`` sensing only q is measured; qd and qdd are the controller's derived ones
 (manip.physics.sensors.derive), what every built-in rung sees (``spec.measured`` says which are
@@ -28,6 +28,7 @@ measured). Nothing is NaN today: every setting gives all three.
 """
 from __future__ import annotations
 
+import ctypes
 import dataclasses
 import math
 import time
@@ -150,15 +151,22 @@ def sense(j, k, k_reset, ep, io, mem, sens, status, meas, u, count):
         count[m] = completed_sample(m, k, k_reset, mem, sens, meas[m], u[m])
 
 
+FEED = ctypes.CFUNCTYPE(ctypes.c_int64)  # the user's updates, called back from compiled code: 0 = go on
+
+
 @numba.njit(nogil=True, cache=True)
-def external_step(mj_step, model_ptr, data_ptr, j, k, k_reset, ep, io, mem, seg, net, xp, ev, c, status, trace,
+def external_hold(mj_step, model_ptr, data_ptr, feed, k0, k_reset, ep, io, mem, seg, net, xp, ev, c, status, trace,
                   meas, u, count):
-    """Sample j (step k) with the estimate in mem.est, mj_step, then the sample completed at the
-    next step (within the epoch) for the next update."""
-    est_step(j, k, k_reset, ep, io, mem, seg, net, xp, ev, c, status, trace)
-    mj_step(model_ptr, data_ptr)
-    if j + 1 < ep.xd.shape[1]:
-        sense(j + 1, k + 1, k_reset, ep, io, mem, c.sensing, status, meas, u, count)
+    """A hold, compiled: per sample j (step k0 + j) the completed sample into meas, u, count, then
+    feed() (Python: the user's updates write mem.est), est_step with that estimate, mj_step.
+    Returns the samples stepped (fewer if feed returned nonzero: an error to raise)."""
+    for j in range(ep.xd.shape[1]):
+        sense(j, k0 + j, k_reset, ep, io, mem, c.sensing, status, meas, u, count)
+        if feed() != 0:
+            return j
+        est_step(j, k0 + j, k_reset, ep, io, mem, seg, net, xp, ev, c, status, trace)
+        mj_step(model_ptr, data_ptr)
+    return ep.xd.shape[1]
 
 
 class Timing(NamedTuple):
@@ -266,7 +274,8 @@ class _Driver:
             self.samples += 1
 
     def hold(self, payloads, xd, learn, use_ff, noise_rngs) -> None:
-        """One hold of the feedforward pass, stepped from Python (Scheme2.run_epoch's contract)."""
+        """One hold of the feedforward pass (Scheme2.run_epoch's contract): compiled, calling the
+        user's updates back before each sample's command."""
         t0 = time.perf_counter()
         sim = self.sim
         ep = sim.prepare_epoch(payloads, xd, learn, use_ff, noise_rngs)
@@ -274,18 +283,28 @@ class _Driver:
         args = sim.step_args(ep, sim.groups[0], plant)
         k0, k_reset, T = sim.step_count, sim.k_reset, xd.shape[1]
         mem, status, sens = args[2], args[8], sim.consts.sensing
-        sense(0, k0, k_reset, args[0], args[1], mem, sens, status, self.meas, self.u, self.count)
-        step_fn, mp, dp = sim.step_fn, plant.model._address, plant.data._address
-        for j in range(T):
-            self.feed(mem.est, status)
-            if step_fn is not None:
-                external_step(step_fn, mp, dp, j, k0 + j, k_reset, *args, self.meas, self.u, self.count)
-            else:  # no MuJoCo library to call from compiled code: the same sample from Python
+        error = []
+
+        def feed() -> int:
+            try:
+                self.feed(mem.est, status)
+                return 0
+            except BaseException as exc:  # raised below, once the compiled loop has returned
+                error.append(exc)
+                return 1
+
+        if sim.step_fn is not None:
+            external_hold(sim.step_fn, plant.model._address, plant.data._address, FEED(feed), k0, k_reset, *args,
+                          self.meas, self.u, self.count)
+        else:  # no MuJoCo library to call from compiled code: the same samples from Python
+            for j in range(T):
+                sense(j, k0 + j, k_reset, args[0], args[1], mem, sens, status, self.meas, self.u, self.count)
+                if feed():
+                    break
                 est_step(j, k0 + j, k_reset, *args)
                 mujoco.mj_step(plant.model, plant.data)
-                if j + 1 < T:
-                    sense(j + 1, k0 + j + 1, k_reset, args[0], args[1], mem, sens, status, self.meas, self.u,
-                          self.count)
+        if error:
+            raise error[0]
         sim.advance(T)
         sim.epochs_done += 1
         self.t_loop += time.perf_counter() - t0
