@@ -15,7 +15,7 @@ squared tracking error at k + 1, -sum_j (x_d,j - x_j)^2 [rad^2 or m^2], on the t
 Randomness per member comes from its episode's root seed r exactly as `manip simulate --seed r`
 draws it: the desired trajectory from folders.seed_sequences(r, 1)'s child, sampled one hold at a
 time (a hold ahead, so that the step into the next hold can read its first sample); the
-schedule, the sensor noise and the drawn payloads from three children spawned from it.
+schedule and any drawn payloads, and the sensor noise, from two children spawned from it.
 """
 from __future__ import annotations
 
@@ -237,7 +237,7 @@ class Episodes:
         for m, r in zip(idx, roots):
             (child,), _ = folders.seed_sequences(int(r), 1)
             self.trajs[m] = OUTrajectory(spec, self.dt, [np.random.default_rng(child)])
-            self.task_rngs[m], self.noise_rngs[m], _ = (np.random.default_rng(c) for c in child.spawn(3))
+            self.task_rngs[m], self.noise_rngs[m] = (np.random.default_rng(c) for c in child.spawn(2))
             self._next_payload(m, first=True)
             self.buf.noise[m] = 0.0
             self._draw(m, 0)

@@ -47,8 +47,8 @@ CONTEXT_FEATURES = {
 
 @dataclass(frozen=True)
 class EnvSettings:
-    """One episode's settings; every field can be given to gymnasium.make and, but `model`, as a
-    reset option (``env.reset(options={"hold": 1.0})``)."""
+    """One episode's settings: every field can be given to gymnasium.make, and every one but
+    `model` as a reset option for one episode (``env.reset(options={"hold": 1.0})``)."""
 
     model: str = "arm"                            # arm | cart (the spaces depend on it)
     objects: tuple[Payload, ...] | str = ()       # the object set: Payloads, NAME or NAME=M,B,K texts, or a named

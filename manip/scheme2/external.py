@@ -171,7 +171,7 @@ def external_hold(mj_step, model_ptr, data_ptr, feed, k0, k_reset, ep, io, mem, 
 
 class Timing(NamedTuple):
     samples: int               # updates given (seed-samples)
-    loop_seconds: float        # the feedforward pass stepped from Python, the estimator's calls included
+    loop_seconds: float        # the feedforward pass (compiled, calling the estimator back), its calls included
     estimator_seconds: float   # inside the estimator's reset and update calls
 
     @property
@@ -191,7 +191,7 @@ class Holds(NamedTuple):
 
 
 class _Driver:
-    """Runs a user's estimators through the feedforward pass, one sample at a time."""
+    """Runs a user's estimators through the feedforward pass: per sample, every seed's update."""
 
     def __init__(self, sim: Scheme2, factory: Callable, label: str):
         self.sim, self.factory, self.label = sim, factory, label
@@ -231,7 +231,7 @@ class _Driver:
 
     def _accept(self, m: int, r, est: np.ndarray) -> None:
         """Estimate r of seed m into est[m]: NaN keeps the previous value, the rest clipped."""
-        e = r if type(r) is np.ndarray else _as_array(r, self.label)
+        e = r if type(r) is np.ndarray and r.dtype == np.float64 else _as_array(r, self.label)
         if e.shape != (self.P,):
             raise InputError(f"{self.label}.update returned shape {e.shape}, expected ({self.P},): one estimate of "
                              f"each of {', '.join(self.sim.cfg.estimate)}")
@@ -241,7 +241,7 @@ class _Driver:
             if x == x and abs(x) != math.inf:
                 row[p] = 0.0 if x < 0.0 else (self.top[p] if x > self.top[p] else x)
 
-    def feed(self, est: np.ndarray, status: np.ndarray) -> None:
+    def feed(self, est: np.ndarray) -> None:
         """Every seed with a completed sample updates its estimator; its estimate into est (N, P)."""
         meas, u, count = self.meas, self.u, self.count
         if self.batched:
@@ -287,7 +287,7 @@ class _Driver:
 
         def feed() -> int:
             try:
-                self.feed(mem.est, status)
+                self.feed(mem.est)
                 return 0
             except BaseException as exc:  # raised below, once the compiled loop has returned
                 error.append(exc)
@@ -313,7 +313,7 @@ class _Driver:
 def _as_array(r, label: str) -> np.ndarray:
     try:
         return np.asarray(r, dtype=float)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:
         raise InputError(f"{label}.update returned {type(r).__name__}, not an array of numbers ({exc})") from None
 
 
