@@ -73,20 +73,24 @@ def _flat(d, pre=""):
 
 def test_vector_env_is_sync_vector_env_bit_for_bit():
     """Native vector (N copies in one MjModel) against gymnasium's SyncVectorEnv over N single
-    environments: observations, rewards, ends and infos equal, through switches, autoresets and a
-    partial reset."""
+    environments: observations, rewards, ends and infos equal, through switches, autoresets (which
+    take the make_vec settings again) and partial resets, after a reset with options and with
+    options of their own."""
     kw = dict(sensor_noise="realistic", hold=0.1, episode_seconds=0.3)
     native = gymnasium.make_vec(IDS["arm"], 3, vectorization_mode="vector_entry_point", **kw)
     sync = gymnasium.make_vec(IDS["arm"], 3, vectorization_mode="sync", **kw)
     assert native.metadata["autoreset_mode"] == sync.metadata["autoreset_mode"]
     rng = np.random.default_rng(0)
     ends = 0
-    for a, b in ((native.reset(seed=11), sync.reset(seed=11)),):
+    first = {"hold": 0.06, "sensor_noise": "encoder", "episode_seconds": 0.2}  # this episode only; then kw again
+    for a, b in ((native.reset(seed=11, options=dict(first)), sync.reset(seed=11, options=dict(first))),):
         np.testing.assert_array_equal(a[0], b[0])
-    for k in range(400):
-        if k == 200:  # a partial reset of member 1, unseeded: from its own np_random
-            mask = np.array([False, True, False])
-            a, b = native.reset(options={"reset_mask": mask.copy()}), sync.reset(options={"reset_mask": mask.copy()})
+    partial = {200: (np.array([False, True, False]), {}),  # unseeded: from its own np_random; the make_vec settings
+               300: (np.array([True, False, True]), {"hold": 0.2, "schedule": "fixed", "feedback": False})}
+    for k in range(500):
+        if k in partial:
+            mask, opts = partial[k]
+            a, b = (env.reset(options={"reset_mask": mask.copy(), **opts}) for env in (native, sync))
         else:
             act = rng.normal(0, 2, (3, 2))
             a, b = native.step(act), sync.step(act)
@@ -97,7 +101,7 @@ def test_vector_env_is_sync_vector_env_bit_for_bit():
         assert fa.keys() == fb.keys()
         for key in fa:
             assert fa[key].dtype == fb[key].dtype and np.array_equal(fa[key], fb[key]), (k, key)
-    assert ends >= 6  # episodes of 150 steps: every member was truncated and reset at least twice
+    assert ends >= 6  # every member was truncated and reset at least twice
 
 
 def test_switches_and_info():

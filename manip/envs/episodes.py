@@ -12,6 +12,9 @@ observation after the step is (q, q', q'') per joint: the measured q, q' at k + 
 measured acceleration that u_k produced (at a reset: q, q' and q'' = 0). The reward is minus the
 squared tracking error at k + 1, -sum_j (x_d,j - x_j)^2 [rad^2 or m^2], on the true state.
 
+Each member has its own settings (those of its latest reset): what one episode is does not depend
+on the other members.
+
 Randomness per member comes from its episode's root seed r exactly as `manip simulate --seed r`
 draws it: the desired trajectory from folders.seed_sequences(r, 1)'s child, sampled one hold at a
 time (a hold ahead, so that the step into the next hold can read its first sample); the
@@ -31,7 +34,7 @@ from ..physics.trajectory import POS, VEL, OUTrajectory
 from ..runs import folders
 from ..scheme2.measure import MEAS_Q, MEAS_V, RING_FIELDS, Sensing, completed_sample, read_sensors, record_command, \
     ring_slots
-from .settings import ACTION_BOUND, EnvSettings
+from .settings import EnvSettings
 
 OBS_BOUND = 2 * STATE_BOUND  # |measured q| [rad or m], |q'| [rad/s or m/s]: beyond it the episode has diverged
 ACC_BOUND = 1e9              # |measured q''| [rad/s^2 or m/s^2]
@@ -67,14 +70,16 @@ def observe(m, j, k, buf, io, mem, sens, obs, scratch):
 
 
 @numba.njit(nogil=True, cache=True)
-def advance(mj_step, model_ptr, data_ptr, j, k, buf, io, mem, sens, kp, kd, feedback, live, action, obs, reward,
-            command, status, T, n_steps, flags):
+def advance(mj_step, model_ptr, data_ptr, j, k, buf, io, mem, enc, count, alpha, dt, kp, kd, feedback, live, action,
+            obs, reward, command, status, T, n_steps, flags):
     """One environment step of every member with live[m]: the command on the measured state of
     step k[m] plus the action, mj_step (every member), then the observation and reward of step
-    k[m] + 1; j and k advance. Members not live get no command. A member whose command or state
+    k[m] + 1; j and k advance. Per member m its settings: sensing enc[m], count[m], alpha[m]
+    (manip.scheme2.measure.Sensing), gains kp[m], kd[m] (nd), feedback[m], hold T[m] and
+    episode n_steps[m] [steps]. Members not live get no command. A member whose command or state
     leaves the bounds is marked in status (N, 3) [alive, step, cause] and held still from then on
     (manip.physics.stepping). flags (N,): 1 terminated now, 2 truncated (k = n_steps), 4 its hold
-    of T steps ended; returns how many members have a flag."""
+    ended; returns how many members have a flag."""
     n, nd = io.qpos.shape
     R = mem.ring.shape[1]
     u = np.empty(nd)
@@ -92,8 +97,9 @@ def advance(mj_step, model_ptr, data_ptr, j, k, buf, io, mem, sens, kp, kd, feed
         bad = False
         for d in range(nd):
             a = action[m, d]
-            if feedback:
-                a = kp[d] * (buf.xd[m, j[m], d, 2] - r[d, MEAS_Q]) + kd[d] * (buf.xd[m, j[m], d, 1] - r[d, MEAS_V]) + a
+            if feedback[m]:
+                a = kp[m, d] * (buf.xd[m, j[m], d, 2] - r[d, MEAS_Q]) + \
+                    kd[m, d] * (buf.xd[m, j[m], d, 1] - r[d, MEAS_V]) + a
             u[d] = a
             if not abs(a) < COMMAND_BOUND:
                 bad = True
@@ -112,7 +118,7 @@ def advance(mj_step, model_ptr, data_ptr, j, k, buf, io, mem, sens, kp, kd, feed
             continue
         j[m] += 1
         k[m] += 1
-        observe(m, j[m], k[m], buf, io, mem, sens, obs, scratch)
+        observe(m, j[m], k[m], buf, io, mem, Sensing(enc[m], count[m], alpha[m], dt, 0), obs, scratch)
         a = 0.0
         ok = True
         for d in range(nd):
@@ -128,9 +134,9 @@ def advance(mj_step, model_ptr, data_ptr, j, k, buf, io, mem, sens, kp, kd, feed
             hold_still(m, io.ctrl, io.qpos, io.qvel)
             flags[m] = 1
             continue
-        if k[m] >= n_steps:
+        if k[m] >= n_steps[m]:
             flags[m] |= 2
-        if j[m] >= T:
+        if j[m] >= T[m]:
             flags[m] |= 4
     flagged = 0
     for m in range(n):
@@ -145,16 +151,15 @@ def episode_root(rng: np.random.Generator) -> int:
 
 
 class Episodes:
-    """N episodes in one Plant: their settings (one for all), per member its random streams,
-    desired trajectory, sensor noise, object schedule and step counts. `reset` starts members'
-    episodes; `step` advances every live member one 2 ms step."""
+    """N episodes in one Plant: per member its settings (those of its latest reset), random
+    streams, desired trajectory, sensor noise, object schedule and step counts. `reset` starts
+    members' episodes; `step` advances every live member one 2 ms step."""
 
     def __init__(self, settings: EnvSettings, n: int):
-        self.settings = settings
         self.n = n
         self.plant = Plant(settings.model, n)
         self.dt = self.plant.dt
-        self.nd = self.plant.ndof
+        self.nd = nd = self.plant.ndof
         self.step_fn = mujoco_step_function()
         self.status = np.ones((n, 3), dtype=np.int64)
         self.status[:, 1:] = 0
@@ -165,9 +170,9 @@ class Episodes:
         self.switched = np.zeros(n, dtype=bool)
         self.j = np.zeros(n, dtype=np.int64)
         self.k = np.zeros(n, dtype=np.int64)
-        self.obs = np.zeros((n, 3 * self.nd))
+        self.obs = np.zeros((n, 3 * nd))
         self.reward = np.zeros(n)
-        self.command = np.zeros((n, self.nd))
+        self.command = np.zeros((n, nd))
         self.flags = np.zeros(n, dtype=np.int64)
         self._any_switched = False
         p = self.plant
@@ -176,27 +181,51 @@ class Episodes:
         self.trajs: list[OUTrajectory | None] = [None] * n
         self.task_rngs: list = [None] * n
         self.noise_rngs: list = [None] * n
-        self._configure(settings)
-        self.params[:] = settings.objects[0].params if settings.objects else (1.0, 0.0, 0.0)
+        # per member, what its settings make of it (_configure)
+        self.settings: list[EnvSettings] = [settings] * n
+        self.T = np.zeros(n, dtype=np.int64)        # its hold [steps]
+        self.n_steps = np.zeros(n, dtype=np.int64)  # its episode [steps]
+        self.kp, self.kd = np.zeros((n, nd)), np.zeros((n, nd))
+        self.feedback = np.zeros(n, dtype=bool)
+        self.enc, self.count, self.alpha = np.zeros(n, dtype=bool), np.zeros(n), np.zeros(n)  # its Sensing
+        self.noise_scale = np.zeros((n, 3))         # its sensor noise std on the measured (q'', q', q)
+        self.buf = Buffers(np.zeros((n, 0, nd, 3)), np.zeros((n, 0, nd, 3)))
+        self.mem = Ring(np.zeros((n, ring_slots(0), nd, RING_FIELDS)))
+        for m in range(n):
+            self._configure(m, settings)
+        self._fit_buffers()
+        self.params[:] = settings.objects[0].params
 
-    def _configure(self, s: EnvSettings) -> None:
-        """Buffers and compiled settings for the settings ``s`` (every member takes them)."""
-        self.settings = s
-        self.T = max(1, int(round(s.hold / self.dt)))
-        self.n_steps = max(1, int(round(s.episode_seconds / self.dt)))
-        self.sensor = sensors.parse(s.sensor_noise, s.model)
-        self.sens = Sensing(*sensors.encoder_of(self.sensor, self.dt)[:4], 0)
-        self.buf = Buffers(np.zeros((self.n, 2 * self.T, self.nd, 3)), np.zeros((self.n, 2 * self.T, self.nd, 3)))
-        self.mem = Ring(np.zeros((self.n, ring_slots(0), self.nd, RING_FIELDS)))
-        self.kp, self.kd = np.array(s.kp, float), np.array(s.kd, float)
-        self.noise_scale = np.asarray(self.sensor.std, float)[::-1]  # (q'', q', q), as sensors.draw
-        self.action_bound = ACTION_BOUND[s.model]
+    def _configure(self, m: int, s: EnvSettings) -> None:
+        """Member m takes the settings ``s`` (call _fit_buffers after)."""
+        self.settings[m] = s
+        self.T[m] = max(1, int(round(s.hold / self.dt)))
+        self.n_steps[m] = max(1, int(round(s.episode_seconds / self.dt)))
+        sensor = sensors.parse(s.sensor_noise, s.model)
+        self.enc[m], self.count[m], self.alpha[m] = sensors.encoder_of(sensor, self.dt)[:3]
+        self.kp[m], self.kd[m] = s.kp, s.kd
+        self.feedback[m] = s.feedback
+        self.noise_scale[m] = np.asarray(sensor.std, float)[::-1]  # (q'', q', q), as sensors.draw
+
+    def _fit_buffers(self) -> None:
+        """The buffers hold two of the longest hold; each member's own two holds are kept."""
+        cap = 2 * int(self.T.max())
+        old = self.buf.xd.shape[1]
+        if cap != old:
+            keep = min(cap, old)
+            xd, noise = (np.zeros((self.n, cap, self.nd, 3)) for _ in range(2))
+            xd[:, :keep], noise[:, :keep] = self.buf.xd[:, :keep], self.buf.noise[:, :keep]
+            self.buf = Buffers(xd, noise)
+
+    def sensing(self, m: int) -> Sensing:
+        """Member m's Sensing (manip.scheme2.measure)."""
+        return Sensing(bool(self.enc[m]), float(self.count[m]), float(self.alpha[m]), self.dt, 0)
 
     # ---- the schedule -------------------------------------------------------------------
     def _next_payload(self, m: int, first: bool) -> bool:
         """Member m's payload for its next hold (its first at the episode's start); whether it
         changes (a switch)."""
-        s, rng = self.settings, self.task_rngs[m]
+        s, rng = self.settings[m], self.task_rngs[m]
         ctx = s.payload_of_context()
         if not first and (ctx is not None or s.schedule == "none"):
             return False
@@ -218,25 +247,27 @@ class Episodes:
 
     def _draw(self, m: int, half: int) -> None:
         """Member m's next hold of desired trajectory and sensor noise into buffer half ``half``."""
-        T = self.T
+        T = int(self.T[m])
         span = slice(half * T, (half + 1) * T)
         self.buf.xd[m, span] = self.trajs[m].sample(T)[0]
-        if self.noise_scale.any():
-            self.buf.noise[m, span] = self.noise_rngs[m].standard_normal((T, self.nd, 3)) * self.noise_scale
+        if self.noise_scale[m].any():
+            self.buf.noise[m, span] = self.noise_rngs[m].standard_normal((T, self.nd, 3)) * self.noise_scale[m]
 
     # ---- reset and step -------------------------------------------------------------------
-    def reset(self, members: np.ndarray, roots: list[int], settings: EnvSettings | None = None) -> None:
+    def reset(self, members: np.ndarray, roots: list[int], settings: EnvSettings) -> None:
         """Start new episodes for the members (bool (N,)) with root seeds ``roots`` (one per
-        member started); ``settings`` (all members' episodes; only at a reset of every member)."""
-        if settings is not None and settings != self.settings:
-            if not members.all():
-                raise ValueError("new settings need a reset of every member")
-            self._configure(settings)
-        spec = self.settings.trajectory
+        member started) and ``settings`` (theirs; the other members keep their own)."""
         idx = np.flatnonzero(members)
+        changed = False
+        for m in idx:
+            if settings != self.settings[m]:
+                self._configure(m, settings)
+                changed = True
+        if changed:
+            self._fit_buffers()
         for m, r in zip(idx, roots):
             (child,), _ = folders.seed_sequences(int(r), 1)
-            self.trajs[m] = OUTrajectory(spec, self.dt, [np.random.default_rng(child)])
+            self.trajs[m] = OUTrajectory(self.settings[m].trajectory, self.dt, [np.random.default_rng(child)])
             self.task_rngs[m], self.noise_rngs[m] = (np.random.default_rng(c) for c in child.spawn(2))
             self._next_payload(m, first=True)
             self.buf.noise[m] = 0.0
@@ -257,7 +288,7 @@ class Episodes:
             self.plant.qpos[idx], self.plant.qvel[idx] = start_q[idx], start_v[idx]
         scratch = np.empty((6, self.nd))
         for m in idx:
-            observe(m, 0, 0, self.buf, self.io, self.mem, self.sens, self.obs, scratch)
+            observe(m, 0, 0, self.buf, self.io, self.mem, self.sensing(m), self.obs, scratch)
 
     def step(self, action: np.ndarray, live: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """One step of the live members (bool (N,)) with ``action`` (N, nd) [N m or N]; returns
@@ -265,8 +296,8 @@ class Episodes:
         (``switched``)."""
         flags = self.flags
         flagged = advance(self.step_fn, self._model_ptr, self._data_ptr, self.j, self.k, self.buf, self.io, self.mem,
-                          self.sens, self.kp, self.kd, self.settings.feedback, live, action, self.obs, self.reward,
-                          self.command, self.status, self.T, self.n_steps, flags)
+                          self.enc, self.count, self.alpha, self.dt, self.kp, self.kd, self.feedback, live, action,
+                          self.obs, self.reward, self.command, self.status, self.T, self.n_steps, flags)
         if self._any_switched:
             self.switched[:] = False
             self._any_switched = False
@@ -275,8 +306,9 @@ class Episodes:
         terminated = (flags & 1) > 0
         truncated = (flags & 2) > 0
         for m in np.flatnonzero(flags & 4):  # the next hold: its buffer half moves up, a new one is drawn
-            self.buf.xd[m, :self.T] = self.buf.xd[m, self.T:]
-            self.buf.noise[m, :self.T] = self.buf.noise[m, self.T:]
+            T = int(self.T[m])
+            self.buf.xd[m, :T] = self.buf.xd[m, T:2 * T]
+            self.buf.noise[m, :T] = self.buf.noise[m, T:2 * T]
             self._draw(m, 1)
             self.j[m] = 0
             self.hold_index[m] += 1

@@ -76,7 +76,7 @@ class PayloadEnv(gymnasium.Env):
     @property
     def objects(self):
         """The object set of the current episode (info["object"] indexes it)."""
-        return self._ep.settings.objects
+        return self._ep.settings[0].objects
 
     @property
     def dt(self) -> float:

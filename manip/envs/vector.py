@@ -6,9 +6,10 @@ It behaves as gymnasium's SyncVectorEnv over N single environments does, bit for
 ``reset(seed=s)`` seeds member i with s + i (a list gives one seed each), the infos are dicts of
 arrays with their ``_key`` masks, ``reset(options={"reset_mask": mask})`` resets some members,
 and a member whose episode ended is reset at the next step (AutoresetMode.NEXT_STEP: that step's
-action is ignored, its reward 0). Reset options other than reset_mask change the settings of
-every member and so need a reset of all of them. What one member observes, gets as reward and
-info: manip.envs.payload_env.
+action is ignored, its reward 0). Each member has its own settings: a reset's options hold for
+the members it resets, for that episode; an autoreset, as SyncVectorEnv's ``env.reset()``, takes
+the make_vec settings again. What one member observes, gets as reward and info:
+manip.envs.payload_env.
 """
 from __future__ import annotations
 
@@ -80,10 +81,7 @@ class PayloadVectorEnv(VectorEnv):
             mask = self._all.copy()
         elif not (isinstance(mask, np.ndarray) and mask.dtype == np.bool_ and mask.shape == (n,) and mask.any()):
             raise InputError(f"reset_mask: expected a bool array of shape ({n},) with a True")
-        settings = self.settings.with_options(options)
-        if not mask.all() and settings != self._ep.settings:
-            raise InputError("reset options other than reset_mask change every member's settings: reset all members")
-        self._ep.reset(mask, self._roots(mask, seeds), settings if mask.all() else None)
+        self._ep.reset(mask, self._roots(mask, seeds), self.settings.with_options(options))
         self._autoreset[mask] = False
         self._started = True
         return self._ep.obs.copy(), self._infos(mask)
@@ -99,7 +97,7 @@ class PayloadVectorEnv(VectorEnv):
         terminated, truncated = self._ep.step(a, live)
         obs_done = terminated.any()
         if resetting.any():  # NEXT_STEP autoreset: these members start a new episode instead of stepping
-            self._ep.reset(resetting, self._roots(resetting, [None] * self.num_envs))
+            self._ep.reset(resetting, self._roots(resetting, [None] * self.num_envs), self.settings)
             self._ep.reward[resetting] = 0.0
         obs = self._ep.obs.copy()
         if obs_done:
