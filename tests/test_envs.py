@@ -104,6 +104,25 @@ def test_vector_env_is_sync_vector_env_bit_for_bit():
     assert ends >= 6  # every member was truncated and reset at least twice
 
 
+@pytest.mark.parametrize("bad", [np.nan, 1e7])
+def test_refused_command_step_returns_its_own_values(bad):
+    """A command out of bounds (a NaN action, or |u| >= 1e6) is refused and ends the episode; that
+    step returns its own values: the measured q, q' of the state the plant stayed at, q'' = 0, the
+    reward of that state, a NaN command; terminated, not truncated."""
+    env = gymnasium.make(IDS["arm"], sensor_noise="realistic")
+    env.reset(seed=2)
+    for _ in range(30):
+        obs, _, _, _, info = env.step(np.full(2, 0.5))
+    q = env.unwrapped._ep.plant.qpos[0].copy()
+    obs2, reward, terminated, truncated, info2 = env.step(np.array([bad, 0.0]))
+    assert terminated and not truncated
+    np.testing.assert_array_equal(obs2[:4], obs[:4])  # the plant did not step: the same measured state
+    assert np.all(obs2[4:] == 0.0) and np.all(obs[4:] != 0.0)
+    assert reward == -np.sum((info["desired"][:, 2] - q) ** 2)
+    assert np.all(np.isnan(info2["command"])) and np.all(np.isfinite(info["command"]))
+    assert env.observation_space.contains(obs2)
+
+
 def test_switches_and_info():
     """A switch every hold: info says so at the step the new payload takes over, time since the
     switch restarts at 0, the payload is the plant's own (set through Plant.set_payloads), and

@@ -11,6 +11,9 @@ read time k + 1 and the sample of step k completes (its acceleration as measured
 observation after the step is (q, q', q'') per joint: the measured q, q' at k + 1 and the
 measured acceleration that u_k produced (at a reset: q, q' and q'' = 0). The reward is minus the
 squared tracking error at k + 1, -sum_j (x_d,j - x_j)^2 [rad^2 or m^2], on the true state.
+A command out of bounds (NaN, or |u| >= 1e6) is refused: the plant does not step, the episode
+terminates, and that step returns the measured q, q' of time k with q'' = 0 (no command produced
+an acceleration), the reward of the true state at k, and a NaN command.
 
 Each member has its own settings (those of its latest reset): what one episode is does not depend
 on the other members.
@@ -76,8 +79,9 @@ def advance(mj_step, model_ptr, data_ptr, j, k, buf, io, mem, enc, count, alpha,
     step k[m] plus the action, mj_step (every member), then the observation and reward of step
     k[m] + 1; j and k advance. Per member m its settings: sensing enc[m], count[m], alpha[m]
     (manip.scheme2.measure.Sensing), gains kp[m], kd[m] (nd), feedback[m], hold T[m] and
-    episode n_steps[m] [steps]. Members not live get no command. A member whose command or state
-    leaves the bounds is marked in status (N, 3) [alive, step, cause] and held still from then on
+    episode n_steps[m] [steps]. Members not live get no command. A member whose command leaves
+    the bounds is refused (module doc); one whose state leaves them is marked after the step;
+    either is marked in status (N, 3) [alive, step, cause] and held still from then on
     (manip.physics.stepping). flags (N,): 1 terminated now, 2 truncated (k = n_steps), 4 its hold
     ended; returns how many members have a flag."""
     n, nd = io.qpos.shape
@@ -103,7 +107,14 @@ def advance(mj_step, model_ptr, data_ptr, j, k, buf, io, mem, enc, count, alpha,
             u[d] = a
             if not abs(a) < COMMAND_BOUND:
                 bad = True
-        if bad:
+        if bad:  # refused: this step's own values at the state of step k, which the plant stays at
+            e2 = 0.0
+            for d in range(nd):
+                e = buf.xd[m, j[m], d, 2] - io.qpos[m, d]
+                e2 += e * e
+                obs[m, 2 * nd + d] = 0.0
+                command[m, d] = np.nan
+            reward[m] = -e2
             status[m, 0], status[m, 1], status[m, 2] = 0, k[m], 2
             hold_still(m, io.ctrl, io.qpos, io.qvel)
             flags[m] = 1

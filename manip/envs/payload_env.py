@@ -12,13 +12,15 @@ mid-episode while the plant keeps running.
   quantised to the encoder's count, q' and q'' derived from it by the controller's filters
   (manip.physics.sensors). The same measurement model as the compiled scheme-2 loop.
 - Reward: minus the squared tracking error after the step, -sum_j (x_d,j - x_j)^2 [rad^2 or m^2].
-- Terminated: the plant diverged (state beyond 1e3, a command beyond 1e6, manip.physics.stepping);
+- Terminated: the plant diverged (state beyond 1e3, manip.physics.stepping), or the command was
+  out of bounds (NaN, or beyond 1e6) and refused: that step does not move the plant and returns the
+  measured q, q' it stayed at with q'' = 0, the reward of that state and a NaN ``command``;
   truncated: ``episode_seconds`` reached.
 - info: ``payload`` {"M": kg, "B": N s/m, "K": N/m} the payload held now (the next action acts
   on it), ``switched`` a switch to a new payload happened at this step, ``time_since_switch`` [s]
   (0 at that step; since the episode's start before the first switch), ``desired`` (nd, 3) the
   desired (x_d'', x_d', x_d) of this step (what the next action tracks), ``command`` (nd,) the
-  command applied in the step [N m or N], ``object`` the payload's index in the object set (-1:
+  command applied in the step [N m or N] (NaN: refused), ``object`` the payload's index in the object set (-1:
   drawn from ranges or a context), ``hold`` the hold's index in the episode.
 - Settings (gymnasium.make keywords, or per episode as reset options): manip.envs.settings.EnvSettings:
   objects or ranges, hold [s] (default 1.5, the ladder's), schedule (random, the default; fixed;
