@@ -27,10 +27,18 @@ def test_ladder_runs_the_rls_example_beside_the_reference_rungs(cli, tmp_path):
         assert [t["object"] for t in a["test"]] == [t["object"] for t in b["test"]]
         assert all(t.keys() == u.keys() for t, u in zip(a["test"], b["test"]))
         assert [t["rmse_feedback_only"] for t in a["test"]] == [t["rmse_feedback_only"] for t in b["test"]]
-    rep = cli("report", out, "--out", tmp_path / "report")
+    # the folder keeps a copy of the file and records paths relative to itself: it can move
+    assert (out / "RLS" / "estimator.py").read_bytes() == (EXAMPLES / "rls.py").read_bytes()
+    assert json.loads((out / "RLS" / "config.json").read_text())["estimator_source"] == "estimator.py:RLS"
+    assert ours["external"]["source"] == "estimator.py:RLS" and rec["estimator"] == "RLS/estimator.py:RLS"
+    assert str(tmp_path) not in "".join(p.read_text() for p in out.rglob("*.json"))
+    moved = tmp_path / "moved"
+    out.rename(moved)
+    rep = cli("report", moved, "--out", tmp_path / "report")
     assert rep.returncode == 0, rep.stderr
     md = (tmp_path / "report" / "report.md").read_text()
-    assert f"yours: {EXAMPLES / 'rls.py'}:RLS" in md and f"manip ladder {EXAMPLES / 'rls.py'}:RLS --model arm" in md
+    assert "yours: RLS" in md and "manip ladder ../moved/RLS/estimator.py:RLS --model arm" in md
+    assert (tmp_path / "report" / "../moved/RLS/estimator.py").is_file()
 
 
 @pytest.mark.parametrize("source, extra, needle", [

@@ -31,6 +31,7 @@ from __future__ import annotations
 import ctypes
 import dataclasses
 import math
+import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -343,12 +344,19 @@ def run_holds(cfg: EstimationConfig, factory: Callable | None = None, label: str
     return Holds(sim, rec, probes, timing, time.perf_counter() - t0)
 
 
-def write_run(holds: Holds, out: Path, source: str) -> Path:
+ESTIMATOR_FILE = "estimator.py"  # a run folder's copy of the user's file
+
+
+def write_run(holds: Holds, out: Path, source_file: Path, class_name: str) -> Path:
     """A run folder of an external estimator's test phase, with the files and summary.json fields
-    of a scheme-2 run (`manip report` renders it); config.json's command is "ladder"."""
+    of a scheme-2 run (`manip report` renders it); config.json's command is "ladder". The user's
+    file is copied in as estimator.py, and the estimator is recorded as ``estimator.py:CLASS``,
+    relative to the folder, so that the folder can move."""
     sim, rec, cfg = holds.sim, holds.rec, holds.sim.cfg
     _, seeds = folders.seed_sequences(cfg.seed, cfg.seeds)
+    source = f"{ESTIMATOR_FILE}:{class_name}"
     with folders.staged_dir(Path(out)) as tmp:
+        shutil.copyfile(source_file, tmp / ESTIMATOR_FILE)
         folders.write_json(tmp / "config.json", {"command": "ladder", "estimator_source": source,
                                                  **config_to_json(cfg), **folders.metadata()})
         folders.write_json(tmp / "seeds.json", seeds)

@@ -4,9 +4,10 @@ The user's class (protocol: manip.scheme2.external) runs on exactly the test hol
 `manip train estimation-arm --set estimator=least-squares` (or estimation-cart) tests, with the
 same ``--set`` changes: the same seeds, objects, holds, trajectories and sensor noise. Beside it
 the true-parameter and least-squares rungs run on the same holds, as ordinary `manip train` runs.
-The output folder holds the three run folders (the user's named after the class, ``true``,
-``least-squares``), their figures and ``ladder.json``; `manip report OUT` renders them as one
-ladder. Nothing is written unless all three finish."""
+The output folder holds the three run folders (the user's named after the class, with a copy of
+the user's file as ``estimator.py``; ``true``, ``least-squares``), their figures and
+``ladder.json``; every path they record is relative to the folder recording it, so OUT can move.
+`manip report OUT` renders them as one ladder. Nothing is written unless all three finish."""
 from __future__ import annotations
 
 import dataclasses
@@ -40,28 +41,32 @@ def ladder_config(model: str, assignments=()) -> EstimationConfig:
 
 
 def run(cls: type, target: str, model: str = "arm", assignments=(), out: Path | None = None) -> dict:
-    """The benchmark (module doc) into ``out``; returns ladder.json's record: per rung its run
-    folder and ladder row (manip.scheme2.ladder.row), and the protocol's timing."""
+    """The benchmark (module doc) of ``cls``, the class named by ``target`` (FILE.py:CLASS), into
+    ``out``; returns ladder.json's record (per rung its run folder and ladder row,
+    manip.scheme2.ladder.row, and the protocol's timing) with ``out``, ``name`` and ``target``."""
+    source_file = Path(str(target).rpartition(":")[0])
+    if not source_file.is_file():
+        raise InputError(f"estimator {target!r}: no file {source_file} (the run folder keeps a copy of it)")
     cfg = ladder_config(model, assignments)
     name = cls.__name__ if cls.__name__.lower() not in REFERENCES else f"external-{cls.__name__}"
     out = folders.check_new_run_dir(Path(out) if out else folders.default_run_dir(f"ladder-{cls.__name__}"))
     t0 = time.perf_counter()
     with folders.staged_dir(out) as tmp:
         holds = external.run_holds(external.external_config(cfg), cls, cls.__name__)
-        runs = {name: external.write_run(holds, tmp / name, target)}
+        runs = {name: external.write_run(holds, tmp / name, source_file, cls.__name__)}
         for rung in REFERENCES:
             runs[rung] = scheme2.train(dataclasses.replace(cfg, estimator=rung), tmp / rung, quiet=True)
         for folder in runs.values():
             run_figures(folder)
         rows = {k: ladder.row(folders.read_summary(v)) for k, v in runs.items()}
         t = holds.timing
-        record = {"estimator": target, "model": model, "settings": list(assignments or ()), "seeds": cfg.seeds,
+        record = {"estimator": f"{name}/{external.ESTIMATOR_FILE}:{cls.__name__}", "model": model, "settings": list(assignments or ()), "seeds": cfg.seeds,
                   "runs": {k: k for k in runs}, "rows": rows, "wall_seconds": time.perf_counter() - t0,
                   "timing": {"samples": t.samples, "loop_seconds": t.loop_seconds,
                              "estimator_seconds": t.estimator_seconds,
                              "protocol_us_per_sample": t.protocol_us_per_sample}}
         folders.write_json(tmp / "ladder.json", record)
-    return {**record, "out": str(out), "name": name}
+    return {**record, "out": str(out), "name": name, "target": str(target)}
 
 
 def table(record: dict) -> str:
@@ -75,7 +80,7 @@ def table(record: dict) -> str:
     for key in (*REFERENCES, record["name"]):
         r = rows[key]
         e = r["error"]
-        body.append([label.get(key, f"{key} ({record['estimator']})"),
+        body.append([label.get(key, f"{key} ({record.get('target', record['estimator'])})"),
                      *(" / ".join(ladder.fmt(e[t][p]["median"], True) for t in ("0.1", "0.25", "0.5")) for p in params),
                      ladder.fmt(r["recognition_time"]["median"]), ladder.fmt(r["gain"]["median"])])
     widths = [max(len(str(x[i])) for x in [heads, *body]) for i in range(len(heads))]

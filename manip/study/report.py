@@ -39,7 +39,7 @@ def _command(run: Path, cfg: dict, out: Path) -> str:
                                      default=folders._jsonable)) if cfg["experiment"] in scheme2.EXPERIMENTS else {}
         sets = "".join(f" --set {k}={_field_text(cfg[k])}" for k in sorted(base)
                        if k not in ("estimator", "experiment", "threads", "somatic_scale") and cfg.get(k) != base[k])
-        return f"manip ladder {cfg['estimator_source']} --model {cfg['model']}{sets}"
+        return f"manip ladder {_estimator_file(run, cfg, out)} --model {cfg['model']}{sets}"
     if cfg.get("command") == "eval":
         trained = folders.relative(run / cfg["trained_run"], out)  # recorded relative to the eval folder
         if cfg["set"] == "custom":
@@ -48,6 +48,13 @@ def _command(run: Path, cfg: dict, out: Path) -> str:
         return f"manip eval {trained} --objects {cfg['set']}"
     return (f"manip train {cfg['experiment']} --seeds {cfg['seeds']} --seed {cfg['seed']} "
             f"--sim-seconds {cfg['sim_seconds']:g}{_variant(cfg)}")
+
+
+def _estimator_file(run: Path, cfg: dict, out: Path) -> str:
+    """A ladder run's FILE.py:CLASS (recorded relative to its folder: its copy of the user's file),
+    relative to the report's folder ``out``."""
+    path, _, name = cfg["estimator_source"].rpartition(":")
+    return f"{folders.relative(run / path, out)}:{name}"
 
 
 def _field_text(v) -> str:
@@ -75,7 +82,7 @@ def _rung(cfg: dict) -> str:
     """A ladder row's name: the estimator and what sets it apart."""
     e = cfg["estimator"]
     if e == "external":
-        e = f"yours: {cfg['estimator_source']}"
+        e = f"yours: {cfg['estimator_source'].rpartition(':')[2]}"
     if e == "least-squares":
         n = config_from_json(cfg).window_samples(0.002)
         e += f", {n} samples ({(n - 1) * 2} ms)"
@@ -380,7 +387,7 @@ def build(run_dirs: list[Path], out: Path, verify_states: int = 1000) -> tuple[P
             title = f"{s['experiment']} on {', '.join(o['name'] for o in cfg['test_objects'])}"
         title += _variant(cfg).replace(" --set ", ", ").replace(",", " with", 1)
         if cfg.get("command") == "ladder":
-            title = f"{s['experiment']}'s test holds, your estimator {cfg['estimator_source']}"
+            title = f"{s['experiment']}'s test holds, your estimator {_estimator_file(run, cfg, out)}"
         md += [f"## {title}", "", f"Run folder `{folders.relative(run, out)}`; status {s['status']}; wall time {s['wall_seconds']:.0f} s.", "",
                f"    {_command(run, cfg, out)}", ""]
         md += _scheme1_section(run, s, cfg) if "gate_input" in cfg else _scheme2_section(run, s, cfg)
