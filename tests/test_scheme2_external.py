@@ -91,6 +91,24 @@ def test_nan_keeps_the_previous_estimate_and_bounds_clip():
     assert np.all(h.probe_estimates[..., 1] == top[1]) and np.all(h.probe_estimates[..., 2] == 0.0)
 
 
+def test_infinite_estimates_are_clipped_as_the_built_in_rungs_clip():
+    """+inf is clipped to the top of the bound, -inf to 0 (min(max(x, 0), top)); NaN keeps the
+    previous estimate, here the start."""
+    cfg = _cfg("arm", seeds=1, test_objects=EXPERIMENTS["estimation-arm"].test_objects[:2])
+
+    class Inf:
+        def reset(self, spec):
+            pass
+
+        def update(self, q, qd, qdd, u):
+            return [np.inf, -np.inf, np.nan]
+
+    h = run_holds(external_config(cfg), Inf, "Inf")
+    top = 2 * cfg.ranges()[:, 1]
+    assert np.all(h.probe_estimates[..., 0] == top[0]) and np.all(h.probe_estimates[..., 1] == 0.0)
+    assert np.all(h.probe_estimates[..., 2] == cfg.ranges()[2].mean())
+
+
 def test_batched_estimator_equals_one_per_seed():
     rls = _example("rls")
 

@@ -12,7 +12,8 @@ The protocol. A class with
 One instance per seed; a class with ``batched = True`` gets one instance for all seeds, arrays
 with a leading seed axis (N, nd), and returns (N, P). ``spec`` is an `EstimatorSpec`. An estimate
 that is NaN keeps the previous one (per parameter; the first is the middle of the range,
-``spec.start``) and one out of bounds is clipped to ``spec.bounds``, as the built-in rungs do. An
+``spec.start``) and one out of bounds (+-inf too) is clipped to ``spec.bounds``, as the built-in
+rungs do. An
 update that raises, or returns the wrong shape, is one line of InputError.
 
 How it runs. The compiled loop (manip.scheme2.estimators, estimator ``external``) measures,
@@ -30,7 +31,6 @@ from __future__ import annotations
 
 import ctypes
 import dataclasses
-import math
 import shutil
 import time
 from dataclasses import dataclass
@@ -231,7 +231,8 @@ class _Driver:
                 raise InputError(f"{self.label}: has no method update(q, qd, qdd, u)")
 
     def _accept(self, m: int, r, est: np.ndarray) -> None:
-        """Estimate r of seed m into est[m]: NaN keeps the previous value, the rest clipped."""
+        """Estimate r of seed m into est[m]: NaN keeps the previous value, the rest (+-inf too)
+        clipped to [0, top] as the built-in rungs clip, min(max(x, 0), top)."""
         e = r if type(r) is np.ndarray and r.dtype == np.float64 else _as_array(r, self.label)
         if e.shape != (self.P,):
             raise InputError(f"{self.label}.update returned shape {e.shape}, expected ({self.P},): one estimate of "
@@ -239,7 +240,7 @@ class _Driver:
         row = est[m]
         for p in range(self.P):
             x = float(e[p])
-            if x == x and abs(x) != math.inf:
+            if x == x:
                 row[p] = 0.0 if x < 0.0 else (self.top[p] if x > self.top[p] else x)
 
     def feed(self, est: np.ndarray) -> None:
