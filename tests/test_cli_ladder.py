@@ -66,6 +66,24 @@ def test_bad_input_one_line_exit_2_nothing_written(cli, tmp_path, source, extra,
     assert not out.exists()
 
 
+def test_estimator_file_imports_modules_beside_it(tmp_path, monkeypatch):
+    """The file's folder is on sys.path while it is imported (and only then)."""
+    import sys
+
+    from manip.study.estimator_file import load_estimator
+
+    (tmp_path / "mylib_beside_22.py").write_text("SCALE = 2.0\n")
+    (tmp_path / "est.py").write_text("from mylib_beside_22 import SCALE\n"
+                                     "class Mine:\n    def reset(self, spec): pass\n"
+                                     "    def update(self, q, qd, qdd, u): return SCALE\n")
+    monkeypatch.chdir(tmp_path.parent)  # not the file's folder
+    before = list(sys.path)
+    cls, target = load_estimator(f"{tmp_path / 'est.py'}:Mine")
+    assert cls.__name__ == "Mine" and cls().update(0, 0, 0, 0) == 2.0 and target == f"{tmp_path / 'est.py'}:Mine"
+    assert sys.path == before
+    sys.modules.pop("mylib_beside_22", None)
+
+
 def test_train_refuses_the_external_rung(cli, tmp_path):
     r = cli("train", "estimation-cart", "--set", "estimator=external", "--out", tmp_path / "x")
     assert r.returncode == 2 and "manip ladder" in r.stderr and not (tmp_path / "x").exists()

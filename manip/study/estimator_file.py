@@ -11,7 +11,9 @@ from ..errors import InputError
 
 def load_estimator(target: str) -> tuple[type, str]:
     """The class named by ``FILE.py:CLASS`` and that text; one line of InputError if the file or
-    the class is missing, the file does not import, or the class lacks reset and update."""
+    the class is missing, the file does not import, or the class lacks reset and update. While
+    the file is imported its folder is first on sys.path (then removed), so that it can import
+    modules beside it."""
     path_text, sep, name = str(target).rpartition(":")
     if not sep or not path_text or not name:
         raise InputError(f"estimator {target!r}: expected FILE.py:CLASS, such as examples/rls.py:RLS")
@@ -24,11 +26,16 @@ def load_estimator(target: str) -> tuple[type, str]:
         raise InputError(f"estimator {target!r}: {path} is not a Python file")
     module = importlib.util.module_from_spec(spec)
     sys.modules[mod_name] = module  # so that dataclasses and pickling inside the user's file work
+    folder = str(path.resolve().parent)
+    sys.path.insert(0, folder)
     try:
         spec.loader.exec_module(module)
     except Exception as exc:  # the user's file: any failure to import is bad input
         sys.modules.pop(mod_name, None)
         raise InputError(f"estimator {target!r}: {path} does not import ({type(exc).__name__}: {exc})") from None
+    finally:
+        if folder in sys.path:
+            sys.path.remove(folder)
     cls = getattr(module, name, None)
     if cls is None:
         found = sorted(k for k, v in vars(module).items() if isinstance(v, type) and v.__module__ == mod_name)
