@@ -256,12 +256,10 @@ def _cmd_sweep(args) -> int:
 def _cmd_ladder(args) -> int:
     from .study.estimator_file import load_estimator
 
-    if args.model not in ("arm", "cart"):
-        raise InputError(f"--model {args.model!r}: expected arm or cart")
     cls, target = load_estimator(args.estimator)  # before the heavy imports: a wrong name fails at once
     from .study import benchmark
 
-    record = benchmark.run(cls, target, args.model, args.set or (), args.out)
+    record = benchmark.run(cls, target, args.model, args.set or (), args.out)  # checks --model
     print(benchmark.table(record))
     print(f"wrote {record['out']}: {', '.join(record['runs'])} and ladder.json (manip report {record['out']} --out DIR "
           "renders them)")

@@ -15,7 +15,6 @@ import numpy as np
 import torch
 
 from .. import scheme1, scheme2
-from ..envs.registration import register_envs
 from ..physics.feedback import GAINS
 from ..physics.plant import Plant
 from ..physics.stepping import mujoco_step_function
@@ -166,7 +165,6 @@ def env_step(n: int = 64, steps: int = 2000, mode: str = "vector_entry_point") -
     built-in feedback on; payload switches every 1.5 s): the native vector environment
     (``vector_entry_point``) or gymnasium's SyncVectorEnv over n single ones (``sync``); us per
     environment-step."""
-    register_envs()
     env = gymnasium.make_vec("manip/PayloadArm-v0", n, vectorization_mode=mode)
     env.reset(seed=0)
     zero = np.zeros((n, 2))

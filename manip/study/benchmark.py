@@ -20,7 +20,6 @@ from ..runs import folders
 from ..scheme2 import external, ladder
 from ..scheme2.config import EstimationConfig
 from ..show.figures import run_figures
-from .estimator_file import load_estimator  # noqa: F401  (the CLI's entry, re-exported)
 from .experiments import apply_overrides
 
 BASE = {"arm": "estimation-arm", "cart": "estimation-cart"}  # the experiment whose test holds are the benchmark
