@@ -82,7 +82,8 @@ def test_bench_json_has_every_figure(cli):
     out = json.loads(r.stdout)
     for key in ("physics_us_per_step", "train_us_per_step", "naive_us_per_step", "arm_us_per_step", "render_fps",
                 "warmup_seconds", "ratio_train_to_physics", "vector_env_us_per_env_step", "sync_env_us_per_env_step",
-                "vector_env_floor_us_per_env_step"):
+                "vector_env_floor_us_per_env_step", "protocol_overhead_us_per_sample",
+                "protocol_overhead_us_per_sample_1_seed"):
         assert out[key] > 0, key
     assert set(out["train_us_per_seed_step"]) == {"16", "64", "256"}
     np.testing.assert_allclose(out["ratio_train_to_physics"], out["train_us_per_step"] / out["physics_us_per_step"])

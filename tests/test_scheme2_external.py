@@ -30,11 +30,13 @@ def _cfg(model="arm", **kw):
                                ).resolved()
 
 
+@pytest.mark.parametrize("sensor_noise", ["realistic", "encoder", "off"])
 @pytest.mark.parametrize("model", ["arm", "cart"])
-def test_least_squares_class_gives_the_built_in_rung(model):
+def test_least_squares_class_gives_the_built_in_rung(model, sensor_noise):
     """Target: under sensor_noise=realistic, the Python class's estimates equal the built-in
-    rung's to 1e-9 relative at every probe time of every hold (here: bit for bit)."""
-    cfg = _cfg(model, sensor_noise="realistic")
+    rung's to 1e-9 relative at every probe time of every hold (here: bit for bit, and under
+    encoder and off too)."""
+    cfg = _cfg(model, sensor_noise=sensor_noise)
     built_in = run_holds(cfg)
     ours = run_holds(external_config(cfg), _example("least_squares").LeastSquares, "LeastSquares")
     a, b = built_in.probe_estimates, ours.probe_estimates

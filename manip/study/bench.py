@@ -1,5 +1,5 @@
-"""`manip bench`: speed of the training loops and the Gymnasium environments against the physics,
-measured side by side."""
+"""`manip bench`: speed of the training loops, the Gymnasium environments and the estimator protocol
+against the physics, measured side by side."""
 from __future__ import annotations
 
 import dataclasses
@@ -177,6 +177,29 @@ def env_step(n: int = 64, steps: int = 2000, mode: str = "vector_entry_point") -
     return us
 
 
+class _Null:
+    """(i) A trivial estimator for the protocol's cost: its start, every sample."""
+
+    def reset(self, spec):
+        self.e = spec.start.copy()
+
+    def update(self, q, qd, qdd, u):
+        return self.e
+
+
+def protocol_overhead(seeds: int, quick: bool = False, repeats: int = 3) -> float:
+    """(i) What the estimator protocol (manip ladder; manip.scheme2.external) costs per
+    seed-sample beyond the estimator's own work, physics and compiled loop included [us]: a
+    trivial estimator on the default arm ladder's test holds with ``seeds`` seeds (``quick``: one
+    hold per object); the fastest of ``repeats`` after a warm-up run."""
+    from ..scheme2 import external
+    from .benchmark import ladder_config
+
+    cfg = external.external_config(ladder_config("arm", [f"seeds={seeds}", *(["test_holds=1"] if quick else [])]))
+    external.run_holds(dataclasses.replace(cfg, seeds=1, test_holds=1), _Null, "Null")
+    return min(external.run_holds(cfg, _Null, "Null").timing.protocol_us_per_sample for _ in range(repeats))
+
+
 def run(quick: bool = False) -> dict:
     """Every figure of the benchmark; ``quick`` shortens each measurement (for tests)."""
     t0 = time.perf_counter()
@@ -200,6 +223,8 @@ def run(quick: bool = False) -> dict:
         "vector_env_us_per_env_step": env_step(64, 200 if quick else 2000),
         "sync_env_us_per_env_step": env_step(64, 20 if quick else 200, "sync"),
         "vector_env_floor_us_per_env_step": physics_floor("arm", 64, 200 if quick else 2000),
+        "protocol_overhead_us_per_sample": protocol_overhead(8, quick, 1 if quick else 3),
+        "protocol_overhead_us_per_sample_1_seed": protocol_overhead(1, quick, 1 if quick else 3),
         "render_fps": render_benchmark("cart", (640, 480), 30 if quick else 300),
         "render_fps_arm": render_benchmark("arm", (640, 480), 30 if quick else 300),
         "render_fps_chart": render_benchmark("cart", (640, 480), 30 if quick else 300, chart=True),
@@ -230,6 +255,8 @@ def format_table(r: dict) -> str:
         ("(h) arm Gymnasium env, native vector of 64, per env-step", r["vector_env_us_per_env_step"]),
         ("(h') the same, gymnasium's SyncVectorEnv over 64 single envs", r["sync_env_us_per_env_step"]),
         ("(h'') the batched arm physics floor at 64, per seed-step", r["vector_env_floor_us_per_env_step"]),
+        ("(i) estimator protocol, trivial estimator, 8 seeds, per seed-sample", r["protocol_overhead_us_per_sample"]),
+        ("(i') the same, 1 seed", r["protocol_overhead_us_per_sample_1_seed"]),
     ]
     lines = [f"{'loop':54s} {'us/step':>9s} {'steps/s':>11s} {'x (a)':>7s}"]
     lines += [f"{name:54s} {v:9.3f} {1e6 / v:11.0f} {v / a:7.2f}" for name, v in rows]
@@ -240,5 +267,6 @@ def format_table(r: dict) -> str:
               f"{r['train_us_per_seed_step']['64']:.3f} us (<= 1.0); (g) {r['history_arm_us_per_seed_step']:.2f} us "
               f"(<= 5); (g') {r['history_arm_noisy_us_per_seed_step']:.2f} us (<= 5); "
               f"render {r['render_fps']:.0f} fps (>= 100); (h)/(h'') = {r['ratio_vector_env_to_floor']:.2f} (<= 3), "
-              f"(h) < (h') {r['vector_env_us_per_env_step'] < r['sync_env_us_per_env_step']}"]
+              f"(h) < (h') {r['vector_env_us_per_env_step'] < r['sync_env_us_per_env_step']}; "
+              f"(i) {r['protocol_overhead_us_per_sample']:.1f} us (<= 20)"]
     return "\n".join(lines)
