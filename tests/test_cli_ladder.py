@@ -27,10 +27,18 @@ def test_ladder_runs_the_rls_example_beside_the_reference_rungs(cli, tmp_path):
         assert [t["object"] for t in a["test"]] == [t["object"] for t in b["test"]]
         assert all(t.keys() == u.keys() for t, u in zip(a["test"], b["test"]))
         assert [t["rmse_feedback_only"] for t in a["test"]] == [t["rmse_feedback_only"] for t in b["test"]]
-    rep = cli("report", out, "--out", tmp_path / "report")
+    # the folder keeps a copy of the file and records paths relative to itself: it can move
+    assert (out / "RLS" / "estimator.py").read_bytes() == (EXAMPLES / "rls.py").read_bytes()
+    assert json.loads((out / "RLS" / "config.json").read_text())["estimator_source"] == "estimator.py:RLS"
+    assert ours["external"]["source"] == "estimator.py:RLS" and rec["estimator"] == "RLS/estimator.py:RLS"
+    assert str(tmp_path) not in "".join(p.read_text() for p in out.rglob("*.json"))
+    moved = tmp_path / "moved"
+    out.rename(moved)
+    rep = cli("report", moved, "--out", tmp_path / "report")
     assert rep.returncode == 0, rep.stderr
     md = (tmp_path / "report" / "report.md").read_text()
-    assert f"yours: {EXAMPLES / 'rls.py'}:RLS" in md and f"manip ladder {EXAMPLES / 'rls.py'}:RLS --model arm" in md
+    assert "yours: RLS" in md and "manip ladder ../moved/RLS/estimator.py:RLS --model arm" in md
+    assert (tmp_path / "report" / "../moved/RLS/estimator.py").is_file()
 
 
 @pytest.mark.parametrize("source, extra, needle", [
@@ -56,6 +64,24 @@ def test_bad_input_one_line_exit_2_nothing_written(cli, tmp_path, source, extra,
     assert r.returncode == 2 and needle in r.stderr, r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
     assert not out.exists()
+
+
+def test_estimator_file_imports_modules_beside_it(tmp_path, monkeypatch):
+    """The file's folder is on sys.path while it is imported (and only then)."""
+    import sys
+
+    from manip.study.estimator_file import load_estimator
+
+    (tmp_path / "mylib_beside_22.py").write_text("SCALE = 2.0\n")
+    (tmp_path / "est.py").write_text("from mylib_beside_22 import SCALE\n"
+                                     "class Mine:\n    def reset(self, spec): pass\n"
+                                     "    def update(self, q, qd, qdd, u): return SCALE\n")
+    monkeypatch.chdir(tmp_path.parent)  # not the file's folder
+    before = list(sys.path)
+    cls, target = load_estimator(f"{tmp_path / 'est.py'}:Mine")
+    assert cls.__name__ == "Mine" and cls().update(0, 0, 0, 0) == 2.0 and target == f"{tmp_path / 'est.py'}:Mine"
+    assert sys.path == before
+    sys.modules.pop("mylib_beside_22", None)
 
 
 def test_train_refuses_the_external_rung(cli, tmp_path):

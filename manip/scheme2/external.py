@@ -12,7 +12,8 @@ The protocol. A class with
 One instance per seed; a class with ``batched = True`` gets one instance for all seeds, arrays
 with a leading seed axis (N, nd), and returns (N, P). ``spec`` is an `EstimatorSpec`. An estimate
 that is NaN keeps the previous one (per parameter; the first is the middle of the range,
-``spec.start``) and one out of bounds is clipped to ``spec.bounds``, as the built-in rungs do. An
+``spec.start``) and one out of bounds (+-inf too) is clipped to ``spec.bounds``, as the built-in
+rungs do. An
 update that raises, or returns the wrong shape, is one line of InputError.
 
 How it runs. The compiled loop (manip.scheme2.estimators, estimator ``external``) measures,
@@ -30,7 +31,7 @@ from __future__ import annotations
 
 import ctypes
 import dataclasses
-import math
+import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -230,7 +231,8 @@ class _Driver:
                 raise InputError(f"{self.label}: has no method update(q, qd, qdd, u)")
 
     def _accept(self, m: int, r, est: np.ndarray) -> None:
-        """Estimate r of seed m into est[m]: NaN keeps the previous value, the rest clipped."""
+        """Estimate r of seed m into est[m]: NaN keeps the previous value, the rest (+-inf too)
+        clipped to [0, top] as the built-in rungs clip, min(max(x, 0), top)."""
         e = r if type(r) is np.ndarray and r.dtype == np.float64 else _as_array(r, self.label)
         if e.shape != (self.P,):
             raise InputError(f"{self.label}.update returned shape {e.shape}, expected ({self.P},): one estimate of "
@@ -238,7 +240,7 @@ class _Driver:
         row = est[m]
         for p in range(self.P):
             x = float(e[p])
-            if x == x and abs(x) != math.inf:
+            if x == x:
                 row[p] = 0.0 if x < 0.0 else (self.top[p] if x > self.top[p] else x)
 
     def feed(self, est: np.ndarray) -> None:
@@ -343,12 +345,19 @@ def run_holds(cfg: EstimationConfig, factory: Callable | None = None, label: str
     return Holds(sim, rec, probes, timing, time.perf_counter() - t0)
 
 
-def write_run(holds: Holds, out: Path, source: str) -> Path:
+ESTIMATOR_FILE = "estimator.py"  # a run folder's copy of the user's file
+
+
+def write_run(holds: Holds, out: Path, source_file: Path, class_name: str) -> Path:
     """A run folder of an external estimator's test phase, with the files and summary.json fields
-    of a scheme-2 run (`manip report` renders it); config.json's command is "ladder"."""
+    of a scheme-2 run (`manip report` renders it); config.json's command is "ladder". The user's
+    file is copied in as estimator.py, and the estimator is recorded as ``estimator.py:CLASS``,
+    relative to the folder, so that the folder can move."""
     sim, rec, cfg = holds.sim, holds.rec, holds.sim.cfg
     _, seeds = folders.seed_sequences(cfg.seed, cfg.seeds)
+    source = f"{ESTIMATOR_FILE}:{class_name}"
     with folders.staged_dir(Path(out)) as tmp:
+        shutil.copyfile(source_file, tmp / ESTIMATOR_FILE)
         folders.write_json(tmp / "config.json", {"command": "ladder", "estimator_source": source,
                                                  **config_to_json(cfg), **folders.metadata()})
         folders.write_json(tmp / "seeds.json", seeds)
