@@ -32,6 +32,9 @@ def calibration_epochs(cfg: EstimationConfig) -> int:
 
 
 def _build(cfg: EstimationConfig):
+    if cfg.estimator == "external":
+        raise InputError("estimator=external is a user's estimator in Python: run it with "
+                         "`manip ladder FILE.py:CLASS` (manip.scheme2.external)")
     sim = Scheme2(cfg, folders.seed_sequences(cfg.seed, cfg.seeds)[0])
     n_learn = _n_learn(cfg)
     sim.n_calibration = calibration_epochs(cfg)
@@ -63,18 +66,26 @@ def _epoch(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, e: int, n_learn:
                f"|p_hat-p|/p {err:.3f}"
     if e - n_learn < sim.n_calibration:
         return _calibration_epoch(cfg, sim, rec, e - n_learn)
-    fb_only, h = divmod(e - n_learn - sim.n_calibration, len(rec.seq))
+    obj, fb_only = run_test_hold(cfg, sim, rec, e - n_learn - sim.n_calibration)
+    return f"test {obj.name}{' feedback only' if fb_only else ''}"
+
+
+def run_test_hold(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, i: int, run=None) -> tuple[Payload, bool]:
+    """Hold i of the test phase (two passes over rec.seq: with the estimate's feedforward, then
+    feedback alone; each pass starts afresh), recorded; ``run`` steps it (default sim.run_epoch,
+    with its arguments). Returns the object held and whether the pass is feedback alone."""
+    fb_only, h = divmod(i, len(rec.seq))
     if h == 0:
         sim.start_test_pass(cfg.seed)
     obj = cfg.test_objects[rec.seq[h]]
     payloads = np.tile(obj.params, (sim.n, 1))
     xd = sim.test_traj.sample(sim.T_hold)
-    sim.run_epoch(payloads, xd, learn=False, use_ff=not fb_only, noise_rngs=sim.test_noise_rngs)
+    (run or sim.run_epoch)(payloads, xd, learn=False, use_ff=not fb_only, noise_rngs=sim.test_noise_rngs)
     rec.test_hold(h, bool(fb_only), sim, payloads, xd)
     if "fit_learned" in rec.a and fb_only and h == len(rec.seq) - 1:  # the end: learned Psi along a trajectory
         psi, learned = psi_along_trajectory(sim)
         rec.a["fit_analytic"][:], rec.a["fit_learned"][:] = psi[0], learned[0]
-    return f"test {obj.name}{' feedback only' if fb_only else ''}"
+    return obj, bool(fb_only)
 
 
 def _calibration_epoch(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, i: int) -> str:
