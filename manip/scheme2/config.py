@@ -93,7 +93,7 @@ class EstimationConfig:
 
     @property
     def learns(self) -> bool:
-        return self.estimator in LEARNING
+        return self.estimator in LEARNING or self.psi == "structured"  # structured: its experts learn
 
     def ranges(self) -> np.ndarray:
         """(3, 2) lower and upper bound of M, B, K."""
@@ -154,8 +154,8 @@ class EstimationConfig:
         if self.error_signal == "exact" and self.estimator not in ("network", "history"):
             raise InputError(f"error_signal=exact is for the estimators that learn by FEL (network, history), "
                              f"not {self.estimator}")
-        if self.psi == "structured" and self.estimator != "history":
-            raise InputError(f"psi=structured learns beside the history network: estimator=history, not {self.estimator}")
+        if self.psi == "structured" and self.estimator not in ("history", "least-squares"):
+            raise InputError(f"psi=structured: estimator=history or least-squares, not {self.estimator}")
         if self.psi == "learned" and self.estimator not in ("network", "supervised", "history"):
             raise InputError(f"estimator {self.estimator} works with the analytic Psi: use psi=analytic")
         nd = 1 if self.model == "cart" else 2

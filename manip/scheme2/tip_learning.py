@@ -3,12 +3,19 @@ projection on the measured payload torque of recent segments (one object held ea
 
 Each learning epoch's measured samples (q, q', q'', and the torque y = u - tau_idm(q, q', q'')
 that the bare arm's model leaves for the payload) join a ring of the last BUFFER segments. After
-each epoch, STEPS times: BATCH segments are drawn, each gets the parameters p* that explain its
+each epoch, STEPS times: BATCH segments are drawn, each gets the parameters that explain its
 torque best given the current experts (least squares, held fixed), and the experts take an Adam
-step on what remains, the relative mean square of y - sum_j p*_j Psi^_j. A scale per expert is
-left free by this loss (p* absorbs it); it is kept so that the median p*_j over the batch is the
-middle of parameter j's range (the prior the history network starts from, no label), until one
-calibration object fixes it (manip.scheme2.training).
+step on what remains, the relative mean square of y - sum_j p*_j Psi^_j, at a rate that decays
+to FINAL_RATE of eta_psi by the end of learning.
+
+The spring's anchor (where x^_x = 0) is nearly invisible to that gradient once far off: an
+anchor x0 away adds K x0 J^_x^T, a constant force along x, to the spring expert, and its effect
+on the residual flattens as x0 grows (a plateau; measured, README). So the fit has a fourth
+regressor, -J^_x^T (the derivative of Psi^_K by a shift of x^_x), whose coefficient per segment
+is K x0; x0 of the batch by least squares, x^_x moves by ANCHOR_RATE of it per step.
+
+A scale per expert is left free by the loss (p* absorbs it): one calibration object after
+learning fixes it (``unit_equations``, manip.scheme2.training).
 """
 from __future__ import annotations
 
@@ -25,7 +32,7 @@ BATCH = 16        # segments per step
 STEPS = 2         # steps per learning epoch
 STRIDE = 4        # every STRIDE-th sample of a segment is kept (the torque's content is slow)
 FINAL_RATE = 0.01  # the Adam rate decays exponentially to this fraction of eta_psi by the end of learning
-ANCHOR_RATE = 0.1  # fraction of the batch's anchor estimate a step moves x^_x by (decaying as the Adam rate)
+ANCHOR_RATE = 0.1  # fraction of the batch's anchor estimate a step moves x^_x by
 
 
 def payload_torque(log: np.ndarray, arm: twolink.ArmParams):
@@ -95,7 +102,7 @@ class TipLearner:
             self.opt.step()
             with torch.no_grad():  # the anchor x0 where the spring is slack, least squares over the batch: x^_x from it
                 x0 = (p[..., 2] * p[..., 3]).sum(0) / (p[..., 2] ** 2).sum(0).clamp_min(1e-30)
-                self.experts.b2[:, 0] -= ANCHOR_RATE * decay * x0
+                self.experts.b2[:, 0] -= ANCHOR_RATE * x0
             total += float(loss.detach()) / STEPS / self.buf.shape[1]
         return total
 

@@ -212,13 +212,18 @@ def _learned_psi(members: list[tuple[Path, dict, dict]], out: Path) -> list[str]
                   f"{' / '.join(f'{mix[p]:.3f}' for p in est)} | {' / '.join(ladder.fmt(err[p], True) for p in est)} | "
                   + (f"{cal['object']['M']:g}, {cal['object']['B']:g}, {cal['object']['K']:g} for {cal['seconds']:g} s"
                      if cal else "none (after the best scale)") + " |")
-        ok = max(scale.values()) <= 0.05 and max(mix[p] - scale[p] for p in est) > -0.02 and \
-            err.get("M", 1) <= 0.02 and all(err[p] <= 0.05 for p in est if p != "M")
-        verdicts[s["psi"]] = verdicts.get(s["psi"], True) and ok
-    verdict = "holds as stated" if verdicts.get("learned") else \
-        "holds with structure and one calibration object" if verdicts.get("structured") else "does not hold"
-    return md + ["", f"Verdict: {verdict} (experts within 0.05 of Ψ after one scale each with no mix left, "
-                 "estimates within 2 / 5 / 5 % 0.5 s after a switch).", ""]
+        missed = [f"{p}'s expert {scale[p]:.3f} from Ψ" for p in est if scale[p] > 0.05]
+        missed += [f"a mix better than {p}'s scale by {scale[p] - mix[p]:.3f}" for p in est if scale[p] - mix[p] > 0.02]
+        missed += [f"{p} {ladder.fmt(err[p], True)} off" for p in est if not err[p] <= (0.02 if p == "M" else 0.05)]
+        verdicts.setdefault(s["psi"], []).extend(f"`{folders.relative(run, out)}`: {m}" for m in missed)
+    verdict = "holds as stated" if verdicts.get("learned") == [] else \
+        "holds with structure and one calibration object" if verdicts.get("structured") == [] else "does not hold"
+    why = "; ".join(sum(verdicts.values(), []))
+    md += [""] + [f"![{folders.relative(run, out)}/psi_fit.png]({folders.relative(run / 'psi_fit.png', out)})"
+                  for run, _ in rows if (run / "psi_fit.png").exists()]
+    return md + ["", f"Verdict: {verdict}. It holds when each expert is within 0.05 of Ψ after one scale, no mix of "
+                 "the experts fits better by more than 0.02, and the estimates are within 2 / 5 / 5 % 0.5 s after a "
+                 f"switch{f'; missed: {why}' if why else ''}.", ""]
 
 
 def _noise_section(folder: Path, out: Path) -> list[str]:
