@@ -369,7 +369,7 @@ def psi_fit_figure(run: Path) -> Path | None:
             ax[j, d].plot(t, psi[:, j, d], color="k", lw=1.2, label=f"analytic Psi_{name}")
             ax[j, d].plot(t, c * learned[:, j, d], lw=1.0, ls="--", label=f"learned x {c:.3g}")
             ax[j, d].set_ylabel(f"Psi_{name}, joint {d + 1} [{units.get(name, '1')}]")
-            ax[j, d].legend(loc="upper right")
+            ax[j, d].legend(loc="best")
     for d in range(nd):
         ax[-1, d].set_xlabel("time along the trajectory [s]")
     fig.suptitle("Learned Psi against the analytic (seed 0, each after its best scale)")

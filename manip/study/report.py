@@ -195,27 +195,29 @@ def _learned_psi(members: list[tuple[Path, dict, dict]], out: Path) -> list[str]
     if not rows:
         return []
     md = ["## Learned Ψ (Section 5)", "", f"The paper: {SECTION5_LEARNED_PSI}", "",
-          "| run | experts | residual after the best scale: M / B / K | after the best mix | error 0.5 s after a switch: "
+          "| run | experts, estimator | residual after the best scale: M / B / K | after the best mix | error 0.5 s after a switch: "
           "M / B / K | calibration |", "|---|---|---|---|---|---|"]
     verdicts = {}
     for run, s in rows:
         est = s["estimate"]
         scale = {p: np.median([r["psi_fit"][p]["rel_residual"] for r in s["per_seed"]]) for p in est}
         mix = {p: np.median([r["psi_fit"][p]["mix_residual"] for r in s["per_seed"]]) for p in est}
-        key = "estimated" if "calibration" in s else "estimated_rescaled"
-        err = {p: np.median([abs(t[key][p] - t["true"][p]) / t["true"][p] for r in s["per_seed"] for t in r["test"]
-                             if t["in_range"] and t[key][p] is not None]) for p in est}
-        if "calibration" in s:
-            err = {p: ladder.row(s)["error"]["0.5"][p]["median"] for p in est}
         cal = s.get("calibration")
-        md.append(f"| `{folders.relative(run, out)}` | {s['psi']} | {' / '.join(f'{scale[p]:.3f}' for p in est)} | "
+        if cal:
+            err = {p: ladder.row(s)["error"]["0.5"][p]["median"] for p in est}
+        else:  # outputs up to a scale: the hold's mean estimate after the best scale (estimated_rescaled)
+            err = {p: np.median([abs(t["estimated_rescaled"][p] - t["true"][p]) / t["true"][p] for r in s["per_seed"]
+                                 for t in r["test"] if t["in_range"] and t["estimated_rescaled"][p] is not None])
+                   for p in est}
+        md.append(f"| `{folders.relative(run, out)}` | {s['psi']}, {s['estimator']} | {' / '.join(f'{scale[p]:.3f}' for p in est)} | "
                   f"{' / '.join(f'{mix[p]:.3f}' for p in est)} | {' / '.join(ladder.fmt(err[p], True) for p in est)} | "
                   + (f"{cal['object']['M']:g}, {cal['object']['B']:g}, {cal['object']['K']:g} for {cal['seconds']:g} s"
-                     if cal else "none (after the best scale)") + " |")
+                     if cal else "none: each hold's mean estimate after the best scale") + " |")
         missed = [f"{p}'s expert {scale[p]:.3f} from Ψ" for p in est if scale[p] > 0.05]
         missed += [f"a mix better than {p}'s scale by {scale[p] - mix[p]:.3f}" for p in est if scale[p] - mix[p] > 0.02]
         missed += [f"{p} {ladder.fmt(err[p], True)} off" for p in est if not err[p] <= (0.02 if p == "M" else 0.05)]
-        verdicts.setdefault(s["psi"], []).extend(f"`{folders.relative(run, out)}`: {m}" for m in missed)
+        if s["estimator"] != "least-squares":  # the claim is the estimation network's; least squares is a rung beside it
+            verdicts.setdefault(s["psi"], []).extend(f"`{folders.relative(run, out)}`: {m}" for m in missed)
     verdict = "holds as stated" if verdicts.get("learned") == [] else \
         "holds with structure and one calibration object" if verdicts.get("structured") == [] else "does not hold"
     why = "; ".join(sum(verdicts.values(), []))
