@@ -39,10 +39,10 @@ class EstimationConfig:
     objects: tuple[Payload, ...] = ()           # train on these instead of the range
     test_objects: tuple[Payload, ...] = ()      # tested after learning, frozen (at least two: holds follow switches)
     hidden: int = 30                            # estimation network hidden units
-    psi_hidden: int = 32                        # hidden units of each learned Psi expert (structured: of the tip network)
+    psi_hidden: int = 32                        # hidden units of each learned Psi expert (structured: the tip's)
     psi_activation: str = "tanh"                # structured: the tip network's activation, tanh | sin
     eta_est: float = 1e-3                       # learning rate of the estimation network (network, supervised), per sample
-    eta_psi: float = 1e-5                       # learning rate of the Psi experts, per sample (structured: Adam's, per step)
+    eta_psi: float = 1e-5                       # learning rate of the Psi experts, per sample (structured: Adam's)
     calibration: str = "middle"                 # structured: the calibration object, held after learning: middle (of
                                                 # the ranges) | M,B,K [kg, N s/m, N/m] | none (the outputs up to a scale)
     calibration_seconds: float = 10.0           # how long it is held [s]; its last half gives the scale

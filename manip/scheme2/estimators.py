@@ -59,7 +59,7 @@ class Epoch(NamedTuple):
     feat: np.ndarray       # (N, T, F) inputs of learned Psi experts
     noise: np.ndarray      # (N, T, nd, 3) sensor noise on the measured (x'', x', x); zeros when off
     true: np.ndarray       # (N, P) the payload's estimated parameters (read by `true` and `supervised` only)
-    log: np.ndarray        # (N, T, nd, 4) structured Psi: the measured (x'', x', x, u) of each sample completed in the epoch
+    log: np.ndarray        # (N, T, nd, 4) structured Psi: the measured (x'', x', x, u) of the epoch's samples
 
 
 class Memory(NamedTuple):

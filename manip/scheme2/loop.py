@@ -199,7 +199,8 @@ class Scheme2(BatchedPlants):
         return (Epoch(*(a[g] for a in ep)), PlantIO(p.qpos, p.qvel, p.qacc, p.ctrl),
                 Memory(*(a[g] for a in self.mem)), weakform.Segment(*(a[g] for a in self.seg)),
                 Net(*(a[g] for a in self.net)), Experts(*(a[g] for a in self.xp)),
-                Kinematics(*(a[g] for a in self.kin[:5]), *self.kin[5:]), Evidence(*(a[g] for a in self.ev)), self.consts,
+                Kinematics(*(a[g] for a in self.kin[:5]), *self.kin[5:]), Evidence(*(a[g] for a in self.ev)),
+                self.consts,
                 self.status[g], self.trace[g])
 
     def run_epoch(self, payloads: np.ndarray, xd: np.ndarray, learn: bool, use_ff: bool = True,

@@ -190,13 +190,14 @@ def _learned_psi(members: list[tuple[Path, dict, dict]], out: Path) -> list[str]
     runs), each expert against the analytic Psi (residual after its best scale, after the best mix
     of all experts, medians over seeds), the estimates' error 0.5 s after a switch (calibrated
     where a calibration object was held; else after the best scale), and the verdict."""
-    rows = [(run, s) for run, s, cfg in members if s["psi"] != "analytic" and cfg.get("command") != "eval"
-            and s["status"] == "complete" and all("psi_fit" in r for r in s["per_seed"])]
+    rows = [(run, s) for run, s, cfg in members
+            if s.get("psi", "analytic") != "analytic" and cfg.get("command") != "eval" and s["status"] == "complete"
+            and all("psi_fit" in r for r in s["per_seed"])]
     if not rows:
         return []
     md = ["## Learned Ψ (Section 5)", "", f"The paper: {SECTION5_LEARNED_PSI}", "",
-          "| run | experts, estimator | residual after the best scale: M / B / K | after the best mix | error 0.5 s after a switch: "
-          "M / B / K | calibration |", "|---|---|---|---|---|---|"]
+          "| run | experts, estimator | residual after the best scale: M / B / K | after the best mix "
+          "| error 0.5 s after a switch: M / B / K | calibration |", "|---|---|---|---|---|---|"]
     verdicts = {}
     for run, s in rows:
         est = s["estimate"]
@@ -209,7 +210,8 @@ def _learned_psi(members: list[tuple[Path, dict, dict]], out: Path) -> list[str]
             err = {p: np.median([abs(t["estimated_rescaled"][p] - t["true"][p]) / t["true"][p] for r in s["per_seed"]
                                  for t in r["test"] if t["in_range"] and t["estimated_rescaled"][p] is not None])
                    for p in est}
-        md.append(f"| `{folders.relative(run, out)}` | {s['psi']}, {s['estimator']} | {' / '.join(f'{scale[p]:.3f}' for p in est)} | "
+        md.append(f"| `{folders.relative(run, out)}` | {s['psi']}, {s['estimator']} | "
+                  f"{' / '.join(f'{scale[p]:.3f}' for p in est)} | "
                   f"{' / '.join(f'{mix[p]:.3f}' for p in est)} | {' / '.join(ladder.fmt(err[p], True) for p in est)} | "
                   + (f"{cal['object']['M']:g}, {cal['object']['B']:g}, {cal['object']['K']:g} for {cal['seconds']:g} s"
                      if cal else "none: each hold's mean estimate after the best scale") + " |")
