@@ -156,7 +156,7 @@ FEED = ctypes.CFUNCTYPE(ctypes.c_int64)  # the user's updates, called back from 
 
 
 @numba.njit(nogil=True, cache=True)
-def external_hold(mj_step, model_ptr, data_ptr, feed, k0, k_reset, ep, io, mem, seg, net, xp, ev, c, status, trace,
+def external_hold(mj_step, model_ptr, data_ptr, feed, k0, k_reset, ep, io, mem, seg, net, xp, kin, ev, c, status, trace,
                   meas, u, count):
     """A hold, compiled: per sample j (step k0 + j) the completed sample into meas, u, count, then
     feed() (Python: the user's updates write mem.est), est_step with that estimate, mj_step.
@@ -165,7 +165,7 @@ def external_hold(mj_step, model_ptr, data_ptr, feed, k0, k_reset, ep, io, mem, 
         sense(j, k0 + j, k_reset, ep, io, mem, c.sensing, status, meas, u, count)
         if feed() != 0:
             return j
-        est_step(j, k0 + j, k_reset, ep, io, mem, seg, net, xp, ev, c, status, trace)
+        est_step(j, k0 + j, k_reset, ep, io, mem, seg, net, xp, kin, ev, c, status, trace)
         mj_step(model_ptr, data_ptr)
     return ep.xd.shape[1]
 
@@ -284,7 +284,7 @@ class _Driver:
         plant = sim.plants[0]
         args = sim.step_args(ep, sim.groups[0], plant)
         k0, k_reset, T = sim.step_count, sim.k_reset, xd.shape[1]
-        mem, status, sens = args[2], args[8], sim.consts.sensing
+        mem, status, sens = args[2], args[9], sim.consts.sensing
         error = []
 
         def feed() -> int:

@@ -15,14 +15,20 @@ from ..physics.payloads import Payload
 from ..runs import folders
 from ..runs.loop import Kind
 from ..runs.loop import train as loop_train
+from . import tip_learning
 from .config import EstimationConfig, config_from_json, config_to_json
 from .loop import Scheme2
 from .record import Recorder2, n_test_epochs
-from .summary import summarise
+from .summary import psi_along_trajectory, summarise
 
 
 def _n_learn(cfg: EstimationConfig) -> int:
     return int(round(cfg.sim_seconds / cfg.epoch)) if cfg.learns else 0
+
+
+def calibration_epochs(cfg: EstimationConfig) -> int:
+    """Epochs of the calibration object after learning (psi=structured)."""
+    return max(1, int(round(cfg.calibration_seconds / cfg.epoch))) if cfg.calibration_object() else 0
 
 
 def _build(cfg: EstimationConfig):
@@ -31,11 +37,13 @@ def _build(cfg: EstimationConfig):
                          "`manip ladder FILE.py:CLASS` (manip.scheme2.external)")
     sim = Scheme2(cfg, folders.seed_sequences(cfg.seed, cfg.seeds)[0])
     n_learn = _n_learn(cfg)
-    return sim, Recorder2(cfg, sim.n, sim.T, sim.T_hold, n_learn), n_learn, n_test_epochs(cfg)
+    sim.n_calibration = calibration_epochs(cfg)
+    rec = Recorder2(cfg, sim.n, sim.T, sim.T_hold, n_learn)
+    return sim, rec, n_learn, sim.n_calibration + n_test_epochs(cfg)
 
 
 def _epoch_seconds(cfg: EstimationConfig, e: int, n_learn: int) -> float:
-    return cfg.epoch if e < n_learn else cfg.test_hold
+    return cfg.epoch if e < n_learn + calibration_epochs(cfg) else cfg.test_hold
 
 
 def _epoch(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, e: int, n_learn: int) -> str:
@@ -46,6 +54,9 @@ def _epoch(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, e: int, n_learn:
                                          eta_hist=cfg.eta_hist * decay)
         sim.run_epoch(payloads, xd, learn=True)
         rec.learning_epoch(e, sim, payloads, xd)
+        if sim.tip_learner is not None:  # the structured experts' variable projection (manip.scheme2.tip_learning)
+            sim.tip_learner.add(sim.log)
+            sim.tip_learner.step(e / n_learn)
         if e % 10:
             return ""
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -53,7 +64,9 @@ def _epoch(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, e: int, n_learn:
                                payloads[:, cfg.est_index])
         return f"learn u_fb^2 {np.nanmedian((sim.trace[:, :, cfg.ndof:2 * cfg.ndof] ** 2).mean((1, 2))):.3g} " \
                f"|p_hat-p|/p {err:.3f}"
-    obj, fb_only = run_test_hold(cfg, sim, rec, e - n_learn)
+    if e - n_learn < sim.n_calibration:
+        return _calibration_epoch(cfg, sim, rec, e - n_learn)
+    obj, fb_only = run_test_hold(cfg, sim, rec, e - n_learn - sim.n_calibration)
     return f"test {obj.name}{' feedback only' if fb_only else ''}"
 
 
@@ -69,7 +82,32 @@ def run_test_hold(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, i: int, r
     xd = sim.test_traj.sample(sim.T_hold)
     (run or sim.run_epoch)(payloads, xd, learn=False, use_ff=not fb_only, noise_rngs=sim.test_noise_rngs)
     rec.test_hold(h, bool(fb_only), sim, payloads, xd)
+    if "fit_learned" in rec.a and fb_only and h == len(rec.seq) - 1:  # the end: learned Psi along a trajectory
+        psi, learned = psi_along_trajectory(sim)
+        rec.a["fit_analytic"][:], rec.a["fit_learned"][:] = psi[0], learned[0]
     return obj, bool(fb_only)
+
+
+def _calibration_epoch(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, i: int) -> str:
+    """Epoch i of holding the calibration object after learning (learning frozen). Its known
+    parameters p and the measured payload torque y fix each structured expert's unit: the
+    factors s_j of the least-squares fit y ~ sum_j p_j s_j Psi^_j over the whole hold multiply
+    the experts' scale (recorded as cal_scale), so that the estimates are M, B, K, and the
+    history network's prior precision by s_j^2 (its evidence S_jk scales by s_j s_k), so that its
+    balance of prior and evidence is the one it learned."""
+    obj = cfg.calibration_object()
+    payloads = np.tile(obj.params, (sim.n, 1))
+    sim.run_epoch(payloads, sim.traj.sample(sim.T), learn=False)
+    A, b = tip_learning.unit_equations(sim.kinematics, sim.arm, sim.log, payloads[:, cfg.est_index])
+    rec.a["cal_A"] += A
+    rec.a["cal_b"] += b
+    if i + 1 == sim.n_calibration:
+        factor = np.array([np.linalg.lstsq(A_m, b_m, rcond=None)[0] for A_m, b_m in zip(rec.a["cal_A"], rec.a["cal_b"])])
+        factor = np.where(np.isfinite(factor) & (factor > 0), factor, 1.0)
+        sim.kinematics.scale.numpy()[:, cfg.est_index] *= factor
+        sim.ev.log_prec[:] += 2.0 * np.log(factor)  # the prior's weight against the evidence, kept in the new units
+        rec.a["cal_scale"][:] = factor
+    return f"calibration {obj.name}"
 
 
 KIND = Kind(config_to_json, config_from_json, _build, _epoch, summarise, _epoch_seconds)

@@ -1,0 +1,117 @@
+"""How the structured Psi experts (manip.scheme2.kinematic) learn, without labels: variable
+projection on the measured payload torque of recent segments (one object held each).
+
+Each learning epoch's measured samples (q, q', q'', and the torque y = u - tau_idm(q, q', q'')
+that the bare arm's model leaves for the payload) join a ring of the last BUFFER segments. After
+each epoch, STEPS times: BATCH segments are drawn, each gets the parameters that explain its
+torque best given the current experts (least squares, held fixed), and the experts take an Adam
+step on what remains, the relative mean square of y - sum_j p*_j Psi^_j, at a rate that decays
+to FINAL_RATE of eta_psi by the end of learning.
+
+The spring's anchor (where x^_x = 0) is nearly invisible to that gradient once far off: an
+anchor x0 away adds K x0 J^_x^T, a constant force along x, to the spring expert, and its effect
+on the residual flattens as x0 grows (a plateau; measured, README). So the fit has a fourth
+regressor, -J^_x^T (the derivative of Psi^_K by a shift of x^_x), whose coefficient per segment
+is K x0; x0 of the batch by least squares, x^_x moves by ANCHOR_RATE of it per step.
+
+A scale per expert is left free by the loss (p* absorbs it): one calibration object after
+learning fixes it (``unit_equations``, manip.scheme2.training).
+"""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import torch
+
+from ..physics import twolink
+from .networks import KinematicExperts
+
+BUFFER = 256      # segments kept
+BATCH = 16        # segments per step
+STEPS = 2         # steps per learning epoch
+STRIDE = 4        # every STRIDE-th sample of a segment is kept (the torque's content is slow)
+FINAL_RATE = 0.01  # the Adam rate decays exponentially to this fraction of eta_psi by the end of learning
+ANCHOR_RATE = 0.1  # fraction of the batch's anchor estimate a step moves x^_x by
+
+
+def payload_torque(log: np.ndarray, arm: twolink.ArmParams):
+    """q, q', q'' and the payload torque y = u - tau_idm(q, q', q'') [N m] that the bare arm's
+    model leaves, of measured samples log (N, T, nd, 4): (q'', q', q, u) per joint."""
+    a, v, q, u = (log[..., i] for i in range(4))
+    return q, v, a, u - twolink.arm_inverse_dynamics(q, v, a, arm)
+
+
+def unit_equations(experts: KinematicExperts, arm: twolink.ArmParams, log: np.ndarray, p: np.ndarray):
+    """Normal equations (N, 3, 3), (N, 3) of the factors s that fit the payload torque of samples
+    log (N, T, nd, 4) of a known object p (N, 3) best: y ~ sum_j p_j s_j Psi^_j (incomplete samples left out)."""
+    q, v, a, y = payload_torque(log, arm)
+    ok = np.isfinite(np.stack([q, v, a, y], -1)).all((-1, -2))  # (N, T)
+    with torch.no_grad():
+        phi = experts(*(torch.from_numpy(np.nan_to_num(z).transpose(1, 0, 2).copy()) for z in (q, v, a))).numpy()
+    phi = phi.transpose(1, 0, 2, 3) * ok[..., None, None] * p[:, None, :, None]  # (N, T, 3, nd): p_j Psi^_j
+    y = np.nan_to_num(y) * ok[..., None]
+    return np.einsum("ntjd,ntkd->njk", phi, phi), np.einsum("ntjd,ntd->nj", phi, y)
+
+
+class TipLearner:
+    """Variable projection for N seeds' KinematicExperts (module doc)."""
+
+    def __init__(self, experts: KinematicExperts, arm: twolink.ArmParams, lr: float, n_seeds: int, T: int, nd: int,
+                 seed_seqs):
+        self.experts, self.arm = experts, arm
+        self.opt = torch.optim.Adam([experts.W1, experts.b1, experts.W2, experts.b2], lr=lr)
+        self.lr = lr
+        self.buf = np.full((BUFFER, n_seeds, len(range(0, T, STRIDE)), nd, 4), np.nan)  # (q, q', q'', y) per sample
+        self.count = 0
+        self.rng = np.random.default_rng(seed_seqs[0].spawn(1)[0]) if seed_seqs else np.random.default_rng(0)
+
+    def add(self, log: np.ndarray) -> None:
+        """An epoch's measured samples log (N, T, nd, 4): (q'', q', q, u) per joint."""
+        q, v, a, y = payload_torque(log, self.arm)
+        self.buf[self.count % BUFFER] = np.stack([q, v, a, y], -1)[:, ::STRIDE]
+        self.count += 1
+
+    def step(self, progress: float) -> float:
+        """STEPS variable-projection steps at the rate of ``progress`` (0 to 1) through learning; the mean loss."""
+        n = min(self.count, BUFFER)
+        if n < BATCH:
+            return float("nan")
+        decay = FINAL_RATE ** progress
+        for g in self.opt.param_groups:
+            g["lr"] = self.lr * decay
+        total = 0.0
+        for _ in range(STEPS):
+            pick = self.rng.choice(n, BATCH, replace=False)
+            seg = torch.from_numpy(self.buf[pick].transpose(0, 2, 1, 3, 4))  # (B, T, N, nd, 4)
+            ok = torch.isfinite(seg).all(-1).all(-1)  # samples of a complete row (not a seed that diverged)
+            seg = torch.nan_to_num(seg)
+            phi = self.experts(seg[..., 0], seg[..., 1], seg[..., 2])  # (B, T, N, 3, nd)
+            J = self.experts.tip(seg[..., 0])[1]
+            anchor = -J[..., 0, :] * self.experts.scale[:, 2, None]  # d Psi^_K / d(x^_x): a shift of the spring's anchor
+            phi = torch.cat([phi, anchor[..., None, :]], -2) * ok[..., None, None]  # (B, T, N, 4, nd)
+            y = seg[..., 3] * ok[..., None]
+            A = torch.einsum("btnjd,btnkd->bnjk", phi, phi)
+            c = torch.einsum("btnjd,btnd->bnj", phi, y)
+            eye = torch.eye(4, dtype=A.dtype) * (1e-12 * A.diagonal(dim1=-2, dim2=-1).sum(-1)[..., None, None] + 1e-30)
+            p = torch.linalg.solve(A + eye, c).detach()  # (B, N, 4): the best M, B, K and K x0, held
+            r = y - torch.einsum("bnj,btnjd->btnd", p, phi)
+            loss = ((r**2).sum((1, 3)) / ((y**2).sum((1, 3)) + 1e-30)).mean(0).sum()
+            self.opt.zero_grad()
+            loss.backward()
+            self.opt.step()
+            with torch.no_grad():  # the anchor x0 where the spring is slack, least squares over the batch: x^_x from it
+                x0 = (p[..., 2] * p[..., 3]).sum(0) / (p[..., 2] ** 2).sum(0).clamp_min(1e-30)
+                self.experts.b2[:, 0] -= ANCHOR_RATE * x0
+            total += float(loss.detach()) / STEPS / self.buf.shape[1]
+        return total
+
+    def state_dict(self) -> dict:
+        return {"buf": torch.from_numpy(self.buf.copy()), "count": self.count, "opt": self.opt.state_dict(),
+                "rng": json.dumps(self.rng.bit_generator.state)}
+
+    def load_state_dict(self, s: dict) -> None:
+        self.buf[:] = s["buf"].numpy()
+        self.count = s["count"]
+        self.opt.load_state_dict(s["opt"])
+        self.rng.bit_generator.state = json.loads(s["rng"])
