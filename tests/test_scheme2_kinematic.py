@@ -1,10 +1,16 @@
 """The structured Psi experts on a learned tip kinematics (manip.scheme2.kinematic) and how they learn."""
+import dataclasses
+import json
+
 import numpy as np
 import pytest
 import torch
 
+from manip.errors import InputError
 from manip.physics import twolink
 from manip.physics.plant import Plant
+from manip.runs import folders
+from manip.scheme2 import EXPERIMENTS
 from manip.scheme2.kinematic import Kinematics, kinematic_psi
 from manip.scheme2.networks import KinematicExperts
 from manip.scheme2.tip_learning import TipLearner, unit_equations
@@ -99,11 +105,6 @@ def test_variable_projection_learns_the_arm_from_payload_torque_alone():
 
 
 def test_calibration_needs_an_object_in_range():
-    import dataclasses
-
-    from manip.errors import InputError
-    from manip.scheme2 import EXPERIMENTS
-
     cfg = EXPERIMENTS["estimation-arm-history-structured"]
     assert cfg.calibration_object().params == (5.0, 4.5, 5.0)
     assert dataclasses.replace(cfg, calibration="none").calibration_object() is None
@@ -128,3 +129,28 @@ def test_the_calibration_object_recovers_each_experts_unit():
     log[0, 7] = np.nan  # an incomplete sample is left out
     A, b = unit_equations(k, arm, log, p)
     np.testing.assert_allclose(np.linalg.solve(A, b[..., None])[..., 0], s, rtol=1e-9)
+
+
+def test_train_calibrates_the_structured_experts_and_eval_keeps_their_units(cli, tmp_path):
+    """`manip train` holds the calibration object after learning and scales each expert by the
+    factor it finds (the experts start at scale 1, so the checkpoint's scale is that factor);
+    `manip eval` tests with those units and reports them; calibration=none leaves the scale at 1."""
+    short = ["--seeds", "2", "--sim-seconds", "12", "--set", "test_holds=1", "--set", "test_hold=0.6",
+             "--set", "calibration_seconds=2", "--quiet"]
+    r = cli("train", "estimation-arm-history-structured", *short, "--out", tmp_path / "run")
+    assert r.returncode == 0, r.stderr
+    s = json.loads((tmp_path / "run" / "summary.json").read_text())
+    factor = np.array(s["calibration"]["unit_factor"], dtype=float)
+    assert s["calibration"]["object"] == {"M": 5.0, "B": 4.5, "K": 5.0} and np.all(factor > 0)
+    scale = folders.load_checkpoint(tmp_path / "run" / "checkpoint.pt")["sim"]["kinematics"]["scale"].numpy()
+    np.testing.assert_allclose(scale, factor, rtol=1e-12)
+    assert all({"rel_residual", "mix_residual"} <= set(r["psi_fit"]["K"]) for r in s["per_seed"])
+    r = cli("eval", tmp_path / "run", "--object", "u1=3.3,4.4,6.6", "--out", tmp_path / "eval", "--quiet")
+    assert r.returncode == 0, r.stderr
+    assert json.loads((tmp_path / "eval" / "summary.json").read_text())["calibration"] == s["calibration"]
+    r = cli("train", "estimation-arm-history-structured", *short, "--set", "calibration=none",
+                "--out", tmp_path / "none")
+    assert r.returncode == 0, r.stderr
+    assert "calibration" not in json.loads((tmp_path / "none" / "summary.json").read_text())
+    scale = folders.load_checkpoint(tmp_path / "none" / "checkpoint.pt")["sim"]["kinematics"]["scale"].numpy()
+    assert np.all(scale == 1.0)

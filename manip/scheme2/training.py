@@ -146,6 +146,8 @@ def evaluate(run: Path, objects: tuple[Payload, ...], set_name: str = "custom", 
             bar.update(cfg.test_hold)
         summary = summarise(cfg, sim, rec, time.perf_counter() - t0, "complete", trained["sim_seconds"])
         summary.update({"evaluated_on": set_name, "trained_run": folders.relative(run, out)})
+        if "calibration" in trained:  # the units the trained run's calibration set, which the checkpoint holds
+            summary["calibration"] = trained["calibration"]
         folders.write_json(tmp / "config.json", {"command": "eval", "trained_run": folders.relative(run, out), "set": set_name,
                                               **config_to_json(cfg), **folders.metadata()})
         folders.write_json(tmp / "summary.json", summary)
