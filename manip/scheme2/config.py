@@ -45,7 +45,7 @@ class EstimationConfig:
     eta_psi: float = 1e-5                       # learning rate of the Psi experts, per sample (structured: Adam's)
     calibration: str = "middle"                 # structured: the calibration object, held after learning: middle (of
                                                 # the ranges) | M,B,K [kg, N s/m, N/m] | none (the outputs up to a scale)
-    calibration_seconds: float = 10.0           # how long it is held [s]; its last half gives the scale
+    calibration_seconds: float = 10.0           # how long it is held [s]; its torque over the hold sets the units
     eta_hist: float = 0.01                      # history network: step of its normalised update per block [log units]
     eta_final: float = 1.0                      # the rates decay exponentially to this fraction by the end of learning
     error_signal: str = "feedback"              # network, history: what they learn from: feedback (u_fb, FEL) | exact
@@ -325,7 +325,7 @@ EXPERIMENTS["estimation-arm-learned"] = dataclasses.replace(EXPERIMENTS["estimat
 for _name in ("estimation-cart", "estimation-arm", "estimation-arm-learned"):
     _new = _name.replace("-learned", "") + "-history" + ("-learned" if "learned" in _name else "")
     EXPERIMENTS[_new] = dataclasses.replace(EXPERIMENTS[_name], experiment=_new, estimator="history", sim_seconds=600.0)
-# Issue "learned Psi made to hold": experts that can only be scaled copies of Psi (manip.scheme2.kinematic)
+# Issue "learned Psi made to hold": experts whose form rules out a mix of the Psi_j (manip.scheme2.kinematic)
 EXPERIMENTS["estimation-arm-history-structured"] = dataclasses.replace(
     EXPERIMENTS["estimation-arm-history"], experiment="estimation-arm-history-structured", psi="structured",
     psi_hidden=8, psi_activation="sin", eta_psi=1e-2, sim_seconds=3000.0)
