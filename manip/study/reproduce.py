@@ -32,7 +32,7 @@ LADDER = (("true", dict(estimator="true"), None),
           ("composite", dict(estimator="composite"), None),
           ("supervised", dict(estimator="supervised", sim_seconds=2000.0), 2))
 FULL_ONLY = ("estimation-arm-learned", "estimation-arm-history-learned",  # learned Psi: behind --full
-             "monolithic-both")
+             "estimation-arm-history-structured", "monolithic-both")
 # Section 6.2's pairs (manip.study.claims): the same runs with the exact target. Scheme 1 beside
 # gating-somatic itself; scheme 2 a cart pair of 4 seeds and 2000 s (criterion reached in
 # about 100 s) to keep the default within 15 min.
