@@ -17,6 +17,17 @@ def _param(*shape):
     return nn.Parameter(torch.zeros(shape, dtype=DTYPE))
 
 
+def _init_layers(rngs: list[np.random.Generator], first, bias, out, out_std: float) -> None:
+    """Per seed m, with rngs[m] in this order: the first layer and its bias uniform in
+    +-1/sqrt(fan_in), the output weights N(0, out_std^2)."""
+    with torch.no_grad():
+        b = 1.0 / math.sqrt(first.shape[-1])
+        for m, rng in enumerate(rngs):
+            first[m] = torch.from_numpy(rng.uniform(-b, b, first.shape[1:]))
+            bias[m] = torch.from_numpy(rng.uniform(-b, b, bias.shape[1:]))
+            out[m] = torch.from_numpy(rng.normal(0.0, out_std, out.shape[1:]))
+
+
 class EstimationNetwork(nn.Module):
     """Scheme 2's estimation network (Fig. 14): somatic input -> tanh hidden layer -> sigmoid
     outputs scaled to (0, top_j): the object's parameters p_hat_j (M [kg], B [N s/m], K [N/m];
@@ -32,12 +43,8 @@ class EstimationNetwork(nn.Module):
     def init_(self, rngs: list[np.random.Generator], start, out_std: float = 0.01) -> "EstimationNetwork":
         """Hidden layer uniform in +-1/sqrt(fan_in); output weights small; output bias such that
         every estimate starts at ``start`` (the middle of its training range)."""
+        _init_layers(rngs, self.V1, self.c1, self.V2, out_std)
         with torch.no_grad():
-            b = 1.0 / math.sqrt(self.V1.shape[2])
-            for m, rng in enumerate(rngs):
-                self.V1[m] = torch.from_numpy(rng.uniform(-b, b, self.V1.shape[1:]))
-                self.c1[m] = torch.from_numpy(rng.uniform(-b, b, self.c1.shape[1:]))
-                self.V2[m] = torch.from_numpy(rng.normal(0.0, out_std, self.V2.shape[1:]))
             self.c2[:] = torch.logit(torch.tensor(start, dtype=DTYPE) / self.top)
         return self
 
@@ -61,12 +68,7 @@ class PsiExperts(nn.Module):
     def init_(self, rngs: list[np.random.Generator], out_std: float = 1e-3) -> "PsiExperts":
         """Hidden layer uniform in +-1/sqrt(fan_in); output weights small, bias zero, so that
         the experts start near Psi_hat = 0 (a random Psi would drive the arm hard at once)."""
-        with torch.no_grad():
-            b1 = 1.0 / math.sqrt(self.A1.shape[3])
-            for m, rng in enumerate(rngs):
-                self.A1[m] = torch.from_numpy(rng.uniform(-b1, b1, self.A1.shape[1:]))
-                self.a1[m] = torch.from_numpy(rng.uniform(-b1, b1, self.a1.shape[1:]))
-                self.A2[m] = torch.from_numpy(rng.normal(0.0, out_std, self.A2.shape[1:]))
+        _init_layers(rngs, self.A1, self.a1, self.A2, out_std)
         return self
 
     def forward(self, f: torch.Tensor) -> torch.Tensor:
@@ -124,12 +126,7 @@ class KinematicExperts(nn.Module):
 
     def init_(self, rngs: list[np.random.Generator], out_std: float = 0.1) -> "KinematicExperts":
         """Hidden layer uniform in +-1/sqrt(fan_in); output weights N(0, out_std^2) [m], bias zero."""
-        with torch.no_grad():
-            b = 1.0 / math.sqrt(self.W1.shape[2])
-            for m, rng in enumerate(rngs):
-                self.W1[m] = torch.from_numpy(rng.uniform(-b, b, self.W1.shape[1:]))
-                self.b1[m] = torch.from_numpy(rng.uniform(-b, b, self.b1.shape[1:]))
-                self.W2[m] = torch.from_numpy(rng.normal(0.0, out_std, self.W2.shape[1:]))
+        _init_layers(rngs, self.W1, self.b1, self.W2, out_std)
         return self
 
     def tip(self, q: torch.Tensor):
