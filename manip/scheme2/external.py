@@ -284,7 +284,7 @@ class _Driver:
         plant = sim.plants[0]
         args = sim.step_args(ep, sim.groups[0], plant)
         k0, k_reset, T = sim.step_count, sim.k_reset, xd.shape[1]
-        mem, status, sens = args[2], args[9], sim.consts.sensing
+        mem, status, sens = args[2], sim.status[sim.groups[0]], sim.consts.sensing
         error = []
 
         def feed() -> int:

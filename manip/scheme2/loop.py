@@ -142,7 +142,7 @@ class Scheme2(BatchedPlants):
                                                             self.history.msq)))
         k = self.kinematics
         self.kin = Kinematics(*(t.detach().numpy() for t in (k.W1, k.b1, k.W2, k.b2, k.scale, k.center, k.std)), k.sine)
-        self.log = np.zeros((n, self.T, nd, 4))  # structured Psi: the measured samples of the epoch just run
+        self.log = np.zeros((n, 1, nd, 4))  # structured Psi: the measured samples of the epoch just run (else unused)
         self.tip_learner = TipLearner(k, self.arm, cfg.eta_psi, n, self.T, nd, seed_seqs) \
             if cfg.psi == "structured" else None
         self.n_calibration = 0  # epochs of the calibration object after learning (manip.scheme2.training sets it)
@@ -182,9 +182,8 @@ class Scheme2(BatchedPlants):
         feat = psi_features(xd, self.consts.scale, self.consts.center) if cfg.psi == "learned" else np.zeros((n, T, 1))
         noise = (sensors.draw(noise_rngs or self.noise_rngs, T, cfg.ndof, self.noise_std) if any(self.noise_std)
                  else np.zeros(xd.shape))
-        if self.log.shape[1] != T:
-            self.log = np.zeros((n, T, cfg.ndof, 4))
-        self.log.fill(np.nan)
+        if cfg.psi == "structured":
+            self.log = np.full((n, T, cfg.ndof, 4), np.nan)
         ep = Epoch(xd, psi, tau_known, feat, noise, np.ascontiguousarray(payloads[:, cfg.est_index]), self.log)
         if self.step_count == 0:
             self.reset(xd[:, 0, :, POS], xd[:, 0, :, VEL])
