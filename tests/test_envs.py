@@ -1,9 +1,7 @@
 """The Gymnasium environments (manip.envs): gymnasium's own checker, the episode against `manip
 simulate`, the native vector environment against gymnasium's SyncVectorEnv, switches and their
 info, schedules, contexts, the sensing model, and the PD-policy example."""
-import importlib.util
 import warnings
-from pathlib import Path
 
 import gymnasium
 import numpy as np
@@ -17,14 +15,6 @@ from manip.physics.payloads import named_object
 from manip.runs.simulate import SimulateConfig, feedback_rollout
 
 IDS = {"arm": "manip/PayloadArm-v0", "cart": "manip/PayloadCart-v0"}
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
-
-
-def _example(name):
-    spec = importlib.util.spec_from_file_location(name, EXAMPLES / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 @pytest.mark.parametrize("model", ["arm", "cart"])
@@ -207,10 +197,10 @@ def test_observation_is_what_the_sensors_measure(setting):
         assert np.abs(err[:, :2]).max() <= spec.count / 2 + 1e-12
 
 
-def test_same_seed_same_episode_and_pd_example():
+def test_same_seed_same_episode_and_pd_example(example):
     """The PD-policy example with the built-in gains is the built-in feedback, bit for bit, under
     noise too; another seed is another episode."""
-    pd = _example("pd_rollout")
+    pd = example("pd_rollout")
     a, holds = pd.rollout("arm", "realistic", seed=4, seconds=1.6)
     b, _ = pd.rollout("arm", "realistic", seed=4, seconds=1.6, policy=False)
     c, _ = pd.rollout("arm", "realistic", seed=5, seconds=1.6)

@@ -2,7 +2,6 @@
 Python class gives the built-in rung's estimates through the protocol; what the protocol does with
 NaN, out-of-bounds and batched estimates; bad estimators; the RLS example; its overhead."""
 import dataclasses
-import importlib.util
 from pathlib import Path
 
 import numpy as np
@@ -14,15 +13,6 @@ from manip.scheme2 import EXPERIMENTS, ladder
 from manip.scheme2.external import external_config, run_holds
 from manip.scheme2.summary import summarise
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
-
-
-def _example(name):
-    spec = importlib.util.spec_from_file_location(name, EXAMPLES / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
 
 def _cfg(model="arm", **kw):
     base = {"arm": "estimation-arm", "cart": "estimation-cart"}[model]
@@ -32,13 +22,13 @@ def _cfg(model="arm", **kw):
 
 @pytest.mark.parametrize("sensor_noise", ["realistic", "encoder", "off"])
 @pytest.mark.parametrize("model", ["arm", "cart"])
-def test_least_squares_class_gives_the_built_in_rung(model, sensor_noise):
+def test_least_squares_class_gives_the_built_in_rung(model, sensor_noise, example):
     """Target: under sensor_noise=realistic, the Python class's estimates equal the built-in
     rung's to 1e-9 relative at every probe time of every hold (here: bit for bit, and under
     encoder and off too)."""
     cfg = _cfg(model, sensor_noise=sensor_noise)
     built_in = run_holds(cfg)
-    ours = run_holds(external_config(cfg), _example("least_squares").LeastSquares, "LeastSquares")
+    ours = run_holds(external_config(cfg), example("least_squares").LeastSquares, "LeastSquares")
     a, b = built_in.probe_estimates, ours.probe_estimates
     assert a.shape == (2, len(cfg.test_objects), 5, len(cfg.estimate)) and np.isfinite(a).all()
     np.testing.assert_allclose(b, a, rtol=1e-9, atol=0)
@@ -111,8 +101,8 @@ def test_infinite_estimates_are_clipped_as_the_built_in_rungs_clip():
     assert np.all(h.probe_estimates[..., 2] == cfg.ranges()[2].mean())
 
 
-def test_batched_estimator_equals_one_per_seed():
-    rls = _example("rls")
+def test_batched_estimator_equals_one_per_seed(example):
+    rls = example("rls")
 
     class Batched:
         batched = True
@@ -132,11 +122,11 @@ def test_batched_estimator_equals_one_per_seed():
     np.testing.assert_array_equal(one.probe_estimates, both.probe_estimates)
 
 
-def test_rls_example_recognises_without_noise():
+def test_rls_example_recognises_without_noise(example):
     """The RLS example (20 ms memory): within 1e-4 of M, B, K 0.5 s after every switch, recognised
     in under 0.3 s, tracking at least 5x better than feedback alone (median over seeds and holds)."""
     cfg = external_config(_cfg("arm"))
-    h = run_holds(cfg, _example("rls").RLS, "RLS")
+    h = run_holds(cfg, example("rls").RLS, "RLS")
     row = ladder.row(summarise(h.sim.cfg, h.sim, h.rec, h.wall_seconds, "complete", 0.0))
     assert all(row["worst_at_0.5"][p] < 1e-4 for p in "MBK")
     assert row["recognition_time"]["median"] < 0.3 and row["gain"]["median"] > 5
