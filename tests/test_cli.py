@@ -86,6 +86,13 @@ def test_bench_json_has_every_figure(cli):
                 "protocol_overhead_us_per_sample_1_seed"):
         assert out[key] > 0, key
     assert set(out["train_us_per_seed_step"]) == {"16", "64", "256"}
+    for model in ("cart", "arm"):
+        assert set(out[f"floor_{model}_us_per_seed_step"]) == {"16", "32", "64", "256"}
+        assert all(v > 0 for v in out[f"floor_{model}_us_per_seed_step"].values())
+    for name, loop in out["loops_against_floor"].items():  # the breakdown adds up to the ratio's numerator
+        floor = out[f"floor_{loop['model']}_us_per_seed_step"][str(loop["floor_seeds"])]
+        np.testing.assert_allclose(sum(loop["breakdown_us_per_core"].values()), out["threads"] * loop["us_per_seed_step"])
+        np.testing.assert_allclose(loop["ratio_per_core"], out["threads"] * loop["us_per_seed_step"] / floor)
     np.testing.assert_allclose(out["ratio_train_to_physics"], out["train_us_per_step"] / out["physics_us_per_step"])
     np.testing.assert_allclose(out["ratio_vector_env_to_floor"],
                                out["vector_env_us_per_env_step"] / out["vector_env_floor_us_per_env_step"])

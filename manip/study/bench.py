@@ -72,12 +72,13 @@ def physics_loops(steps: int = 50000) -> dict:
                                      steps)}
 
 
-def scheme1_step(n_seeds: int, epochs: int = 10) -> float:
+def scheme1_step(n_seeds: int, epochs: int = 10, experiment: str = "gating-somatic", learn: bool = True) -> float:
     """(b, c) The full scheme-1 training step (physics, feedback, gate and experts forward and
-    update, trajectories, payload changes): microseconds per step of all n_seeds."""
-    cfg = dataclasses.replace(scheme1.EXPERIMENTS["gating-somatic"], seeds=n_seeds).resolved()
+    update, trajectories, payload changes): microseconds per step of all n_seeds. ``learn``
+    False: the same without the update (eqns 1, 6, 5)."""
+    cfg = dataclasses.replace(scheme1.EXPERIMENTS[experiment], seeds=n_seeds).resolved()
     sim = Scheme1(cfg, folders.seed_sequences(0, n_seeds)[0])
-    return _per_step(lambda: [sim.run_epoch(cfg.objects, learn=True) for _ in range(epochs)], epochs * sim.T)
+    return _per_step(lambda: [sim.run_epoch(cfg.objects, learn=learn) for _ in range(epochs)], epochs * sim.T)
 
 
 def scheme1_train_run(n_seeds: int = 16, sim_seconds: float | None = None) -> float:
@@ -132,14 +133,16 @@ def naive_scheme1_step(steps: int = 2000) -> float:
     return _per_step(loop, steps)
 
 
-def arm_step(n_seeds: int, epochs: int = 4, experiment: str = "estimation-arm", sensor_noise: str = "off") -> float:
-    """(e) An estimation-arm training step (analytic Psi): microseconds per step of all seeds."""
+def arm_step(n_seeds: int, epochs: int = 4, experiment: str = "estimation-arm", sensor_noise: str = "off",
+             learn: bool = True) -> float:
+    """(e) An estimation-arm training step (analytic Psi): microseconds per step of all seeds;
+    ``learn`` False: the same without learning."""
     cfg = dataclasses.replace(scheme2.EXPERIMENTS[experiment], seeds=n_seeds, sensor_noise=sensor_noise).resolved()
     sim = Scheme2(cfg, folders.seed_sequences(0, n_seeds)[0])
 
     def run():
         for _ in range(epochs):
-            sim.run_epoch(sim.draw_training_payloads(), sim.traj.sample(sim.T), learn=True)
+            sim.run_epoch(sim.draw_training_payloads(), sim.traj.sample(sim.T), learn=learn)
     return _per_step(run, epochs * sim.T)
 
 
@@ -158,6 +161,42 @@ def physics_floor(model: str, n: int, steps: int = 2000) -> float:
             ctrl[:] = kp * (xd[:, j, :, 2] - qpos) + kd * (xd[:, j, :, 1] - qvel)
             mujoco.mj_step(m, d)
     return _per_step(loop, steps) / n
+
+
+FLOOR_SEEDS = (16, 32, 64, 256)  # the batched floor's sizes
+LOOP_SEEDS = 64  # the training loops are judged at 64 seeds, against the floor at the seeds one core steps
+# Each training loop beside the floor: name -> (model, how to time a step of n seeds, learning or not)
+LOOPS = {
+    "gating-somatic": ("cart", lambda n, ep, learn: scheme1_step(n, ep, "gating-somatic", learn)),
+    "monolithic-somatic": ("cart", lambda n, ep, learn: scheme1_step(n, ep, "monolithic-somatic", learn)),
+    "estimation-arm": ("arm", lambda n, ep, learn: arm_step(n, ep, "estimation-arm", "off", learn)),
+    "estimation-arm-history": ("arm", lambda n, ep, learn: arm_step(n, ep, "estimation-arm-history", "off", learn)),
+    "estimation-arm-history-realistic": (
+        "arm", lambda n, ep, learn: arm_step(n, ep, "estimation-arm-history", "realistic", learn)),
+}
+
+
+def floors(steps: int) -> dict:
+    """The batched physics floor (physics_floor) of the cart and the arm at FLOOR_SEEDS copies."""
+    return {model: {str(n): physics_floor(model, n, steps) for n in FLOOR_SEEDS} for model in ("cart", "arm")}
+
+
+def against_floor(floor: dict, threads: int, epochs: int) -> dict:
+    """Each of LOOPS at LOOP_SEEDS seeds on ``threads`` threads, per core against the floor at the
+    seeds one core steps (LOOP_SEEDS / threads): the wall us per seed-step learning and not,
+    their ratio per core (threads x wall / floor), and where a core's time goes [us per
+    seed-step]: the physics (the floor), the rest of the loop without learning (the forward
+    pass, feedback, sensing, buffers, trace: "forward_and_bookkeeping"), and the learning."""
+    per_core = max(1, LOOP_SEEDS // threads)
+    out = {}
+    for name, (model, step) in LOOPS.items():
+        f = floor[model].get(str(per_core)) or physics_floor(model, per_core)
+        learn, still = (step(LOOP_SEEDS, epochs, flag) / LOOP_SEEDS for flag in (True, False))
+        out[name] = {"model": model, "us_per_seed_step": learn, "us_per_seed_step_no_learning": still,
+                     "floor_seeds": per_core, "ratio_per_core": threads * learn / f,
+                     "breakdown_us_per_core": {"physics": f, "forward_and_bookkeeping": threads * still - f,
+                                               "learning": threads * (learn - still)}}
+    return out
 
 
 def env_step(n: int = 64, steps: int = 2000, mode: str = "vector_entry_point") -> float:
@@ -207,7 +246,12 @@ def run(quick: bool = False) -> dict:
     warmup = time.perf_counter() - t0
     phys = physics_loops(5000 if quick else 50000)
     ep = 1 if quick else 10
+    floor = floors(200 if quick else 2000)
+    threads = os.cpu_count() or 1
     out = {
+        "floor_cart_us_per_seed_step": floor["cart"],
+        "floor_arm_us_per_seed_step": floor["arm"],
+        "loops_against_floor": against_floor(floor, threads, 1 if quick else 2),
         "warmup_seconds": warmup,
         "mj_step_us": phys["mj_step_us"],
         "physics_us_per_step": phys["compiled_us"],
@@ -228,7 +272,7 @@ def run(quick: bool = False) -> dict:
         "render_fps": render_benchmark("cart", (640, 480), 30 if quick else 300),
         "render_fps_arm": render_benchmark("arm", (640, 480), 30 if quick else 300),
         "render_fps_chart": render_benchmark("cart", (640, 480), 30 if quick else 300, chart=True),
-        "threads": os.cpu_count(),
+        "threads": threads,
     }
     out["ratio_train_to_physics"] = out["train_us_per_step"] / out["physics_us_per_step"]
     out["ratio_train_to_physics_python"] = out["train_us_per_step"] / out["physics_python_us_per_step"]
@@ -260,6 +304,14 @@ def format_table(r: dict) -> str:
     ]
     lines = [f"{'loop':54s} {'us/step':>9s} {'steps/s':>11s} {'x (a)':>7s}"]
     lines += [f"{name:54s} {v:9.3f} {1e6 / v:11.0f} {v / a:7.2f}" for name, v in rows]
+    lines += ["", f"the batched physics floor, one core, us per seed-step at {' / '.join(map(str, FLOOR_SEEDS))} "
+              "copies: cart " + " / ".join(f"{v:.3f}" for v in r["floor_cart_us_per_seed_step"].values()) +
+              ", arm " + " / ".join(f"{v:.3f}" for v in r["floor_arm_us_per_seed_step"].values()),
+              f"training at {LOOP_SEEDS} seeds on {r['threads']} threads, per core against the floor at the seeds "
+              "one core steps (us per seed-step of one core):",
+              f"  {'loop':34s} {'x floor':>7s} {'physics':>8s} {'fwd+book':>8s} {'learning':>8s}"]
+    lines += [f"  {name:34s} {v['ratio_per_core']:7.2f} " + " ".join(
+        f"{x:8.3f}" for x in v["breakdown_us_per_core"].values()) for name, v in r["loops_against_floor"].items()]
     lines += ["", f"(f) rendering 640x480: cart {r['render_fps']:.0f} frames/s, arm {r['render_fps_arm']:.0f} frames/s; "
               f"cart with the strip chart {r['render_fps_chart']:.0f} frames/s",
               f"first call (numba cache load or compile, model build): {r['warmup_seconds']:.2f} s",
@@ -268,5 +320,8 @@ def format_table(r: dict) -> str:
               f"(<= 5); (g') {r['history_arm_noisy_us_per_seed_step']:.2f} us (<= 5); "
               f"render {r['render_fps']:.0f} fps (>= 100); (h)/(h'') = {r['ratio_vector_env_to_floor']:.2f} (<= 3), "
               f"(h) < (h') {r['vector_env_us_per_env_step'] < r['sync_env_us_per_env_step']}; "
-              f"(i) {r['protocol_overhead_us_per_sample']:.1f} us (<= 20)"]
+              f"(i) {r['protocol_overhead_us_per_sample']:.1f} us (<= 20); per core x floor: gating-somatic "
+              f"{r['loops_against_floor']['gating-somatic']['ratio_per_core']:.2f} (<= 2.5), estimation-arm "
+              f"{r['loops_against_floor']['estimation-arm']['ratio_per_core']:.2f} and history "
+              f"{r['loops_against_floor']['estimation-arm-history']['ratio_per_core']:.2f} (<= 3)"]
     return "\n".join(lines)
