@@ -193,7 +193,7 @@ def against_floor(floor: dict, threads: int, epochs: int) -> dict:
         f = floor[model].get(str(per_core)) or physics_floor(model, per_core)
         learn, still = (step(LOOP_SEEDS, epochs, flag) / LOOP_SEEDS for flag in (True, False))
         out[name] = {"model": model, "us_per_seed_step": learn, "us_per_seed_step_no_learning": still,
-                     "floor_seeds": per_core, "ratio_per_core": threads * learn / f,
+                     "floor_seeds": per_core, "floor_us_per_seed_step": f, "ratio_per_core": threads * learn / f,
                      "breakdown_us_per_core": {"physics": f, "forward_and_bookkeeping": threads * still - f,
                                                "learning": threads * (learn - still)}}
     return out
