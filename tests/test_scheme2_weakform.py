@@ -131,7 +131,7 @@ def test_the_sensors_read_the_state_of_delay_steps_ago():
     for k in range(12):
         pos = np.full((n, nd), float(k))
         io = PlantIO(pos, -pos, np.zeros((n, nd)), np.zeros((n, nd)))
-        read_sensors(0, k, k, 0, ep, io, mem, sens, q, v)
+        read_sensors(0, k, k, 0, ep.noise, io, mem.ring, sens, q, v)
         np.testing.assert_array_equal(q, max(k - delay, 0))
         np.testing.assert_array_equal(v, -max(k - delay, 0))
         np.testing.assert_array_equal(mem.ring[0, max(k - delay, 0) % ring_slots(delay), :, MEAS_Q], max(k - delay, 0))

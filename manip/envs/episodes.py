@@ -61,10 +61,10 @@ def observe(m, j, k, buf, io, mem, sens, obs, scratch):
     scratch (6, nd)."""
     nd = io.qpos.shape[1]
     q, v, u, meas = scratch[0], scratch[1], scratch[2], scratch[3:6]
-    read_sensors(m, j, k, 0, buf, io, mem, sens, q, v)
+    read_sensors(m, j, k, 0, buf.noise, io, mem.ring, sens, q, v)
     for d in range(nd):
         obs[m, d], obs[m, nd + d] = q[d], v[d]
-    if completed_sample(m, k, 0, mem, sens, meas, u) < 0:
+    if completed_sample(m, k, 0, mem.ring, sens, meas, u) < 0:
         for d in range(nd):
             obs[m, 2 * nd + d] = 0.0
     else:
@@ -122,7 +122,7 @@ def advance(mj_step, model_ptr, data_ptr, j, k, buf, io, mem, enc, count, alpha,
         for d in range(nd):
             io.ctrl[m, d] = u[d]
             command[m, d] = u[d]
-        record_command(m, k[m], mem, u)
+        record_command(m, k[m], mem.ring, u)
     mj_step(model_ptr, data_ptr)
     for m in range(n):
         if not live[m] or status[m, 0] == 0:

@@ -133,25 +133,24 @@ class Consts(NamedTuple):
 
 # ---- pieces of one sample ----------------------------------------------------------------
 @numba.njit(cache=True)
-def store_sample(m, s, t, u, meas, mem, seg, c, xp, kin, psi_all, tau0, hh, kh, stats, ws):
-    """Sample s (counted from the last reset; of time t) is complete: its measured (x'', x', x)
-    in meas (3, nd) and its command u (nd). Store it in the somatic ring buffer (eqn 7's input)
-    and, for the estimators that regress, its Psi (analytic, or the learned Psi experts' at the
-    measured state), payload torque and statistics, or its weak-form terms (manip.scheme2.weakform.add_sample).
-    psi_all (3, nd), tau0 (nd), hh (P, H), kh (3, H), stats (Q) and ws (weakform.Scratch) are scratch."""
-    nd = meas.shape[1]
-    L = mem.soma.shape[1]
-    P = c.top.shape[0]
-    slot = t % L
-    for d in range(nd):
+def store_somatic(m, t, meas, u, soma):
+    """The completed sample of time t, its measured (x'', x', x) in meas (3, nd) and its command
+    u (nd), into the somatic ring buffer (eqn 7's input), slot t % L."""
+    slot = t % soma.shape[1]
+    for d in range(meas.shape[1]):
         for i in range(3):
-            mem.soma[m, slot, d, i] = meas[i, d]
-        mem.soma[m, slot, d, 3] = u[d]
-    if c.estimator == NETWORK or c.estimator == SUPERVISED or c.estimator == TRUE or c.estimator == EXTERNAL:
-        return
-    if c.weak_on and (c.estimator == WINDOW_FIT or c.estimator == HISTORY):
-        weakform.add_sample(m, s, meas[2], u, mem.est[m], seg, c, ws)
-        return
+            soma[m, slot, d, i] = meas[i, d]
+        soma[m, slot, d, 3] = u[d]
+
+
+@numba.njit(cache=True)
+def store_sample(m, s, u, meas, mem, c, xp, kin, psi_all, tau0, hh, kh, stats):
+    """Sample s (counted from the last reset) is complete, its measured (x'', x', x) in meas
+    (3, nd) and its command u (nd): for the estimators that regress on each sample, store its
+    Psi (analytic, or the learned Psi experts' at the measured state), payload torque and
+    statistics. psi_all (3, nd), tau0 (nd), hh (P, H), kh (3, H) and stats (Q) are scratch."""
+    nd = meas.shape[1]
+    P = c.top.shape[0]
     payload_regressor(c.body, meas[2], meas[1], meas[1], meas[0], psi_all)
     bare_torque(c.body, meas[2], meas[1], meas[1], meas[0], tau0)
     for d in range(nd):
@@ -178,22 +177,23 @@ def store_sample(m, s, t, u, meas, mem, seg, c, xp, kin, psi_all, tau0, hh, kh, 
 
 
 @numba.njit(cache=True)
-def network_input(m, k, mem, c, x):
-    """The estimation network's input: the four somatic samples of steps k-1, k-1-stride, ...,
-    each (x'', x', x - center, u) per dof divided by its scale, optionally to unit length."""
-    nd = mem.soma.shape[2]
-    L = mem.soma.shape[1]
+def network_input(m, k, soma, scale, center, stride, normalize, x):
+    """The estimation network's input: the four somatic samples (Memory.soma) of steps k-1,
+    k-1-stride, ..., each (x'', x', x - center, u) per dof divided by its scale (Consts.scale),
+    optionally to unit length."""
+    nd = soma.shape[2]
+    L = soma.shape[1]
     n = 0
     for r in range(N_SOMATIC):
         n0 = n
-        sl = (k - 1 - r * c.stride) % L
+        sl = (k - 1 - r * stride) % L
         for d in range(nd):
-            x[n] = mem.soma[m, sl, d, 0] / c.scale[d, 0]
-            x[n + 1] = mem.soma[m, sl, d, 1] / c.scale[d, 1]
-            x[n + 2] = (mem.soma[m, sl, d, 2] - c.center[d]) / c.scale[d, 2]
-            x[n + 3] = mem.soma[m, sl, d, 3] / c.scale[d, 3]
+            x[n] = soma[m, sl, d, 0] / scale[d, 0]
+            x[n + 1] = soma[m, sl, d, 1] / scale[d, 1]
+            x[n + 2] = (soma[m, sl, d, 2] - center[d]) / scale[d, 2]
+            x[n + 3] = soma[m, sl, d, 3] / scale[d, 3]
             n += 4
-        if c.normalize:  # each sample to unit length (README: the equation of motion is homogeneous)
+        if normalize:  # each sample to unit length (README: the equation of motion is homogeneous)
             norm = 0.0
             for q in range(n0, n):
                 norm += x[q] * x[q]
@@ -204,7 +204,7 @@ def network_input(m, k, mem, c, x):
 
 
 @numba.njit(cache=True)
-def network_forward(m, net, c, x, h, o):
+def network_forward(m, net, top, x, h, o):
     """Fig. 14's estimation network: tanh hidden layer, sigmoid outputs bounded to (0, top)."""
     n_hid, n_in, P = net.V1.shape[1], net.V1.shape[2], net.V2.shape[1]
     for i in range(n_hid):
@@ -216,7 +216,7 @@ def network_forward(m, net, c, x, h, o):
         a = net.c2[m, p]
         for i in range(n_hid):
             a += net.V2[m, p, i] * h[i]
-        o[p] = c.top[p] / (1.0 + math.exp(-a))
+        o[p] = top[p] / (1.0 + math.exp(-a))
 
 
 @numba.njit(cache=True)
@@ -343,6 +343,8 @@ def est_step(j, k, k_reset, ep, io, mem, seg, net, xp, kin, ev, c, status, trace
     learned = c.learned_psi
     est_kind = c.estimator
     weak_history = est_kind == HISTORY and c.weak_on
+    weak = c.weak_on and (est_kind == WINDOW_FIT or est_kind == HISTORY)  # weak-form evidence of each sample
+    regresses = not (est_kind == NETWORK or est_kind == SUPERVISED or est_kind == TRUE or est_kind == EXTERNAL)
     x, h, o = np.empty(n_in), np.empty(n_hid), np.empty(P)
     est, beta, gs, g = np.empty(P), np.empty(P), np.empty(P), np.empty(P)
     ps, hh, kh = np.empty((P, nd)), np.empty((P, xp.A1.shape[2])), np.empty((3, kin.W1.shape[1]))
@@ -362,10 +364,14 @@ def est_step(j, k, k_reset, ep, io, mem, seg, net, xp, kin, ev, c, status, trace
         if status[m, 0] == 0:  # diverged earlier
             hold_still(m, io.ctrl, io.qpos, io.qvel)
             continue
-        read_sensors(m, j, k, k_reset, ep, io, mem, c.sensing, q, v)
-        count = completed_sample(m, k, k_reset, mem, c.sensing, meas, u_s)
+        read_sensors(m, j, k, k_reset, ep.noise, io, mem.ring, c.sensing, q, v)
+        count = completed_sample(m, k, k_reset, mem.ring, c.sensing, meas, u_s)
         if count >= 0:
-            store_sample(m, count, k - 1 - c.sensing.delay, u_s, meas, mem, seg, c, xp, kin, Y, tau0, hh, kh, stats, ws)
+            store_somatic(m, k - 1 - c.sensing.delay, meas, u_s, mem.soma)
+            if weak:
+                weakform.add_sample(m, count, meas[2], u_s, mem.est[m], seg, c, ws)
+            elif regresses:
+                store_sample(m, count, u_s, meas, mem, c, xp, kin, Y, tau0, hh, kh, stats)
             if c.kinematic and j > c.sensing.delay:  # the epoch's samples, for the experts' learning (tip_learning)
                 for d in range(nd):
                     for i in range(3):
@@ -393,8 +399,8 @@ def est_step(j, k, k_reset, ep, io, mem, seg, net, xp, kin, ev, c, status, trace
                     ps[p, d] = ep.psi[m, j, p, d]
         # the estimate
         if est_kind == NETWORK or est_kind == SUPERVISED:
-            network_input(m, k - c.sensing.delay, mem, c, x)
-            network_forward(m, net, c, x, h, o)
+            network_input(m, k - c.sensing.delay, mem.soma, c.scale, c.center, c.stride, c.normalize, x)
+            network_forward(m, net, c.top, x, h, o)
             for p in range(P):  # network: held where the command hardly depends on it
                 beta[p] = 1.0
                 est[p] = o[p]
@@ -446,7 +452,7 @@ def est_step(j, k, k_reset, ep, io, mem, seg, net, xp, kin, ev, c, status, trace
             io.ctrl[m, d] = u
             e[d] = u
             trace[m, j, d], trace[m, j, nd + d], trace[m, j, 2 * nd + d] = u_ff[d], u_fb[d], io.qpos[m, d]
-        record_command(m, k, mem, e)
+        record_command(m, k, mem.ring, e)
         for p in range(P):
             trace[m, j, 3 * nd + p] = est[p]
             mem.est[m, p] = est[p]

@@ -148,8 +148,8 @@ def sense(j, k, k_reset, ep, io, mem, sens, status, meas, u, count):
         if status[m, 0] == 0:
             count[m] = -1
             continue
-        read_sensors(m, j, k, k_reset, ep, io, mem, sens, q, v)
-        count[m] = completed_sample(m, k, k_reset, mem, sens, meas[m], u[m])
+        read_sensors(m, j, k, k_reset, ep.noise, io, mem.ring, sens, q, v)
+        count[m] = completed_sample(m, k, k_reset, mem.ring, sens, meas[m], u[m])
 
 
 FEED = ctypes.CFUNCTYPE(ctypes.c_int64)  # the user's updates, called back from compiled code: 0 = go on
