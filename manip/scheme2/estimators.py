@@ -343,6 +343,7 @@ def est_step(j, k, k_reset, ep, io, mem, seg, net, xp, kin, ev, c, status, trace
     learned = c.learned_psi
     est_kind = c.estimator
     weak_history = est_kind == HISTORY and c.weak_on
+    sp = evidence.space_of(c)  # what the evidence solvers read of c
     weak = c.weak_on and (est_kind == WINDOW_FIT or est_kind == HISTORY)  # weak-form evidence of each sample
     regresses = not (est_kind == NETWORK or est_kind == SUPERVISED or est_kind == TRUE or est_kind == EXTERNAL)
     x, h, o = np.empty(n_in), np.empty(n_hid), np.empty(P)
@@ -415,16 +416,16 @@ def est_step(j, k, k_reset, ep, io, mem, seg, net, xp, kin, ev, c, status, trace
         elif est_kind == TRUE:
             est[:] = ep.true[m]
         elif est_kind == LEAST_SQUARES:
-            if not evidence.window_solve(mem.total[m], c, sol, est):
+            if not evidence.window_solve(mem.total[m], sp, sol, est):
                 est[:] = mem.est[m]  # not yet full rank: keep the previous estimate
         elif est_kind == WINDOW_FIT:
             est[:] = seg.fit[m]
         elif weak_history:
-            evidence.weighted_solve(seg.items[m], sol.idx, ev.theta[m], ev.log_prec[m], c, sol)
+            evidence.weighted_solve(seg.items[m], sol.idx, ev.theta[m], ev.log_prec[m], sp, sol)
             for p in range(P):
                 est[p] = min(max(c.unit[p] * sol.pt[p], 0.0), c.top[p])
         elif est_kind == HISTORY:
-            evidence.history_forward(mem.blocks[m], ev.theta[m], ev.log_prec[m], k - k_reset, c, sol, est)
+            evidence.history_forward(mem.blocks[m], ev.theta[m], ev.log_prec[m], k - k_reset, sp, sol, est)
         else:  # adaptive, composite; external: written from Python before this sample
             est[:] = mem.est[m]
         # the command
@@ -492,9 +493,9 @@ def est_step(j, k, k_reset, ep, io, mem, seg, net, xp, kin, ev, c, status, trace
                 weakform.learn_history(m, count, seg, ev, c, sol, g)
             else:
                 count = k - k_reset
-                evidence.history_learn_fel(mem.blocks[m], ev.theta[m], ev.log_prec[m], count, c, sol, g, ev.grad[m])
+                evidence.history_learn_fel(mem.blocks[m], ev.theta[m], ev.log_prec[m], count, sp, sol, g, ev.grad[m])
                 if count > 0 and count % c.tap == 0:
-                    evidence.history_learn_prediction(mem.blocks[m], ev.theta[m], ev.log_prec[m], count, c, sol,
+                    evidence.history_learn_prediction(mem.blocks[m], ev.theta[m], ev.log_prec[m], count, sp, sol,
                                                       c.composite, ev.grad[m])
                     evidence.history_step(ev.theta[m], ev.log_prec[m], ev.grad[m], ev.msq[m], c.eta_hist)
         if learned:

@@ -46,6 +46,24 @@ class Evidence(NamedTuple):
     msq: np.ndarray       # (N, B + P) running mean square of the block gradients (history_step)
 
 
+class Space(NamedTuple):
+    """What the solvers read of a run's settings (manip.scheme2.estimators.Consts), passed on
+    its own: every array of a tuple passed to a compiled call is reference-counted on the way in
+    and out, and Consts holds twenty."""
+
+    unit: np.ndarray   # (P,) 1 / RMS(Psi_j): the solvers work in p / unit
+    top: np.ndarray    # (P,) upper bound of each estimate (0, top)
+    prior: np.ndarray  # (P,) the history network's prior mean, in units
+    tap: int           # samples per history block
+    horizon: int       # history: blocks over which the prediction error is measured
+
+
+@numba.njit(cache=True)
+def space_of(c) -> Space:
+    """The Space of a Consts."""
+    return Space(c.unit, c.top, c.prior, c.tap, c.horizon)
+
+
 class Solve(NamedTuple):
     """Scratch of one solve, kept for the gradient."""
 
@@ -151,13 +169,13 @@ def cho_solve(sol, b, x):
 
 
 @numba.njit(cache=True)
-def _clip_to_estimate(sol, c, est):
+def _clip_to_estimate(sol, sp, est):
     for p in range(est.shape[0]):
-        est[p] = min(max(c.unit[p] * sol.pt[p], 0.0), c.top[p])
+        est[p] = min(max(sp.unit[p] * sol.pt[p], 0.0), sp.top[p])
 
 
 @numba.njit(cache=True)
-def window_solve(total, c, sol, est) -> bool:
+def window_solve(total, sp, sol, est) -> bool:
     """Least squares over the window: est = unit (sum S)^-1 sum c, clipped to [0, top];
     False (est untouched) while the window's equations are not of full rank."""
     P = est.shape[0]
@@ -168,7 +186,7 @@ def window_solve(total, c, sol, est) -> bool:
     if not cholesky(sol):
         return False
     cho_solve(sol, sol.r, sol.pt)
-    _clip_to_estimate(sol, c, est)
+    _clip_to_estimate(sol, sp, est)
     return True
 
 
@@ -181,7 +199,7 @@ def _slot(count, tap, n, age):
 
 
 @numba.njit(cache=True)
-def weighted_solve(rows, idx, theta, log_prec, c, sol):
+def weighted_solve(rows, idx, theta, log_prec, sp, sol):
     """sol.pt = (Lambda + sum_b w_b S_b)^-1 (Lambda p~0 + sum_b w_b c_b) over the evidence items
     b = 0 .. B - 1, item b the row idx[b] of ``rows`` (n, Q), w_b = exp(theta_b): the history
     network's layer (module doc)."""
@@ -190,7 +208,7 @@ def weighted_solve(rows, idx, theta, log_prec, c, sol):
         lp = math.exp(log_prec[p])
         for q in range(P):
             sol.A[p, q] = lp if p == q else 0.0
-        sol.r[p] = lp * c.prior[p]
+        sol.r[p] = lp * sp.prior[p]
     for b in range(B):
         w = math.exp(theta[b])
         sol.w[b] = w
@@ -204,7 +222,7 @@ def weighted_solve(rows, idx, theta, log_prec, c, sol):
 
 
 @numba.njit(cache=True)
-def weighted_gradient(rows, idx, theta, log_prec, c, sol, gt, weight, grad):
+def weighted_gradient(rows, idx, theta, log_prec, sp, sol, gt, weight, grad):
     """grad += weight * the ascent direction on (theta, log_prec) given gt (P), the ascent
     direction on p~ of the solve in ``sol`` over the items rows[idx], zero where the estimate is
     clipped. With v = A^-1 gt: d p~ / d theta_b = w_b A^-1 (c_b - S_b p~) and
@@ -212,7 +230,7 @@ def weighted_gradient(rows, idx, theta, log_prec, c, sol, gt, weight, grad):
     B, P = theta.shape[0], log_prec.shape[0]
     v = np.empty(P)
     for p in range(P):
-        if not 0.0 < c.unit[p] * sol.pt[p] < c.top[p]:
+        if not 0.0 < sp.unit[p] * sol.pt[p] < sp.top[p]:
             gt[p] = 0.0
     cho_solve(sol, gt, v)
     for b in range(B):
@@ -225,42 +243,42 @@ def weighted_gradient(rows, idx, theta, log_prec, c, sol, gt, weight, grad):
             a += v[p] * res
         grad[b] += weight * sol.w[b] * a
     for p in range(P):
-        grad[B + p] += weight * math.exp(log_prec[p]) * v[p] * (c.prior[p] - sol.pt[p])
+        grad[B + p] += weight * math.exp(log_prec[p]) * v[p] * (sp.prior[p] - sol.pt[p])
 
 
 @numba.njit(cache=True)
-def history_solve(blocks, theta, log_prec, count, shift, c, sol):
+def history_solve(blocks, theta, log_prec, count, shift, sp, sol):
     """sol.pt = the history network's p~ from the B blocks of ages shift + 1 ... shift + B:
     with ``shift`` = 0 the estimate now, with ``shift`` = G the estimate it made G blocks ago.
     Their ring slots go to sol.idx, which `weighted_gradient` then reads."""
     n = blocks.shape[0]
     for b in range(theta.shape[0]):
-        sol.idx[b] = _slot(count, c.tap, n, shift + b + 1)
-    weighted_solve(blocks, sol.idx, theta, log_prec, c, sol)
+        sol.idx[b] = _slot(count, sp.tap, n, shift + b + 1)
+    weighted_solve(blocks, sol.idx, theta, log_prec, sp, sol)
 
 
 @numba.njit(cache=True)
-def history_forward(blocks, theta, log_prec, count, c, sol, est):
+def history_forward(blocks, theta, log_prec, count, sp, sol, est):
     """The history network's estimate after ``count`` samples since the last reset (module doc)."""
-    history_solve(blocks, theta, log_prec, count, 0, c, sol)
-    _clip_to_estimate(sol, c, est)
+    history_solve(blocks, theta, log_prec, count, 0, sp, sol)
+    _clip_to_estimate(sol, sp, est)
 
 
 @numba.njit(cache=True)
-def history_learn_fel(blocks, theta, log_prec, count, c, sol, g, grad):
+def history_learn_fel(blocks, theta, log_prec, count, sp, sol, g, grad):
     """Feedback-error-learning through the latest `history_forward`: g (P) = u_fb . Psi_j(desired),
     the ascent direction on the estimate (eqn 11's d u_ff / d p_hat_j times the error u_fb)."""
     P = g.shape[0]
     gt = np.empty(P)
     for p in range(P):
-        gt[p] = c.unit[p] * g[p]
-    weighted_gradient(blocks, sol.idx, theta, log_prec, c, sol, gt, 1.0, grad)
+        gt[p] = sp.unit[p] * g[p]
+    weighted_gradient(blocks, sol.idx, theta, log_prec, sp, sol, gt, 1.0, grad)
 
 
 @numba.njit(cache=True)
-def history_learn_prediction(blocks, theta, log_prec, count, c, sol, weight, grad):
+def history_learn_prediction(blocks, theta, log_prec, count, sp, sol, weight, grad):
     """The payload-torque prediction error over the history the network sees, once per complete
-    block: the estimate the network made G = c.horizon blocks ago (from the blocks then in its
+    block: the estimate the network made G = sp.horizon blocks ago (from the blocks then in its
     memory) predicts the torque y of the G blocks since, with the relative mean square error
     e = sum_{b <= G} (p~^T S_b p~ - 2 c_b^T p~ + yy_b) / sum_b yy_b; grad += weight * (-d L) for
     L = log(e + FLOOR) / 2. It rewards estimates that stay right when the trajectory excites other
@@ -268,12 +286,12 @@ def history_learn_prediction(blocks, theta, log_prec, count, c, sol, weight, gra
     relative, so that the large errors just after a switch, which no estimate from before it can
     avoid, do not outweigh the small ones that decide identification."""
     n = blocks.shape[0]
-    P = c.prior.shape[0]
-    history_solve(blocks, theta, log_prec, count, c.horizon, c, sol)
+    P = sp.prior.shape[0]
+    history_solve(blocks, theta, log_prec, count, sp.horizon, sp, sol)
     gt = np.zeros(P)
     sq, yy = 0.0, 0.0
-    for b in range(c.horizon):
-        sl = _slot(count, c.tap, n, b + 1)
+    for b in range(sp.horizon):
+        sl = _slot(count, sp.tap, n, b + 1)
         yy += blocks[sl, P * P + P]
         sq += blocks[sl, P * P + P]
         for p in range(P):
@@ -287,7 +305,7 @@ def history_learn_prediction(blocks, theta, log_prec, count, c, sol, weight, gra
         return
     for p in range(P):
         gt[p] /= max(sq, 0.0) + FLOOR * yy
-    weighted_gradient(blocks, sol.idx, theta, log_prec, c, sol, gt, weight, grad)
+    weighted_gradient(blocks, sol.idx, theta, log_prec, sp, sol, gt, weight, grad)
 
 
 @numba.njit(cache=True)
@@ -310,11 +328,11 @@ def history_step(theta, log_prec, grad, msq, rate):
 
 
 @numba.njit(cache=True)
-def predict_gradient(rows, idx, target, theta, log_prec, c, sol, weight, grad):
+def predict_gradient(rows, idx, target, theta, log_prec, sp, sol, weight, grad):
     """grad += weight * (-d L) for the prediction error of the solve in ``sol`` (made over
     rows[idx]) on the statistics ``target`` (Q) of torque it did not see: L = log(e + FLOOR) / 2,
     e = (p~^T S p~ - 2 c^T p~ + yy) / yy, as `history_learn_prediction` on its blocks."""
-    P = c.prior.shape[0]
+    P = sp.prior.shape[0]
     yy = target[P * P + P]
     if not yy > 0.0:
         return
@@ -329,4 +347,4 @@ def predict_gradient(rows, idx, target, theta, log_prec, c, sol, weight, grad):
         gt[p] = a
     for p in range(P):
         gt[p] /= max(sq, 0.0) + FLOOR * yy
-    weighted_gradient(rows, idx, theta, log_prec, c, sol, gt, weight, grad)
+    weighted_gradient(rows, idx, theta, log_prec, sp, sol, gt, weight, grad)

@@ -400,7 +400,7 @@ def block_end(m, s, seg, c, est, ws):
 def window_fit(m, s, seg, c, ws):
     """Window-fit's estimate (seg.fit) at the end of a block: least squares of the segment's
     equations over all its weights, clipped to [0, top]; kept while they are not of full rank."""
-    if evidence.window_solve(seg.items[m, SEGMENT], c, ws.sol, ws.est):
+    if evidence.window_solve(seg.items[m, SEGMENT], evidence.space_of(c), ws.sol, ws.est):
         for p in range(ws.est.shape[0]):
             seg.fit[m, p] = ws.est[p]
 
@@ -436,13 +436,14 @@ def learn_history(m, count, seg, ev, c, sol, g):
     gt = np.empty(P)
     for p in range(P):
         gt[p] = c.unit[p] * g[p]
-    evidence.weighted_gradient(seg.items[m], sol.idx, ev.theta[m], ev.log_prec[m], c, sol, gt, 1.0, ev.grad[m])
+    sp = evidence.space_of(c)
+    evidence.weighted_gradient(seg.items[m], sol.idx, ev.theta[m], ev.log_prec[m], sp, sol, gt, 1.0, ev.grad[m])
     if count < 1 or (count + 1) % c.tap:
         return
     if seg.learn_ok[m]:
         L = seg.snaps.shape[1]
         old = seg.snaps[m, ((count + 1) // c.tap - 1 - DETECT_BLOCKS) % L]
-        evidence.weighted_solve(old, sol.idx, ev.theta[m], ev.log_prec[m], c, sol)
-        evidence.predict_gradient(old, sol.idx, seg.target[m], ev.theta[m], ev.log_prec[m], c, sol, c.composite,
+        evidence.weighted_solve(old, sol.idx, ev.theta[m], ev.log_prec[m], sp, sol)
+        evidence.predict_gradient(old, sol.idx, seg.target[m], ev.theta[m], ev.log_prec[m], sp, sol, c.composite,
                                   ev.grad[m])
     evidence.history_step(ev.theta[m], ev.log_prec[m], ev.grad[m], ev.msq[m], c.eta_hist)
