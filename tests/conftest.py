@@ -1,17 +1,33 @@
+import contextlib
 import importlib.util
-import os
+import io
 import subprocess
-import sys
+import warnings
 from pathlib import Path
 
 import pytest
 
+from manip import cli as manip_cli
 
-def run_cli(*args, cwd=None, timeout=600):
-    """Run `python -m manip ARGS` in a subprocess; return the CompletedProcess."""
-    env = dict(os.environ, PYTHONWARNINGS="ignore")
-    return subprocess.run([sys.executable, "-m", "manip", *map(str, args)], capture_output=True, text=True,
-                          cwd=cwd, env=env, timeout=timeout)
+
+def run_cli(*args, cwd=None, timeout=None):
+    """Run `manip ARGS` in this process, as `manip.cli.main` (what the `manip` command calls);
+    return a CompletedProcess with its exit code, stdout and stderr. A process per call would
+    cost its imports (about 2 s each, most of the suite's time); the tests that need a real
+    process (signals, kills, locks held by another process, `python -m manip`) start their own."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.ExitStack() as stack:
+        if cwd is not None:
+            stack.enter_context(contextlib.chdir(cwd))
+        stack.enter_context(contextlib.redirect_stdout(out))
+        stack.enter_context(contextlib.redirect_stderr(err))
+        stack.enter_context(warnings.catch_warnings())
+        warnings.simplefilter("ignore")
+        try:
+            code = manip_cli.main([str(a) for a in args])
+        except SystemExit as exc:  # argparse: --help, or a usage error (exit 2)
+            code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+    return subprocess.CompletedProcess(["manip", *map(str, args)], code, out.getvalue(), err.getvalue())
 
 
 @pytest.fixture

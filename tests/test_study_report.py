@@ -34,7 +34,16 @@ def test_reproduce_quick_writes_report_with_every_table_and_videos(cli, tmp_path
     s = json.loads((out / "gating-visual" / "summary.json").read_text())
     n_ok = sum(r["assessment"]["success"] for r in s["per_seed"] if "assessment" in r)
     assert f"{n_ok}/2 seeds |" in md.split("## gating-both")[0].split("## gating-visual")[1]
-    videos = json.loads((out / "reproduce.json").read_text())["videos"]
+    record = json.loads((out / "reproduce.json").read_text())
+    videos = record["videos"]
+    # the wall time of every run, the report and the videos, in reproduce.json and in the report
+    names = [name for name, _, _ in reproduce.plan(quick=True)]
+    assert set(record["wall_seconds_per_run"]) == {*names, *(f"{e}/eval-unknown" for e in reproduce.EVALUATED),
+                                                   "objects-experts", "noise", "report", "videos"}
+    assert all(v > 0 for v in record["wall_seconds_per_run"].values())
+    assert sum(record["wall_seconds_per_run"].values()) <= record["wall_seconds"]
+    timing = md.split("## Where `manip reproduce` spent its time")[1].split("\n## ")[0]
+    assert all(f"| {name} |" in timing for name in names)
     # every experiment (--quick runs them all) and the evals; the ladder's rungs have none
     assert len(videos) == len(scheme1.EXPERIMENTS) + len(scheme2.EXPERIMENTS) + len(reproduce.EVALUATED)
     # Section 6's claims, each with its row, and the 6.3 study's sweeps
@@ -52,4 +61,4 @@ def test_reproduce_quick_writes_report_with_every_table_and_videos(cli, tmp_path
         if video.startswith("no video"):
             continue
         reader = iio.get_reader(out / video)
-        assert reader.get_meta_data()["fps"] == 30 and reader.count_frames() == 60
+        assert reader.get_meta_data()["fps"] == 30 and reader.count_frames() == 30

@@ -35,11 +35,11 @@ def _folder(model: str, rung: str) -> str:
 
 def study(out: Path, quick: bool = False, quiet: bool = False) -> Path:
     """Run (or continue) the sweeps into ``out`` and write noise.json and recognition-noise.png;
-    ``quick``: the scales 0 and 1 on tiny budgets (a smoke test)."""
+    ``quick``: the scale 1 on tiny budgets (a smoke test of every rung and model)."""
     out = Path(out)
     small = dict(seeds=2, sim_seconds=4.0) if quick else {}
     extra = ("test_holds=1", "test_hold=0.6", "trace_seconds=2") if quick else ()
-    scales = (0, 1) if quick else SCALES
+    scales = (1,) if quick else SCALES
     grid = ("sensor_noise=" + ",".join(f"realistic:{s:g}" for s in scales),)
     rows, commands = [], []
     for model in MODELS:

@@ -455,11 +455,34 @@ def build(run_dirs: list[Path], out: Path, verify_states: int = 1000) -> tuple[P
     for k in verify.PSI_KEYS:
         d = r["printed_max_abs_diff"][k]
         md.append(f"| {k} | {verify.PSI_EQNS[k]} | {d:.3g} | {'correct' if d <= 1e-9 else 'wrong as printed'} |")
+    md += _time_section(out, run_dirs)
     md_path, html_path = out / "report.md", out / "report.html"
     text = "\n".join(md) + "\n"
     _write(md_path, text)
     _write(html_path, _html(text, out))
     return md_path, html_path
+
+
+def _time_section(out: Path, run_dirs: list[Path]) -> list[str]:
+    """Where `manip reproduce` spent its wall time, from the reproduce.json in ``out`` or beside
+    the runs (none: no section). The videos come after the report, so the report a reproduction
+    writes lists the runs alone; `manip report` on the folder afterwards lists the videos too."""
+    paths = [p / "reproduce.json" for p in dict.fromkeys([Path(out), *(Path(r).parent for r in run_dirs)])]
+    path = next((p for p in paths if p.exists()), None)
+    if path is None:
+        return []
+    r = folders.read_json(path)
+    per_run = r.get("wall_seconds_per_run") or {}
+    if not per_run:
+        return []
+    total = sum(per_run.values())
+    md = ["## Where `manip reproduce` spent its time", "",
+          f"Wall seconds per run ({r.get('wall_seconds', total):.0f} s in all): training, evaluation and the "
+          f"run's figures; `report` and `videos` are the report and the videos.", "",
+          "| run | wall s | share |", "|---|---|---|"]
+    md += [f"| {name} | {sec:.1f} | {sec / total:.0%} |" for name, sec in sorted(per_run.items(), key=lambda kv: -kv[1])]
+    md += [f"| total | {total:.1f} | |", ""]
+    return md
 
 
 def _write(path: Path, text: str) -> None:

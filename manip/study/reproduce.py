@@ -99,32 +99,47 @@ def reproduce(out: Path | None = None, quick: bool = False, quiet: bool = False,
     out = folders.check_new_run_dir(Path(out) if out else folders.default_run_dir("reproduce"))
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    done, filmed = [], []
+    done, filmed, seconds = [], [], {}  # seconds: run name -> wall seconds (training, evaluation, figures)
+
+    def timed(name, make):
+        t = time.perf_counter()
+        run = make()
+        seconds[name] = seconds.get(name, 0.0) + time.perf_counter() - t
+        return run
+
     for name, cfg, scheme in plan(quick, full):
-        run = scheme.train(cfg, out / name, quiet=quiet)
-        run_figures(run)
+        run = timed(name, lambda: scheme.train(cfg, out / name, quiet=quiet))
+        timed(name, lambda: run_figures(run))
         done.append(run)
         if name in scheme.EXPERIMENTS:
             filmed.append(run)
         if name in EVALUATED:
-            filmed.append(scheme1.evaluate(run, object_set("fig12"), "unknown", quiet=quiet,
-                                           test_seconds=3.0 if quick else None))
-            run_figures(filmed[-1])
-            done.append(filmed[-1])
+            ev = timed(f"{name}/eval-unknown", lambda: scheme1.evaluate(run, object_set("fig12"), "unknown", quiet=quiet,
+                                                                        test_seconds=3.0 if quick else None))
+            timed(f"{name}/eval-unknown", lambda: run_figures(ev))
+            filmed.append(ev)
+            done.append(ev)
     if full or quick:  # Section 6.3: two sweeps and their evaluations; the noise curve
-        done.append(study(out / "objects-experts", quick=quick, quiet=quiet))
-        done.append(noise.study(out / "noise", quick=quick, quiet=quiet))
-    report.build(done, out, verify_states=100 if quick else 1000)
+        done.append(timed("objects-experts", lambda: study(out / "objects-experts", quick=quick, quiet=quiet)))
+        done.append(timed("noise", lambda: noise.study(out / "noise", quick=quick, quiet=quiet)))
+
+    def record(**more):
+        folders.write_json(out / "reproduce.json", {
+            "runs": [folders.relative(r, out) for r in done], "wall_seconds_per_run": seconds,
+            "wall_seconds": time.perf_counter() - t0, "quick": quick, "full": full, **more, **folders.metadata()})
+
+    record(videos={})  # the report reads the runs' times from it
+    timed("report", lambda: report.build(done, out, verify_states=100 if quick else 1000))
     videos = {}  # last: the report stands even if a video fails
+    t_videos = time.perf_counter()
     for run in filmed:
         key = folders.relative(run, out)
         try:
-            video = render_run(run, run / "test.mp4", seconds=2.0 if quick else None, progress=not quiet)[0]
+            video = render_run(run, run / "test.mp4", seconds=1.0 if quick else None, progress=not quiet)[0]
             videos[key] = folders.relative(video, out)
         except InputError as exc:  # e.g. seed 0 diverged: the run still counts, its video cannot be made
             videos[key] = f"no video: {exc}"
             print(f"manip: {run.name}: no video ({exc})", file=sys.stderr)
-    folders.write_json(out / "reproduce.json", {"runs": [folders.relative(r, out) for r in done], "videos": videos,
-                                             "wall_seconds": time.perf_counter() - t0, "quick": quick, "full": full,
-                                             **folders.metadata()})
+    seconds["videos"] = time.perf_counter() - t_videos
+    record(videos=videos)
     return out
