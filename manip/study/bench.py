@@ -72,13 +72,15 @@ def physics_loops(steps: int = 50000) -> dict:
                                      steps)}
 
 
-def scheme1_step(n_seeds: int, epochs: int = 10, experiment: str = "gating-somatic", learn: bool = True) -> float:
+def scheme1_step(n_seeds: int, epochs: int = 10, experiment: str = "gating-somatic", learn: bool = True,
+                 threads: int = 0, repeats: int = 3) -> float:
     """(b, c) The full scheme-1 training step (physics, feedback, gate and experts forward and
-    update, trajectories, payload changes): microseconds per step of all n_seeds. ``learn``
-    False: the same without the update (eqns 1, 6, 5)."""
-    cfg = dataclasses.replace(scheme1.EXPERIMENTS[experiment], seeds=n_seeds).resolved()
+    update, trajectories, payload changes): microseconds per step of all n_seeds on ``threads``
+    threads (0: one per core). ``learn`` False: the same without the update (eqns 1, 6, 5)."""
+    cfg = dataclasses.replace(scheme1.EXPERIMENTS[experiment], seeds=n_seeds, threads=threads).resolved()
     sim = Scheme1(cfg, folders.seed_sequences(0, n_seeds)[0])
-    return _per_step(lambda: [sim.run_epoch(cfg.objects, learn=learn) for _ in range(epochs)], epochs * sim.T)
+    return _per_step(lambda: [sim.run_epoch(cfg.objects, learn=learn) for _ in range(epochs)], epochs * sim.T,
+                     repeats)
 
 
 def scheme1_train_run(n_seeds: int = 16, sim_seconds: float | None = None) -> float:
@@ -134,16 +136,17 @@ def naive_scheme1_step(steps: int = 2000) -> float:
 
 
 def arm_step(n_seeds: int, epochs: int = 4, experiment: str = "estimation-arm", sensor_noise: str = "off",
-             learn: bool = True) -> float:
-    """(e) An estimation-arm training step (analytic Psi): microseconds per step of all seeds;
-    ``learn`` False: the same without learning."""
-    cfg = dataclasses.replace(scheme2.EXPERIMENTS[experiment], seeds=n_seeds, sensor_noise=sensor_noise).resolved()
+             learn: bool = True, threads: int = 0, repeats: int = 3) -> float:
+    """(e) An estimation-arm training step (analytic Psi): microseconds per step of all seeds on
+    ``threads`` threads (0: one per core); ``learn`` False: the same without learning."""
+    cfg = dataclasses.replace(scheme2.EXPERIMENTS[experiment], seeds=n_seeds, sensor_noise=sensor_noise,
+                              threads=threads).resolved()
     sim = Scheme2(cfg, folders.seed_sequences(0, n_seeds)[0])
 
     def run():
         for _ in range(epochs):
             sim.run_epoch(sim.draw_training_payloads(), sim.traj.sample(sim.T), learn=learn)
-    return _per_step(run, epochs * sim.T)
+    return _per_step(run, epochs * sim.T, repeats)
 
 
 def physics_floor(model: str, n: int, steps: int = 2000) -> float:
@@ -165,14 +168,15 @@ def physics_floor(model: str, n: int, steps: int = 2000) -> float:
 
 FLOOR_SEEDS = (16, 32, 64, 256)  # the batched floor's sizes
 LOOP_SEEDS = 64  # the training loops are judged at 64 seeds, against the floor at the seeds one core steps
-# Each training loop beside the floor: name -> (model, how to time a step of n seeds, learning or not)
+# Each training loop beside the floor: name -> (model, us per step of n seeds: (n, epochs, learn, threads, repeats))
 LOOPS = {
-    "gating-somatic": ("cart", lambda n, ep, learn: scheme1_step(n, ep, "gating-somatic", learn)),
-    "monolithic-somatic": ("cart", lambda n, ep, learn: scheme1_step(n, ep, "monolithic-somatic", learn)),
-    "estimation-arm": ("arm", lambda n, ep, learn: arm_step(n, ep, "estimation-arm", "off", learn)),
-    "estimation-arm-history": ("arm", lambda n, ep, learn: arm_step(n, ep, "estimation-arm-history", "off", learn)),
+    "gating-somatic": ("cart", lambda *a: scheme1_step(a[0], a[1], "gating-somatic", *a[2:-1], repeats=a[-1])),
+    "monolithic-somatic": ("cart", lambda *a: scheme1_step(a[0], a[1], "monolithic-somatic", *a[2:-1], repeats=a[-1])),
+    "estimation-arm": ("arm", lambda *a: arm_step(a[0], a[1], "estimation-arm", "off", *a[2:-1], repeats=a[-1])),
+    "estimation-arm-history": ("arm", lambda *a: arm_step(a[0], a[1], "estimation-arm-history", "off", *a[2:-1],
+                                                          repeats=a[-1])),
     "estimation-arm-history-realistic": (
-        "arm", lambda n, ep, learn: arm_step(n, ep, "estimation-arm-history", "realistic", learn)),
+        "arm", lambda *a: arm_step(a[0], a[1], "estimation-arm-history", "realistic", *a[2:-1], repeats=a[-1])),
 }
 
 
@@ -181,19 +185,24 @@ def floors(steps: int) -> dict:
     return {model: {str(n): physics_floor(model, n, steps) for n in FLOOR_SEEDS} for model in ("cart", "arm")}
 
 
-def against_floor(floor: dict, threads: int, epochs: int) -> dict:
+def against_floor(floor: dict, threads: int, epochs: int, repeats: int = 5) -> dict:
     """Each of LOOPS at LOOP_SEEDS seeds on ``threads`` threads, per core against the floor at the
     seeds one core steps (LOOP_SEEDS / threads): the wall us per seed-step learning and not,
     their ratio per core (threads x wall / floor), and where a core's time goes [us per
     seed-step]: the physics (the floor), the rest of the loop without learning (the forward
-    pass, feedback, sensing, buffers, trace: "forward_and_bookkeeping"), and the learning."""
+    pass, feedback, sensing, buffers, trace: "forward_and_bookkeeping"), and the learning.
+    Beside it ``ratio_one_thread``: the seeds of one core on one thread with the other core idle,
+    as the floor is measured (on this VM two busy cores each run slower than one alone). Each
+    figure is the fastest of ``repeats``."""
     per_core = max(1, LOOP_SEEDS // threads)
     out = {}
     for name, (model, step) in LOOPS.items():
         f = floor[model].get(str(per_core)) or physics_floor(model, per_core)
-        learn, still = (step(LOOP_SEEDS, epochs, flag) / LOOP_SEEDS for flag in (True, False))
+        learn, still = (step(LOOP_SEEDS, epochs, flag, threads, repeats) / LOOP_SEEDS for flag in (True, False))
+        alone = step(per_core, 2 * epochs, True, 1, repeats) / per_core
         out[name] = {"model": model, "us_per_seed_step": learn, "us_per_seed_step_no_learning": still,
                      "floor_seeds": per_core, "floor_us_per_seed_step": f, "ratio_per_core": threads * learn / f,
+                     "ratio_one_thread": alone / f,
                      "breakdown_us_per_core": {"physics": f, "forward_and_bookkeeping": threads * still - f,
                                                "learning": threads * (learn - still)}}
     return out
@@ -251,7 +260,7 @@ def run(quick: bool = False) -> dict:
     out = {
         "floor_cart_us_per_seed_step": floor["cart"],
         "floor_arm_us_per_seed_step": floor["arm"],
-        "loops_against_floor": against_floor(floor, threads, 1 if quick else 2),
+        "loops_against_floor": against_floor(floor, threads, 1 if quick else 4, 1 if quick else 5),
         "warmup_seconds": warmup,
         "mj_step_us": phys["mj_step_us"],
         "physics_us_per_step": phys["compiled_us"],
@@ -309,8 +318,8 @@ def format_table(r: dict) -> str:
               ", arm " + " / ".join(f"{v:.3f}" for v in r["floor_arm_us_per_seed_step"].values()),
               f"training at {LOOP_SEEDS} seeds on {r['threads']} threads, per core against the floor at the seeds "
               "one core steps (us per seed-step of one core):",
-              f"  {'loop':34s} {'x floor':>7s} {'physics':>8s} {'fwd+book':>8s} {'learning':>8s}"]
-    lines += [f"  {name:34s} {v['ratio_per_core']:7.2f} " + " ".join(
+              f"  {'loop':34s} {'x floor':>7s} {'1 thread':>8s} {'physics':>8s} {'fwd+book':>8s} {'learning':>8s}"]
+    lines += [f"  {name:34s} {v['ratio_per_core']:7.2f} {v['ratio_one_thread']:8.2f} " + " ".join(
         f"{x:8.3f}" for x in v["breakdown_us_per_core"].values()) for name, v in r["loops_against_floor"].items()]
     lines += ["", f"(f) rendering 640x480: cart {r['render_fps']:.0f} frames/s, arm {r['render_fps_arm']:.0f} frames/s; "
               f"cart with the strip chart {r['render_fps_chart']:.0f} frames/s",
