@@ -5,8 +5,11 @@ noisy sensing setting, what model error and sensor delay cost, and the noise cur
 from __future__ import annotations
 
 import dataclasses
+import multiprocessing
+import os
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from .. import scheme1, scheme2
@@ -132,14 +135,22 @@ def reproduce(out: Path | None = None, quick: bool = False, quiet: bool = False,
     timed("report", lambda: report.build(done, out, verify_states=100 if quick else 1000))
     videos = {}  # last: the report stands even if a video fails
     t_videos = time.perf_counter()
-    for run in filmed:
-        key = folders.relative(run, out)
-        try:
-            video = render_run(run, run / "test.mp4", seconds=1.0 if quick else None, progress=not quiet)[0]
-            videos[key] = folders.relative(video, out)
-        except InputError as exc:  # e.g. seed 0 diverged: the run still counts, its video cannot be made
-            videos[key] = f"no video: {exc}"
-            print(f"manip: {run.name}: no video ({exc})", file=sys.stderr)
+    # a video renders on one core: one process per core (spawned: no fork of a threaded process)
+    with ProcessPoolExecutor(min(len(filmed), os.cpu_count() or 1) or 1,
+                             mp_context=multiprocessing.get_context("spawn")) as pool:
+        for run, (video, error) in zip(filmed, pool.map(_film, filmed, [1.0 if quick else None] * len(filmed))):
+            videos[folders.relative(run, out)] = folders.relative(video, out) if video else f"no video: {error}"
+            if error:
+                print(f"manip: {run.name}: no video ({error})", file=sys.stderr)
     seconds["videos"] = time.perf_counter() - t_videos
     record(videos=videos)
     return out
+
+
+def _film(run: Path, seconds: float | None) -> tuple[Path | None, str | None]:
+    """test.mp4 of a run's test phase: (its path, None), or (None, why not) for a run whose video
+    cannot be made (e.g. seed 0 diverged: the run still counts)."""
+    try:
+        return render_run(run, run / "test.mp4", seconds=seconds, progress=False)[0], None
+    except InputError as exc:
+        return None, str(exc)
