@@ -168,15 +168,19 @@ def physics_floor(model: str, n: int, steps: int = 2000) -> float:
 
 FLOOR_SEEDS = (16, 32, 64, 256)  # the batched floor's sizes
 LOOP_SEEDS = 64  # the training loops are judged at 64 seeds, against the floor at the seeds one core steps
-# Each training loop beside the floor: name -> (model, us per step of n seeds: (n, epochs, learn, threads, repeats))
+def _loop(step, experiment: str, **fixed):
+    """One training loop for LOOPS: (n seeds, epochs, learn, threads, repeats) -> us per step."""
+    return lambda n, epochs, learn, threads, repeats: step(n, epochs, experiment, learn=learn, threads=threads,
+                                                           repeats=repeats, **fixed)
+
+
+# each training loop beside the floor: name -> (model, its timing)
 LOOPS = {
-    "gating-somatic": ("cart", lambda *a: scheme1_step(a[0], a[1], "gating-somatic", *a[2:-1], repeats=a[-1])),
-    "monolithic-somatic": ("cart", lambda *a: scheme1_step(a[0], a[1], "monolithic-somatic", *a[2:-1], repeats=a[-1])),
-    "estimation-arm": ("arm", lambda *a: arm_step(a[0], a[1], "estimation-arm", "off", *a[2:-1], repeats=a[-1])),
-    "estimation-arm-history": ("arm", lambda *a: arm_step(a[0], a[1], "estimation-arm-history", "off", *a[2:-1],
-                                                          repeats=a[-1])),
-    "estimation-arm-history-realistic": (
-        "arm", lambda *a: arm_step(a[0], a[1], "estimation-arm-history", "realistic", *a[2:-1], repeats=a[-1])),
+    "gating-somatic": ("cart", _loop(scheme1_step, "gating-somatic")),
+    "monolithic-somatic": ("cart", _loop(scheme1_step, "monolithic-somatic")),
+    "estimation-arm": ("arm", _loop(arm_step, "estimation-arm")),
+    "estimation-arm-history": ("arm", _loop(arm_step, "estimation-arm-history")),
+    "estimation-arm-history-realistic": ("arm", _loop(arm_step, "estimation-arm-history", sensor_noise="realistic")),
 }
 
 
@@ -275,7 +279,7 @@ def run(quick: bool = False) -> dict:
         "history_arm_noisy_us_per_seed_step": arm_step(64, 1, "estimation-arm-history", "realistic") / 64,
         "vector_env_us_per_env_step": env_step(64, 200 if quick else 2000),
         "sync_env_us_per_env_step": env_step(64, 20 if quick else 200, "sync"),
-        "vector_env_floor_us_per_env_step": physics_floor("arm", 64, 200 if quick else 2000),
+        "vector_env_floor_us_per_env_step": floor["arm"]["64"],
         "protocol_overhead_us_per_sample": protocol_overhead(8, quick, 1 if quick else 3),
         "protocol_overhead_us_per_sample_1_seed": protocol_overhead(1, quick, 1 if quick else 3),
         "render_fps": render_benchmark("cart", (640, 480), 30 if quick else 300),
