@@ -10,7 +10,7 @@ import pytest
 from manip import cli as manip_cli
 
 
-def run_cli(*args, cwd=None, timeout=None):
+def run_cli(*args, cwd=None):
     """Run `manip ARGS` in this process, as `manip.cli.main` (what the `manip` command calls);
     return a CompletedProcess with its exit code, stdout and stderr. A process per call would
     cost its imports (about 2 s each, most of the suite's time); the tests that need a real
