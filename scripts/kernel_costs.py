@@ -123,6 +123,20 @@ def _helper(m, c, out):
     out[m] += 1.0
 
 
+@numba.njit(inline="always")
+def _helper_inlined(m, c, out):
+    if c.a0[0] > 5.0:
+        out[m] += c.a1[0]
+    out[m] += 1.0
+
+
+@numba.njit
+def _helper_floats(m, c, out):
+    if c.a0 > 5.0:
+        out[m] += c.a1
+    out[m] += 1.0
+
+
 @numba.njit
 def _calls(c, out, reps):
     for _ in range(reps):
@@ -130,11 +144,30 @@ def _calls(c, out, reps):
             _helper(m, c, out)
 
 
-def refcount() -> float:
-    """ns per call of a two-line helper given a tuple of 40 arrays."""
-    c, out, reps = Many(*[np.zeros(3) for _ in range(40)]), np.zeros(N), 1000
-    _calls(c, out, 1)
-    return bench._per_step(lambda: _calls(c, out, reps), reps * N, repeats=5) * 1e3
+@numba.njit
+def _calls_inlined(c, out, reps):
+    for _ in range(reps):
+        for m in range(out.shape[0]):
+            _helper_inlined(m, c, out)
+
+
+@numba.njit
+def _calls_floats(c, out, reps):
+    for _ in range(reps):
+        for m in range(out.shape[0]):
+            _helper_floats(m, c, out)
+
+
+def refcount() -> dict:
+    """ns per call of a two-line helper given a tuple of 40 arrays (called, inlined by numba),
+    and of 40 floats."""
+    arrays, floats, out, reps = Many(*[np.zeros(3) for _ in range(40)]), Many(*[0.0] * 40), np.zeros(N), 1000
+    out_ns = {}
+    for name, f, c in (("40 arrays", _calls, arrays), ("40 arrays, inline='always'", _calls_inlined, arrays),
+                       ("40 floats", _calls_floats, floats)):
+        f(c, out, 1)
+        out_ns[name] = bench._per_step(lambda: f(c, out, reps), reps * N, repeats=5) * 1e3
+    return out_ns
 
 
 if __name__ == "__main__":
@@ -144,4 +177,4 @@ if __name__ == "__main__":
                                        ("estimation-arm", True, {}), ("estimation-arm-history", True, {})):
         print(f"  {experiment} {changes or ''} learn={learn}: {scheme2_sample(experiment, learn, **changes):.3f}")
     print("the scheme-1 gate's hidden layer, per seed [ns]:", {k: round(v) for k, v in gate_pieces().items()})
-    print(f"a call given a tuple of 40 arrays: {refcount():.0f} ns")
+    print("a call given a tuple of [ns]:", {k: round(v, 1) for k, v in refcount().items()})
