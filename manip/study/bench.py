@@ -168,6 +168,8 @@ def physics_floor(model: str, n: int, steps: int = 2000) -> float:
 
 FLOOR_SEEDS = (16, 32, 64, 256)  # the batched floor's sizes
 LOOP_SEEDS = 64  # the training loops are judged at 64 seeds, against the floor at the seeds one core steps
+
+
 def _loop(step, experiment: str, **fixed):
     """One training loop for LOOPS: (n seeds, epochs, learn, threads, repeats) -> us per step."""
     return lambda n, epochs, learn, threads, repeats: step(n, epochs, experiment, learn=learn, threads=threads,
@@ -261,22 +263,25 @@ def run(quick: bool = False) -> dict:
     ep = 1 if quick else 10
     floor = floors(200 if quick else 2000)
     threads = os.cpu_count() or 1
+    loops = against_floor(floor, threads, 1 if quick else 4, 1 if quick else 5)
+    at_64 = {name: v["us_per_seed_step"] for name, v in loops.items()}  # LOOP_SEEDS seeds on every core
     out = {
         "floor_cart_us_per_seed_step": floor["cart"],
         "floor_arm_us_per_seed_step": floor["arm"],
-        "loops_against_floor": against_floor(floor, threads, 1 if quick else 4, 1 if quick else 5),
+        "loops_against_floor": loops,
         "warmup_seconds": warmup,
         "mj_step_us": phys["mj_step_us"],
         "physics_us_per_step": phys["compiled_us"],
         "physics_python_us_per_step": phys["python_us"],
         "train_us_per_step": scheme1_step(1, ep) if not quick else s,
-        "train_us_per_seed_step": {str(n): scheme1_step(n, max(1, ep // (1 + n // 64))) / n for n in (16, 64, 256)},
+        "train_us_per_seed_step": {"16": scheme1_step(16, ep) / 16, "64": at_64["gating-somatic"],
+                                   "256": scheme1_step(256, max(1, ep // 5)) / 256},
         "train_run_us_per_seed_step": scheme1_train_run(16, 20.0 if quick else None),
         "naive_us_per_step": naive_scheme1_step(200 if quick else 2000),
         "arm_us_per_step": arm_step(1, 1 if quick else 4),
-        "arm_us_per_seed_step_64": arm_step(64, 1) / 64,
-        "history_arm_us_per_seed_step": arm_step(64, 1, "estimation-arm-history") / 64,
-        "history_arm_noisy_us_per_seed_step": arm_step(64, 1, "estimation-arm-history", "realistic") / 64,
+        "arm_us_per_seed_step_64": at_64["estimation-arm"],
+        "history_arm_us_per_seed_step": at_64["estimation-arm-history"],
+        "history_arm_noisy_us_per_seed_step": at_64["estimation-arm-history-realistic"],
         "vector_env_us_per_env_step": env_step(64, 200 if quick else 2000),
         "sync_env_us_per_env_step": env_step(64, 20 if quick else 200, "sync"),
         "vector_env_floor_us_per_env_step": floor["arm"]["64"],
