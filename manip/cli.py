@@ -125,6 +125,15 @@ def _cmd_eval(args) -> int:
 
     scheme = _scheme_of_run(args.run)
     folders.read_summary(args.run)
+    look = "next" if args.mislead else "unknown" if args.unknown_cue else "own"
+    if look != "own":  # Section 7: the run's own test objects, seen with a misleading or an unknown cue
+        if scheme is not scheme2 or args.object or args.objects:
+            raise InputError("--mislead and --unknown-cue test an estimation run's own test objects: no --object(s)")
+        out = scheme2.evaluate(args.run, (), "mislead" if args.mislead else "unknown-cue", args.out,
+                               quiet=args.quiet, cue_shown=look)
+        run_figures(out)
+        print(f"wrote {out} (test holds with the {'next class' if args.mislead else 'unknown'} cue)")
+        return 0
     if args.object:
         objs, name = parse_objects(args.object), "custom"
     elif args.objects is None and scheme is scheme2:
@@ -317,6 +326,11 @@ def build_parser() -> argparse.ArgumentParser:
                                      "run), fig6, fig8, fig10")
     e.add_argument("--object", action="append", metavar="NAME[=M,B,K]", help="custom objects instead (repeatable)")
     e.add_argument("--test-seconds", type=_pos_float, help="gating runs: test phase length [s] (default: the run's)")
+    look = e.add_mutually_exclusive_group()
+    look.add_argument("--mislead", action="store_true", help="Section 7: the run's own test objects, each shown with "
+                                                             "the next class's cue (the correction)")
+    look.add_argument("--unknown-cue", action="store_true", help="Section 7: the run's own test objects, each shown "
+                                                                 "with the cue no class uses (the fallback)")
     e.add_argument("--out", help="folder to create (default RUN/eval-<set>)")
     e.add_argument("--quiet", action="store_true", help="no progress bar")
     e.set_defaults(func=_cmd_eval)

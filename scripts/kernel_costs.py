@@ -55,9 +55,9 @@ def ratios() -> None:
 
 
 @numba.njit
-def _samples(T, ep, io, mem, seg, net, xp, kin, ev, c, status, trace):
+def _samples(T, ep, io, mem, seg, look, net, xp, kin, ev, c, status, trace):
     for j in range(T):
-        estimators.est_step(j, j + 1, 0, ep, io, mem, seg, net, xp, kin, ev, c, status, trace)
+        estimators.est_step(j, j + 1, 0, ep, io, mem, seg, look, net, xp, kin, ev, c, status, trace)
 
 
 def scheme2_sample(experiment: str, learn: bool, **changes) -> float:

@@ -42,7 +42,7 @@ def _epoch(sim, xd, payloads, noise=None):
 
 def _step(sim, ep, j, k, k_reset=0):
     p = sim.plants[0]
-    est_step(j, k, k_reset, ep, PlantIO(p.qpos, p.qvel, p.qacc, p.ctrl), sim.mem, sim.seg, sim.net, sim.xp, sim.kin,
+    est_step(j, k, k_reset, ep, PlantIO(p.qpos, p.qvel, p.qacc, p.ctrl), sim.mem, sim.seg, sim.look, sim.net, sim.xp, sim.kin,
              sim.ev, sim.consts, sim.status, sim.trace)
 
 
@@ -434,7 +434,7 @@ def test_cli_tiny_run_writes_valid_run_folder_and_eval_tests_new_objects(cli, tm
         for t in row["test"]:
             assert set(t["estimated"]) == {"M"} and t["rmse_learned"] > 0 and t["rmse_feedback_only"] > 0
             assert isinstance(t["trained"], bool) and isinstance(t["in_range"], bool)
-            assert set(t["error_vs_time"]) == {"0.05", "0.1", "0.25", "0.5", "end"}
+            assert set(t["error_vs_time"]) == {"0", "0.05", "0.1", "0.25", "0.5", "end"}
             assert all(np.isfinite(v["M"]) for v in t["error_vs_time"].values())
     byname = {t["object"]: t for t in s["per_seed"][0]["test"]}
     assert byname["m12"]["in_range"] is False and byname["m4.5"]["in_range"] is True

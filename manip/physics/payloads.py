@@ -108,6 +108,32 @@ def spread_objects(indices) -> tuple[Payload, ...]:
     return tuple(out)
 
 
+# Section 7's object classes: a class is a visual cue and a box of (M, B, K) within +-box of its
+# mean in each parameter (default 8 %), so that a look tells the class but not the exact object.
+# Every box lies inside the training ranges of the experiment of that model (estimation-arm: M 1-9,
+# B 1-8, K 1-9; the cart estimates M alone, 1-9 kg, B = K = 0). (name, mean (M, B, K), cue).
+CLASS_SETS: dict[str, tuple[tuple[str, tuple[float, float, float], int], ...]] = {
+    "arm": (("sponge", (2.0, 6.0, 3.0), 0), ("bottle", (5.0, 2.0, 7.0), 1), ("brick", (8.0, 4.0, 2.0), 2)),
+    "cart": (("small", (2.0, 0.0, 0.0), 0), ("medium", (4.5, 0.0, 0.0), 1), ("large", (8.0, 0.0, 0.0), 2)),
+}
+TEST_CORNERS = (("a", (1, -1, 1)), ("b", (-1, 1, -1)))  # two corners of each class's box, at +-corner
+
+
+def class_set(name: str) -> tuple[tuple[str, tuple[float, float, float], int], ...]:
+    """The classes of a named class set (CLASS_SETS)."""
+    if name not in CLASS_SETS:
+        raise InputError(f"unknown class set {name!r}: expected one of {', '.join(CLASS_SETS)}")
+    return CLASS_SETS[name]
+
+
+def class_test_objects(name: str, corner: float = 0.06) -> tuple[Payload, ...]:
+    """Two test objects per class of set ``name``, at corners of +-``corner`` around its mean (none
+    at a mean), each with its class's cue: <class>-a at (1 + c, 1 - c, 1 + c) times the mean, <class>-b
+    at (1 - c, 1 + c, 1 - c)."""
+    return tuple(Payload(f"{cls}-{tag}", *(round(v * (1 + corner * s), 6) for v, s in zip(mean, signs)), cue=cue)
+                 for cls, mean, cue in class_set(name) for tag, signs in TEST_CORNERS)
+
+
 def named_object(name: str, cue: int | None = None) -> Payload:
     """The paper's object ``name`` (alpha, beta, gamma, alpha*, beta*, alpha', beta', gamma')."""
     if name not in OBJECTS:

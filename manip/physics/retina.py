@@ -1,7 +1,8 @@
-"""The 4x4 retina of Section 4.2: one of three 3x3 cues at one of four positions (eqn 8).
+"""The 4x4 retina of Section 4.2: a 3x3 cue at one of four positions (eqn 8).
 
 Black pixels are 1, white 0. The paper shows its cues only as pictures (Fig. 8); ours are
-three distinct 3x3 patterns with different pixel counts, so no cue is a shifted copy of another.
+distinct 3x3 patterns, none a shifted copy of another. The first three are the objects' cues;
+the fourth, UNKNOWN_CUE, belongs to no object or class (Section 7's unknown-cue test).
 """
 from __future__ import annotations
 
@@ -11,7 +12,9 @@ CUES = np.array([
     [[0, 1, 0], [1, 1, 1], [0, 1, 0]],  # 0: plus
     [[1, 0, 1], [0, 1, 0], [1, 0, 1]],  # 1: cross
     [[1, 1, 1], [1, 0, 1], [1, 1, 1]],  # 2: ring
+    [[1, 1, 0], [1, 0, 0], [0, 0, 0]],  # 3: corner, the cue no object uses
 ], dtype=float)
+UNKNOWN_CUE = 3
 POSITIONS = ((0, 0), (0, 1), (1, 0), (1, 1))  # top-left corner of the cue on the 4x4 retina
 SIZE = 4
 

@@ -13,7 +13,7 @@ from ..errors import InputError
 from ..paper import N_SOMATIC
 from ..physics import sensors, twolink
 from ..physics.feedback import GAINS
-from ..physics.payloads import SPREAD_RANGES, Payload, object_set
+from ..physics.payloads import SPREAD_RANGES, Payload, class_set, class_test_objects, object_set
 from ..physics.plant import Plant
 from ..physics.trajectory import DEFAULT_SPECS, POS, VEL, OUSpec, OUTrajectory
 from . import recognition
@@ -47,6 +47,7 @@ class EstimationConfig:
                                                 # the ranges) | M,B,K [kg, N s/m, N/m] | none (the outputs up to a scale)
     calibration_seconds: float = 10.0           # how long it is held [s]; its torque over the hold sets the units
     eta_hist: float = 0.01                      # history network: step of its normalised update per block [log units]
+                                                # (cue=on: not learned, its layer is the Bayesian posterior)
     eta_final: float = 1.0                      # the rates decay exponentially to this fraction by the end of learning
     error_signal: str = "feedback"              # network, history: what they learn from: feedback (u_fb, FEL) | exact
                                                 # (the exact command error u - u_ff, Section 6.2; simulation only)
@@ -59,6 +60,15 @@ class EstimationConfig:
     evidence: str = "auto"                      # history network: sample (each sample's Psi of the measured q, q', q'')
                                                 # | weak (the weak form of the measured q, manip.scheme2.weakform)
                                                 # | auto: weak under sensor noise, sample without
+                                                # | off (cue=on: learn as auto, test on the visual prior alone)
+    cue: str = "off"                            # history: on = the visual prior of Section 7 (manip.scheme2.look)
+    classes: str = ""                           # object classes to learn on (manip.physics.payloads.CLASS_SETS); "" none
+    class_box: float = 0.08                     # a class's objects lie within +-class_box of its mean, per parameter
+    cue_shown: str = "own"                      # test holds show: own (each object's cue) | next (the next class's,
+                                                # cyclically: a misleading look) | unknown (retina.UNKNOWN_CUE)
+    modules: int = 4                            # cue=on: modules the visual gate weighs (at least the classes)
+    eta_module: float = 0.05                    # cue=on: the modules' step toward the somatic estimate, per hold
+    eta_gate: float = 0.5                       # cue=on: the gate's step, per hold
     sensor_noise: str = "off"                   # off | realistic[:S] | encoder[:S] | "sq,sv,sa": what is measured
                                                 # (manip.physics.sensors)
     sensor_delay: float = 0.0                   # sensor latency [s], a whole number of 2 ms steps
@@ -107,7 +117,7 @@ class EstimationConfig:
         if self.estimator != "history":
             return False
         noisy = not sensors.parse(self.sensor_noise, self.model).exact
-        return self.evidence == "weak" or (self.evidence == "auto" and noisy)
+        return self.evidence == "weak" or (self.evidence in ("auto", "off") and noisy)
 
     def calibration_object(self) -> Payload | None:
         """The calibration object of psi=structured (None: none, or another Psi)."""
@@ -125,6 +135,42 @@ class EstimationConfig:
         if not all(lo <= v <= hi for v, (lo, hi) in zip(obj.params, self.ranges())):
             raise InputError(f"calibration={self.calibration!r}: expected an object inside the training ranges")
         return obj
+
+    def _check_classes(self) -> None:
+        """Section 7's settings: cue, classes, class_box, cue_shown, modules."""
+        if self.cue not in ("on", "off"):
+            raise InputError(f"cue {self.cue!r}: expected on or off")
+        if self.cue_shown not in ("own", "next", "unknown"):
+            raise InputError(f"cue_shown {self.cue_shown!r}: expected own, next or unknown")
+        if self.classes:
+            classes = class_set(self.classes)
+            if not 0 < self.class_box < 0.5:
+                raise InputError(f"class_box={self.class_box!r}: expected a fraction between 0 and 0.5")
+            for name, mean, _ in classes:
+                for v, (lo, hi), p in zip(mean, self.ranges(), PARAMS):
+                    if not (lo <= v * (1 - self.class_box) and v * (1 + self.class_box) <= hi):
+                        raise InputError(f"class {name}: its box of {p} +-{self.class_box:g} leaves the training "
+                                         f"range {lo:g}-{hi:g}")
+        if self.cue_shown != "own" and not self.classes:
+            raise InputError(f"cue_shown={self.cue_shown}: needs object classes (classes=...)")
+        if self.cue_shown != "own" and any(o.cue is None for o in self.test_objects):
+            raise InputError(f"cue_shown={self.cue_shown}: every test object needs a cue")
+        if self.cue == "on":
+            if self.estimator != "history" or not self.weak_evidence:
+                raise InputError("cue=on: the history network on weak-form evidence (estimator=history, "
+                                 "sensor noise on or evidence=weak)")
+            if not self.classes:
+                raise InputError("cue=on: the visual prior learns on object classes (classes=arm or cart)")
+            if self.modules < len(class_set(self.classes)):
+                raise InputError(f"modules={self.modules}: expected at least one per class "
+                                 f"({len(class_set(self.classes))})")
+            if any(o.cue is None for o in self.test_objects):
+                raise InputError("cue=on: every test object needs a cue (--object gives object i cue i)")
+        elif self.evidence == "off":
+            raise InputError("evidence=off is the visual prior alone: it needs cue=on")
+        for name in ("eta_module", "eta_gate"):
+            if not getattr(self, name) >= 0:
+                raise InputError(f"{name}={getattr(self, name)!r}: expected >= 0")
 
     def window_samples(self, dt: float) -> int:
         """Samples in the least-squares window: those no older than ``window`` seconds."""
@@ -147,8 +193,9 @@ class EstimationConfig:
         self.calibration_object()  # validates
         if self.estimator not in ESTIMATORS:
             raise InputError(f"estimator {self.estimator!r}: expected one of {', '.join(ESTIMATORS)}")
-        if self.evidence not in ("auto", "sample", "weak"):
-            raise InputError(f"evidence {self.evidence!r}: expected auto, sample or weak")
+        if self.evidence not in ("auto", "sample", "weak", "off"):
+            raise InputError(f"evidence {self.evidence!r}: expected auto, sample, weak or off")
+        self._check_classes()
         if self.error_signal not in ("feedback", "exact"):
             raise InputError(f"error_signal {self.error_signal!r}: expected feedback or exact")
         if self.error_signal == "exact" and self.estimator not in ("network", "history"):
@@ -335,3 +382,9 @@ EXPERIMENTS["estimation-cart-mbk-history"] = dataclasses.replace(
     EXPERIMENTS["estimation-cart-history"], experiment="estimation-cart-mbk-history", estimate="MBK",
     M_range=SPREAD_RANGES[0], B_range=SPREAD_RANGES[1], K_range=SPREAD_RANGES[2], objects=(),
     test_objects=object_set("spread-test"))
+# Section 7: a visual prior that recognises before contact, refined by somatic evidence (manip.scheme2.look),
+# learned on object classes under realistic sensing; cue=off is the history network alone on the same objects
+for _model, _base in (("arm", "estimation-arm-history"), ("cart", "estimation-cart-history")):
+    EXPERIMENTS[f"integrated-{_model}"] = dataclasses.replace(
+        EXPERIMENTS[_base], experiment=f"integrated-{_model}", cue="on", classes=_model, objects=(),
+        test_objects=class_test_objects(_model), sensor_noise="realistic", sim_seconds=1200.0, hold=0.0)

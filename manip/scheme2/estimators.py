@@ -24,8 +24,8 @@ measured state for all.
 
 The state a sample needs travels in named tuples: `Epoch` (what one epoch feeds in),
 `manip.physics.stepping.PlantIO` (live MuJoCo arrays), `Memory` (buffers carried across
-samples), `Net`, `Experts` and `evidence.Evidence` (learned weights) and `Consts` (settings and
-learning rates).
+samples), `Net`, `Experts` and `evidence.Evidence` (learned weights), `look.Look` (the visual
+prior in force) and `Consts` (settings and learning rates).
 """
 from __future__ import annotations
 
@@ -40,6 +40,7 @@ from ..physics.dynamics import Body, bare_torque, payload_regressor
 from ..physics.stepping import COMMAND_BOUND, STATE_BOUND, hold_still
 from . import evidence, weakform
 from .kinematic import kinematic_psi
+from .look import Look, look_solve
 from .measure import Sensing, completed_sample, read_sensors, record_command
 from .weakform import WeakForm
 
@@ -129,6 +130,10 @@ class Consts(NamedTuple):
     sensing: Sensing      # what the sensors give (manip.scheme2.measure)
     weak: WeakForm        # the weak-form evidence's settings (manip.scheme2.weakform)
     weak_on: bool         # regress on the weak form of the measured q (sensor noise) instead of each sample
+    cue_on: bool          # history: the visual prior (manip.scheme2.look) as its prior while Look.on
+    prior_only: bool      # with learning off, the visual prior's mean alone is the estimate (evidence=off)
+    prior_var: np.ndarray  # (P,) cue_on: variance of the prior when the look says nothing, that of a uniform draw
+                           # over the training range [kg^2, (N s/m)^2, (N/m)^2]
 
 
 # ---- pieces of one sample ----------------------------------------------------------------
@@ -329,13 +334,14 @@ def adapt(m, mem, c, Y, s, est, e):
 
 # ---- one sample ----------------------------------------------------------------------------
 @numba.njit(nogil=True, cache=True)  # strict IEEE order: see manip.scheme1.fel
-def est_step(j, k, k_reset, ep, io, mem, seg, net, xp, kin, ev, c, status, trace):
+def est_step(j, k, k_reset, ep, io, mem, seg, look, net, xp, kin, ev, c, status, trace):
     """One 2 ms sample of scheme 2 for every seed: read the sensors (manip.scheme2.measure),
     store the completed sample, estimate, command u = u_ff + u_fb into ctrl, then learn
     (network, supervised, history, when c.learn) or adapt (adaptive, composite, always).
 
     j: sample within the epoch; k: global step count; k_reset: the step of the last reset;
-    seg: the weak-form evidence (manip.scheme2.weakform.Segment); status (N, 3): [alive, step
+    seg: the weak-form evidence (manip.scheme2.weakform.Segment); look: the visual prior
+    (manip.scheme2.look.Look; the switch detector ends it); status (N, 3): [alive, step
     of divergence, cause]; trace (N, T, 3 nd + P) receives u_ff, u_fb, x (true) and the
     estimate used."""
     n_seeds, nd, P = ep.xd.shape[0], ep.xd.shape[2], c.top.shape[0]
@@ -353,7 +359,7 @@ def est_step(j, k, k_reset, ep, io, mem, seg, net, xp, kin, ev, c, status, trace
     q, v, u_ff, u_fb, err = np.empty(nd), np.empty(nd), np.empty(nd), np.empty(nd), np.empty(nd)
     Y, tau0, vr, ar, s, e = np.empty((3, nd)), np.empty(nd), np.empty(nd), np.empty(nd), np.empty(nd), np.empty(nd)
     Q = P * P + P + 1
-    stats, meas, u_s = np.empty(Q), np.empty((3, nd)), np.empty(nd)
+    stats, meas, u_s, lp, lp0 = np.empty(Q), np.empty((3, nd)), np.empty(nd), np.empty(P), np.empty(P)
     B = ev.theta.shape[1]
     sol = evidence.Solve(np.empty((P, P)), np.empty(P), np.empty((P, P)), np.empty(P), np.empty(P), np.empty(B),
                          np.arange(B))
@@ -370,7 +376,10 @@ def est_step(j, k, k_reset, ep, io, mem, seg, net, xp, kin, ev, c, status, trace
         if count >= 0:
             store_somatic(m, k - 1 - c.sensing.delay, meas, u_s, mem.soma)
             if weak:
+                first = seg.first[m, 0]
                 weakform.add_sample(m, count, meas[2], u_s, mem.est[m], seg, c, ws)
+                if seg.first[m, 0] != first:  # the detector saw a switch the look did not announce
+                    look.on[m] = 0
             elif regresses:
                 store_sample(m, count, u_s, meas, mem, c, xp, kin, Y, tau0, hh, kh, stats)
             if c.kinematic and j > c.sensing.delay:  # the epoch's samples, for the experts' learning (tip_learning)
@@ -399,6 +408,7 @@ def est_step(j, k, k_reset, ep, io, mem, seg, net, xp, kin, ev, c, status, trace
                 for d in range(nd):
                     ps[p, d] = ep.psi[m, j, p, d]
         # the estimate
+        spm = sp  # the history network's prior: its own, or the look's (below)
         if est_kind == NETWORK or est_kind == SUPERVISED:
             network_input(m, k - c.sensing.delay, mem.soma, c.scale, c.center, c.stride, c.normalize, x)
             network_forward(m, net, c.top, x, h, o)
@@ -420,10 +430,16 @@ def est_step(j, k, k_reset, ep, io, mem, seg, net, xp, kin, ev, c, status, trace
                 est[:] = mem.est[m]  # not yet full rank: keep the previous estimate
         elif est_kind == WINDOW_FIT:
             est[:] = seg.fit[m]
-        elif weak_history:
-            evidence.weighted_solve(seg.items[m], sol.idx, ev.theta[m], ev.log_prec[m], sp, sol)
-            for p in range(P):
-                est[p] = min(max(c.unit[p] * sol.pt[p], 0.0), c.top[p])
+        elif weak_history:  # the prior: the look's while it holds (manip.scheme2.look), else the network's own
+            if c.cue_on:
+                spm = look_solve(m, count, seg, look, ev, c, sp, mem.est[m], lp, lp0, sol)
+            else:
+                for p in range(P):
+                    lp[p] = ev.log_prec[m, p]
+                evidence.weighted_solve(seg.items[m], sol.idx, ev.theta[m], lp, spm, sol)
+            for p in range(P):  # evidence=off: the look's mean alone in the test
+                a = look.mean[m, p] if c.prior_only and not c.learn else sol.pt[p]
+                est[p] = min(max(c.unit[p] * a, 0.0), c.top[p])
         elif est_kind == HISTORY:
             evidence.history_forward(mem.blocks[m], ev.theta[m], ev.log_prec[m], k - k_reset, sp, sol, est)
         else:  # adaptive, composite; external: written from Python before this sample
@@ -490,7 +506,7 @@ def est_step(j, k, k_reset, ep, io, mem, seg, net, xp, kin, ev, c, status, trace
                     gp += err[d] * ps[p, d]
                 g[p] = gp
             if weak_history:
-                weakform.learn_history(m, count, seg, ev, c, sol, g)
+                weakform.learn_history(m, count, seg, ev, c, spm, lp, sol, g)
             else:
                 count = k - k_reset
                 evidence.history_learn_fel(mem.blocks[m], ev.theta[m], ev.log_prec[m], count, sp, sol, g, ev.grad[m])
@@ -503,8 +519,8 @@ def est_step(j, k, k_reset, ep, io, mem, seg, net, xp, kin, ev, c, status, trace
 
 
 @numba.njit(nogil=True, cache=True)
-def est_epoch(mj_step, model_ptr, data_ptr, k0, k_reset, ep, io, mem, seg, net, xp, kin, ev, c, status, trace):
+def est_epoch(mj_step, model_ptr, data_ptr, k0, k_reset, ep, io, mem, seg, look, net, xp, kin, ev, c, status, trace):
     """A whole epoch of est_step and mj_step, compiled and without the GIL."""
     for j in range(ep.xd.shape[1]):
-        est_step(j, k0 + j, k_reset, ep, io, mem, seg, net, xp, kin, ev, c, status, trace)
+        est_step(j, k0 + j, k_reset, ep, io, mem, seg, look, net, xp, kin, ev, c, status, trace)
         mj_step(model_ptr, data_ptr)

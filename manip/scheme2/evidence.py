@@ -222,6 +222,19 @@ def weighted_solve(rows, idx, theta, log_prec, sp, sol):
 
 
 @numba.njit(cache=True)
+def log_marginal(sol, log_prec, prior, v) -> float:
+    """log p(evidence | prior), up to a constant no prior changes, of the solve in ``sol`` made
+    with prior mean ``prior`` and log precision ``log_prec`` (P) over equations of noise variance
+    v: -(p~0^T Lambda p~0 - r^T A^-1 r) / (2 v) - (log det A - log det Lambda) / 2, with
+    Lambda = v times the prior's precision (manip.scheme2.weakform.prior_log_precision)."""
+    q, ld = 0.0, 0.0
+    for p in range(log_prec.shape[0]):
+        q += math.exp(log_prec[p]) * prior[p] * prior[p] - sol.r[p] * sol.pt[p]
+        ld += 2.0 * math.log(sol.L[p, p] / sol.dsc[p]) - log_prec[p]
+    return -0.5 * q / v - 0.5 * ld
+
+
+@numba.njit(cache=True)
 def weighted_gradient(rows, idx, theta, log_prec, sp, sol, gt, weight, grad):
     """grad += weight * the ascent direction on (theta, log_prec) given gt (P), the ascent
     direction on p~ of the solve in ``sol`` over the items rows[idx], zero where the estimate is

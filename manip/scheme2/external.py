@@ -156,8 +156,8 @@ FEED = ctypes.CFUNCTYPE(ctypes.c_int64)  # the user's updates, called back from 
 
 
 @numba.njit(nogil=True, cache=True)
-def external_hold(mj_step, model_ptr, data_ptr, feed, k0, k_reset, ep, io, mem, seg, net, xp, kin, ev, c, status, trace,
-                  meas, u, count):
+def external_hold(mj_step, model_ptr, data_ptr, feed, k0, k_reset, ep, io, mem, seg, look, net, xp, kin, ev, c, status,
+                  trace, meas, u, count):
     """A hold, compiled: per sample j (step k0 + j) the completed sample into meas, u, count, then
     feed() (Python: the user's updates write mem.est), est_step with that estimate, mj_step.
     Returns the samples stepped (fewer if feed returned nonzero: an error to raise)."""
@@ -165,7 +165,7 @@ def external_hold(mj_step, model_ptr, data_ptr, feed, k0, k_reset, ep, io, mem, 
         sense(j, k0 + j, k_reset, ep, io, mem, c.sensing, status, meas, u, count)
         if feed() != 0:
             return j
-        est_step(j, k0 + j, k_reset, ep, io, mem, seg, net, xp, kin, ev, c, status, trace)
+        est_step(j, k0 + j, k_reset, ep, io, mem, seg, look, net, xp, kin, ev, c, status, trace)
         mj_step(model_ptr, data_ptr)
     return ep.xd.shape[1]
 
@@ -275,7 +275,7 @@ class _Driver:
             self._accept(m, r, est)
             self.samples += 1
 
-    def hold(self, payloads, xd, learn, use_ff, noise_rngs) -> None:
+    def hold(self, payloads, xd, learn, use_ff, noise_rngs, cues=None) -> None:
         """One hold of the feedforward pass (Scheme2.run_epoch's contract): compiled, calling the
         user's updates back before each sample's command."""
         t0 = time.perf_counter()

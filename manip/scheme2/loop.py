@@ -24,6 +24,7 @@ import torch
 
 from ..paper import N_SOMATIC
 from ..physics import sensors, twolink
+from ..physics.payloads import class_set
 from ..physics.dynamics import body_of
 from ..physics.stepping import PlantIO
 from ..physics.trajectory import POS, VEL, OUSpec, OUTrajectory
@@ -34,6 +35,7 @@ from .estimators import ESTIMATORS, Consts, Epoch, Experts, Memory, Net, est_epo
 from .evidence import Evidence
 from .measure import COMMAND, MEAS_A, MEAS_Q, MEAS_V, RING_FIELDS, Sensing, ring_slots
 from .kinematic import Kinematics
+from .look import Look, VisualPrior, image
 from .networks import EstimationNetwork, HistoryNetwork, KinematicExperts, PsiExperts
 from .tip_learning import TipLearner
 
@@ -104,6 +106,8 @@ class Scheme2(BatchedPlants):
         B = (weakform.N_ITEMS if self.weak_on else cfg.history_blocks) if cfg.estimator == "history" else 0
         self.history = HistoryNetwork(n, B, P, self.start * rms).init_(
             WEAK_INIT_LOG_WEIGHT if self.weak_on else HISTORY_INIT_LOG_WEIGHT)
+        if cfg.cue == "on":  # its prior is calibrated against the evidence (weakform.prior_log_precision): weight 1
+            self.history.theta.data[:, weakform.SEGMENT] = 0.0
         tap = max(1, int(round(cfg.history_tap / self.dt)))
         delay = int(round(cfg.sensor_delay / self.dt))
         kp, kd = np.array(cfg.kp, float), np.array(cfg.kd, float)
@@ -130,7 +134,17 @@ class Scheme2(BatchedPlants):
             learned_psi=cfg.psi == "learned", kinematic=cfg.psi == "structured", normalize=cfg.normalize_samples,
             exact_error=cfg.error_signal == "exact",
             sensing=Sensing(*sensors.encoder_of(self.sensor, self.dt)[:4], delay),
-            weak=weakform.weak_form(max(self.sensor.q_error_std, SIGMA_FLOOR), tap, self.dt), weak_on=self.weak_on)
+            weak=weakform.weak_form(max(self.sensor.q_error_std, SIGMA_FLOOR), tap, self.dt), weak_on=self.weak_on,
+            cue_on=cfg.cue == "on", prior_only=cfg.evidence == "off",
+            prior_var=(self.ranges[est, 1] - self.ranges[est, 0]) ** 2 / 12.0)
+        # Section 7: the object classes and the visual prior (manip.scheme2.look)
+        self.classes = class_set(cfg.classes) if cfg.classes else ()
+        self.prev_class = np.full(n, -1)  # the class of each seed's last learning hold
+        self.drawn_cues = None            # the cues of the payloads draw_training_payloads drew last
+        self.last_cue = np.full(n, -1)    # the cue shown in the last epoch (-1: none since the reset)
+        self.look = Look(np.zeros((n, P)), np.ones((n, P)), np.zeros(n, dtype=np.int64))
+        self.visual = VisualPrior(n, cfg.modules, self.ranges[est], [np.random.default_rng(s.spawn(1)[0])
+                                                                     for s in seed_seqs]) if cfg.cue == "on" else None
         self.trace = np.zeros((n, self.T, 3 * nd + P))
         self.k_reset = 0
         self.test_traj: OUTrajectory | None = None
@@ -148,7 +162,20 @@ class Scheme2(BatchedPlants):
         self.n_calibration = 0  # epochs of the calibration object after learning (manip.scheme2.training sets it)
 
     def draw_training_payloads(self) -> np.ndarray:
-        """(N, 3): one of cfg.objects per seed, or M, B, K uniform in their ranges."""
+        """(N, 3): per seed a class other than its last one and M, B, K uniform in its box, the
+        class's cue into self.drawn_cues (cfg.classes); or one of cfg.objects; or M, B, K uniform
+        in their ranges."""
+        if self.classes:
+            out, cues = np.empty((self.n, 3)), np.empty(self.n, dtype=np.int64)
+            box = self.cfg.class_box
+            for m, r in enumerate(self.task_rngs):
+                k = int(r.integers(len(self.classes) - 1))
+                k += k >= self.prev_class[m] >= 0  # any class but the last
+                self.prev_class[m] = k
+                _, mean, cues[m] = self.classes[k]
+                out[m] = np.asarray(mean) * (1.0 + box * (2.0 * r.random(3) - 1.0))
+            self.drawn_cues = cues
+            return out
         if self.cfg.objects:
             return np.array([self.cfg.objects[r.integers(len(self.cfg.objects))].params for r in self.task_rngs])
         lo, hi = self.ranges[:, 0], self.ranges[:, 1]
@@ -159,6 +186,8 @@ class Scheme2(BatchedPlants):
         for name, a in self.mem._asdict().items():
             a[:] = self.start if name == "est" else 0.0
         weakform.clear(self.seg, self.start)
+        self.look.on[:] = 0
+        self.last_cue[:] = -1
         self.k_reset = self.step_count
 
     def start_test_pass(self, seed: int) -> None:
@@ -169,6 +198,22 @@ class Scheme2(BatchedPlants):
         self.test_noise_rngs = [key(i, 4) for i in range(self.n)]
         self.reset(*self.test_traj.position_velocity())
         self.reset_memory()
+
+    def see(self, cues: np.ndarray) -> None:
+        """The cues (N,) seen from this epoch's first sample on, at the position of this epoch:
+        where a seed's cue changed, the visual prior of what it shows is put in force and its
+        weak-form segment restarts at the epoch's first sample (a change of look announces a
+        switch); without the visual prior (cue=off) nothing changes."""
+        changed = cues != self.last_cue
+        self.last_cue[:] = cues
+        if self.visual is None or not changed.any():
+            return
+        img = np.array([image(int(c), self.epochs_done) for c in cues])
+        look = Look(self.look.mean.copy(), self.look.var.copy(), self.look.on.copy())
+        self.visual.look(img, self.consts.unit, look)
+        for m in np.flatnonzero(changed):
+            self.look.mean[m], self.look.var[m], self.look.on[m] = look.mean[m], look.var[m], 1
+            weakform.announce_switch(self.seg, m, self.step_count - self.k_reset)
 
     def prepare_epoch(self, payloads: np.ndarray, xd: np.ndarray, learn: bool, use_ff: bool = True,
                       noise_rngs: list | None = None) -> Epoch:
@@ -197,16 +242,19 @@ class Scheme2(BatchedPlants):
         """est_step's arguments after (j, k, k_reset) for the seeds of group g, stepped in plant p."""
         return (Epoch(*(a[g] for a in ep)), PlantIO(p.qpos, p.qvel, p.qacc, p.ctrl),
                 Memory(*(a[g] for a in self.mem)), weakform.Segment(*(a[g] for a in self.seg)),
+                Look(*(a[g] for a in self.look)),
                 Net(*(a[g] for a in self.net)), Experts(*(a[g] for a in self.xp)),
                 Kinematics(*(a[g] for a in self.kin[:5]), *self.kin[5:]), Evidence(*(a[g] for a in self.ev)),
                 self.consts,
                 self.status[g], self.trace[g])
 
     def run_epoch(self, payloads: np.ndarray, xd: np.ndarray, learn: bool, use_ff: bool = True,
-                  noise_rngs: list | None = None) -> None:
-        """Hold payloads (N, 3) for desired trajectory xd (N, T, ndof, 3), every sample compiled
-        (prepare_epoch says what is set up)."""
+                  noise_rngs: list | None = None, cues: np.ndarray | None = None) -> None:
+        """Hold payloads (N, 3), seen with cues (N,) (None: no look), for desired trajectory xd
+        (N, T, ndof, 3), every sample compiled (prepare_epoch says what is set up)."""
         ep = self.prepare_epoch(payloads, xd, learn, use_ff, noise_rngs)
+        if cues is not None:
+            self.see(cues)
         k_reset = self.k_reset
         self.run(lambda *a: est_epoch(*a[:4], k_reset, *a[4:]), lambda j, k, *a: est_step(j, k, k_reset, *a),
                  lambda g, p: self.step_args(ep, g, p), xd.shape[1])
@@ -228,6 +276,10 @@ class Scheme2(BatchedPlants):
              "history": self.history.state_dict(),
              "memory": {k: torch.from_numpy(v.copy()) for k, v in self.mem._asdict().items()},
              "segment": {k: torch.from_numpy(v.copy()) for k, v in self.seg._asdict().items()},
+             "look": {k: torch.from_numpy(v.copy()) for k, v in self.look._asdict().items()},
+             "classes_seen": {"prev_class": torch.from_numpy(self.prev_class.copy()),
+                              "last_cue": torch.from_numpy(self.last_cue.copy())},
+             **({"visual": self.visual.state_dict()} if self.visual else {}),
              "k_reset": self.k_reset, "traj_state": torch.from_numpy(self.traj.state.copy()),
              "rngs": rng_states((*self.traj.rngs, *self.task_rngs, *self.noise_rngs))}
         if self.test_traj is not None:
@@ -251,6 +303,12 @@ class Scheme2(BatchedPlants):
             v[:] = np.asarray(memory[k])
         for k, v in self.seg._asdict().items() if "segment" in s else ():
             v[:] = s["segment"][k].numpy()
+        for k, v in self.look._asdict().items() if "look" in s else ():  # runs before Section 7 have none
+            v[:] = s["look"][k].numpy()
+        if "classes_seen" in s:
+            self.prev_class[:], self.last_cue[:] = (s["classes_seen"][k].numpy() for k in ("prev_class", "last_cue"))
+        if self.visual:
+            self.visual.load_state_dict(s["visual"])
         self.k_reset = s["k_reset"]
         self.traj.state[:] = s["traj_state"].numpy()
         load_rng_states((*self.traj.rngs, *self.task_rngs, *self.noise_rngs), s["rngs"])

@@ -17,17 +17,21 @@ from __future__ import annotations
 
 import numpy as np
 
-PROBES = (0.05, 0.1, 0.25, 0.5)  # [s] after the switch
+PROBES = (0.0, 0.05, 0.1, 0.25, 0.5)  # [s] after the switch (0: the estimate used at its first sample)
 TOLERANCE = 0.10
 CURVE_DT = 0.01  # [s] spacing of the stored error-vs-time curve
 
 
-def hold_sequence(n_objects: int, holds: int, seed: int) -> np.ndarray:
+def hold_sequence(n_objects: int, holds: int, seed: int, groups=None) -> np.ndarray:
     """Object index per hold: a warm-up hold, then ``holds`` rounds over every object in a
-    random order; no object follows itself, so every hold is entered by a switch."""
+    random order; no object follows itself, so every hold is entered by a switch. With
+    ``groups`` (a class per object, at least two classes and none with more than half the
+    objects) no class follows itself either (Section 7: the class changes at every switch)."""
     if n_objects < 2:
         raise ValueError(f"a switch needs two objects, got {n_objects}")
     rng = np.random.default_rng(seed)
+    if groups is not None:
+        return _class_sequence(np.asarray(groups), holds, rng)
     seq: list[int] = []
     for _ in range(holds):
         r = list(rng.permutation(n_objects))
@@ -35,6 +39,26 @@ def hold_sequence(n_objects: int, holds: int, seed: int) -> np.ndarray:
             r[0], r[-1] = r[-1], r[0]
         seq += r
     return np.array([(seq[0] + 1) % n_objects] + seq)
+
+
+def _class_sequence(groups: np.ndarray, holds: int, rng: np.random.Generator) -> np.ndarray:
+    """hold_sequence with a class per object: rounds in random orders drawn again until no two
+    consecutive holds (across rounds too) share a class; the warm-up is of another class than
+    the first hold."""
+    n = len(groups)
+    if len(set(groups.tolist())) < 2 or np.bincount(np.unique(groups, return_inverse=True)[1]).max() > n - n // 2:
+        raise ValueError(f"classes {groups.tolist()}: a sequence changing class at every switch needs at least "
+                         "two classes, none with more than half the objects")
+    seq: list[int] = []
+    for _ in range(holds):
+        while True:
+            r = [int(i) for i in rng.permutation(n)]
+            run = [*seq[-1:], *r]
+            if all(groups[a] != groups[b] for a, b in zip(run, run[1:])):
+                break
+        seq += r
+    warm = next(i for i in range(n) if groups[i] != groups[seq[0]])
+    return np.array([warm] + seq)
 
 
 def relative_error(p_hat: np.ndarray, true: np.ndarray) -> np.ndarray:

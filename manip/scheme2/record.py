@@ -6,7 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..physics.payloads import Payload
+from ..physics.payloads import Payload, class_set
+from ..physics.retina import UNKNOWN_CUE
 from ..runs import folders
 from ..runs.loop import ArrayRecorder
 from . import recognition
@@ -18,7 +19,19 @@ FIT_STEPS = 2000  # samples of the trajectory learned Psi is measured on (psi_fi
 
 def test_schedule(cfg: EstimationConfig) -> np.ndarray:
     """Object index of every hold of a test pass, the warm-up hold first (manip.scheme2.recognition)."""
-    return recognition.hold_sequence(len(cfg.test_objects), cfg.test_holds, cfg.seed)
+    groups = [o.cue for o in cfg.test_objects] if cfg.classes else None  # Section 7: the class changes at every switch
+    return recognition.hold_sequence(len(cfg.test_objects), cfg.test_holds, cfg.seed, groups)
+
+
+def shown_cue(cfg: EstimationConfig, obj: Payload) -> int:
+    """The cue a test hold of ``obj`` shows (cfg.cue_shown): its own, the next class's (cyclically,
+    in the order of cfg.classes), or the cue no class uses."""
+    if cfg.cue_shown == "unknown":
+        return UNKNOWN_CUE
+    if cfg.cue_shown == "next":
+        cues = [c for _, _, c in class_set(cfg.classes)]
+        return cues[(cues.index(obj.cue) + 1) % len(cues)]
+    return obj.cue
 
 
 def n_test_epochs(cfg: EstimationConfig) -> int:

@@ -12,7 +12,7 @@ from ..runs import convergence, folders
 from . import recognition
 from .config import PARAMS, EstimationConfig, known_and_psi, psi_features
 from .loop import Scheme2
-from .record import FIT_STEPS, Recorder2, in_range
+from .record import FIT_STEPS, Recorder2, in_range, shown_cue
 
 
 def psi_fit(sim: Scheme2, n_steps: int = FIT_STEPS) -> list[dict]:
@@ -101,6 +101,7 @@ def summarise(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, wall: float, 
             n = len(hs) * rec.T_hold * cfg.ndof
             err = np.median(a["hold_err"][m, hs], axis=0)  # (probes + 1, P)
             t = {"object": o.name, "trained": o.params in trained, "in_range": in_range(o, ranges),
+                 "cue_own": o.cue, "cue_shown": shown_cue(cfg, o) if o.cue is not None else None,
                  "true": o.as_dict(), "estimated": est,
                  "rel_err": {p: abs(v - getattr(o, p)) / getattr(o, p) if getattr(o, p) and v is not None else None
                              for p, v in est.items()},

@@ -17,8 +17,9 @@ from ..runs.loop import Kind
 from ..runs.loop import train as loop_train
 from . import tip_learning
 from .config import EstimationConfig, config_from_json, config_to_json
+from .look import image
 from .loop import Scheme2
-from .record import Recorder2, n_test_epochs
+from .record import Recorder2, n_test_epochs, shown_cue
 from .summary import psi_along_trajectory, summarise
 
 
@@ -51,8 +52,10 @@ def _epoch(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, e: int, n_learn:
         payloads, xd = sim.draw_training_payloads(), sim.traj.sample(sim.T)
         decay = cfg.eta_final ** (e / n_learn)
         sim.consts = sim.consts._replace(eta_est=cfg.eta_est * decay, eta_psi=cfg.eta_psi * decay,
-                                         eta_hist=cfg.eta_hist * decay)
-        sim.run_epoch(payloads, xd, learn=True)
+                                         eta_hist=cfg.eta_hist * decay * (cfg.cue == "off"))
+        sim.run_epoch(payloads, xd, learn=True, cues=sim.drawn_cues)
+        if sim.visual is not None:
+            learn_look(cfg, sim, decay)
         rec.learning_epoch(e, sim, payloads, xd)
         if sim.tip_learner is not None:  # the structured experts' variable projection (manip.scheme2.tip_learning)
             sim.tip_learner.add(sim.log)
@@ -70,6 +73,23 @@ def _epoch(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, e: int, n_learn:
     return f"test {obj.name}{' feedback only' if fb_only else ''}"
 
 
+def learn_look(cfg: EstimationConfig, sim: Scheme2, decay: float) -> None:
+    """The visual prior's step at the end of a learning hold (manip.scheme2.look): its target is
+    the somatic evidence's own estimate, the least squares of the segment since the switch
+    (seg.fit), for the seeds whose segment covers at least half of the hold (a switch detected
+    late leaves too little evidence to learn from)."""
+    count = sim.step_count - sim.k_reset - 1
+    ok = (count - sim.seg.first[:, 0] + 1 >= sim.T // 2) & (sim.status[:, 0] == 1)
+    if not ok.any():
+        return
+    img = np.array([image(int(c), sim.epochs_done - 1) for c in sim.last_cue])
+    v = sim.visual
+    keep = {k: getattr(v, k)[~ok].copy() for k in ("W", "mu", "var", "used")}
+    v.learn(img, sim.seg.fit.copy(), cfg.eta_module * decay, cfg.eta_gate * decay)
+    for k, a in keep.items():  # the seeds without a target are left as they were
+        getattr(v, k)[~ok] = a
+
+
 def run_test_hold(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, i: int, run=None) -> tuple[Payload, bool]:
     """Hold i of the test phase (two passes over rec.seq: with the estimate's feedforward, then
     feedback alone; each pass starts afresh), recorded; ``run`` steps it (default sim.run_epoch,
@@ -80,7 +100,8 @@ def run_test_hold(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, i: int, r
     obj = cfg.test_objects[rec.seq[h]]
     payloads = np.tile(obj.params, (sim.n, 1))
     xd = sim.test_traj.sample(sim.T_hold)
-    (run or sim.run_epoch)(payloads, xd, learn=False, use_ff=not fb_only, noise_rngs=sim.test_noise_rngs)
+    cues = np.full(sim.n, shown_cue(cfg, obj)) if obj.cue is not None else None
+    (run or sim.run_epoch)(payloads, xd, learn=False, use_ff=not fb_only, noise_rngs=sim.test_noise_rngs, cues=cues)
     rec.test_hold(h, bool(fb_only), sim, payloads, xd)
     if "fit_learned" in rec.a and fb_only and h == len(rec.seq) - 1:  # the end: learned Psi along a trajectory
         psi, learned = psi_along_trajectory(sim)
@@ -120,10 +141,12 @@ def train(cfg: EstimationConfig | None = None, out: Path | None = None, resume: 
 
 
 def evaluate(run: Path, objects: tuple[Payload, ...], set_name: str = "custom", out: Path | None = None,
-             quiet: bool = False) -> Path:
+             quiet: bool = False, cue_shown: str = "own") -> Path:
     """The frozen test phase of a trained scheme-2 run on other objects: holds cycling through
     ``objects`` (and the run's own test objects when fewer than two are given, so that every
-    hold is entered from another object). Writes a folder with the fields of `train`'s summary."""
+    hold is entered from another object; none: the run's own), each shown with the cue
+    ``cue_shown`` says (EstimationConfig.cue_shown). Writes a folder with the fields of
+    `train`'s summary."""
     run = Path(run)
     ckpt = folders.load_checkpoint(run / "checkpoint.pt")
     trained = folders.read_summary(run)
@@ -133,7 +156,7 @@ def evaluate(run: Path, objects: tuple[Payload, ...], set_name: str = "custom", 
     objs = tuple(objects)
     if len(objs) < 2:
         objs += tuple(o for o in base.test_objects if o.name not in {x.name for x in objs})
-    cfg = dataclasses.replace(base, test_objects=objs).resolved()  # checks the objects against what is known
+    cfg = dataclasses.replace(base, test_objects=objs, cue_shown=cue_shown).resolved()  # checks the objects
     out = folders.check_new_run_dir(Path(out) if out else run / f"eval-{set_name}")
     sim = Scheme2(cfg, folders.seed_sequences(cfg.seed, cfg.seeds)[0])
     sim.load_state_dict(ckpt["sim"])

@@ -397,6 +397,43 @@ def block_end(m, s, seg, c, est, ws):
 
 
 @numba.njit(cache=True)
+def prior_log_precision(m, s, seg, c, est, var, log_prec, lp):
+    """lp (P): the log precision, against the segment's statistics as they stand, of a prior of
+    variance var (P) [parameter units^2], plus the learned correction log_prec (P). The
+    segment's equations, at the last block's end n samples long, have the noise variance
+    v = fit_c (FIT_REF / n)^3 sigma_q^2 |A|^2 that the detector uses (A = H + M G at sample s,
+    M from est where estimated), so (Lambda + S)^-1 (Lambda p~0 + c) with Lambda = v unit^2 / var
+    is the posterior mean of that prior and the evidence (p~ = p / unit). Returns v."""
+    wf = c.weak
+    P = lp.shape[0]
+    v = 1.0
+    if s >= 0:
+        n = max(((s + 1) // c.tap) * c.tap - seg.first[m, 0], 1)
+        F = seg.moments.shape[2]
+        row = seg.ring[m, s % seg.ring.shape[1]]
+        mass = c.known[0]
+        for p in range(P):
+            if c.est_idx[p] == 0:
+                mass = est[p]
+        a2 = wf.sigma_q * wf.sigma_q * (row[F] + 2.0 * mass * row[F + 1] + mass * mass * row[F + 2])
+        v = max(wf.fit_c * (FIT_REF / n) ** 3 * a2, 1e-300)
+    for p in range(P):
+        lp[p] = log_prec[p] + math.log(v * c.unit[p] * c.unit[p] / var[p])
+    return v
+
+
+def announce_switch(seg: Segment, m: int, first: int) -> None:
+    """A switch announced from outside (a change of the visual cue, manip.scheme2.look) for seed m:
+    the segment restarts at sample ``first`` (its samples before are left out), the old segment's
+    statistics become the carried evidence, and the segment holds none until its first block ends."""
+    seg.items[m, CARRIED] = seg.items[m, SEGMENT]
+    seg.items[m, SEGMENT] = 0.0
+    seg.moments[m] = 0.0
+    seg.first[m, 1], seg.first[m, 0] = seg.first[m, 0], max(first, 1)
+    seg.learn_ok[m] = 0
+
+
+@numba.njit(cache=True)
 def window_fit(m, s, seg, c, ws):
     """Window-fit's estimate (seg.fit) at the end of a block: least squares of the segment's
     equations over all its weights, clipped to [0, top]; kept while they are not of full rank."""
@@ -414,9 +451,9 @@ def add_sample(m, s, q, u, est, seg, c, ws):
     row = seg.ring[m, s % seg.ring.shape[1]]
     sample_terms(c.body, q, u, seg.prev[m], c.known, c.est_idx, c.dt, row[:F], row[F:], ws.H, ws.G, ws.col, ws.Y,
                  ws.zero, ws.e)
-    if s == 0:  # no difference yet: the segment starts at sample 1
-        return
     first = seg.first[m, 0]
+    if s == 0 or s < first:  # no difference yet (the segment starts at sample 1), or before a segment announced
+        return
     add_moments(seg.moments[m], row[:F], s - first + 1)
     if (s + 1) % c.tap:
         return
@@ -426,24 +463,23 @@ def add_sample(m, s, q, u, est, seg, c, ws):
 
 
 @numba.njit(cache=True)
-def learn_history(m, count, seg, ev, c, sol, g):
+def learn_history(m, count, seg, ev, c, sp, lp, sol, g):
     """The history network's learning on the weak-form evidence (seg): feedback-error-learning
     through the solve just made (g: u_fb . Psi_j(desired)), and at a block's end, when the
     detector's window lies in the segment, the payload-torque prediction error of the estimate
     made before that window on the window (manip.scheme2.evidence.predict_gradient); then the
-    normalised step."""
+    normalised step. The solves use the prior of that solve: its mean sp.prior and log precision
+    lp (the network's own ev.log_prec, or the look's: manip.scheme2.look)."""
     P = g.shape[0]
     gt = np.empty(P)
     for p in range(P):
         gt[p] = c.unit[p] * g[p]
-    sp = evidence.space_of(c)
-    evidence.weighted_gradient(seg.items[m], sol.idx, ev.theta[m], ev.log_prec[m], sp, sol, gt, 1.0, ev.grad[m])
+    evidence.weighted_gradient(seg.items[m], sol.idx, ev.theta[m], lp, sp, sol, gt, 1.0, ev.grad[m])
     if count < 1 or (count + 1) % c.tap:
         return
     if seg.learn_ok[m]:
         L = seg.snaps.shape[1]
         old = seg.snaps[m, ((count + 1) // c.tap - 1 - DETECT_BLOCKS) % L]
-        evidence.weighted_solve(old, sol.idx, ev.theta[m], ev.log_prec[m], sp, sol)
-        evidence.predict_gradient(old, sol.idx, seg.target[m], ev.theta[m], ev.log_prec[m], sp, sol, c.composite,
-                                  ev.grad[m])
+        evidence.weighted_solve(old, sol.idx, ev.theta[m], lp, sp, sol)
+        evidence.predict_gradient(old, sol.idx, seg.target[m], ev.theta[m], lp, sp, sol, c.composite, ev.grad[m])
     evidence.history_step(ev.theta[m], ev.log_prec[m], ev.grad[m], ev.msq[m], c.eta_hist)

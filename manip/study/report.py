@@ -20,7 +20,7 @@ from ..scheme2 import ladder
 from ..scheme2.config import config_from_json, regression_condition
 from ..show.figures import condition_curves, recognition_curves, recognition_median_curve
 from ..show.sweep_figure import headline
-from . import claims, sweep
+from . import claims, integrated, sweep
 
 
 def _mean_sd(values) -> str:
@@ -444,6 +444,9 @@ def build(run_dirs: list[Path], out: Path, verify_states: int = 1000) -> tuple[P
         lines, pngs = _ladder(scheme2_runs, out)
         md[4:4] = lines  # before the per-run sections
         figures += pngs
+    lines, pngs = integrated.section(members, out)
+    md[4:4] = lines
+    figures += pngs
     md[4:4] = _learned_psi(members, out)
     md[4:4] = claims.section(members, lambda r, c: _command(r, c, out), studies)
     r = verify.run(verify_states, 0)

@@ -1,7 +1,8 @@
 """`manip reproduce`: every experiment at its default budget and the scheme-2 ladder beside it,
 the arm's history network under realistic sensor noise, then the report and one video per
 experiment, into one folder; ``--full`` adds the learned-Psi experiments, the ladder under each
-noisy sensing setting, what model error and sensor delay cost, and the noise curve."""
+noisy sensing setting, what model error and sensor delay cost, the noise curve, and Section 7's
+integrated scheme with its rungs and hard cases."""
 from __future__ import annotations
 
 import dataclasses
@@ -35,7 +36,11 @@ LADDER = (("true", dict(estimator="true"), None),
           ("composite", dict(estimator="composite"), None),
           ("supervised", dict(estimator="supervised", sim_seconds=2000.0), 2))
 FULL_ONLY = ("estimation-arm-learned", "estimation-arm-history-learned",  # learned Psi: behind --full
-             "estimation-arm-history-structured", "monolithic-both")
+             "estimation-arm-history-structured", "monolithic-both",
+             "integrated-arm", "integrated-cart")  # Section 7, with its rungs and hard cases (INTEGRATED)
+# Section 7's rungs beside each integrated experiment, and its hard cases evaluated on it (manip.study.integrated)
+INTEGRATED = (("cue-off", dict(cue="off")), ("evidence-off", dict(evidence="off")))
+HARD_CASES = (("mislead", "next"), ("unknown-cue", "unknown"))
 # Section 6.2's pairs (manip.study.claims): the same runs with the exact target. Scheme 1 beside
 # gating-somatic itself; scheme 2 a cart pair of 4 seeds and 2000 s (criterion reached in
 # about 100 s) to keep the default within 15 min.
@@ -74,6 +79,9 @@ def plan(quick: bool = False, full: bool = False) -> list[tuple[str, object, obj
         out += [(f"estimation-{model}-{name}", dataclasses.replace(
             base, **changes, **TUNED[model].get(name, {}), seeds=seeds or base.seeds), scheme2)
             for name, changes, seeds in LADDER]
+    if full or quick:
+        out += [(f"{k}-{suffix}", dataclasses.replace(scheme2.EXPERIMENTS[k], **changes), scheme2)
+                for k in ("integrated-arm", "integrated-cart") for suffix, changes in INTEGRATED]
     name, setting = NOISY_DEFAULT
     out.append((f"{name}-{setting}", dataclasses.replace(scheme2.EXPERIMENTS[name], sensor_noise=setting), scheme2))
     if full:
@@ -121,6 +129,11 @@ def reproduce(out: Path | None = None, quick: bool = False, quiet: bool = False,
                                                                         test_seconds=3.0 if quick else None))
             timed(f"{name}/eval-unknown", lambda: run_figures(ev))
             filmed.append(ev)
+            done.append(ev)
+        for set_name, shown in HARD_CASES if name in ("integrated-arm", "integrated-cart") else ():
+            ev = timed(f"{name}/eval-{set_name}", lambda: scheme2.evaluate(run, (), set_name, quiet=quiet,
+                                                                           cue_shown=shown))
+            timed(f"{name}/eval-{set_name}", lambda: run_figures(ev))
             done.append(ev)
     if full or quick:  # Section 6.3: two sweeps and their evaluations; the noise curve
         done.append(timed("objects-experts", lambda: study(out / "objects-experts", quick=quick, quiet=quiet)))

@@ -1,0 +1,167 @@
+"""Section 7's integrated scheme: the object classes, the class-changing test schedule, the
+visual prior's label-free learning, and in the compiled loop the look's prior at a change of cue,
+the prior alone (evidence=off), and the switch detector ending a misleading prior."""
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from manip.errors import InputError
+from manip.physics.payloads import CLASS_SETS, class_set, class_test_objects
+from manip.physics.retina import CUES, UNKNOWN_CUE
+from manip.runs import folders
+from manip.scheme2 import recognition
+from manip.scheme2.config import EXPERIMENTS, PARAMS
+from manip.scheme2.look import VisualPrior, image
+from manip.scheme2.loop import Scheme2
+from manip.scheme2.record import shown_cue
+
+
+def _cfg(name="integrated-arm", **kw):
+    return dataclasses.replace(EXPERIMENTS[name], **kw).resolved()
+
+
+@pytest.mark.parametrize("model", ["arm", "cart"])
+def test_classes_lie_in_the_ranges_and_their_test_objects_are_off_the_means_with_their_cues(model):
+    cfg = _cfg(f"integrated-{model}")
+    classes = class_set(model)
+    assert len(classes) >= 3 and UNKNOWN_CUE not in {c for _, _, c in classes} and UNKNOWN_CUE < len(CUES)
+    objs = class_test_objects(model)
+    for name, mean, cue in classes:
+        mine = [o for o in objs if o.name.startswith(name + "-")]
+        assert len(mine) >= 2 and all(o.cue == cue for o in mine)
+        for o in mine:
+            for j, p in enumerate(PARAMS):
+                lo, hi = cfg.ranges()[j]
+                assert lo <= getattr(o, p) <= hi
+                if mean[j]:
+                    assert abs(getattr(o, p) / mean[j] - 1) == pytest.approx(0.06)
+    with pytest.raises(InputError, match="class_box"):
+        _cfg(f"integrated-{model}", class_box=0.6)
+
+
+def test_the_test_schedule_changes_class_at_every_switch():
+    groups = [0, 0, 1, 1, 2, 2]
+    for seed in range(20):
+        seq = recognition.hold_sequence(6, 4, seed, groups)
+        cls = np.array(groups)[seq]
+        assert (cls[1:] != cls[:-1]).all()
+        assert sorted(np.bincount(seq[1:])) == [4] * 6
+    np.testing.assert_array_equal(recognition.hold_sequence(6, 4, 3, groups), recognition.hold_sequence(6, 4, 3, groups))
+    with pytest.raises(ValueError, match="classes"):
+        recognition.hold_sequence(4, 2, 0, [0, 0, 0, 1])
+
+
+def test_misleading_and_unknown_cues_are_the_next_class_and_the_unused_pattern():
+    cfg = _cfg()
+    cues = [c for _, _, c in class_set("arm")]
+    for o in cfg.test_objects:
+        assert shown_cue(cfg, o) == o.cue
+        assert shown_cue(dataclasses.replace(cfg, cue_shown="next"), o) == cues[(cues.index(o.cue) + 1) % len(cues)]
+        assert shown_cue(dataclasses.replace(cfg, cue_shown="unknown"), o) == UNKNOWN_CUE
+
+
+@pytest.mark.parametrize("kw, match", [(dict(cue="on", estimator="network"), "cue=on"),
+                                       (dict(cue="off", evidence="off"), "evidence=off"),
+                                       (dict(cue="maybe"), "cue"), (dict(cue_shown="all"), "cue_shown"),
+                                       (dict(modules=2), "modules"), (dict(classes="zoo"), "class set")])
+def test_bad_section_7_settings_are_refused(kw, match):
+    with pytest.raises(InputError, match=match):
+        _cfg(**kw)
+
+
+@pytest.mark.parametrize("model", sorted(CLASS_SETS))
+def test_the_visual_prior_learns_each_class_from_unlabelled_estimates(model):
+    """Targets: each hold's object, drawn in its class's box, with 1 % noise (what the somatic
+    evidence gives at the end of a hold); no class labels reach the learner."""
+    cfg = _cfg(f"integrated-{model}")
+    classes, est = class_set(model), cfg.est_index
+    n, rng = 8, np.random.default_rng(1)
+    vp = VisualPrior(n, cfg.modules, cfg.ranges()[est], [np.random.default_rng(i) for i in range(n)])
+    for h in range(1500):
+        k = rng.integers(len(classes), size=n)
+        mean = np.array([classes[i][1] for i in k])[:, est]
+        target = mean * (1 + 0.08 * (2 * rng.random(mean.shape) - 1)) * (1 + 0.01 * rng.standard_normal(mean.shape))
+        vp.learn(np.array([image(classes[i][2], h) for i in k]), target, 0.05 * 0.1 ** (h / 1500), 0.5)
+    for _, mean, cue in classes:
+        for pos in range(4):
+            m, var = vp.prior(np.tile(image(cue, pos), (n, 1)))
+            np.testing.assert_allclose(m, np.tile(np.array(mean)[est], (n, 1)), rtol=0.03)
+            # the spread of a box of +-8 %: sd 4.6 % of the mean, with the targets' 1 %
+            np.testing.assert_allclose(np.sqrt(var) / np.array(mean)[est], 0.047, rtol=0.3)
+
+
+def test_the_moment_matched_prior_of_an_even_gate_spans_the_modules():
+    vp = VisualPrior(1, 2, np.array([[1.0, 9.0]]), [np.random.default_rng(0)])
+    vp.W[:] = 0.0
+    vp.mu[0, :, 0], vp.var[0, :, 0] = (2.0, 8.0), (0.01, 0.04)
+    mean, var = vp.prior(image(UNKNOWN_CUE, 0)[None])
+    assert mean[0, 0] == pytest.approx(5.0) and var[0, 0] == pytest.approx(0.025 + 9.0)
+
+
+def _sim(cfg, n=2):
+    """A sim whose visual prior knows the classes: module j is class j, and the gate says so."""
+    sim = Scheme2(cfg, folders.seed_sequences(0, n)[0], threads=1)
+    classes = class_set(cfg.classes)
+    which = {tuple(image(cue, pos)): j for j, (_, _, cue) in enumerate(classes) for pos in range(4)}
+    for j, (_, mean, _) in enumerate(classes):
+        sim.visual.mu[:, j], sim.visual.var[:, j], sim.visual.used[:, j] = np.array(mean)[cfg.est_index], 1e-4, True
+    sim.visual.gate = lambda img: np.eye(cfg.modules)[[which[tuple(x)] for x in img]]
+    sim.ev.theta[:, 1] = -60.0  # no carried evidence: the estimate at a switch is the prior's alone
+    return sim
+
+
+def _hold(sim, obj, cue, learn=False, seconds=0.6):
+    payloads = np.tile(obj.params, (sim.n, 1))
+    sim.run_epoch(payloads, sim.traj.sample(int(round(seconds / sim.dt))), learn=learn, cues=np.full(sim.n, cue))
+    return sim.p_hat()
+
+
+def test_a_change_of_cue_puts_the_classes_prior_in_force_at_the_first_sample_and_restarts_the_evidence():
+    cfg = _cfg()
+    sim = _sim(cfg)
+    objs = {o.name: o for o in cfg.test_objects}
+    _hold(sim, objs["sponge-a"], 0)
+    first = sim.step_count - sim.k_reset
+    est = _hold(sim, objs["bottle-b"], 1)
+    np.testing.assert_allclose(est[:, 0], np.tile(class_set("arm")[1][1], (2, 1)), rtol=1e-6)
+    assert (sim.seg.first[:, 1] == 1).all() and (sim.seg.first[:, 0] >= first).all()
+    # the evidence then moves the estimate from the class mean toward the object
+    true = np.array(objs["bottle-b"].params)
+    assert (np.abs(est[:, -1] / true - 1).max(axis=1) < np.abs(est[:, 0] / true - 1).max(axis=1)).all()
+
+
+def test_evidence_off_tests_on_the_prior_alone():
+    sim = _sim(_cfg(evidence="off"))
+    obj = sim.cfg.test_objects[0]
+    est = _hold(sim, obj, obj.cue)
+    np.testing.assert_allclose(est, np.broadcast_to(class_set("arm")[0][1], est.shape), rtol=1e-9)
+
+
+def test_the_switch_detector_ends_a_misleading_prior():
+    sim = _sim(_cfg())
+    obj = sim.cfg.test_objects[0]  # a sponge, shown as a brick
+    est = _hold(sim, obj, 2, seconds=1.0)
+    assert (sim.look.on == 0).all()
+    true = np.array(obj.params)
+    np.testing.assert_allclose(est[:, 0], np.tile(class_set("arm")[2][1], (2, 1)), rtol=1e-6)
+    assert (np.abs(est[:, -1] / true - 1).max(axis=1) < 0.5 * np.abs(est[:, 0] / true - 1).max(axis=1)).all()
+
+
+def test_eval_mislead_and_unknown_cue_record_the_cues_shown(tmp_path, cli):
+    run = tmp_path / "ia"
+    assert cli("train", "integrated-cart", "--seeds", "1", "--sim-seconds", "3", "--set", "test_holds=1",
+               "--set", "test_hold=0.6", "--out", run, "--quiet").returncode == 0
+    cues = [c for _, _, c in class_set("cart")]
+    for flag, name, want in (("--mislead", "mislead", lambda c: cues[(cues.index(c) + 1) % 3]),
+                             ("--unknown-cue", "unknown-cue", lambda c: UNKNOWN_CUE)):
+        r = cli("eval", run, flag, "--quiet")
+        assert r.returncode == 0, r.stderr
+        s = json.loads((run / f"eval-{name}" / "summary.json").read_text())
+        tests = s["per_seed"][0]["test"]
+        assert [t["object"] for t in tests] == [o.name for o in EXPERIMENTS["integrated-cart"].test_objects]
+        assert all(t["cue_shown"] == want(t["cue_own"]) for t in tests)
+        assert set(tests[0]["error_vs_time"]) == {"0", "0.05", "0.1", "0.25", "0.5", "end"}
+    r = cli("eval", run, "--mislead", "--object", "x=2,0,0")
+    assert r.returncode == 2 and "own test objects" in r.stderr
