@@ -165,3 +165,11 @@ def test_eval_mislead_and_unknown_cue_record_the_cues_shown(tmp_path, cli):
         assert set(tests[0]["error_vs_time"]) == {"0", "0.05", "0.1", "0.25", "0.5", "end"}
     r = cli("eval", run, "--mislead", "--object", "x=2,0,0")
     assert r.returncode == 2 and "own test objects" in r.stderr
+    # the look is not shown while learning: the history network learns as without it, bit for bit
+    off = tmp_path / "off"
+    assert cli("train", "integrated-cart", "--seeds", "1", "--sim-seconds", "3", "--set", "test_holds=1",
+               "--set", "test_hold=0.6", "--set", "cue=off", "--out", off, "--quiet").returncode == 0
+    on_h, off_h = (folders.load_checkpoint(d / "checkpoint.pt")["sim"]["history"] for d in (run, off))
+    assert all(np.array_equal(on_h[k].numpy(), off_h[k].numpy()) for k in ("theta", "log_prec"))
+    with np.load(run / "trace_learn.npz") as a, np.load(off / "trace_learn.npz") as b:
+        np.testing.assert_array_equal(a["trace"], b["trace"])

@@ -17,8 +17,14 @@ def test_reproduce_quick_writes_report_with_every_table_and_videos(cli, tmp_path
                   "## estimation-cart-history", "## estimation-arm-history",
                   "## estimation-arm with estimator=least-squares, window=0.25",
                   "## Scheme 2: the ladder of estimators", "### cart, sensor noise off", "### arm, sensor noise off",
-                  "## The Psi equations (eqns 12–17) against MuJoCo"):
+                  "## The Psi equations (eqns 12–17) against MuJoCo", "## Integrated scheme (Section 7)"):
         assert title + "\n" in md, title
+    # Section 7: every rung and hard case of both models in its table, the targets, the figures
+    section7 = md.split("## Integrated scheme (Section 7)")[1].split("\n## ")[0]
+    for model in ("arm", "cart"):
+        assert f"](integrated-{model}.png)" in section7 and (out / f"integrated-{model}.png").exists()
+    assert section7.count("| integrated, misleading cue") == 2 and section7.count("| somatic evidence alone") == 2
+    assert "| tracking gain ≥ 1.3 × somatic evidence alone's |" in section7
     # the ladder: one row per estimator and model, its figures beside the report, linked relatively
     ladder = md.split("## Scheme 2: the ladder of estimators")[1].split("\n## ")[0]
     for est in ("true", "least-squares", "adaptive", "composite", "supervised", "network", "history"):
@@ -38,8 +44,9 @@ def test_reproduce_quick_writes_report_with_every_table_and_videos(cli, tmp_path
     videos = record["videos"]
     # the wall time of every run, the report and the videos, in reproduce.json and in the report
     names = [name for name, _, _ in reproduce.plan(quick=True)]
+    hard = {f"integrated-{m}/eval-{case}" for m in ("arm", "cart") for case, _ in reproduce.HARD_CASES}
     assert set(record["wall_seconds_per_run"]) == {*names, *(f"{e}/eval-unknown" for e in reproduce.EVALUATED),
-                                                   "objects-experts", "noise", "report", "videos"}
+                                                   *hard, "objects-experts", "noise", "report", "videos"}
     assert all(v > 0 for v in record["wall_seconds_per_run"].values())
     assert sum(record["wall_seconds_per_run"].values()) <= record["wall_seconds"]
     timing = md.split("## Where `manip reproduce` spent its time")[1].split("\n## ")[0]

@@ -47,7 +47,6 @@ class EstimationConfig:
                                                 # the ranges) | M,B,K [kg, N s/m, N/m] | none (the outputs up to a scale)
     calibration_seconds: float = 10.0           # how long it is held [s]; its torque over the hold sets the units
     eta_hist: float = 0.01                      # history network: step of its normalised update per block [log units]
-                                                # (cue=on: not learned, its layer is the Bayesian posterior)
     eta_final: float = 1.0                      # the rates decay exponentially to this fraction by the end of learning
     error_signal: str = "feedback"              # network, history: what they learn from: feedback (u_fb, FEL) | exact
                                                 # (the exact command error u - u_ff, Section 6.2; simulation only)

@@ -408,7 +408,6 @@ def est_step(j, k, k_reset, ep, io, mem, seg, look, net, xp, kin, ev, c, status,
                 for d in range(nd):
                     ps[p, d] = ep.psi[m, j, p, d]
         # the estimate
-        spm = sp  # the history network's prior: its own, or the look's (below)
         if est_kind == NETWORK or est_kind == SUPERVISED:
             network_input(m, k - c.sensing.delay, mem.soma, c.scale, c.center, c.stride, c.normalize, x)
             network_forward(m, net, c.top, x, h, o)
@@ -431,12 +430,10 @@ def est_step(j, k, k_reset, ep, io, mem, seg, look, net, xp, kin, ev, c, status,
         elif est_kind == WINDOW_FIT:
             est[:] = seg.fit[m]
         elif weak_history:  # the prior: the look's while it holds (manip.scheme2.look), else the network's own
-            if c.cue_on:
-                spm = look_solve(m, count, seg, look, ev, c, sp, mem.est[m], lp, lp0, sol)
-            else:
-                for p in range(P):
-                    lp[p] = ev.log_prec[m, p]
-                evidence.weighted_solve(seg.items[m], sol.idx, ev.theta[m], lp, spm, sol)
+            if c.cue_on and look.on[m] == 1:
+                look_solve(m, count, seg, look, ev, c, sp, mem.est[m], lp, lp0, sol)  # may end the look
+            if not (c.cue_on and look.on[m] == 1):
+                evidence.weighted_solve(seg.items[m], sol.idx, ev.theta[m], ev.log_prec[m], sp, sol)
             for p in range(P):  # evidence=off: the look's mean alone in the test
                 a = look.mean[m, p] if c.prior_only and not c.learn else sol.pt[p]
                 est[p] = min(max(c.unit[p] * a, 0.0), c.top[p])
@@ -506,7 +503,7 @@ def est_step(j, k, k_reset, ep, io, mem, seg, look, net, xp, kin, ev, c, status,
                     gp += err[d] * ps[p, d]
                 g[p] = gp
             if weak_history:
-                weakform.learn_history(m, count, seg, ev, c, spm, lp, sol, g)
+                weakform.learn_history(m, count, seg, ev, c, sol, g)  # the look is not shown in learning
             else:
                 count = k - k_reset
                 evidence.history_learn_fel(mem.blocks[m], ev.theta[m], ev.log_prec[m], count, sp, sol, g, ev.grad[m])

@@ -1,28 +1,38 @@
 """Section 7's visual prior: what the look of an object says about its (M, B, K) before any
-movement, for the history network (manip.scheme2.evidence) to refine by somatic evidence.
+movement, for the history network (manip.scheme2.evidence, manip.scheme2.weakform) to refine by
+somatic evidence.
 
 A gate over the retina (Section 4.2's 4x4 image of the object's cue, eqn 8), g = softmax(W v),
 weighs J modules; module j holds a mean mu_j and a spread var_j of each estimated parameter.
-The prior the gate's outputs give is the mixture's moment-matched Gaussian,
+The look's prior is the mixture's moment-matched Gaussian over the modules the gate gives at
+least GATE_FLOOR (a softmax never gives 0, and the others' small shares would let a module that
+holds the odd outlier target move every prior),
 
-    mean = sum_j g_j mu_j,   var = sum_j g_j (var_j + (mu_j - mean)^2),
+    mean = sum_j g_j mu_j,   var = BOX sum_j g_j (var_j + (mu_j - mean)^2),
 
-over the modules the gate gives at least GATE_FLOOR (the others' small shares would let a
-module that holds the odd outlier target move every prior), so a familiar cue gives its class's
-narrow prior and an unfamiliar one, which the gate spreads over modules, a wide one. It enters the history network's solve as its prior mean p~0 and, with
-the segment's evidence weighed by the precision the sensor's q error predicts for it, as the
-prior precision of a Bayesian posterior (`manip.scheme2.weakform.prior_log_precision`).
+BOX = 3 making it as wide as the box of a class (a uniform box of half width a has variance
+a^2 / 3), so that a familiar cue gives its class's narrow prior and an unfamiliar one, which the
+gate spreads over modules, a wide one.
 
-Learning needs no labels (`VisualPrior.learn`): at the end of each learning hold the somatic
-evidence's own estimate t (the least squares of the segment since the switch: window-fit's,
-manip.scheme2.weakform) is the target of a mixture of experts in the manner of eqns 4-6: each
-module's responsibility h_j is proportional to g_j N(t; mu_j, var_j), the modules move toward t
-in proportion to h_j, and the gate toward h.
+In the test (`look_solve`) a change of cue announces a switch (the segment restarts at it:
+manip.scheme2.loop.Scheme2.see) and the look's prior enters the history network's layer as a
+Bayesian prior: its precision is set against the noise variance that the sensor's q error
+predicts for the segment's equations (weakform.prior_log_precision), so the solve is the
+posterior mean of the look and the evidence. The look ends when the evidence's marginal
+likelihood under the training range's prior exceeds that under the look's by LOOK_ODDS, or when
+the switch detector fires; the history network then goes on alone, as with cue=off.
+
+Learning needs no labels (`VisualPrior.learn`). The look is not shown while learning, so the
+history network learns exactly as with cue=off; at the end of each learning hold the somatic
+evidence's own estimate t (the least squares of the segment since the detected switch:
+window-fit's) is the target of a mixture of experts in the manner of eqns 4-6: each module's
+responsibility h_j is proportional to its likelihood N(t; mu_j, var_j), the modules move toward
+t in proportion to h_j, and the gate toward h; a target farther than VIGILANCE from every module
+recruits a free one.
 """
 from __future__ import annotations
 
 import math
-
 from typing import NamedTuple
 
 import numba
@@ -57,8 +67,9 @@ class VisualPrior:
     """The gate and the modules of N seeds (module doc)."""
 
     def __init__(self, n: int, n_modules: int, ranges: np.ndarray, rngs: list[np.random.Generator]):
-        """ranges (P, 2): low and high of each estimated parameter; each module starts at a point
-        drawn uniformly in them with the spread of the whole range; the gate near uniform."""
+        """ranges (P, 2): low and high of each estimated parameter. Every module starts free (not
+        yet recruited: the gate gives it nothing) with the spread of the whole range; the gate's
+        weights near 0 (rngs: one per seed)."""
         P = ranges.shape[0]
         lo, hi = ranges[:, 0], ranges[:, 1]
         self.width = hi - lo
@@ -94,8 +105,9 @@ class VisualPrior:
 
     def learn(self, img: np.ndarray, target: np.ndarray, rate: float, gate_rate: float) -> None:
         """One step of the mixture of experts toward the somatic estimates target (N, P) of holds
-        seen as img (N, 16): h_j ~ g_j N(target; mu_j, var_j), mu_j and var_j toward the target's
-        moments by rate h_j, the gate's weights by gate_rate (h - g) [v, 1]."""
+        seen as img (N, 16): h_j ~ N(target; mu_j, var_j) over the recruited modules (a target
+        far from all of them recruits a free one), mu_j and var_j toward the target's moments by
+        rate h_j, the gate's weights by gate_rate (h - g) [v, 1]."""
         g = self.gate(img)
         d2 = (target[:, None, :] - self.mu) ** 2
         logp = np.where(self.used, -0.5 * (d2 / self.var + np.log(self.var)).sum(axis=2), -np.inf)
@@ -125,26 +137,22 @@ class VisualPrior:
 
 @numba.njit(cache=True)
 def look_solve(m, s, seg, look, ev, c, sp, est, lp, lp0, sol):
-    """The integrated estimator's solve for seed m after sample s, over its weak-form evidence
-    seg.items: with the look's prior while it holds, else the training range's (mean sp.prior,
-    variance c.prior_var), each as a Bayesian prior (weakform.prior_log_precision; est: the
-    previous estimate). At a block's end, when the evidence has just grown, the look ends if the
-    evidence's marginal likelihood under the range's prior exceeds that under the look's by
-    LOOK_ODDS: the look misled. Returns the Space of the prior used; lp holds its log precision."""
-    v = weakform.prior_log_precision(m, s, seg, c, est, c.prior_var, ev.log_prec[m], lp0)
-    if look.on[m] == 1:
-        weakform.prior_log_precision(m, s, seg, c, est, look.var[m], ev.log_prec[m], lp)
-        seen = Space(sp.unit, sp.top, look.mean[m], sp.tap, sp.horizon)
-        if s < 0 or (s + 1) % c.tap:
-            weighted_solve(seg.items[m], sol.idx, ev.theta[m], lp, seen, sol)
-            return seen
+    """The integrated estimator's solve into ``sol`` for seed m after sample s, while the look
+    holds: the history network's layer over its weak-form evidence seg.items with the look's
+    prior as a Bayesian prior (weakform.prior_log_precision; est: the previous estimate). At a
+    block's end, when the evidence has just grown, the look ends (look.on = 0, sol not to be
+    used) if the evidence's marginal likelihood under the training range's prior (mean sp.prior,
+    variance c.prior_var) exceeds that under the look's by LOOK_ODDS: the look misled. lp, lp0
+    (P) are scratch."""
+    w_seg = ev.theta[m, weakform.SEGMENT]
+    v = weakform.prior_log_precision(m, s, seg, c, est, look.var[m], w_seg, lp)
+    seen = Space(sp.unit, sp.top, look.mean[m], sp.tap, sp.horizon)
+    if s >= 0 and (s + 1) % c.tap == 0:
+        weakform.prior_log_precision(m, s, seg, c, est, c.prior_var, w_seg, lp0)
         weighted_solve(seg.items[m], sol.idx, ev.theta[m], lp0, sp, sol)
         broad = log_marginal(sol, lp0, sp.prior, v)
         weighted_solve(seg.items[m], sol.idx, ev.theta[m], lp, seen, sol)
-        if log_marginal(sol, lp, seen.prior, v) - broad > -LOOK_ODDS:
-            return seen
-        look.on[m] = 0
-    for p in range(lp.shape[0]):
-        lp[p] = lp0[p]
-    weighted_solve(seg.items[m], sol.idx, ev.theta[m], lp, sp, sol)
-    return sp
+        if log_marginal(sol, lp, seen.prior, v) - broad < -LOOK_ODDS:
+            look.on[m] = 0
+        return
+    weighted_solve(seg.items[m], sol.idx, ev.theta[m], lp, seen, sol)

@@ -106,8 +106,6 @@ class Scheme2(BatchedPlants):
         B = (weakform.N_ITEMS if self.weak_on else cfg.history_blocks) if cfg.estimator == "history" else 0
         self.history = HistoryNetwork(n, B, P, self.start * rms).init_(
             WEAK_INIT_LOG_WEIGHT if self.weak_on else HISTORY_INIT_LOG_WEIGHT)
-        if cfg.cue == "on":  # its prior is calibrated against the evidence (weakform.prior_log_precision): weight 1
-            self.history.theta.data[:, weakform.SEGMENT] = 0.0
         tap = max(1, int(round(cfg.history_tap / self.dt)))
         delay = int(round(cfg.sensor_delay / self.dt))
         kp, kd = np.array(cfg.kp, float), np.array(cfg.kd, float)

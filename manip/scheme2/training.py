@@ -52,10 +52,10 @@ def _epoch(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, e: int, n_learn:
         payloads, xd = sim.draw_training_payloads(), sim.traj.sample(sim.T)
         decay = cfg.eta_final ** (e / n_learn)
         sim.consts = sim.consts._replace(eta_est=cfg.eta_est * decay, eta_psi=cfg.eta_psi * decay,
-                                         eta_hist=cfg.eta_hist * decay * (cfg.cue == "off"))
-        sim.run_epoch(payloads, xd, learn=True, cues=sim.drawn_cues)
+                                         eta_hist=cfg.eta_hist * decay)
+        sim.run_epoch(payloads, xd, learn=True)  # the look is not shown: the network learns as with cue=off
         if sim.visual is not None:
-            learn_look(cfg, sim, decay)
+            learn_look(cfg, sim, sim.drawn_cues, decay)
         rec.learning_epoch(e, sim, payloads, xd)
         if sim.tip_learner is not None:  # the structured experts' variable projection (manip.scheme2.tip_learning)
             sim.tip_learner.add(sim.log)
@@ -73,16 +73,16 @@ def _epoch(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, e: int, n_learn:
     return f"test {obj.name}{' feedback only' if fb_only else ''}"
 
 
-def learn_look(cfg: EstimationConfig, sim: Scheme2, decay: float) -> None:
-    """The visual prior's step at the end of a learning hold (manip.scheme2.look): its target is
-    the somatic evidence's own estimate, the least squares of the segment since the switch
-    (seg.fit), for the seeds whose segment covers at least half of the hold (a switch detected
-    late leaves too little evidence to learn from)."""
+def learn_look(cfg: EstimationConfig, sim: Scheme2, cues: np.ndarray, decay: float) -> None:
+    """The visual prior's step at the end of a learning hold whose object was seen with cues
+    (N,) (manip.scheme2.look): its target is the somatic evidence's own estimate, the least
+    squares of the segment since the detected switch (seg.fit), for the seeds whose segment
+    covers at least half of the hold (a switch detected late leaves too little to learn from)."""
     count = sim.step_count - sim.k_reset - 1
     ok = (count - sim.seg.first[:, 0] + 1 >= sim.T // 2) & (sim.status[:, 0] == 1)
     if not ok.any():
         return
-    img = np.array([image(int(c), sim.epochs_done - 1) for c in sim.last_cue])
+    img = np.array([image(int(c), sim.epochs_done - 1) for c in cues])
     v = sim.visual
     keep = {k: getattr(v, k)[~ok].copy() for k in ("W", "mu", "var", "used")}
     v.learn(img, sim.seg.fit.copy(), cfg.eta_module * decay, cfg.eta_gate * decay)

@@ -397,13 +397,14 @@ def block_end(m, s, seg, c, est, ws):
 
 
 @numba.njit(cache=True)
-def prior_log_precision(m, s, seg, c, est, var, log_prec, lp):
-    """lp (P): the log precision, against the segment's statistics as they stand, of a prior of
-    variance var (P) [parameter units^2], plus the learned correction log_prec (P). The
-    segment's equations, at the last block's end n samples long, have the noise variance
-    v = fit_c (FIT_REF / n)^3 sigma_q^2 |A|^2 that the detector uses (A = H + M G at sample s,
-    M from est where estimated), so (Lambda + S)^-1 (Lambda p~0 + c) with Lambda = v unit^2 / var
-    is the posterior mean of that prior and the evidence (p~ = p / unit). Returns v."""
+def prior_log_precision(m, s, seg, c, est, var, log_weight, lp):
+    """lp (P): the log precision of a prior of variance var (P) [parameter units^2] against the
+    segment's statistics weighted by exp(log_weight), as they stand. The segment's equations, at
+    the last block's end n samples long, have the noise variance v = fit_c (FIT_REF / n)^3
+    sigma_q^2 |A|^2 that the detector uses (A = H + M G at sample s, M from est where estimated),
+    so with w = exp(log_weight), (Lambda + w S)^-1 (Lambda p~0 + w c) with Lambda = w v unit^2 / var
+    is the posterior mean of that prior and the evidence (p~ = p / unit). Returns w v, the noise
+    variance of the weighted equations."""
     wf = c.weak
     P = lp.shape[0]
     v = 1.0
@@ -417,8 +418,9 @@ def prior_log_precision(m, s, seg, c, est, var, log_prec, lp):
                 mass = est[p]
         a2 = wf.sigma_q * wf.sigma_q * (row[F] + 2.0 * mass * row[F + 1] + mass * mass * row[F + 2])
         v = max(wf.fit_c * (FIT_REF / n) ** 3 * a2, 1e-300)
+    v *= math.exp(log_weight)
     for p in range(P):
-        lp[p] = log_prec[p] + math.log(v * c.unit[p] * c.unit[p] / var[p])
+        lp[p] = math.log(v * c.unit[p] * c.unit[p] / var[p])
     return v
 
 
@@ -463,23 +465,24 @@ def add_sample(m, s, q, u, est, seg, c, ws):
 
 
 @numba.njit(cache=True)
-def learn_history(m, count, seg, ev, c, sp, lp, sol, g):
+def learn_history(m, count, seg, ev, c, sol, g):
     """The history network's learning on the weak-form evidence (seg): feedback-error-learning
     through the solve just made (g: u_fb . Psi_j(desired)), and at a block's end, when the
     detector's window lies in the segment, the payload-torque prediction error of the estimate
     made before that window on the window (manip.scheme2.evidence.predict_gradient); then the
-    normalised step. The solves use the prior of that solve: its mean sp.prior and log precision
-    lp (the network's own ev.log_prec, or the look's: manip.scheme2.look)."""
+    normalised step."""
     P = g.shape[0]
     gt = np.empty(P)
     for p in range(P):
         gt[p] = c.unit[p] * g[p]
-    evidence.weighted_gradient(seg.items[m], sol.idx, ev.theta[m], lp, sp, sol, gt, 1.0, ev.grad[m])
+    sp = evidence.space_of(c)
+    evidence.weighted_gradient(seg.items[m], sol.idx, ev.theta[m], ev.log_prec[m], sp, sol, gt, 1.0, ev.grad[m])
     if count < 1 or (count + 1) % c.tap:
         return
     if seg.learn_ok[m]:
         L = seg.snaps.shape[1]
         old = seg.snaps[m, ((count + 1) // c.tap - 1 - DETECT_BLOCKS) % L]
-        evidence.weighted_solve(old, sol.idx, ev.theta[m], lp, sp, sol)
-        evidence.predict_gradient(old, sol.idx, seg.target[m], ev.theta[m], lp, sp, sol, c.composite, ev.grad[m])
+        evidence.weighted_solve(old, sol.idx, ev.theta[m], ev.log_prec[m], sp, sol)
+        evidence.predict_gradient(old, sol.idx, seg.target[m], ev.theta[m], ev.log_prec[m], sp, sol, c.composite,
+                                  ev.grad[m])
     evidence.history_step(ev.theta[m], ev.log_prec[m], ev.grad[m], ev.msq[m], c.eta_hist)
