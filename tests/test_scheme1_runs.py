@@ -122,7 +122,7 @@ def test_train_bad_input_one_line_exit_2(cli, tmp_path, args, needle):
 
 def test_retina_cues_and_positions():
     images = {(c, p): retina_image(c, p) for c in range(len(CUES)) for p in range(len(POSITIONS))}
-    assert len({v.tobytes() for v in images.values()}) == 12  # all distinct
+    assert len({v.tobytes() for v in images.values()}) == len(CUES) * len(POSITIONS)  # all distinct
     for (c, p), img in images.items():
         assert img.shape == (16,) and set(np.unique(img)) <= {0.0, 1.0}
         assert img.sum() == CUES[c].sum()

@@ -9,7 +9,7 @@ import pytest
 
 from manip.errors import InputError
 from manip.physics.dynamics import bare_torque_np, payload_regressor_np
-from manip.scheme2 import EXPERIMENTS, ladder
+from manip.scheme2 import EXPERIMENTS, ladder, recognition
 from manip.scheme2.external import external_config, run_holds
 from manip.scheme2.summary import summarise
 
@@ -30,7 +30,7 @@ def test_least_squares_class_gives_the_built_in_rung(model, sensor_noise, exampl
     built_in = run_holds(cfg)
     ours = run_holds(external_config(cfg), example("least_squares").LeastSquares, "LeastSquares")
     a, b = built_in.probe_estimates, ours.probe_estimates
-    assert a.shape == (2, len(cfg.test_objects), 5, len(cfg.estimate)) and np.isfinite(a).all()
+    assert a.shape == (2, len(cfg.test_objects), len(recognition.PROBES) + 1, len(cfg.estimate)) and np.isfinite(a).all()
     np.testing.assert_allclose(b, a, rtol=1e-9, atol=0)
     np.testing.assert_array_equal(b, a)
     # the same holds: the feedback-alone pass, which no estimate touches, is the same too

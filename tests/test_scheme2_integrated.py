@@ -11,11 +11,12 @@ from manip.errors import InputError
 from manip.physics.payloads import CLASS_SETS, class_set, class_test_objects
 from manip.physics.retina import CUES, UNKNOWN_CUE
 from manip.runs import folders
-from manip.scheme2 import recognition
+from manip.scheme2 import recognition, weakform
 from manip.scheme2.config import EXPERIMENTS, PARAMS
 from manip.scheme2.look import VisualPrior, image
 from manip.scheme2.loop import Scheme2
 from manip.scheme2.record import shown_cue
+from manip.study import integrated
 
 
 def _cfg(name="integrated-arm", **kw):
@@ -106,7 +107,8 @@ def _sim(cfg, n=2):
     classes = class_set(cfg.classes)
     which = {tuple(image(cue, pos)): j for j, (_, _, cue) in enumerate(classes) for pos in range(4)}
     for j, (_, mean, _) in enumerate(classes):
-        sim.visual.mu[:, j], sim.visual.var[:, j], sim.visual.used[:, j] = np.array(mean)[cfg.est_index], 1e-4, True
+        mu = np.array(mean)[cfg.est_index]  # the spread of the class's box: sd 4.6 % of its mean
+        sim.visual.mu[:, j], sim.visual.var[:, j], sim.visual.used[:, j] = mu, (0.046 * mu) ** 2, True
     sim.visual.gate = lambda img: np.eye(cfg.modules)[[which[tuple(x)] for x in img]]
     sim.ev.theta[:, 1] = -60.0  # no carried evidence: the estimate at a switch is the prior's alone
     return sim
@@ -123,10 +125,15 @@ def test_a_change_of_cue_puts_the_classes_prior_in_force_at_the_first_sample_and
     sim = _sim(cfg)
     objs = {o.name: o for o in cfg.test_objects}
     _hold(sim, objs["sponge-a"], 0)
-    first = sim.step_count - sim.k_reset
+    sim.see(np.full(2, 0))  # the same cue: nothing announced
+    first = sim.seg.first[:, 0].copy()
+    assert (first < sim.step_count - sim.k_reset).all()
+    sim.see(np.full(2, 1))  # a change of cue: the segment restarts at the next sample, with no evidence yet
+    assert (sim.seg.first[:, 0] == sim.step_count - sim.k_reset).all() and (sim.seg.first[:, 1] == first).all()
+    assert not sim.seg.items[:, weakform.SEGMENT].any() and (sim.look.on == 1).all()
+    sim.last_cue[:] = 0
     est = _hold(sim, objs["bottle-b"], 1)
     np.testing.assert_allclose(est[:, 0], np.tile(class_set("arm")[1][1], (2, 1)), rtol=1e-6)
-    assert (sim.seg.first[:, 1] == 1).all() and (sim.seg.first[:, 0] >= first).all()
     # the evidence then moves the estimate from the class mean toward the object
     true = np.array(objs["bottle-b"].params)
     assert (np.abs(est[:, -1] / true - 1).max(axis=1) < np.abs(est[:, 0] / true - 1).max(axis=1)).all()
@@ -165,6 +172,8 @@ def test_eval_mislead_and_unknown_cue_record_the_cues_shown(tmp_path, cli):
         assert set(tests[0]["error_vs_time"]) == {"0", "0.05", "0.1", "0.25", "0.5", "end"}
     r = cli("eval", run, "--mislead", "--object", "x=2,0,0")
     assert r.returncode == 2 and "own test objects" in r.stderr
+    r = cli("eval", run, *(f"--object=o{i}={2 + i},0,0" for i in range(5)))  # object 4 would get cue 4: none
+    assert r.returncode == 2 and "cue in 0..3" in r.stderr and not (run / "eval-custom").exists()
     # the look is not shown while learning: the history network learns as without it, bit for bit
     off = tmp_path / "off"
     assert cli("train", "integrated-cart", "--seeds", "1", "--sim-seconds", "3", "--set", "test_holds=1",
@@ -173,3 +182,12 @@ def test_eval_mislead_and_unknown_cue_record_the_cues_shown(tmp_path, cli):
     assert all(np.array_equal(on_h[k].numpy(), off_h[k].numpy()) for k in ("theta", "log_prec"))
     with np.load(run / "trace_learn.npz") as a, np.load(off / "trace_learn.npz") as b:
         np.testing.assert_array_equal(a["trace"], b["trace"])
+
+
+def test_the_section_reads_run_folders_made_before_the_probe_at_0():
+    """summary.json of a run made before the probe "0": the pooled errors there are NaN, the rest stand."""
+    t = {"object": "x", "in_range": True, "recognition_time": None, "rmse_learned": 1.0, "rmse_feedback_only": 3.0,
+         "error_vs_time": {lab: {"M": 0.5} for lab in ("0.05", "0.1", "0.25", "0.5", "end")}}
+    r = integrated.pooled({"estimate": "M", "per_seed": [{"status": "ok", "test": [t]}]})
+    assert np.isnan(r["error"]["0"]["M"]) and r["error"]["0.5"]["M"] == 0.5
+    assert r["gain"] == 3.0 and r["recognition"] == {"x": np.inf}

@@ -14,7 +14,7 @@ CUES = np.array([
     [[1, 1, 1], [1, 0, 1], [1, 1, 1]],  # 2: ring
     [[1, 1, 0], [1, 0, 0], [0, 0, 0]],  # 3: corner, the cue no object uses
 ], dtype=float)
-UNKNOWN_CUE = 3
+UNKNOWN_CUE = 3  # the last pattern; cues 0 .. UNKNOWN_CUE - 1 are the objects'
 POSITIONS = ((0, 0), (0, 1), (1, 0), (1, 1))  # top-left corner of the cue on the 4x4 retina
 SIZE = 4
 

@@ -10,7 +10,7 @@ import numpy as np
 from ..errors import InputError
 from ..physics.feedback import GAINS
 from ..physics.payloads import Payload, object_set
-from ..physics.retina import CUES
+from ..physics.retina import UNKNOWN_CUE
 from ..physics.trajectory import DEFAULT_SPECS
 from . import fel, monolithic
 
@@ -73,8 +73,9 @@ class GatingConfig:
             raise InputError("hidden, n_experts and seeds must be >= 1, seed >= 0")
         if not self.objects:
             raise InputError("objects: expected at least one object")
-        if self.gate_input != "somatic" and any(o.cue is None or o.cue >= len(CUES) for o in self.objects):
-            raise InputError(f"a visual gate needs each object's cue in 0..{len(CUES) - 1}: there are {len(CUES)} cues")
+        if self.gate_input != "somatic" and any(o.cue is None or o.cue >= UNKNOWN_CUE for o in self.objects):
+            raise InputError(f"a visual gate needs each object's cue in 0..{UNKNOWN_CUE - 1}: there are {UNKNOWN_CUE} "
+                             "cues (the retina's last pattern belongs to no object)")
         scale = self.somatic_scale
         if not scale:
             sa, sv, sx = self.traj_std * np.array([self.traj_lam**2 / 5**0.5, self.traj_lam / 5**0.5, 1.0])

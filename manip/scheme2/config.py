@@ -15,6 +15,7 @@ from ..physics import sensors, twolink
 from ..physics.feedback import GAINS
 from ..physics.payloads import SPREAD_RANGES, Payload, class_set, class_test_objects, object_set
 from ..physics.plant import Plant
+from ..physics.retina import CUES, UNKNOWN_CUE
 from ..physics.trajectory import DEFAULT_SPECS, POS, VEL, OUSpec, OUTrajectory
 from . import recognition
 from .estimators import ESTIMATORS, LEARNING
@@ -163,8 +164,9 @@ class EstimationConfig:
             if self.modules < len(class_set(self.classes)):
                 raise InputError(f"modules={self.modules}: expected at least one per class "
                                  f"({len(class_set(self.classes))})")
-            if any(o.cue is None for o in self.test_objects):
-                raise InputError("cue=on: every test object needs a cue (--object gives object i cue i)")
+            if any(o.cue is None or o.cue >= len(CUES) for o in self.test_objects):
+                raise InputError(f"cue=on: every test object needs a cue in 0..{len(CUES) - 1} (--object gives "
+                                 f"object i cue i; {UNKNOWN_CUE} is the one no class uses)")
         elif self.evidence == "off":
             raise InputError("evidence=off is the visual prior alone: it needs cue=on")
         for name in ("eta_module", "eta_gate"):

@@ -42,20 +42,25 @@ def _err(t: dict, lab: str, p: str) -> float:
     return np.nan if e is None or e[p] is None else e[p]
 
 
+def _median(values) -> float:
+    """The median of the finite values (NaN: none)."""
+    v = [x for x in values if np.isfinite(x)]
+    return float(np.median(v)) if v else np.nan
+
+
 def pooled(s: dict) -> dict:
     """Pooled medians over seeds and in-range test objects: error per probe and parameter, the
     tracking gain, and per object the median recognition time over seeds [s] (inf: never)."""
     tests = _tests(s)
     est = s["estimate"]
-    out = {"error": {lab: {p: float(np.nanmedian([_err(t, lab, p) for t in tests])) if tests else np.nan
-                           for p in est} for lab in LABELS},
+    out = {"error": {lab: {p: _median([_err(t, lab, p) for t in tests]) for p in est} for lab in LABELS},
            "gain": float(np.median([t["rmse_feedback_only"] / t["rmse_learned"] for t in tests])) if tests else np.nan,
            "recognition": {}, "object_error_0.05": {}}
     for name in dict.fromkeys(t["object"] for t in tests):
         mine = [t for t in tests if t["object"] == name]
         out["recognition"][name] = float(np.median([np.inf if t["recognition_time"] is None else t["recognition_time"]
                                                     for t in mine]))
-        out["object_error_0.05"][name] = {p: float(np.nanmedian([_err(t, "0.05", p) for t in mine])) for p in est}
+        out["object_error_0.05"][name] = {p: _median([_err(t, "0.05", p) for t in mine]) for p in est}
     return out
 
 
