@@ -84,7 +84,8 @@ def test_the_visual_prior_learns_each_class_from_unlabelled_estimates(model):
         k = rng.integers(len(classes), size=n)
         mean = np.array([classes[i][1] for i in k])[:, est]
         target = mean * (1 + 0.08 * (2 * rng.random(mean.shape) - 1)) * (1 + 0.01 * rng.standard_normal(mean.shape))
-        vp.learn(np.array([image(classes[i][2], h) for i in k]), target, 0.05 * 0.1 ** (h / 1500), 0.5)
+        vp.learn(np.array([image(classes[i][2], h) for i in k]), target, 0.05 * 0.1 ** (h / 1500), 0.5,
+                 np.arange(n) != 7 if h < 50 else np.ones(n, dtype=bool))  # seed 7 sees no target at first
     for _, mean, cue in classes:
         for pos in range(4):
             m, var = vp.prior(np.tile(image(cue, pos), (n, 1)))

@@ -388,4 +388,4 @@ EXPERIMENTS["estimation-cart-mbk-history"] = dataclasses.replace(
 for _model, _base in (("arm", "estimation-arm-history"), ("cart", "estimation-cart-history")):
     EXPERIMENTS[f"integrated-{_model}"] = dataclasses.replace(
         EXPERIMENTS[_base], experiment=f"integrated-{_model}", cue="on", classes=_model, objects=(),
-        test_objects=class_test_objects(_model), sensor_noise="realistic", sim_seconds=1200.0, hold=0.0)
+        test_objects=class_test_objects(_model), sensor_noise="realistic", sim_seconds=1200.0)

@@ -103,23 +103,26 @@ class VisualPrior:
         out.var[:] = np.maximum(BOX * var, VAR_FLOOR * self.var_broad)
         out.on[:] = 1
 
-    def learn(self, img: np.ndarray, target: np.ndarray, rate: float, gate_rate: float) -> None:
+    def learn(self, img: np.ndarray, target: np.ndarray, rate: float, gate_rate: float, ok: np.ndarray) -> None:
         """One step of the mixture of experts toward the somatic estimates target (N, P) of holds
-        seen as img (N, 16): h_j ~ N(target; mu_j, var_j) over the recruited modules (a target
-        far from all of them recruits a free one), mu_j and var_j toward the target's moments by
-        rate h_j, the gate's weights by gate_rate (h - g) [v, 1]."""
+        seen as img (N, 16), for the seeds where ok (N,) holds: h_j ~ N(target; mu_j, var_j) over
+        the recruited modules (a target far from all of them recruits a free one), mu_j and var_j
+        toward the target's moments by rate h_j, the gate's weights by gate_rate (h - g) [v, 1]."""
         g = self.gate(img)
         d2 = (target[:, None, :] - self.mu) ** 2
         logp = np.where(self.used, -0.5 * (d2 / self.var + np.log(self.var)).sum(axis=2), -np.inf)
         far = np.where(self.used, np.sqrt((d2 / self.width**2).sum(axis=2)), np.inf).min(axis=1) > VIGILANCE
-        for m in np.flatnonzero(far & ~self.used.all(axis=1)):  # recruit: the first free module takes the target
+        for m in np.flatnonzero(far & ~self.used.all(axis=1) & ok):  # recruit: the first free module takes the target
             j = int(np.argmin(self.used[m]))
             self.used[m, j], self.mu[m, j], self.var[m, j] = True, target[m], (VIGILANCE * self.width) ** 2 / 12.0
             self.W[m, j, 16] = 0.0
             logp[m] = np.where(np.arange(logp.shape[1]) == j, 0.0, -np.inf)
             d2[m] = 0.0
+        logp[~np.isfinite(logp).any(axis=1)] = 0.0  # a seed without a target and no module yet: nothing to learn
         h = np.exp(logp - logp.max(axis=1, keepdims=True))
         h /= h.sum(axis=1, keepdims=True)
+        h *= ok[:, None]
+        g *= ok[:, None]
         r = rate * h[:, :, None]
         self.mu += r * (target[:, None, :] - self.mu)
         self.var += r * (d2 - self.var)

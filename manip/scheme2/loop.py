@@ -24,8 +24,8 @@ import torch
 
 from ..paper import N_SOMATIC
 from ..physics import sensors, twolink
-from ..physics.payloads import class_set
 from ..physics.dynamics import body_of
+from ..physics.payloads import class_set
 from ..physics.stepping import PlantIO
 from ..physics.trajectory import POS, VEL, OUSpec, OUTrajectory
 from ..runs.loop import BatchedPlants, load_rng_states, rng_states

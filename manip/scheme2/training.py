@@ -80,14 +80,8 @@ def learn_look(cfg: EstimationConfig, sim: Scheme2, cues: np.ndarray, decay: flo
     covers at least half of the hold (a switch detected late leaves too little to learn from)."""
     count = sim.step_count - sim.k_reset - 1
     ok = (count - sim.seg.first[:, 0] + 1 >= sim.T // 2) & (sim.status[:, 0] == 1)
-    if not ok.any():
-        return
     img = np.array([image(int(c), sim.epochs_done - 1) for c in cues])
-    v = sim.visual
-    keep = {k: getattr(v, k)[~ok].copy() for k in ("W", "mu", "var", "used")}
-    v.learn(img, sim.seg.fit.copy(), cfg.eta_module * decay, cfg.eta_gate * decay)
-    for k, a in keep.items():  # the seeds without a target are left as they were
-        getattr(v, k)[~ok] = a
+    sim.visual.learn(img, sim.seg.fit.copy(), cfg.eta_module * decay, cfg.eta_gate * decay, ok)
 
 
 def run_test_hold(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, i: int, run=None) -> tuple[Payload, bool]:
