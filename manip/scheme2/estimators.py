@@ -340,8 +340,8 @@ def est_step(j, k, k_reset, ep, io, mem, seg, look, net, xp, kin, ev, c, status,
     (network, supervised, history, when c.learn) or adapt (adaptive, composite, always).
 
     j: sample within the epoch; k: global step count; k_reset: the step of the last reset;
-    seg: the weak-form evidence (manip.scheme2.weakform.Segment); look: the visual prior
-    (manip.scheme2.look.Look; the switch detector ends it); status (N, 3): [alive, step
+    seg: the weak-form evidence (manip.scheme2.weakform.Segment); look: the visual prior in
+    force (manip.scheme2.look.Look; the test phase's only); status (N, 3): [alive, step
     of divergence, cause]; trace (N, T, 3 nd + P) receives u_ff, u_fb, x (true) and the
     estimate used."""
     n_seeds, nd, P = ep.xd.shape[0], ep.xd.shape[2], c.top.shape[0]
@@ -378,7 +378,7 @@ def est_step(j, k, k_reset, ep, io, mem, seg, look, net, xp, kin, ev, c, status,
             if weak:
                 first = seg.first[m, 0]
                 weakform.add_sample(m, count, meas[2], u_s, mem.est[m], seg, c, ws)
-                if seg.first[m, 0] != first:  # the detector saw a switch the look did not announce
+                if seg.first[m, 0] != first:  # the detector saw a switch the look did not announce: it misled
                     look.on[m] = 0
             elif regresses:
                 store_sample(m, count, u_s, meas, mem, c, xp, kin, Y, tau0, hh, kh, stats)

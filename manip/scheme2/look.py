@@ -55,7 +55,8 @@ class Look(NamedTuple):
 
     mean: np.ndarray       # (N, P) prior mean, in units (p / unit: manip.scheme2.evidence)
     var: np.ndarray        # (N, P) prior variance [kg^2, (N s/m)^2, (N/m)^2]
-    on: np.ndarray         # (N,) int: 1 while the prior holds (set at a change of cue, 0 once the switch detector fires)
+    on: np.ndarray         # (N,) int: 1 while the look holds (set at a change of cue; 0 once look_solve's odds
+                           # test or the switch detector ends it)
 
 
 def image(cue: int, hold: int) -> np.ndarray:
