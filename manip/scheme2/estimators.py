@@ -430,9 +430,8 @@ def est_step(j, k, k_reset, ep, io, mem, seg, look, net, xp, kin, ev, c, status,
         elif est_kind == WINDOW_FIT:
             est[:] = seg.fit[m]
         elif weak_history:  # the prior: the look's while it holds (manip.scheme2.look), else the network's own
-            if c.cue_on and look.on[m] == 1:
-                look_solve(m, count, seg, look, ev, c, sp, mem.est[m], lp, lp0, sol)  # may end the look
-            if not (c.cue_on and look.on[m] == 1):
+            if not (c.cue_on and look.on[m] == 1 and look_solve(m, count, seg, look, ev, c, sp, mem.est[m], lp, lp0,
+                                                                sol)):
                 evidence.weighted_solve(seg.items[m], sol.idx, ev.theta[m], ev.log_prec[m], sp, sol)
             for p in range(P):  # evidence=off: the look's mean alone in the test
                 a = look.mean[m, p] if c.prior_only and not c.learn else sol.pt[p]

@@ -59,6 +59,12 @@ class Look(NamedTuple):
                            # test or the switch detector ends it)
 
 
+def uniform_variance(ranges: np.ndarray) -> np.ndarray:
+    """(P,) the variance of a uniform draw over each range of ranges (P, 2): the prior of an
+    object the look says nothing about."""
+    return (ranges[:, 1] - ranges[:, 0]) ** 2 / 12.0
+
+
 def image(cue: int, hold: int) -> np.ndarray:
     """The retina (16,) showing ``cue`` at the position of hold ``hold`` (the four in turn)."""
     return retina_image(cue, hold % len(POSITIONS))
@@ -74,7 +80,7 @@ class VisualPrior:
         P = ranges.shape[0]
         lo, hi = ranges[:, 0], ranges[:, 1]
         self.width = hi - lo
-        self.var_broad = self.width ** 2 / 12.0  # (P,) variance of a uniform draw over the range
+        self.var_broad = uniform_variance(ranges)
         self.W = np.stack([0.01 * r.standard_normal((n_modules, 17)) for r in rngs])
         self.W[:, :, 16] -= 30.0  # modules not yet recruited: the gate gives them nothing
         self.mu = np.tile((lo + hi) / 2, (n, n_modules, 1))
@@ -97,12 +103,11 @@ class VisualPrior:
         var = (g * (self.var + (self.mu - mean[:, None]) ** 2)).sum(axis=1)
         return mean, var
 
-    def look(self, img: np.ndarray, unit: np.ndarray, out: Look) -> None:
-        """Write the prior for images img into ``out`` (the kernel's Look), switching it on."""
+    def look(self, img: np.ndarray, unit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The kernel's Look.mean and Look.var (N, P) for images img: the prior's mean in the
+        solvers' units (p / unit) and its variance, BOX times the mixture's."""
         mean, var = self.prior(img)
-        out.mean[:] = mean / unit
-        out.var[:] = np.maximum(BOX * var, VAR_FLOOR * self.var_broad)
-        out.on[:] = 1
+        return mean / unit, np.maximum(BOX * var, VAR_FLOOR * self.var_broad)
 
     def learn(self, img: np.ndarray, target: np.ndarray, rate: float, gate_rate: float, ok: np.ndarray) -> None:
         """One step of the mixture of experts toward the somatic estimates target (N, P) of holds
@@ -140,23 +145,25 @@ class VisualPrior:
 
 
 @numba.njit(cache=True)
-def look_solve(m, s, seg, look, ev, c, sp, est, lp, lp0, sol):
+def look_solve(m, s, seg, look, ev, c, sp, est, lp, lp0, sol) -> bool:
     """The integrated estimator's solve into ``sol`` for seed m after sample s, while the look
     holds: the history network's layer over its weak-form evidence seg.items with the look's
     prior as a Bayesian prior (weakform.prior_log_precision; est: the previous estimate). At a
-    block's end, when the evidence has just grown, the look ends (look.on = 0, sol not to be
-    used) if the evidence's marginal likelihood under the training range's prior (mean sp.prior,
-    variance c.prior_var) exceeds that under the look's by LOOK_ODDS: the look misled. lp, lp0
-    (P) are scratch."""
-    w_seg = ev.theta[m, weakform.SEGMENT]
-    v = weakform.prior_log_precision(m, s, seg, c, est, look.var[m], w_seg, lp)
+    block's end, when the evidence has just grown, the look ends if the evidence's marginal
+    likelihood under the training range's prior (mean sp.prior, variance c.prior_var) exceeds
+    that under the look's by LOOK_ODDS: the look misled. Returns whether the look still holds
+    (False: look.on = 0, sol not to be used). lp, lp0 (P) are scratch."""
+    v = weakform.segment_noise(m, s, seg, c, est, ev.theta[m, weakform.SEGMENT])
+    weakform.prior_log_precision(v, c.unit, look.var[m], lp)
     seen = Space(sp.unit, sp.top, look.mean[m], sp.tap, sp.horizon)
     if s >= 0 and (s + 1) % c.tap == 0:
-        weakform.prior_log_precision(m, s, seg, c, est, c.prior_var, w_seg, lp0)
+        weakform.prior_log_precision(v, c.unit, c.prior_var, lp0)
         weighted_solve(seg.items[m], sol.idx, ev.theta[m], lp0, sp, sol)
         broad = log_marginal(sol, lp0, sp.prior, v)
         weighted_solve(seg.items[m], sol.idx, ev.theta[m], lp, seen, sol)
         if log_marginal(sol, lp, seen.prior, v) - broad < -LOOK_ODDS:
             look.on[m] = 0
-        return
+            return False
+        return True
     weighted_solve(seg.items[m], sol.idx, ev.theta[m], lp, seen, sol)
+    return True

@@ -35,7 +35,7 @@ from .estimators import ESTIMATORS, Consts, Epoch, Experts, Memory, Net, est_epo
 from .evidence import Evidence
 from .measure import COMMAND, MEAS_A, MEAS_Q, MEAS_V, RING_FIELDS, Sensing, ring_slots
 from .kinematic import Kinematics
-from .look import Look, VisualPrior, image
+from .look import Look, VisualPrior, image, uniform_variance
 from .networks import EstimationNetwork, HistoryNetwork, KinematicExperts, PsiExperts
 from .tip_learning import TipLearner
 
@@ -134,11 +134,10 @@ class Scheme2(BatchedPlants):
             sensing=Sensing(*sensors.encoder_of(self.sensor, self.dt)[:4], delay),
             weak=weakform.weak_form(max(self.sensor.q_error_std, SIGMA_FLOOR), tap, self.dt), weak_on=self.weak_on,
             cue_on=cfg.cue == "on", prior_only=cfg.evidence == "off",
-            prior_var=(self.ranges[est, 1] - self.ranges[est, 0]) ** 2 / 12.0)
+            prior_var=uniform_variance(self.ranges[est]))
         # Section 7: the object classes and the visual prior (manip.scheme2.look)
         self.classes = class_set(cfg.classes) if cfg.classes else ()
         self.prev_class = np.full(n, -1)  # the class of each seed's last learning hold
-        self.drawn_cues = None            # the cues of the payloads draw_training_payloads drew last
         self.last_cue = np.full(n, -1)    # the cue shown in the last epoch (-1: none since the reset)
         self.look = Look(np.zeros((n, P)), np.ones((n, P)), np.zeros(n, dtype=np.int64))
         self.visual = VisualPrior(n, cfg.modules, self.ranges[est], [np.random.default_rng(s.spawn(1)[0])
@@ -160,19 +159,15 @@ class Scheme2(BatchedPlants):
         self.n_calibration = 0  # epochs of the calibration object after learning (manip.scheme2.training sets it)
 
     def draw_training_payloads(self) -> np.ndarray:
-        """(N, 3): per seed a class other than its last one and M, B, K uniform in its box, the
-        class's cue into self.drawn_cues (cfg.classes); or one of cfg.objects; or M, B, K uniform
-        in their ranges."""
+        """(N, 3): per seed a class other than its last one (self.prev_class) and M, B, K uniform in
+        its box (cfg.classes); or one of cfg.objects; or M, B, K uniform in their ranges."""
         if self.classes:
-            out, cues = np.empty((self.n, 3)), np.empty(self.n, dtype=np.int64)
-            box = self.cfg.class_box
+            out = np.empty((self.n, 3))
             for m, r in enumerate(self.task_rngs):
                 k = int(r.integers(len(self.classes) - 1))
                 k += k >= self.prev_class[m] >= 0  # any class but the last
                 self.prev_class[m] = k
-                _, mean, cues[m] = self.classes[k]
-                out[m] = np.asarray(mean) * (1.0 + box * (2.0 * r.random(3) - 1.0))
-            self.drawn_cues = cues
+                out[m] = np.asarray(self.classes[k][1]) * (1.0 + self.cfg.class_box * (2.0 * r.random(3) - 1.0))
             return out
         if self.cfg.objects:
             return np.array([self.cfg.objects[r.integers(len(self.cfg.objects))].params for r in self.task_rngs])
@@ -197,6 +192,10 @@ class Scheme2(BatchedPlants):
         self.reset(*self.test_traj.position_velocity())
         self.reset_memory()
 
+    def class_cues(self) -> np.ndarray:
+        """(N,) the cue of each seed's last drawn class (draw_training_payloads)."""
+        return np.array([self.classes[k][2] for k in self.prev_class])
+
     def see(self, cues: np.ndarray) -> None:
         """The cues (N,) seen from this epoch's first sample on, at the position of this epoch:
         where a seed's cue changed, the visual prior of what it shows is put in force and its
@@ -206,11 +205,9 @@ class Scheme2(BatchedPlants):
         self.last_cue[:] = cues
         if self.visual is None or not changed.any():
             return
-        img = np.array([image(int(c), self.epochs_done) for c in cues])
-        look = Look(self.look.mean.copy(), self.look.var.copy(), self.look.on.copy())
-        self.visual.look(img, self.consts.unit, look)
+        mean, var = self.visual.look(np.array([image(int(c), self.epochs_done) for c in cues]), self.consts.unit)
+        self.look.mean[changed], self.look.var[changed], self.look.on[changed] = mean[changed], var[changed], 1
         for m in np.flatnonzero(changed):
-            self.look.mean[m], self.look.var[m], self.look.on[m] = look.mean[m], look.var[m], 1
             weakform.announce_switch(self.seg, m, self.step_count - self.k_reset)
 
     def prepare_epoch(self, payloads: np.ndarray, xd: np.ndarray, learn: bool, use_ff: bool = True,

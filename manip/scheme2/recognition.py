@@ -46,7 +46,8 @@ def _class_sequence(groups: np.ndarray, holds: int, rng: np.random.Generator) ->
     consecutive holds (across rounds too) share a class; the warm-up is of another class than
     the first hold."""
     n = len(groups)
-    if len(set(groups.tolist())) < 2 or np.bincount(np.unique(groups, return_inverse=True)[1]).max() > n - n // 2:
+    counts = np.unique(groups, return_counts=True)[1]
+    if len(counts) < 2 or counts.max() > n - n // 2:
         raise ValueError(f"classes {groups.tolist()}: a sequence changing class at every switch needs at least "
                          "two classes, none with more than half the objects")
     seq: list[int] = []

@@ -55,7 +55,7 @@ def _epoch(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, e: int, n_learn:
                                          eta_hist=cfg.eta_hist * decay)
         sim.run_epoch(payloads, xd, learn=True)  # the look is not shown: the network learns as with cue=off
         if sim.visual is not None:
-            learn_look(cfg, sim, sim.drawn_cues, decay)
+            learn_look(cfg, sim, sim.class_cues(), decay)
         rec.learning_epoch(e, sim, payloads, xd)
         if sim.tip_learner is not None:  # the structured experts' variable projection (manip.scheme2.tip_learning)
             sim.tip_learner.add(sim.log)

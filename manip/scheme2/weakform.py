@@ -308,6 +308,19 @@ def detector_window(m, s, seg, det_w, det_dw, ws):
 
 
 @numba.njit(cache=True)
+def q_noise(c, row, est) -> float:
+    """sigma_q^2 |A|^2 at the sample of ring row ``row`` (its |H|^2, <H, G>, |G|^2 after the
+    terms), A = H + M G with M from the estimate est where estimated: the variance of a weak-form
+    equation per unit of its weights' noise factor."""
+    F = row.shape[0] - 3
+    mass = c.known[0]
+    for p in range(est.shape[0]):
+        if c.est_idx[p] == 0:
+            mass = est[p]
+    return c.weak.sigma_q * c.weak.sigma_q * (row[F] + 2.0 * mass * row[F + 1] + mass * mass * row[F + 2])
+
+
+@numba.njit(cache=True)
 def detector_z(m, s, seg, c, est, ws, n_window, det_c):
     """The detector's statistic on its window (ws.y, ws.phi) under the estimate est: the
     residual's square over the variance predicted from sigma_q (module doc), that of the
@@ -315,19 +328,13 @@ def detector_z(m, s, seg, c, est, ws, n_window, det_c):
     equations' noise, a factor (FIT_REF / n)^3 of the FIT_REF samples', through S^-1)."""
     wf = c.weak
     nd, P = ws.y.shape[0], ws.phi.shape[0]
-    F = seg.moments.shape[2]
-    mass = c.known[0]
-    for p in range(P):
-        if c.est_idx[p] == 0:
-            mass = est[p]
     rr = 0.0
     for d in range(nd):
         r = ws.y[d]
         for p in range(P):
             r -= est[p] * ws.phi[p, d]
         rr += r * r
-    mid = seg.ring[m, (s - n_window // 2) % seg.ring.shape[1]]
-    a2 = wf.sigma_q * wf.sigma_q * (mid[F] + 2.0 * mass * mid[F + 1] + mass * mass * mid[F + 2])
+    a2 = q_noise(c, seg.ring[m, (s - n_window // 2) % seg.ring.shape[1]], est)
     var = det_c * a2
     sol = ws.sol
     for p in range(P):  # the segment's normal matrix S (unit-scaled)
@@ -397,31 +404,26 @@ def block_end(m, s, seg, c, est, ws):
 
 
 @numba.njit(cache=True)
-def prior_log_precision(m, s, seg, c, est, var, log_weight, lp):
-    """lp (P): the log precision of a prior of variance var (P) [parameter units^2] against the
-    segment's statistics weighted by exp(log_weight), as they stand. The segment's equations, at
-    the last block's end n samples long, have the noise variance v = fit_c (FIT_REF / n)^3
-    sigma_q^2 |A|^2 that the detector uses (A = H + M G at sample s, M from est where estimated),
-    so with w = exp(log_weight), (Lambda + w S)^-1 (Lambda p~0 + w c) with Lambda = w v unit^2 / var
-    is the posterior mean of that prior and the evidence (p~ = p / unit). Returns w v, the noise
-    variance of the weighted equations."""
-    wf = c.weak
-    P = lp.shape[0]
+def segment_noise(m, s, seg, c, est, log_weight) -> float:
+    """w v, the noise variance of the segment's equations after sample s weighted by
+    w = exp(log_weight): at the last block's end the segment is n samples long and its equations
+    have v = fit_c (FIT_REF / n)^3 sigma_q^2 |A|^2 (`q_noise` at sample s), the noise the
+    detector assumes of the segment's fit."""
     v = 1.0
     if s >= 0:
         n = max(((s + 1) // c.tap) * c.tap - seg.first[m, 0], 1)
-        F = seg.moments.shape[2]
-        row = seg.ring[m, s % seg.ring.shape[1]]
-        mass = c.known[0]
-        for p in range(P):
-            if c.est_idx[p] == 0:
-                mass = est[p]
-        a2 = wf.sigma_q * wf.sigma_q * (row[F] + 2.0 * mass * row[F + 1] + mass * mass * row[F + 2])
-        v = max(wf.fit_c * (FIT_REF / n) ** 3 * a2, 1e-300)
-    v *= math.exp(log_weight)
-    for p in range(P):
-        lp[p] = math.log(v * c.unit[p] * c.unit[p] / var[p])
-    return v
+        v = max(c.weak.fit_c * (FIT_REF / n) ** 3 * q_noise(c, seg.ring[m, s % seg.ring.shape[1]], est), 1e-300)
+    return v * math.exp(log_weight)
+
+
+@numba.njit(cache=True)
+def prior_log_precision(v, unit, var, lp):
+    """lp (P): the log precision of a prior of variance var (P) [parameter units^2] against
+    equations of noise variance v (`segment_noise`), in the solvers' units (p~ = p / unit):
+    with Lambda = v unit^2 / var, (Lambda + w S)^-1 (Lambda p~0 + w c) is the posterior mean of
+    that prior and the evidence."""
+    for p in range(lp.shape[0]):
+        lp[p] = math.log(v * unit[p] * unit[p] / var[p])
 
 
 def announce_switch(seg: Segment, m: int, first: int) -> None:
