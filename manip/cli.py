@@ -195,10 +195,10 @@ def _cmd_render(args) -> int:
 
 
 def _cmd_bench(args) -> int:
-    from .study import bench
+    from .study import speed
 
-    r = bench.run(quick=args.quick)
-    print(json.dumps(r, indent=2) if args.json else bench.format_table(r))
+    r = speed.run(quick=args.quick)
+    print(json.dumps(r, indent=2) if args.json else speed.format_table(r))
     return 0
 
 
@@ -266,10 +266,10 @@ def _cmd_ladder(args) -> int:
     from .study.estimator_file import load_estimator
 
     cls, target = load_estimator(args.estimator)  # before the heavy imports: a wrong name fails at once
-    from .study import benchmark
+    from .study import ladder
 
-    record = benchmark.run(cls, target, args.model, args.set or (), args.out)  # checks --model
-    print(benchmark.table(record))
+    record = ladder.run(cls, target, args.model, args.set or (), args.out)  # checks --model
+    print(ladder.format_table(record))
     print(f"wrote {record['out']}: {', '.join(record['runs'])} and ladder.json (manip report {record['out']} --out DIR "
           "renders them)")
     return 0

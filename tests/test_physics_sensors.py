@@ -6,7 +6,7 @@ import pytest
 
 from manip.errors import InputError
 from manip.physics import sensors
-from manip.scheme2.measure import Sensing
+from manip.physics.measure import Sensing
 
 
 def test_settings_scale_the_preset_and_the_encoder_count():

@@ -16,7 +16,7 @@ from manip.physics.stepping import PlantIO
 from manip.runs import folders
 from manip.scheme2 import evidence
 from manip.scheme2.estimators import Epoch, est_step
-from manip.scheme2.measure import COMMAND, MEAS_Q, MEAS_V
+from manip.physics.measure import COMMAND, MEAS_Q, MEAS_V
 from manip.scheme2.loop import Scheme2, reference_update
 from manip.scheme2.networks import HistoryNetwork
 from manip.scheme2.config import EXPERIMENTS, known_and_psi, psi_features, psi_rms

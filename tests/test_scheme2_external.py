@@ -1,4 +1,4 @@
-"""Bring your own estimator (manip.scheme2.external): the built-in least-squares rung written as a
+"""Bring your own estimator (manip.ladder.external): the built-in least-squares rung written as a
 Python class gives the built-in rung's estimates through the protocol; what the protocol does with
 NaN, out-of-bounds and batched estimates; bad estimators; the RLS example; its overhead."""
 import dataclasses
@@ -10,7 +10,7 @@ import pytest
 from manip.errors import InputError
 from manip.physics.dynamics import bare_torque_np, payload_regressor_np
 from manip.scheme2 import EXPERIMENTS, ladder, recognition
-from manip.scheme2.external import external_config, run_holds
+from manip.ladder.external import external_config, run_holds
 from manip.scheme2.summary import summarise
 
 

@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from manip.scheme2 import ladder, recognition
+from manip.ladder import table as ladder
+from manip.scheme2 import recognition
 
 DT = 0.002
 

@@ -11,7 +11,7 @@ from manip.runs import folders
 from manip.scheme2 import EXPERIMENTS, train, weakform
 from manip.scheme2.estimators import Epoch, Memory
 from manip.scheme2.loop import Scheme2
-from manip.scheme2.measure import MEAS_Q, MEAS_V, RING_FIELDS, Sensing, read_sensors, ring_slots
+from manip.physics.measure import MEAS_Q, MEAS_V, RING_FIELDS, Sensing, read_sensors, ring_slots
 
 
 def _sim(name="estimation-arm", n=2, **kw):

@@ -4,5 +4,5 @@
 context features (`settings`), the N episodes in one plant that a single environment (N = 1) and
 the native vector environment share, stepped by one compiled call (`episodes`), the single
 environment (`payload_env`) and the vector environment over N copies in one MjModel (`vector`).
-May import manip.scheme2 (its measurement model and the ladder's objects), manip.runs,
+May import manip.scheme2 (the ladder's objects), manip.runs,
 manip.physics, manip.errors; nothing above it."""

@@ -4,7 +4,7 @@ native vector environment N of it, so that member i of a vector is bit for bit t
 environment with the same seed.
 
 One step is one 2 ms plant step. At step k the controller holds the measured state of time k
-(manip.scheme2.measure: the same sensor readings, ring and derived encoder values as the
+(manip.physics.measure: the same sensor readings, ring and derived encoder values as the
 compiled scheme-2 loop); the command is u_k = Kp (x_d - q) + Kd (x_d' - q') on that measured
 state, plus the action (or the action alone without the feedback); one mj_step; then the sensors
 read time k + 1 and the sample of step k completes (its acceleration as measured). The
@@ -35,7 +35,7 @@ from ..physics.plant import Plant
 from ..physics.stepping import COMMAND_BOUND, STATE_BOUND, PlantIO, hold_still, mujoco_step_function
 from ..physics.trajectory import POS, VEL, OUTrajectory
 from ..runs import folders
-from ..scheme2.measure import MEAS_Q, MEAS_V, RING_FIELDS, Sensing, completed_sample, read_sensors, record_command, \
+from ..physics.measure import MEAS_Q, MEAS_V, RING_FIELDS, Sensing, completed_sample, read_sensors, record_command, \
     ring_slots
 from .settings import EnvSettings
 
@@ -51,7 +51,7 @@ class Buffers(NamedTuple):
 
 
 class Ring(NamedTuple):
-    ring: np.ndarray   # (N, delay + 2, nd, 7) the sensing ring of manip.scheme2.measure
+    ring: np.ndarray   # (N, delay + 2, nd, 7) the sensing ring of manip.physics.measure
 
 
 @numba.njit(nogil=True, cache=True)
@@ -78,7 +78,7 @@ def advance(mj_step, model_ptr, data_ptr, j, k, buf, io, mem, enc, count, alpha,
     """One environment step of every member with live[m]: the command on the measured state of
     step k[m] plus the action, mj_step (every member), then the observation and reward of step
     k[m] + 1; j and k advance. Per member m its settings: sensing enc[m], count[m], alpha[m]
-    (manip.scheme2.measure.Sensing), gains kp[m], kd[m] (nd), feedback[m], hold T[m] and
+    (manip.physics.measure.Sensing), gains kp[m], kd[m] (nd), feedback[m], hold T[m] and
     episode n_steps[m] [steps]. Members not live get no command. A member whose command leaves
     the bounds is refused (module doc); one whose state leaves them is marked after the step;
     either is marked in status (N, 3) [alive, step, cause] and held still from then on
@@ -229,7 +229,7 @@ class Episodes:
             self.buf = Buffers(xd, noise)
 
     def sensing(self, m: int) -> Sensing:
-        """Member m's Sensing (manip.scheme2.measure)."""
+        """Member m's Sensing (manip.physics.measure)."""
         return Sensing(bool(self.enc[m]), float(self.count[m]), float(self.alpha[m]), self.dt, 0)
 
     # ---- the schedule -------------------------------------------------------------------

@@ -287,7 +287,7 @@ def read_config(run: Path) -> dict:
                          "simulate, train, eval or ladder)")
     if command == "eval":
         check_shape(path, cfg, {"trained_run": str, "set": str})
-    if command == "ladder":  # a user's estimator on the ladder's test holds (manip.scheme2.external)
+    if command == "ladder":  # a user's estimator on the ladder's test holds (manip.ladder.external)
         check_shape(path, cfg, {"estimator_source": str})
     return cfg
 

@@ -33,7 +33,7 @@ class EstimationConfig:
     psi: str = "analytic"                       # analytic | learned (arm: expert networks) | structured (arm: experts
                                                 # on a learned tip kinematics, manip.scheme2.kinematic)
     estimator: str = "network"                  # network | supervised | true | least-squares | adaptive | composite | history
-                                                # | window-fit | external (a user's, manip.scheme2.external)
+                                                # | window-fit | external (a user's, manip.ladder.external)
     M_range: tuple[float, ...] = (1.0, 9.0)     # training range [kg]; one value = known
     B_range: tuple[float, ...] = (0.0,)         # [N s/m]
     K_range: tuple[float, ...] = (0.0,)         # [N/m]

@@ -18,7 +18,7 @@ measured state for all.
                  noise over the weak-form evidence of the segment since the last detected switch
   window-fit     least squares of the weak form of the equation of motion, from the measured q
                  alone, over the segment since the last detected switch (manip.scheme2.weakform)
-  external       a user's estimator in Python (manip.scheme2.external): its estimate is written
+  external       a user's estimator in Python (manip.ladder.external): its estimate is written
                  into Memory.est before each sample; the kernel measures, stores the completed
                  sample and commands exactly as for the others
 
@@ -41,7 +41,7 @@ from ..physics.stepping import COMMAND_BOUND, STATE_BOUND, hold_still
 from . import evidence, weakform
 from .kinematic import kinematic_psi
 from .look import Look, look_solve
-from .measure import Sensing, completed_sample, read_sensors, record_command
+from ..physics.measure import Sensing, completed_sample, read_sensors, record_command
 from .weakform import WeakForm
 
 NETWORK, SUPERVISED, TRUE, LEAST_SQUARES, ADAPTIVE, COMPOSITE, HISTORY, WINDOW_FIT, EXTERNAL = range(9)
@@ -67,7 +67,7 @@ class Memory(NamedTuple):
     """Buffers carried from sample to sample (checkpointed; cleared at a reset, kept at a switch)."""
 
     soma: np.ndarray    # (N, L, nd, 4) measured (x'', x', x, u) of the last L = 3 stride + 1 samples, time t in slot t % L
-    ring: np.ndarray    # (N, delay + 2, nd, 7) true and measured state, command, per step (manip.scheme2.measure)
+    ring: np.ndarray    # (N, delay + 2, nd, 7) true and measured state, command, per step (manip.physics.measure)
     est: np.ndarray     # (N, P) the estimate used at the previous sample (adaptive: the next one)
     phi: np.ndarray     # (N, P, nd) newest completed sample: Psi (analytic or learned) of the estimated parameters at the measured state
     y: np.ndarray       # (N, nd) ... and its measured payload torque u - tau_known(measured) [N or N m]
@@ -127,7 +127,7 @@ class Consts(NamedTuple):
     kinematic: bool       # Psi from the experts on a learned tip kinematics (manip.scheme2.kinematic)
     normalize: bool       # each somatic sample of the network's input to unit length
     exact_error: bool     # learn from the exact command error u - u_ff instead of u_fb (Section 6.2)
-    sensing: Sensing      # what the sensors give (manip.scheme2.measure)
+    sensing: Sensing      # what the sensors give (manip.physics.measure)
     weak: WeakForm        # the weak-form evidence's settings (manip.scheme2.weakform)
     weak_on: bool         # regress on the weak form of the measured q (sensor noise) instead of each sample
     cue_on: bool          # history: the visual prior (manip.scheme2.look) as its prior while Look.on
@@ -335,7 +335,7 @@ def adapt(m, mem, c, Y, s, est, e):
 # ---- one sample ----------------------------------------------------------------------------
 @numba.njit(nogil=True, cache=True)  # strict IEEE order: see manip.scheme1.fel
 def est_step(j, k, k_reset, ep, io, mem, seg, look, net, xp, kin, ev, c, status, trace):
-    """One 2 ms sample of scheme 2 for every seed: read the sensors (manip.scheme2.measure),
+    """One 2 ms sample of scheme 2 for every seed: read the sensors (manip.physics.measure),
     store the completed sample, estimate, command u = u_ff + u_fb into ctrl, then learn
     (network, supervised, history, when c.learn) or adapt (adaptive, composite, always).
 

@@ -33,7 +33,7 @@ from . import weakform
 from .config import EstimationConfig, known_and_psi, psi_features, psi_rms
 from .estimators import ESTIMATORS, Consts, Epoch, Experts, Memory, Net, est_epoch, est_step
 from .evidence import Evidence
-from .measure import COMMAND, MEAS_A, MEAS_Q, MEAS_V, RING_FIELDS, Sensing, ring_slots
+from ..physics.measure import COMMAND, MEAS_A, MEAS_Q, MEAS_V, RING_FIELDS, Sensing, ring_slots
 from .kinematic import Kinematics
 from .look import Look, VisualPrior, image, uniform_variance
 from .networks import EstimationNetwork, HistoryNetwork, KinematicExperts, PsiExperts

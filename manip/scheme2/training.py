@@ -35,7 +35,7 @@ def calibration_epochs(cfg: EstimationConfig) -> int:
 def _build(cfg: EstimationConfig):
     if cfg.estimator == "external":
         raise InputError("estimator=external is a user's estimator in Python: run it with "
-                         "`manip ladder FILE.py:CLASS` (manip.scheme2.external)")
+                         "`manip ladder FILE.py:CLASS` (manip.ladder.external)")
     sim = Scheme2(cfg, folders.seed_sequences(cfg.seed, cfg.seeds)[0])
     n_learn = _n_learn(cfg)
     sim.n_calibration = calibration_epochs(cfg)

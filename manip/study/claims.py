@@ -23,7 +23,7 @@ from pathlib import Path
 
 from ..paper import SECTION6, SECTION6_RATIO
 from ..runs import convergence, folders
-from ..scheme2.ladder import quartiles
+from ..ladder.table import quartiles
 
 
 

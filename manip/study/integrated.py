@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from ..runs import folders
-from ..scheme2 import ladder
+from ..ladder import table
 from ..show.figures import recognition_curves, recognition_median_curve
 
 PAPER = ("\"In the future, we will attempt to integrate the two proposed network architectures and to advance "
@@ -65,7 +65,7 @@ def pooled(s: dict) -> dict:
 
 
 def _pct(x: float) -> str:
-    return "—" if not np.isfinite(x) else ladder.fmt(x, True)
+    return "—" if not np.isfinite(x) else table.fmt(x, True)
 
 
 def _s(x: float) -> str:

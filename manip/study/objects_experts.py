@@ -27,7 +27,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 from .. import scheme1  # noqa: E402
 from ..physics.payloads import object_set  # noqa: E402
 from ..runs import folders  # noqa: E402
-from ..scheme2.ladder import quartiles, row  # noqa: E402
+from ..ladder.table import quartiles, row  # noqa: E402
 from ..show.figures import run_figures  # noqa: E402
 from . import sweep  # noqa: E402
 

@@ -16,7 +16,7 @@ from ..errors import InputError
 from ..paper import PAPER, SECTION5_LEARNED_PSI
 from ..physics import verify
 from ..runs import folders
-from ..scheme2 import ladder
+from ..ladder import table
 from ..scheme2.config import config_from_json, regression_condition
 from ..show.figures import condition_curves, recognition_curves, recognition_median_curve
 from ..show.sweep_figure import headline
@@ -34,7 +34,7 @@ def _rate(flags) -> str:
 
 
 def _command(run: Path, cfg: dict, out: Path) -> str:
-    if cfg.get("command") == "ladder":  # a user's estimator on an experiment's test holds (manip.study.benchmark)
+    if cfg.get("command") == "ladder":  # a user's estimator on an experiment's test holds (manip.study.ladder)
         base = json.loads(json.dumps(scheme2.config_to_json(scheme2.EXPERIMENTS[cfg["experiment"]]),
                                      default=folders._jsonable)) if cfg["experiment"] in scheme2.EXPERIMENTS else {}
         sets = "".join(f" --set {k}={_field_text(cfg[k])}" for k in sorted(base)
@@ -103,7 +103,7 @@ def _rung(cfg: dict) -> str:
 
 
 def _ladder(members: list[tuple[Path, dict, dict]], out: Path) -> tuple[list[str], list[Path]]:
-    """The scheme-2 ladder (manip.scheme2.ladder): a section per model and sensor noise with one table
+    """The scheme-2 ladder (manip.ladder.table): a section per model and sensor noise with one table
     row per run and recognition-<model>[-<noise>].png; then the condition number against the
     window length. Returns the Markdown lines and the figures written."""
     groups: dict[tuple[str, str], list] = {}
@@ -129,14 +129,14 @@ def _ladder(members: list[tuple[Path, dict, dict]], out: Path) -> tuple[list[str
         curves = []
         names = [_rung(cfg) for _, _, cfg in rows]
         for (run, s, cfg), label in zip(rows, names):
-            r = ladder.row(s)
+            r = table.row(s)
             e = r["error"]
-            errs = " | ".join(" / ".join(ladder.fmt(e[lab][p]["median"], True) for lab in ("0.1", "0.25", "0.5"))
+            errs = " | ".join(" / ".join(table.fmt(e[lab][p]["median"], True) for lab in ("0.1", "0.25", "0.5"))
                               for p in est)
             rt, g = r["recognition_time"], r["gain"]
             md.append(f"| {label} | `{folders.relative(run, out)}` | {r['seeds']}, {r['sim_seconds']:g} s | {errs} | "
-                      f"{ladder.fmt(rt['median'])} ({ladder.fmt(rt['q25'])}–{ladder.fmt(rt['q75'])}) | "
-                      f"{ladder.fmt(g['median'])} ({ladder.fmt(g['q25'])}–{ladder.fmt(g['q75'])}) |")
+                      f"{table.fmt(rt['median'])} ({table.fmt(rt['q25'])}–{table.fmt(rt['q75'])}) | "
+                      f"{table.fmt(g['median'])} ({table.fmt(g['q25'])}–{table.fmt(g['q75'])}) |")
             t, err, _ = recognition_median_curve(run)
             curves.append((label + (f" ({run.name})" if names.count(label) > 1 else ""), t, err))
         png = out / (f"recognition-{model}" + ("" if noise == "off" else f"-{noise}") + ".png")
@@ -205,19 +205,19 @@ def _learned_psi(members: list[tuple[Path, dict, dict]], out: Path) -> list[str]
         mix = {p: np.median([r["psi_fit"][p]["mix_residual"] for r in s["per_seed"]]) for p in est}
         cal = s.get("calibration")
         if cal:
-            err = {p: ladder.row(s)["error"]["0.5"][p]["median"] for p in est}
+            err = {p: table.row(s)["error"]["0.5"][p]["median"] for p in est}
         else:  # outputs up to a scale: the hold's mean estimate after the best scale (estimated_rescaled)
             err = {p: np.median([abs(t["estimated_rescaled"][p] - t["true"][p]) / t["true"][p] for r in s["per_seed"]
                                  for t in r["test"] if t["in_range"] and t["estimated_rescaled"][p] is not None])
                    for p in est}
         md.append(f"| `{folders.relative(run, out)}` | {s['psi']}, {s['estimator']} | "
                   f"{' / '.join(f'{scale[p]:.3f}' for p in est)} | "
-                  f"{' / '.join(f'{mix[p]:.3f}' for p in est)} | {' / '.join(ladder.fmt(err[p], True) for p in est)} | "
+                  f"{' / '.join(f'{mix[p]:.3f}' for p in est)} | {' / '.join(table.fmt(err[p], True) for p in est)} | "
                   + (f"{cal['object']['M']:g}, {cal['object']['B']:g}, {cal['object']['K']:g} for {cal['seconds']:g} s"
                      if cal else "none: each hold's mean estimate after the best scale") + " |")
         missed = [f"{p}'s expert {scale[p]:.3f} from Ψ" for p in est if scale[p] > 0.05]
         missed += [f"a mix better than {p}'s scale by {scale[p] - mix[p]:.3f}" for p in est if scale[p] - mix[p] > 0.02]
-        missed += [f"{p} {ladder.fmt(err[p], True)} off" for p in est if not err[p] <= (0.02 if p == "M" else 0.05)]
+        missed += [f"{p} {table.fmt(err[p], True)} off" for p in est if not err[p] <= (0.02 if p == "M" else 0.05)]
         if s["estimator"] != "least-squares":  # the claim is the estimation network's; least squares is a rung beside it
             verdicts.setdefault(s["psi"], []).extend(f"`{folders.relative(run, out)}`: {m}" for m in missed)
     verdict = "holds as stated" if verdicts.get("learned") == [] else \
@@ -249,8 +249,8 @@ def _noise_section(folder: Path, out: Path) -> list[str]:
                 if r is None or r["status"] != "complete":
                     cells.append(r["status"] if r else "—")
                     continue
-                cells.append(" / ".join(ladder.fmt(e[0], True) for e in r["error_0.5"].values()) +
-                             f", {ladder.fmt(r['gain'])}")
+                cells.append(" / ".join(table.fmt(e[0], True) for e in r["error_0.5"].values()) +
+                             f", {table.fmt(r['gain'])}")
             md.append(f"| {model} | {rung} | " + " | ".join(cells) + " |")
     png = folder / "recognition-noise.png"
     return md + ["", f"![recognition-noise.png]({folders.relative(png, out)})", ""]
@@ -383,7 +383,7 @@ def _sweep_value(m: dict, key: str) -> str:
     if key == "success_rate":
         f = (lambda x: "—" if x is None else f"{x:.2f}")
     elif "_err_" in key:
-        f = (lambda x: ladder.fmt(x, True))
+        f = (lambda x: table.fmt(x, True))
     else:
         f = (lambda x: "∞" if x is None else f"{x:.3g}" + ("×" if key.startswith("gain") else ""))
     return f"{f(m.get(key))}" + (f" ({f(m.get(lo))}–{f(m.get(hi))})" if lo in m else "")

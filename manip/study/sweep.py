@@ -24,7 +24,7 @@ from pathlib import Path
 from ..errors import InputError
 from ..physics.payloads import Payload, object_set
 from ..runs import folders
-from ..scheme2.ladder import quartiles, row
+from ..ladder.table import quartiles, row
 from ..show.figures import run_figures
 from ..show.sweep_figure import sweep_figure
 from .experiments import apply_overrides, configure
@@ -210,7 +210,7 @@ def metrics(summary: dict) -> dict:
     (with its 95 % Wilson interval), the median u_fb shrinkage (test-phase mean square of u_fb
     over that of the first 10 s of learning) and test tracking RMSE [m]; scheme 2 the medians
     (25-75 %) over seeds and in-range test objects of each estimate's relative error 0.5 s
-    after a switch, of the recognition time and of the tracking gain (manip.scheme2.ladder)."""
+    after a switch, of the recognition time and of the tracking gain (manip.ladder.table)."""
     if "success_rate" in summary:  # scheme 1
         rows = summary["per_seed"]
         ratio = [r["ufb_ms_end"] / r["ufb_ms_start"] if r["status"] == "ok" and r["ufb_ms_end"] is not None

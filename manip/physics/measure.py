@@ -19,7 +19,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from ..physics.sensors import derive, quantise
+from .sensors import derive, quantise
 
 TRUE_Q, TRUE_V, TRUE_A, COMMAND, MEAS_Q, MEAS_V, MEAS_A = range(7)
 RING_FIELDS = 7

@@ -1,6 +1,6 @@
 """`manip ladder FILE.py:CLASS`: the scheme-2 ladder as a benchmark for a user's estimator.
 
-The user's class (protocol: manip.scheme2.external) runs on exactly the test holds that
+The user's class (protocol: manip.ladder.external) runs on exactly the test holds that
 `manip train estimation-arm --set estimator=least-squares` (or estimation-cart) tests, with the
 same ``--set`` changes: the same seeds, objects, holds, trajectories and sensor noise. Beside it
 the true-parameter and least-squares rungs run on the same holds, as ordinary `manip train` runs.
@@ -17,7 +17,7 @@ from pathlib import Path
 from .. import scheme2
 from ..errors import InputError
 from ..runs import folders
-from ..scheme2 import external, ladder
+from ..ladder import external, table
 from ..scheme2.config import EstimationConfig
 from ..show.figures import run_figures
 from .experiments import apply_overrides
@@ -42,7 +42,7 @@ def ladder_config(model: str, assignments=()) -> EstimationConfig:
 def run(cls: type, target: str, model: str = "arm", assignments=(), out: Path | None = None) -> dict:
     """The benchmark (module doc) of ``cls``, the class named by ``target`` (FILE.py:CLASS), into
     ``out``; returns ladder.json's record (per rung its run folder and ladder row,
-    manip.scheme2.ladder.row, and the protocol's timing) with ``out``, ``name`` and ``target``."""
+    manip.ladder.table.row, and the protocol's timing) with ``out``, ``name`` and ``target``."""
     source_file = Path(str(target).rpartition(":")[0])
     if not source_file.is_file():
         raise InputError(f"estimator {target!r}: no file {source_file} (the run folder keeps a copy of it)")
@@ -57,7 +57,7 @@ def run(cls: type, target: str, model: str = "arm", assignments=(), out: Path | 
             runs[rung] = scheme2.train(dataclasses.replace(cfg, estimator=rung), tmp / rung, quiet=True)
         for folder in runs.values():
             run_figures(folder)
-        rows = {k: ladder.row(folders.read_summary(v)) for k, v in runs.items()}
+        rows = {k: table.row(folders.read_summary(v)) for k, v in runs.items()}
         t = holds.timing
         record = {"estimator": f"{name}/{external.ESTIMATOR_FILE}:{cls.__name__}", "model": model, "settings": list(assignments or ()), "seeds": cfg.seeds,
                   "runs": {k: k for k in runs}, "rows": rows, "wall_seconds": time.perf_counter() - t0,
@@ -68,7 +68,7 @@ def run(cls: type, target: str, model: str = "arm", assignments=(), out: Path | 
     return {**record, "out": str(out), "name": name, "target": str(target)}
 
 
-def table(record: dict) -> str:
+def format_table(record: dict) -> str:
     """The rungs side by side: each estimate's median error at 0.1 / 0.25 / 0.5 s after a switch,
     recognition time and tracking gain (medians over seeds and in-range test objects)."""
     rows = record["rows"]
@@ -80,8 +80,8 @@ def table(record: dict) -> str:
         r = rows[key]
         e = r["error"]
         body.append([label.get(key, f"{key} ({record.get('target', record['estimator'])})"),
-                     *(" / ".join(ladder.fmt(e[t][p]["median"], True) for t in ("0.1", "0.25", "0.5")) for p in params),
-                     ladder.fmt(r["recognition_time"]["median"]), ladder.fmt(r["gain"]["median"])])
+                     *(" / ".join(table.fmt(e[t][p]["median"], True) for t in ("0.1", "0.25", "0.5")) for p in params),
+                     table.fmt(r["recognition_time"]["median"]), table.fmt(r["gain"]["median"])])
     widths = [max(len(str(x[i])) for x in [heads, *body]) for i in range(len(heads))]
     lines = ["  ".join(str(x).ljust(w) for x, w in zip(row, widths)).rstrip() for row in [heads, *body]]
     t = record["timing"]

@@ -44,14 +44,14 @@ import numpy as np
 from ..errors import InputError
 from ..physics.dynamics import Body, bare_torque, payload_regressor
 from ..runs import folders
-from . import recognition
-from .config import PARAMS, EstimationConfig, config_to_json
-from .estimators import est_step
-from .loop import Scheme2
-from .measure import completed_sample, read_sensors
-from .record import Recorder2, n_test_epochs
-from .summary import summarise
-from .training import run_test_hold
+from ..physics.measure import completed_sample, read_sensors
+from ..scheme2 import recognition
+from ..scheme2.config import PARAMS, EstimationConfig, config_to_json
+from ..scheme2.estimators import est_step
+from ..scheme2.loop import Scheme2
+from ..scheme2.record import Recorder2, n_test_epochs
+from ..scheme2.summary import summarise
+from ..scheme2.training import run_test_hold
 
 
 # ---- what an estimator is told ---------------------------------------------------------------

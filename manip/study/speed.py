@@ -242,12 +242,12 @@ class _Null:
 
 
 def protocol_overhead(seeds: int, quick: bool = False, repeats: int = 3) -> float:
-    """(i) What the estimator protocol (manip ladder; manip.scheme2.external) costs per
+    """(i) What the estimator protocol (manip ladder; manip.ladder.external) costs per
     seed-sample beyond the estimator's own work, physics and compiled loop included [us]: a
     trivial estimator on the default arm ladder's test holds with ``seeds`` seeds (``quick``: one
     hold per object); the fastest of ``repeats`` after a warm-up run."""
-    from ..scheme2 import external
-    from .benchmark import ladder_config
+    from ..ladder import external
+    from .ladder import ladder_config
 
     cfg = external.external_config(ladder_config("arm", [f"seeds={seeds}", *(["test_holds=1"] if quick else [])]))
     external.run_holds(dataclasses.replace(cfg, seeds=1, test_holds=1), _Null, "Null")
