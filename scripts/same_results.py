@@ -1,10 +1,11 @@
 #!/usr/bin/env python3
 """same_results.py OLD NEW [--out DIR]: do two checkouts of manip give the same results bit for bit?
 
-Trains the same short run of every kernel (scheme 1 modular and single network, every scheme-2
-estimator, learned Psi, sensor noise) with each checkout's code and compares every array of the
-run folders exactly: metrics.npz, recognition.npz, trace_*.npz, and the numbers in summary.json
-(wall times aside). OLD and NEW are folders holding a checkout (`git worktree add /tmp/old HEAD~1`).
+Trains the same short run of every experiment of the registry and every kernel (scheme 1
+modular and single network, every scheme-2 estimator on both models, learned and structured Psi,
+the integrated look, realistic and encoder sensing) with each checkout's code and compares every
+array of the older run's folders exactly: metrics.npz, recognition.npz, trace_*.npz, and the
+numbers in summary.json (wall times aside); keys only the newer run has are not compared. OLD and NEW are folders holding a checkout (`git worktree add /tmp/old HEAD~1`).
 Prints one line per run and exits 1 if any differs."""
 from __future__ import annotations
 
@@ -20,21 +21,31 @@ import numpy as np
 
 SHORT1 = ["--seeds", "2", "--sim-seconds", "20", "--set", "test_seconds=3"]
 SHORT2 = ["--seeds", "2", "--sim-seconds", "6", "--set", "test_holds=1", "--set", "test_hold=0.6"]
+SCHEME1 = ("gating-somatic", "gating-visual", "gating-both", "monolithic-somatic", "monolithic-both")
+SCHEME2 = ("estimation-cart", "estimation-arm", "estimation-arm-learned", "estimation-cart-history",
+           "estimation-arm-history", "estimation-arm-history-learned", "estimation-arm-history-structured",
+           "estimation-cart-mbk-history", "integrated-arm", "integrated-cart")
+ESTIMATORS = ("supervised", "true", "least-squares", "adaptive", "composite", "window-fit")
 RUNS = {
-    "gating-somatic": ["gating-somatic", *SHORT1],
-    "gating-both": ["gating-both", *SHORT1],
+    **{name: [name, *SHORT1] for name in SCHEME1},   # every experiment of the registry, short
+    **{name: [name, *SHORT2] for name in SCHEME2},
     "gating-visual-exact": ["gating-visual", *SHORT1, "--set", "quasi_target=exact", "--set", "expert_bias=true"],
-    "monolithic-somatic": ["monolithic-somatic", *SHORT1],
-    "estimation-cart": ["estimation-cart", *SHORT2],
-    "estimation-arm": ["estimation-arm", *SHORT2],
-    "estimation-arm-learned": ["estimation-arm-learned", *SHORT2],
     "estimation-arm-history-noisy": ["estimation-arm-history", *SHORT2, "--set", "sensor_noise=realistic"],
-    "estimation-arm-history-learned": ["estimation-arm-history-learned", *SHORT2],
+    "estimation-arm-history-encoder": ["estimation-arm-history", *SHORT2, "--set", "sensor_noise=encoder"],
+    "estimation-cart-history-noisy": ["estimation-cart-history", *SHORT2, "--set", "sensor_noise=realistic"],
     "estimation-cart-history-exact": ["estimation-cart-history", *SHORT2, "--set", "error_signal=exact"],
+    "estimation-arm-structured-noisy": ["estimation-arm-history-structured", *SHORT2, "--set",
+                                        "sensor_noise=realistic"],
+    "integrated-arm-cue-off": ["integrated-arm", *SHORT2, "--set", "cue=off"],
+    "integrated-arm-misled": ["integrated-arm", *SHORT2, "--set", "cue_shown=next"],
     "estimation-arm-least-squares-noisy": ["estimation-arm", *SHORT2, "--set", "estimator=least-squares", "--set",
                                            "sensor_noise=realistic", "--set", "window=0.1"],
-    **{f"estimation-arm-{e}": ["estimation-arm", *SHORT2, "--set", f"estimator={e}"]
-       for e in ("supervised", "true", "least-squares", "adaptive", "composite")},
+    "estimation-arm-window-fit-encoder": ["estimation-arm", *SHORT2, "--set", "estimator=window-fit", "--set",
+                                          "sensor_noise=encoder"],
+    "estimation-arm-delay": ["estimation-arm-history", *SHORT2, "--set", "sensor_delay=0.004", "--set",
+                             "model_error=0.05"],
+    **{f"estimation-{m}-{e}": [f"estimation-{m}", *SHORT2, "--set", f"estimator={e}"]
+       for m in ("arm", "cart") for e in ESTIMATORS},
 }
 VOLATILE = {"wall_seconds", "setup_seconds", "created", "git_commit"}
 
@@ -53,14 +64,29 @@ def strip(x):
     return x
 
 
+def same(old, new) -> bool:
+    """``new`` holds everything ``old`` holds, equal (keys that only ``new`` has are not compared:
+    a later change may add keys without breaking the comparison)."""
+    if isinstance(old, dict):
+        return isinstance(new, dict) and all(k in new and same(v, new[k]) for k, v in old.items())
+    if isinstance(old, list):
+        return isinstance(new, list) and len(old) == len(new) and all(same(a, b) for a, b in zip(old, new))
+    return old == new or (old != old and new != new)  # NaN equals NaN
+
+
 def differences(a: Path, b: Path) -> list[str]:
+    """What of run folder ``a`` (the older) differs in ``b``: every array of a's .npz files, and
+    every number of a's summary.json (wall times aside)."""
     out = []
     for f in sorted(a.glob("*.npz")):
+        if not (b / f.name).exists():
+            out.append(f.name)
+            continue
         x, y = np.load(f), np.load(b / f.name)
         for k in x.files:
             if k not in y.files or not np.array_equal(x[k], y[k], equal_nan=x[k].dtype.kind == "f"):
                 out.append(f"{f.name}:{k}")
-    if strip(json.loads((a / "summary.json").read_text())) != strip(json.loads((b / "summary.json").read_text())):
+    if not same(strip(json.loads((a / "summary.json").read_text())), strip(json.loads((b / "summary.json").read_text()))):
         out.append("summary.json")
     return out
 
@@ -70,10 +96,13 @@ def main() -> int:
     p.add_argument("old", type=Path)
     p.add_argument("new", type=Path)
     p.add_argument("--out", type=Path, help="keep the run folders here (default: a temporary folder)")
+    p.add_argument("--only", nargs="*", help="these runs of the list (default: all)")
     a = p.parse_args()
     root = a.out or Path(tempfile.mkdtemp(prefix="same-results-"))
     bad = 0
     for name, args in RUNS.items():
+        if a.only and name not in a.only:
+            continue
         for side, checkout in (("old", a.old), ("new", a.new)):
             if not (root / side / name / "summary.json").exists():
                 train(checkout.resolve(), args, root / side / name)
