@@ -3,7 +3,8 @@
 Colours: each object of a run has one colour, by its index in the run's object list
 (``object_colour``), the same in figures and videos (the payload in the video, its gate or
 estimate lines in the charts). The desired trajectory is always dark grey and dashed (in the
-video: a translucent dark ghost). Other signals take matplotlib's default colour cycle.
+video: a translucent dark ghost). Other signals take matplotlib's default colour cycle. The
+colours themselves are in `palette` (no matplotlib there).
 
 Axis labels: every axis with data says what it shows and its unit in brackets, e.g.
 "position [m]"; "[1]" for a dimensionless quantity, "[name]" / "[index]" for an axis of
@@ -12,16 +13,10 @@ categories (objects, experts).
 from __future__ import annotations
 
 import matplotlib
-import numpy as np
 
-# Colorbrewer "Dark2": distinct on white and on the video's light floor, and distinct from
-# the desired trajectory's dark grey. RGB in [0, 1].
-OBJECT_COLOURS = np.array([
-    (0.106, 0.620, 0.467), (0.851, 0.373, 0.008), (0.459, 0.439, 0.702), (0.906, 0.161, 0.541),
-    (0.400, 0.651, 0.118), (0.902, 0.671, 0.008), (0.651, 0.463, 0.114), (0.400, 0.400, 0.400)])
-DESIRED_COLOUR = (0.15, 0.15, 0.15)
+from .palette import DESIRED_COLOUR, UNUSED_COLOUR, object_colour  # noqa: F401  (figures and videos take them here)
+
 DESIRED_LINE = {"color": DESIRED_COLOUR, "ls": "--", "lw": 1.2}
-UNUSED_COLOUR = (0.6, 0.6, 0.6)  # an expert that serves no object
 
 RC = {
     "font.family": "DejaVu Sans",
@@ -43,11 +38,6 @@ RC = {
     "figure.facecolor": "white",
     "savefig.dpi": 110,
 }
-
-
-def object_colour(i: int) -> np.ndarray:
-    """RGB in [0, 1] of the object with index ``i`` in a run's object list."""
-    return OBJECT_COLOURS[int(i) % len(OBJECT_COLOURS)]
 
 
 def expert_colours(expert_of: dict, object_names, n_experts: int) -> list:

@@ -1,9 +1,9 @@
 """MP4 videos of a plant run: the plant at its joint positions, the desired trajectory as a
 translucent ghost, the payload coloured by the object held, and a text overlay.
 
-Rendering is MuJoCo's classic OpenGL renderer in an offscreen EGL context (CPU: Mesa
-llvmpipe); encoding is H.264 (libx264, yuv420p) through imageio's ffmpeg plugin, whose
-ffmpeg binary ships with imageio-ffmpeg.
+Each frame is the lit scene of manip.show.scene (MuJoCo's classic OpenGL renderer in an
+offscreen EGL context) over the strip chart of manip.show.chart; encoding is H.264 (libx264,
+yuv420p) through imageio's ffmpeg plugin, whose ffmpeg binary ships with imageio-ffmpeg.
 
 Units: joint positions as in the models (cart slide [m]; arm shoulder, elbow [rad]),
 times [s], sizes [pixels], frame rates [frames/s].
@@ -12,236 +12,22 @@ from __future__ import annotations
 
 import math
 import os
+import sys
+import time
+import uuid
+from dataclasses import dataclass
+from pathlib import Path
 
-# MUJOCO_GL. What the installed mujoco (4.0.1) does, read from
-# mujoco/rendering/classic/gl_context.py: it reads MUJOCO_GL once, when `import mujoco`
-# runs (that package __init__ imports gl_context), picks the GLContext class then, and
-# mujoco.Renderer uses that class. Changing the variable afterwards changes nothing in this
-# process. `import manip.show.video` always comes after `import mujoco` (manip/__init__ imports
-# manip.physics.plant, which imports mujoco), so a setdefault here cannot steer mujoco.Renderer.
-# This module therefore does not use mujoco.Renderer: it makes its own context from
-# mujoco.egl.GLContext (or mujoco.osmesa if MUJOCO_GL=osmesa is set), which works whichever
-# was imported first and whatever MUJOCO_GL was at import. The setdefault below still
-# tells subprocesses, and any later first import of mujoco, to use EGL.
-os.environ.setdefault("MUJOCO_GL", "egl")
+import numpy as np
 
-import sys  # noqa: E402
-import time  # noqa: E402
-import uuid  # noqa: E402
-from dataclasses import dataclass  # noqa: E402
-from pathlib import Path  # noqa: E402
+from ..errors import InputError
+from ..physics.plant import model_info
+from .chart import MIN_SIZE, Line, Panel, StripChart
+from .scene import HALF_EXTENT, Scene, scene_file
+from .style import object_colour
 
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-
-from ..errors import InputError  # noqa: E402
-from ..physics.plant import load_spec, model_info, models_dir  # noqa: E402
-from .chart import MIN_SIZE, Line, Panel, StripChart  # noqa: E402
-from .style import object_colour  # noqa: E402
-
-GHOST_RGBA = (0.12, 0.12, 0.14, 0.28)  # the desired trajectory: a translucent dark, slightly larger copy
-GHOST_SCALE = 1.25                     # ghost geom size / plant geom size
-GHOST_PREFIX = "ghost/"
-SPRING_RGBA = np.array((0.25, 0.26, 0.3, 1.0), np.float32)   # the payload's spring and damper housing
-ROD_RGBA = np.array((0.62, 0.63, 0.67, 1.0), np.float32)      # the damper's piston rod
-GRID_RGBA = np.array((0.74, 0.76, 0.8, 1.0), np.float32)    # the floor's grid lines
-GRID_SPACING = {"cart": 0.5, "arm": 0.1}  # [m] between the floor's grid lines
-CART_ELEVATION = math.radians(14.0)   # the cart's camera looks down by this angle [rad]
 CHART_FRACTION = 0.34                 # share of the frame's height given to the strip chart
 CHART_WINDOW = 4.0                    # [s] of signal the strip chart shows
-
-_INSTALL_HINT = ("on Debian/Ubuntu install the Mesa EGL/OpenGL packages: "
-                 "sudo apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri")
-
-
-def _gl_context(width: int, height: int):
-    """A current offscreen OpenGL context; InputError (one line) if there is none."""
-    backend = os.environ.get("MUJOCO_GL", "").strip().lower()
-    backend = "osmesa" if backend == "osmesa" else "egl"  # a video is always offscreen
-    try:
-        if backend == "osmesa":
-            from mujoco.osmesa import GLContext
-        else:
-            from mujoco.egl import GLContext
-        ctx = GLContext(width, height)
-        ctx.make_current()
-        return ctx
-    except Exception as exc:  # ImportError (no libEGL/libOSMesa), RuntimeError (no display/config)
-        why = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-        hint = "on Debian/Ubuntu: sudo apt-get install libosmesa6" if backend == "osmesa" else _INSTALL_HINT
-        raise InputError(f"video: cannot create an offscreen OpenGL context with MUJOCO_GL={backend} "
-                         f"({why}); {hint}") from None
-
-
-def scene_file(model: str) -> Path:
-    """The scene wrapper of ``model`` (models/scenes/<model>_scene.xml): the physics model
-    included unchanged, plus floor, backdrop and the spring's wall."""
-    return models_dir() / "scenes" / f"{model}_scene.xml"
-
-
-def _add_connector(scn, kind, radius: float, p0, p1, rgba) -> None:
-    """Append a connector geom (line, capsule, cylinder) from p0 to p1 [m] to the scene's user geoms."""
-    if scn.ngeom >= scn.maxgeom:
-        return
-    g = scn.geoms[scn.ngeom]
-    mujoco.mjv_initGeom(g, kind, np.zeros(3), np.zeros(3), np.eye(3).ravel(), rgba)
-    mujoco.mjv_connector(g, kind, radius, np.asarray(p0, float), np.asarray(p1, float))
-    scn.ngeom += 1
-
-
-def _spring_and_damper(scn, a, b, side, offset: float, px: float, coils: int = 7) -> None:
-    """A zig-zag spring from a to b shifted by +offset along ``side`` (a unit vector across the
-    spring), and a damper (housing from a, rod from b) shifted by -offset; lengths [m], line
-    width ``px`` [pixels]. Drawn as lines: capsules cost a third of the CPU renderer's frame rate."""
-    a, b, side = (np.asarray(v, float) for v in (a, b, side))
-    if np.linalg.norm(b - a) < 1e-6:
-        return
-    line = mujoco.mjtGeom.mjGEOM_LINE
-    n = 2 * coils
-    zig = np.zeros(n + 1)
-    zig[1:n] = np.where(np.arange(1, n) % 2, 1.0, -1.0) * 0.8 * offset
-    pts = a + np.outer(np.linspace(0, 1, n + 1), b - a) + np.outer(offset + zig, side)
-    for p0, p1 in zip(pts[:-1], pts[1:]):
-        _add_connector(scn, line, px, p0, p1, SPRING_RGBA)
-    a2, b2 = a - offset * side, b - offset * side
-    _add_connector(scn, line, 4 * px, a2, a2 + 0.55 * (b2 - a2), SPRING_RGBA)
-    _add_connector(scn, line, px, a2 + 0.45 * (b2 - a2), b2, ROD_RGBA)
-
-
-def _grid_lines(m: mujoco.MjModel, spacing: float) -> list:
-    """End points [m] of grid lines every ``spacing`` across the (finite) geom 'floor', just above it.
-    Lines, not a texture: a textured floor halved the CPU renderer's frame rate."""
-    f = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")
-    (cx, cy, cz), (sx, sy) = m.geom_pos[f], m.geom_size[f, :2]
-    z = cz + 1e-3
-    xs = np.arange(np.ceil((cx - sx) / spacing), np.floor((cx + sx) / spacing) + 1) * spacing
-    ys = np.arange(np.ceil((cy - sy) / spacing), np.floor((cy + sy) / spacing) + 1) * spacing
-    return ([((x, cy - sy, z), (x, cy + sy, z)) for x in xs] +
-            [((cx - sx, y, z), (cx + sx, y, z)) for y in ys])
-
-
-class _Scene:
-    """The plant in its scene wrapper plus its ghost in one MjModel, with an offscreen context
-    to render it into a ``width`` x ``height`` pixel frame.
-
-    ``half_extent`` [m]: the half-width of the region the camera must show (cart: along x
-    around 0; arm: in x and y around the shoulder).
-    """
-
-    def __init__(self, model: str, width: int, height: int, half_extent: float):
-        info = model_info(model)
-        self.kind = model
-        spec = mujoco.MjSpec.from_file(str(scene_file(model)))
-        ghost = load_spec(model)
-        for el in ghost.actuators:  # first: the arm's spring refers to the world site 'origin'
-            ghost.delete(el)
-        for kind in ("geoms", "sites", "cameras", "lights"):  # world-fixed parts drawn once
-            for el in getattr(ghost.worldbody, kind):  # re-read the list after each kind
-                ghost.delete(el)
-        for g in ghost.geoms:  # the models make every geom non-colliding (contype 0) already
-            g.rgba = GHOST_RGBA
-            g.size = np.asarray(g.size) * GHOST_SCALE
-        spec.copy_during_attach = True
-        spec.attach(ghost, prefix=GHOST_PREFIX, frame=spec.worldbody.add_frame())
-
-        # Speed and framing, set here rather than in the XML.
-        spec.visual.quality.shadowsize = 0
-        spec.visual.quality.offsamples = 0
-        spec.visual.global_.offwidth = max(width, spec.visual.global_.offwidth)
-        spec.visual.global_.offheight = max(height, spec.visual.global_.offheight)
-        self.model = m = spec.compile()
-        cam_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, info.camera)
-        tan = math.tan(math.radians(m.cam_fovy[cam_id]) / 2)  # fovy is vertical
-        aspect = width / height
-        if model == "cart":  # side view along +y, looking down by CART_ELEVATION, the rail centred
-            dist = max(half_extent / (tan * aspect), 0.3 / tan)
-            e = CART_ELEVATION
-            m.cam_pos[cam_id] = (0.0, -dist * math.cos(e), 0.05 + dist * math.sin(e))
-            mat = np.array([[1, 0, 0], [0, math.sin(e), -math.cos(e)], [0, math.cos(e), math.sin(e)]], float)
-            mujoco.mju_mat2Quat(m.cam_quat[cam_id], mat.ravel())  # columns: camera x, y, z axes
-            wall = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "wall")
-            m.geom_pos[wall, 0] = -half_extent + 0.06  # the view's left edge
-            self.wall_face = -half_extent + 0.06 + m.geom_size[wall, 0]
-        else:  # top view straight down on the shoulder
-            m.cam_pos[cam_id] = (0.0, 0.0, half_extent / (tan * min(1.0, aspect)))
-        self.data = mujoco.MjData(m)
-        jid = lambda name: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)  # noqa: E731
-        self.q_adr = m.jnt_qposadr[[jid(j) for j in info.joints]]
-        self.ghost_adr = m.jnt_qposadr[[jid(GHOST_PREFIX + j) for j in info.joints]]
-        payload = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "payload")
-        self.payload_geoms = np.nonzero(m.geom_bodyid == payload)[0]
-        self.tip = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "tip")
-        box = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "payload_box")
-        self.box_half = float(m.geom_size[box, 0]) if box >= 0 else 0.0
-        self.grid = _grid_lines(m, GRID_SPACING[model])
-
-        self.width, self.height = width, height
-        self.line_px = max(1.0, height / 150)  # the spring's line width [pixels]
-        self.rect = mujoco.MjrRect(0, 0, width, height)
-        self.scene = mujoco.MjvScene(m, maxgeom=200)
-        for flag in (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION,
-                     mujoco.mjtRndFlag.mjRND_SKYBOX, mujoco.mjtRndFlag.mjRND_HAZE):
-            self.scene.flags[flag] = 0
-        self.option = mujoco.MjvOption()
-        self.camera = mujoco.MjvCamera()
-        self.camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
-        self.camera.fixedcamid = cam_id
-        self.buffer = np.empty((height, width, 3), dtype=np.uint8)
-
-        self.gl = _gl_context(width, height)
-        try:
-            scale = (mujoco.mjtFontScale.mjFONTSCALE_100 if height < 400 else
-                     mujoco.mjtFontScale.mjFONTSCALE_150 if height < 900 else mujoco.mjtFontScale.mjFONTSCALE_200)
-            self.context = mujoco.MjrContext(m, scale.value)
-            mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self.context)
-        except Exception as exc:
-            self.gl.free()
-            why = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-            raise InputError(f"video: OpenGL context unusable for MuJoCo rendering ({why}); {_INSTALL_HINT}") from None
-
-    def _draw_grid(self) -> None:
-        for p0, p1 in self.grid:
-            _add_connector(self.scene, mujoco.mjtGeom.mjGEOM_LINE, 1.0, p0, p1, GRID_RGBA)
-
-    def _draw_spring(self) -> None:
-        """The payload's spring and damper: cart, from the wall to the box's left face; arm,
-        along x from the anchor line x = 0 to the tip (they act along Cartesian x only)."""
-        d = self.data
-        if self.kind == "cart":
-            x = d.qpos[self.q_adr[0]] - self.box_half
-            _spring_and_damper(self.scene, (self.wall_face, 0, 0), (x, 0, 0), (0, 0, 1), 0.05, self.line_px)
-        else:
-            tx, ty = d.site_xpos[self.tip, :2]
-            _spring_and_damper(self.scene, (0, ty, 0), (tx, ty, 0), (0, 1, 0), 0.022, self.line_px)
-
-    def render(self, q, q_desired, colour, top_left: str, top_right: str, bottom: str) -> np.ndarray:
-        """One RGB frame (height, width, 3) uint8 (a view of an internal buffer: copy before
-        the next call)."""
-        m, d = self.model, self.data
-        d.qpos[self.q_adr] = q
-        d.qpos[self.ghost_adr] = q_desired
-        m.geom_rgba[self.payload_geoms, :3] = colour
-        mujoco.mj_kinematics(m, d)
-        mujoco.mj_camlight(m, d)
-        mujoco.mjv_updateScene(m, d, self.option, None, self.camera, mujoco.mjtCatBit.mjCAT_ALL.value, self.scene)
-        self._draw_grid()
-        self._draw_spring()
-        mujoco.mjr_render(self.rect, self.scene, self.context)
-        font = mujoco.mjtFont.mjFONT_NORMAL.value
-        mujoco.mjr_overlay(font, mujoco.mjtGridPos.mjGRID_TOPLEFT.value, self.rect, top_left, "", self.context)
-        if top_right:
-            mujoco.mjr_overlay(font, mujoco.mjtGridPos.mjGRID_TOPRIGHT.value, self.rect, top_right, "", self.context)
-        if bottom:
-            mujoco.mjr_overlay(font, mujoco.mjtGridPos.mjGRID_BOTTOMLEFT.value, self.rect, bottom, "", self.context)
-        mujoco.mjr_readPixels(self.buffer, None, self.rect, self.context)
-        return self.buffer[::-1]  # OpenGL rows run bottom to top
-
-    def close(self) -> None:
-        if self.context is not None:
-            with self.gl.as_current():
-                self.context.free()
-            self.context = None
-        self.gl.free()
 
 
 def _ascii(text: str) -> str:
@@ -376,9 +162,9 @@ def write_views(model: str, out: Path, views: list[View], object_names, fps: int
 
     if model == "cart":  # the rail spans +-3 m; widen when the run goes further (to 100 m: zfar)
         reach = max(float(np.abs(np.concatenate([v.qpos, v.qpos_desired])).max()) for v in views)
-        half = min(100.0, max(3.3, reach + 0.35))
-    else:  # the arm reaches 0.65 m plus the payload ball
-        half = 0.75
+        half = min(100.0, max(HALF_EXTENT["cart"], reach + 0.35))
+    else:
+        half = HALF_EXTENT["arm"]
     h_chart = int(round(h * CHART_FRACTION)) if any(v.chart for v in views) else 0
     if w < MIN_SIZE[0] or h_chart < MIN_SIZE[1]:
         h_chart = 0
@@ -386,7 +172,7 @@ def write_views(model: str, out: Path, views: list[View], object_names, fps: int
     import imageio.v2 as imageio
     from tqdm import tqdm
 
-    scene = _Scene(model, w, h - h_chart, half)
+    scene = Scene(model, w, h - h_chart, half)
     charts = [StripChart(w, h_chart, v.chart, [f"holding {nm}" for nm in names],
                          [object_colour(i) for i in range(len(names))],
                          CHART_WINDOW, sample_dt) if v.chart and h_chart else None for v in views]
@@ -440,7 +226,7 @@ def render_benchmark(model: str = "cart", size=(640, 480), frames: int = 300, ch
         q = np.stack([np.sin(2 * np.pi * 0.25 * t), 1.2 + 0.8 * np.sin(2 * np.pi * 0.4 * t)], axis=1)
     qd = q[:, :ndof] * 0.9
     h_chart = int(round(h * CHART_FRACTION)) if chart else 0
-    scene = _Scene(model, w, h - h_chart, 3.3 if model == "cart" else 0.75)
+    scene = Scene(model, w, h - h_chart, HALF_EXTENT[model])
     sc = None
     if chart:
         g = np.stack([0.5 + 0.5 * np.sin(2 * np.pi * f * t) for f in (0.2, 0.3, 0.5)])
