@@ -54,6 +54,10 @@ ESTIMATED = {"arm": (0, 1, 2), "cart": (0,)}  # which of them each model's exper
 PROBES = (0.0, 0.05, 0.1, 0.25, 0.5, 1.0)
 REL_STEP = 1e-4    # central-difference step of a payload parameter, relative to its value
 STATE_STEP = 1e-5  # central-difference step of q0 [rad or m] and of q0' [rad/s or m/s]
+# Replays per MjModel: the arm's mj_step costs ~0.9 us per member at 7-14 members and grows beyond
+# (1.4 us at 28, 1.9 at 56: its site actuators' Jacobians span the whole model); the cart's falls to
+# ~0.3 us at 14-28 members
+MEMBERS_PER_MODEL = {"arm": 16, "cart": 32}
 SINGULAR = 1e-14   # an information matrix with (scaled) eigenvalues below this times the largest is singular
 
 
@@ -156,8 +160,12 @@ def sensitivities(model: str, payloads: np.ndarray, q0: np.ndarray, qd0: np.ndar
     H holds: payloads (H, 3), switch states q0, qd0 (H, nd), commands u (H, T, nd). theta's
     payload entries are relative (d q / d ln p), its state entries absolute (module doc)."""
     H, nd = len(payloads), q0.shape[1]
+    n_rep = 2 * (len(est) + 2 * nd)
+    per = max(1, MEMBERS_PER_MODEL[model] // n_rep)
+    if H > per:  # one model per group of holds: a larger model steps slower per member
+        return np.concatenate([sensitivities(model, payloads[a:a + per], q0[a:a + per], qd0[a:a + per], u[a:a + per],
+                                             est, rel_step, state_step) for a in range(0, H, per)])
     dp, dx, width = perturbations(payloads, est, nd, rel_step, state_step)
-    n_rep = dp.shape[1]
     plant = replay_plant(model, H * n_rep)
     p = (payloads[:, None, :] + dp).reshape(-1, 3)
     x = np.concatenate([q0, qd0], axis=1)[:, None, :] + dx[None]
