@@ -121,3 +121,30 @@ def test_bad_input(kwargs, match):
     args.update(kwargs)
     with pytest.raises(InputError, match=match):
         bound.hold_bounds(**args)
+
+
+def test_bound_matches_mujoco_sysid():
+    """mujoco.sysid's intervals (output-error least squares, the same unknowns and data, its
+    half-width as a std with the noise std given) agree with the bound within 25 % (measured: 0.1 %),
+    and its estimate lies within four bound stds of the truth; one 0.3 s hold per model
+    (scripts/bound_sysid.py runs three each and prints the wall times). Skipped without the
+    mujoco[sysid] extra."""
+    pytest.importorskip("scipy")
+    pytest.importorskip("absl")
+    import importlib.util
+    from pathlib import Path
+    path = Path(__file__).resolve().parents[1] / "scripts" / "bound_sysid.py"
+    spec = importlib.util.spec_from_file_location("bound_sysid", path)
+    bs = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bs)
+    rng = np.random.default_rng(0)
+    for model, p in (("arm", (8, 3, 1)), ("cart", (5, 0, 0))):
+        sigma = bs.SIGMA[model]
+        q0, qd0, u = bound.proxy_hold(model, p, 0.3)
+        y = bs.measured(model, p, q0, qd0, u, sigma, rng)
+        S = bound.sensitivities(model, np.array([p], float), q0[None], qd0[None], u[None], bound.ESTIMATED[model])
+        ours = bound.marginal_std(bound.information(S[:, 1:], sigma, [len(u) - 1]), len(bound.ESTIMATED[model]))[0, 0]
+        est, theirs = bs.sysid_std(model, p, q0, qd0, u, y, sigma)
+        assert np.all(np.abs(ours / theirs - 1) < 0.25), (model, ours, theirs)
+        truth = np.array(p, float)[list(bound.ESTIMATED[model])]
+        assert np.all(np.abs(est - truth) / truth < 4 * ours), (model, est, ours)
