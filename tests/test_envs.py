@@ -12,6 +12,7 @@ import manip  # noqa: F401  registers the environments
 from manip.errors import InputError
 from manip.physics import sensors
 from manip.physics.payloads import named_object
+from manip.show.palette import object_colour
 from manip.runs.simulate import SimulateConfig, feedback_rollout
 
 IDS = {"arm": "manip/PayloadArm-v0", "cart": "manip/PayloadCart-v0"}
@@ -210,3 +211,157 @@ def test_same_seed_same_episode_and_pd_example(example):
     stiff, _ = pd.rollout("arm", "off", seed=4, seconds=1.6, gain=4.0)
     soft, _ = pd.rollout("arm", "off", seed=4, seconds=1.6, gain=1.0)
     assert stiff.sum() > soft.sum()  # stiffer feedback tracks better: a larger (less negative) return
+
+
+
+def _held(env1, action, skip):
+    """One step of frame_skip=skip made from a frame_skip=1 environment: the action held for skip
+    plant steps or until the episode ends, the rewards summed in order, switched if any plant step
+    switched. Returns (obs, reward, terminated, truncated, info), plant steps taken."""
+    total, switched = 0.0, False
+    for i in range(skip):
+        obs, r, terminated, truncated, info = env1.step(action)
+        total = r if i == 0 else total + r
+        switched |= info["switched"]
+        if terminated or truncated:
+            break
+    return (obs, total, terminated, truncated, {**info, "switched": switched}), i + 1
+
+
+def _assert_same_step(a, b):
+    """Two steps' (obs, reward, terminated, truncated, info) equal bit for bit."""
+    for x, y in zip(a[:4], b[:4]):
+        np.testing.assert_array_equal(x, y)
+    fa, fb = _flat(a[4]), _flat(b[4])
+    assert fa.keys() == fb.keys()
+    for key in fa:
+        np.testing.assert_array_equal(fa[key], fb[key], err_msg=key)
+
+
+def test_frame_skip_holds_the_action_for_its_plant_steps():
+    """frame_skip=7 against frame_skip=1 with each action held for 7 steps, bit for bit under noise:
+    observation and info after the last plant step, reward the sum, switched if a hold ended at any
+    plant step and time_since_switch from that plant step (holds of 25 plant steps end inside the
+    skips); the episode's 250 plant steps end inside the 36th step, which holds its action for 5."""
+    kw = dict(sensor_noise="realistic", hold=0.05, episode_seconds=0.5)
+    env1 = gymnasium.make(IDS["arm"], **kw)
+    env7 = gymnasium.make(IDS["arm"], frame_skip=7, **kw)
+    assert env7.unwrapped.dt == 7 * env1.unwrapped.dt and env7.metadata["render_fps"] == 500 / 7
+    (o7, i7), (o1, i1) = env7.reset(seed=9), env1.reset(seed=9)
+    _assert_same_step((o7, 0, 0, 0, i7), (o1, 0, 0, 0, i1))
+    rng = np.random.default_rng(1)
+    k, taken, inside = 0, [], 0
+    while True:
+        action = rng.normal(0, 3, 2)
+        ours = env7.step(action)
+        theirs, n = _held(env1, action, 7)
+        _assert_same_step(ours, theirs)
+        k += n
+        taken.append(n)
+        info = ours[4]
+        assert info["switched"] == (k // 25 > (k - n) // 25)
+        assert info["time_since_switch"] == pytest.approx((k % 25 if k >= 25 else k) * 0.002)
+        inside += info["switched"] and k % 25 != 0
+        if ours[2] or ours[3]:
+            break
+    assert ours[3] and not ours[2]
+    assert taken == [7] * 35 + [5] and inside >= 5
+
+
+def test_episode_that_diverges_inside_a_skip_ends_the_step_there():
+    """A push of 1e5 N (actions are not clipped) on the cart without feedback leaves the state
+    bound after a few plant steps: the step of frame_skip=10 ends there, terminated, with what
+    frame_skip=1 gives at that plant step and the rewards before it summed."""
+    env1, env10 = (gymnasium.make(IDS["cart"], feedback=False, frame_skip=s) for s in (1, 10))
+    env1.reset(seed=0)
+    env10.reset(seed=0)
+    push = np.array([1e5])
+    ours = env10.step(push)
+    theirs, n = _held(env1, push, 10)
+    _assert_same_step(ours, theirs)
+    assert ours[2] and not ours[3] and 1 < n < 10
+
+
+@pytest.mark.parametrize("bad", [0, -3, 1.5, True, "2", None, np.float64(2.0)])
+def test_frame_skip_is_validated(bad):
+    with pytest.raises(InputError, match=r"frame_skip=.*: expected an integer >= 1"):
+        gymnasium.make(IDS["arm"], frame_skip=bad)
+
+
+def test_fixed_settings_size_and_render_mode_are_validated():
+    for kw, match in ((dict(width=8), r"width=8: expected an integer number of pixels in 16\.\.4096"),
+                      (dict(height=480.0), r"height=480\.0: expected an integer"),
+                      (dict(render_mode="ansi"), r"render_mode='ansi': expected None or 'rgb_array'")):
+        with pytest.raises(InputError, match=match), warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # gymnasium's own remark on an undeclared render mode
+            gymnasium.make(IDS["cart"], **kw)
+    env = gymnasium.make(IDS["cart"], frame_skip=2)
+    for opt in ({"frame_skip": 3}, {"width": 320}, {"height": 100}):
+        with pytest.raises(InputError, match=r"reset option \w+=\d+: fixed when the environment is made"):
+            env.reset(options=opt)
+    env.reset(options={"frame_skip": 2})  # the value it was made with changes nothing
+    with pytest.warns(UserWarning, match="without a render mode"):
+        assert env.unwrapped.render() is None
+    with pytest.raises(InputError, match="render before reset"):
+        gymnasium.make(IDS["cart"], render_mode="rgb_array").unwrapped.render()
+
+
+def test_render_frames_show_the_plant_and_the_payloads_colour():
+    """rgb_array: no GL context until the first render(); frames of the settings' size, light and
+    not uniform, that move with the plant; the payload drawn in its object's colour (the same state
+    rendered as object 0 and as object 1 differs, away from the text, towards their colours)."""
+    env = gymnasium.make(IDS["arm"], render_mode="rgb_array", width=200, height=150, frame_skip=10)
+    frames = env.unwrapped._frames
+    env.reset(seed=0)
+    assert frames._scene is None
+    f0 = env.render()
+    assert f0.shape == (150, 200, 3) and f0.dtype == np.uint8 and frames._scene is not None
+    assert 100 < f0.mean() < 250 and f0.std() > 10
+    for _ in range(10):
+        env.step(np.zeros(2))
+    assert (np.abs(env.render().astype(int) - f0).sum(axis=2) > 30).sum() > 50  # the arm moved
+    ep = env.unwrapped._ep
+    ep.obj[0] = 0
+    a = env.render().astype(float)
+    ep.obj[0] = 1
+    b = env.render().astype(float)
+    changed = np.abs(a - b).sum(axis=2) > 30
+    changed[:40, :100] = False  # the object's name at the top left
+    assert changed.sum() > 20
+    towards = (b[changed].mean(axis=0) - a[changed].mean(axis=0)) @ (object_colour(1) - object_colour(0))
+    assert towards > 0
+    env.close()
+    assert frames._scene is None
+
+
+def test_vector_env_frame_skip_and_frames_are_sync_vector_env():
+    """The native vector environment with frame_skip=4 (holds of 25 plant steps, episodes of 105:
+    both end inside skips) against SyncVectorEnv, bit for bit, members out of step after a partial
+    reset; render() gives the same tuple of frames, a member that ended inside a skip drawn where
+    it ended."""
+    kw = dict(sensor_noise="realistic", hold=0.05, episode_seconds=0.21, frame_skip=4, render_mode="rgb_array",
+              width=64, height=48)
+    native = gymnasium.make_vec(IDS["arm"], 3, vectorization_mode="vector_entry_point", **kw)
+    sync = gymnasium.make_vec(IDS["arm"], 3, vectorization_mode="sync", **kw)
+    assert native.metadata["render_fps"] == sync.metadata["render_fps"] == 125
+    for a, b in ((native.reset(seed=5), sync.reset(seed=5)),):
+        np.testing.assert_array_equal(a[0], b[0])
+    rng = np.random.default_rng(2)
+    ends = 0
+    for k in range(70):
+        if k == 10:
+            a, b = (env.reset(options={"reset_mask": np.array([False, True, False])}) for env in (native, sync))
+        else:
+            act = rng.normal(0, 2, (3, 2))
+            a, b = native.step(act), sync.step(act)
+            ends += int(a[3].sum())
+        for x, y in zip(a[:-1], b[:-1]):
+            np.testing.assert_array_equal(x, y)
+        fa, fb = _flat(a[-1]), _flat(b[-1])
+        assert fa.keys() == fb.keys() and all(np.array_equal(fa[key], fb[key]) for key in fa), k
+        if k % 9 == 0 or (k != 10 and a[3].any()):
+            ra, rb = native.render(), sync.render()
+            assert len(ra) == 3 and all(np.array_equal(x, y) for x, y in zip(ra, rb)), k
+    assert ends >= 6
+    native.close()
+    sync.close()

@@ -3,14 +3,21 @@ stepped by one compiled call per environment step; the single environment is N =
 native vector environment N of it, so that member i of a vector is bit for bit the single
 environment with the same seed.
 
-One step is one 2 ms plant step. At step k the controller holds the measured state of time k
+One environment step is ``frame_skip`` 2 ms plant steps with the action held (default 1). At plant
+step k the controller holds the measured state of time k
 (manip.physics.measure: the same sensor readings, ring and derived encoder values as the
 compiled scheme-2 loop); the command is u_k = Kp (x_d - q) + Kd (x_d' - q') on that measured
 state, plus the action (or the action alone without the feedback); one mj_step; then the sensors
 read time k + 1 and the sample of step k completes (its acceleration as measured). The
 observation after the step is (q, q', q'') per joint: the measured q, q' at k + 1 and the
 measured acceleration that u_k produced (at a reset: q, q' and q'' = 0). The reward is minus the
-squared tracking error at k + 1, -sum_j (x_d,j - x_j)^2 [rad^2 or m^2], on the true state.
+squared tracking error at k + 1, -sum_j (x_d,j - x_j)^2 [rad^2 or m^2], on the true state; with a
+frame skip the observation is that after the last plant step and the reward the sum over the plant
+steps. A hold that ends inside a skip switches the payload there and the skip goes on with the new
+one (``switched`` is then true, and ``time_since_switch`` counts from that plant step); an episode
+that ends inside a skip (diverged, refused or truncated) ends the environment step there (its plant
+is held where it ended while the other members finish theirs), so the last step of an episode whose
+length is not a multiple of the skip holds the action for the plant steps that remain.
 A command out of bounds (NaN, or |u| >= 1e6) is refused: the plant does not step, the episode
 terminates, and that step returns the measured q, q' of time k with q'' = 0 (no command produced
 an acceleration), the reward of the true state at k, and a NaN command.
@@ -73,11 +80,11 @@ def observe(m, j, k, buf, io, mem, sens, obs, scratch):
 
 
 @numba.njit(nogil=True, cache=True)
-def advance(mj_step, model_ptr, data_ptr, j, k, buf, io, mem, enc, count, alpha, dt, kp, kd, feedback, live, action,
-            obs, reward, command, status, T, n_steps, flags):
-    """One environment step of every member with live[m]: the command on the measured state of
+def advance_once(mj_step, model_ptr, data_ptr, j, k, buf, io, mem, enc, count, alpha, dt, kp, kd, feedback, live,
+                 action, obs, reward, command, status, T, n_steps, flags, add):
+    """One plant step of every member with live[m]: the command on the measured state of
     step k[m] plus the action, mj_step (every member), then the observation and reward of step
-    k[m] + 1; j and k advance. Per member m its settings: sensing enc[m], count[m], alpha[m]
+    k[m] + 1 (added to reward[m] with ``add``, a frame skip's later steps); j and k advance. Per member m its settings: sensing enc[m], count[m], alpha[m]
     (manip.physics.measure.Sensing), gains kp[m], kd[m] (nd), feedback[m], hold T[m] and
     episode n_steps[m] [steps]. Members not live get no command. A member whose command leaves
     the bounds is refused (module doc); one whose state leaves them is marked after the step;
@@ -114,7 +121,7 @@ def advance(mj_step, model_ptr, data_ptr, j, k, buf, io, mem, enc, count, alpha,
                 e2 += e * e
                 obs[m, 2 * nd + d] = 0.0
                 command[m, d] = np.nan
-            reward[m] = -e2
+            reward[m] = reward[m] - e2 if add else -e2
             status[m, 0], status[m, 1], status[m, 2] = 0, k[m], 2
             hold_still(m, io.ctrl, io.qpos, io.qvel)
             flags[m] = 1
@@ -139,7 +146,7 @@ def advance(mj_step, model_ptr, data_ptr, j, k, buf, io, mem, enc, count, alpha,
                     abs(obs[m, d]) < OBS_BOUND and abs(obs[m, nd + d]) < OBS_BOUND and
                     abs(obs[m, 2 * nd + d]) < ACC_BOUND):
                 ok = False
-        reward[m] = -a
+        reward[m] = reward[m] - a if add else -a
         if not ok:
             status[m, 0], status[m, 1], status[m, 2] = 0, k[m], 1
             hold_still(m, io.ctrl, io.qpos, io.qvel)
@@ -156,6 +163,20 @@ def advance(mj_step, model_ptr, data_ptr, j, k, buf, io, mem, enc, count, alpha,
     return flagged
 
 
+@numba.njit(nogil=True, cache=True)
+def advance(mj_step, model_ptr, data_ptr, j, k, buf, io, mem, enc, count, alpha, dt, kp, kd, feedback, live, action,
+            obs, reward, command, status, T, n_steps, flags, n_inner, add):
+    """Up to n_inner plant steps (advance_once) with the action held, the rewards summed (onto
+    those there with ``add``); it stops after the first step that flags a member, for Python to
+    begin the next hold or end the episode. Returns (plant steps taken, members flagged)."""
+    for i in range(n_inner):
+        flagged = advance_once(mj_step, model_ptr, data_ptr, j, k, buf, io, mem, enc, count, alpha, dt, kp, kd,
+                               feedback, live, action, obs, reward, command, status, T, n_steps, flags, add or i > 0)
+        if flagged:
+            return i + 1, flagged
+    return n_inner, 0
+
+
 def episode_root(rng: np.random.Generator) -> int:
     """The root seed of an episode reset without a seed, drawn from the environment's np_random."""
     return int(rng.integers(0, 2**63 - 1))
@@ -164,7 +185,8 @@ def episode_root(rng: np.random.Generator) -> int:
 class Episodes:
     """N episodes in one Plant: per member its settings (those of its latest reset), random
     streams, desired trajectory, sensor noise, object schedule and step counts. `reset` starts
-    members' episodes; `step` advances every live member one 2 ms step."""
+    members' episodes; `step` advances every live member one environment step (``n`` 2 ms plant
+    steps)."""
 
     def __init__(self, settings: EnvSettings, n: int):
         self.n = n
@@ -301,21 +323,45 @@ class Episodes:
         for m in idx:
             observe(m, 0, 0, self.buf, self.io, self.mem, self.sensing(m), self.obs, scratch)
 
-    def step(self, action: np.ndarray, live: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """One step of the live members (bool (N,)) with ``action`` (N, nd) [N m or N]; returns
-        (terminated, truncated) (N,) bool. Members that enter a new hold switch payload now
-        (``switched``)."""
-        flags = self.flags
-        flagged = advance(self.step_fn, self._model_ptr, self._data_ptr, self.j, self.k, self.buf, self.io, self.mem,
-                          self.enc, self.count, self.alpha, self.dt, self.kp, self.kd, self.feedback, live, action,
-                          self.obs, self.reward, self.command, self.status, self.T, self.n_steps, flags)
+    def step(self, action: np.ndarray, live: np.ndarray, n: int = 1) -> tuple[np.ndarray, np.ndarray]:
+        """One environment step of the live members (bool (N,)): ``action`` (N, nd) [N m or N] held
+        for ``n`` plant steps (the frame skip; module doc); returns (terminated, truncated) (N,)
+        bool. Members that enter a new hold switch payload there (``switched``)."""
         if self._any_switched:
             self.switched[:] = False
             self._any_switched = False
-        if not flagged:
+        terminated = truncated = None
+        stopped = []  # members whose episode ended inside the skip, and the state they ended at
+        add = False
+        while True:
+            taken, flagged = advance(self.step_fn, self._model_ptr, self._data_ptr, self.j, self.k, self.buf, self.io,
+                                     self.mem, self.enc, self.count, self.alpha, self.dt, self.kp, self.kd,
+                                     self.feedback, live, action, self.obs, self.reward, self.command, self.status,
+                                     self.T, self.n_steps, self.flags, n, add)
+            if not flagged:
+                break
+            t, tr = self._flagged()
+            terminated, truncated = (t, tr) if terminated is None else (terminated | t, truncated | tr)
+            n -= taken
+            live = live & ~(t | tr)  # an episode that ends inside the skip ends its step there
+            if not n or not live.any():
+                break
+            idx = np.flatnonzero(t | tr)
+            stopped.append((idx, self.plant.qpos[idx].copy(), self.plant.qvel[idx].copy()))
+            add = True
+        for idx, q, v in stopped:  # held where it ended (the other members' plant steps moved it), as a single
+            self.plant.qpos[idx], self.plant.qvel[idx] = q, v  # environment stops there
+        if terminated is None:
             return np.zeros(self.n, dtype=bool), np.zeros(self.n, dtype=bool)
+        return terminated, truncated
+
+    def _flagged(self) -> tuple[np.ndarray, np.ndarray]:
+        """After a plant step that flagged members: its (terminated, truncated) (N,) bool; the
+        members whose hold ended begin the next, and switch payload now if it is another."""
+        flags = self.flags
         terminated = (flags & 1) > 0
         truncated = (flags & 2) > 0
+        switched = False
         for m in np.flatnonzero(flags & 4):  # the next hold: its buffer half moves up, a new one is drawn
             T = int(self.T[m])
             self.buf.xd[m, :T] = self.buf.xd[m, T:2 * T]
@@ -324,9 +370,9 @@ class Episodes:
             self.j[m] = 0
             self.hold_index[m] += 1
             if self._next_payload(m, first=False):
-                self.switched[m] = self._any_switched = True
+                self.switched[m] = self._any_switched = switched = True
                 self.k_switch[m] = self.k[m]
-        if self._any_switched:
+        if switched:
             self.plant.set_payloads(self.params)  # mj_setConst once for every member that switched
         return terminated, truncated
 

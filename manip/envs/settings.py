@@ -22,6 +22,9 @@ LADDER = {"arm": "estimation-arm", "cart": "estimation-cart"}  # whose test obje
 # The action space [N m or N]: about 15 times the RMS command the middle of the ladder's range needs on the
 # default desired trajectory (arm 2.9 / 1.7 N m at shoulder / elbow, cart 35 N; scheme2 auto_somatic_scale).
 ACTION_BOUND = {"arm": 50.0, "cart": 500.0}
+# The settings fixed when an environment is made, and why (a reset option may not change them).
+FIXED = {"model": "its spaces depend on it", "frame_skip": "its step and render_fps depend on it",
+         "width": "its renderer is made at that size", "height": "its renderer is made at that size"}
 
 
 class ContextFeature(NamedTuple):
@@ -48,7 +51,7 @@ CONTEXT_FEATURES = {
 @dataclass(frozen=True)
 class EnvSettings:
     """One episode's settings: every field can be given to gymnasium.make, and every one but
-    `model` as a reset option for one episode (``env.reset(options={"hold": 1.0})``)."""
+    those in FIXED as a reset option for one episode (``env.reset(options={"hold": 1.0})``)."""
 
     model: str = "arm"                            # arm | cart (the spaces depend on it)
     objects: tuple[Payload, ...] | str = ()       # the object set: Payloads, NAME or NAME=M,B,K texts, or a named
@@ -68,6 +71,10 @@ class EnvSettings:
     trajectory: OUSpec | None = None              # desired trajectory; None: the model's default
     kp: tuple[float, ...] = ()                    # feedback gains per joint; empty: manip.physics.feedback.GAINS
     kd: tuple[float, ...] = ()
+    frame_skip: int = 1                           # plant steps of 2 ms per environment step, the action held over
+                                                  # them (render_fps = 500 / frame_skip)
+    width: int = 640                              # render()'s frame [pixels], as Gymnasium's MuJoCo environments
+    height: int = 480                             # name them
 
     @property
     def ndof(self) -> int:
@@ -102,24 +109,32 @@ class EnvSettings:
         kp, kd = tuple(float(v) for v in (self.kp or kp0)), tuple(float(v) for v in (self.kd or kd0))
         if len(kp) != nd or len(kd) != nd or not all(math.isfinite(v) and v > 0 for v in kp + kd):
             raise InputError(f"kp={self.kp}, kd={self.kd}: expected {nd} gains > 0 each")
+        if not _is_int(self.frame_skip) or self.frame_skip < 1:
+            raise InputError(f"frame_skip={self.frame_skip!r}: expected an integer >= 1 (2 ms plant steps per "
+                             "environment step)")
+        for name in ("width", "height"):
+            if not _is_int(getattr(self, name)) or not 16 <= getattr(self, name) <= 4096:
+                raise InputError(f"{name}={getattr(self, name)!r}: expected an integer number of pixels in 16..4096")
         traj = self.trajectory or DEFAULT_SPECS[self.model]
         if not isinstance(traj, OUSpec) or len(traj.std) != nd or len(traj.center) != nd:
             raise InputError(f"trajectory={traj!r}: expected an OUSpec with {nd} std and center")
         return dataclasses.replace(self, objects=objs, ranges=ranges, context=_context(self.context, self.model),
-                                   trajectory=traj, kp=kp, kd=kd, feedback=bool(self.feedback))
+                                   trajectory=traj, kp=kp, kd=kd, feedback=bool(self.feedback),
+                                   frame_skip=int(self.frame_skip), width=int(self.width), height=int(self.height))
 
     def with_options(self, options: dict | None) -> "EnvSettings":
         """These settings with a reset's options applied (and resolved)."""
         options = dict(options or {})
         options.pop("reset_mask", None)  # gymnasium's vector reset option, not a setting
-        if "model" in options and options["model"] != self.model:
-            raise InputError("reset option model: the model is fixed when the environment is made (its spaces "
-                             "depend on it)")
+        for name, why in FIXED.items():
+            if name in options and options[name] != getattr(self, name):
+                raise InputError(f"reset option {name}={options[name]!r}: fixed when the environment is made "
+                                 f"({why}); it was made with {getattr(self, name)!r}")
         fields = {f.name for f in dataclasses.fields(self)}
         unknown = sorted(set(options) - fields)
         if unknown:
             raise InputError(f"reset options {', '.join(map(repr, unknown))}: unknown; expected some of "
-                             f"{', '.join(sorted(fields - {'model'}))}")
+                             f"{', '.join(sorted(fields - set(FIXED)))}")
         if "context" in options and isinstance(options["context"], dict):
             options["context"] = tuple(options["context"].items())
         return dataclasses.replace(self, **options).resolved()
@@ -144,6 +159,11 @@ def settings_from_kwargs(model: str, kwargs: dict) -> EnvSettings:
     if isinstance(kw.get("context"), dict):
         kw["context"] = tuple(kw["context"].items())
     return EnvSettings(model=model, **kw).resolved()
+
+
+def _is_int(v) -> bool:
+    """An integer (Python's or numpy's), not a bool."""
+    return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
 
 
 def _objects(value, model: str) -> tuple[Payload, ...]:

@@ -9,10 +9,12 @@ and a member whose episode ended is reset at the next step (AutoresetMode.NEXT_S
 action is ignored, its reward 0). Each member has its own settings: a reset's options hold for
 the members it resets, for that episode; an autoreset, as SyncVectorEnv's ``env.reset()``, takes
 the make_vec settings again. What one member observes, gets as reward and info:
-manip.envs.payload_env.
+manip.envs.payload_env. With ``render_mode="rgb_array"``, ``render()`` returns a tuple of the
+members' frames, as SyncVectorEnv's does, drawn by one scene (one GL context, made at the first call).
 """
 from __future__ import annotations
 
+import gymnasium
 import numpy as np
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
@@ -21,19 +23,19 @@ from gymnasium.vector.utils import batch_space
 from ..errors import InputError
 from .episodes import Episodes, episode_root
 from .payload_env import make_spaces
+from .rendering import RENDER_MODES, Frames, check_render_mode, render_fps
 from .settings import CONTEXT_FEATURES, ContextFeature, EnvSettings, settings_from_kwargs
 
 
 class PayloadVectorEnv(VectorEnv):
     """N payload environments in one plant (module doc)."""
 
-    metadata = {"render_modes": [], "render_fps": 500, "autoreset_mode": AutoresetMode.NEXT_STEP}
+    metadata = {"render_modes": RENDER_MODES, "render_fps": 500, "autoreset_mode": AutoresetMode.NEXT_STEP}
 
     def __init__(self, model: str, num_envs: int = 1, render_mode: str | None = None, **settings):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise InputError(f"num_envs={num_envs!r}: expected an integer >= 1")
-        if render_mode is not None:
-            raise InputError(f"render_mode={render_mode!r}: this environment does not render (manip render does)")
+        check_render_mode(render_mode)
         if "model" in settings:
             raise InputError("model: fixed by the environment id (manip/PayloadArm-v0 or manip/PayloadCart-v0)")
         self.settings: EnvSettings = settings_from_kwargs(model, settings)
@@ -47,10 +49,15 @@ class PayloadVectorEnv(VectorEnv):
         self._all = np.ones(self.num_envs, dtype=bool)
         self._started = False
         self._low, self._high = self.single_observation_space.low, self.single_observation_space.high
+        self._skip = self.settings.frame_skip
+        self.render_mode = render_mode
+        self.metadata = {**self.metadata, "render_fps": render_fps(self._ep.dt, self._skip)}
+        self._frames = Frames(model, self.settings.width, self.settings.height) if render_mode else None
 
     @property
     def dt(self) -> float:
-        return self._ep.dt
+        """One environment step [s]: frame_skip plant steps."""
+        return self._ep.dt * self._skip
 
     def get_context_features(self) -> dict[str, ContextFeature]:
         return dict(CONTEXT_FEATURES[self.settings.model])
@@ -94,7 +101,7 @@ class PayloadVectorEnv(VectorEnv):
             raise InputError(f"actions: expected shape ({self.num_envs}, {self._ep.nd}), got {a.shape}")
         resetting = self._autoreset
         live = ~resetting
-        terminated, truncated = self._ep.step(a, live)
+        terminated, truncated = self._ep.step(a, live, self._skip)
         obs_done = terminated.any()
         if resetting.any():  # NEXT_STEP autoreset: these members start a new episode instead of stepping
             self._ep.reset(resetting, self._roots(resetting, [None] * self.num_envs), self.settings)
@@ -104,6 +111,21 @@ class PayloadVectorEnv(VectorEnv):
             obs[terminated] = np.clip(np.nan_to_num(obs[terminated]), self._low, self._high)
         self._autoreset = terminated | truncated
         return obs, self._ep.reward.copy(), terminated, truncated, self._infos(self._all)
+
+    def render(self) -> tuple | None:
+        """Each member's frame now (manip.envs.rendering), as SyncVectorEnv's tuple; None, with
+        gymnasium's warning, without a render mode."""
+        if self._frames is None:
+            gymnasium.logger.warn("render() without a render mode: make the environments with render_mode='rgb_array'")
+            return None
+        if not self._started:
+            raise InputError("render before reset: call reset() first")
+        return tuple(self._frames.frame(self._ep, m) for m in range(self.num_envs))
+
+    def close_extras(self, **kwargs) -> None:
+        """Free the GL context of render() (if one was made)."""
+        if self._frames is not None:
+            self._frames.close()
 
     def _infos(self, mask: np.ndarray) -> dict:
         """The members' infos as SyncVectorEnv gathers them: arrays with ``_key`` masks."""
