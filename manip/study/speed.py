@@ -231,6 +231,24 @@ def env_step(n: int = 64, steps: int = 2000, mode: str = "vector_entry_point") -
     return us
 
 
+def env_render(frames: int = 300, size=(640, 480)) -> float:
+    """(f') Frames per second [1/s] of the arm environment's ``render()`` (rgb_array) at ``size``:
+    ``frames`` frames, each after a step of frame_skip=10 so the plant moves between them, the
+    render() calls alone timed, after one warm-up frame (its GL context)."""
+    env = gymnasium.make("manip/PayloadArm-v0", render_mode="rgb_array", frame_skip=10, width=size[0],
+                         height=size[1])
+    env.reset(seed=0)
+    env.render()
+    zero, spent = np.zeros(2), 0.0
+    for _ in range(frames):
+        env.step(zero)
+        t = time.perf_counter()
+        env.render()
+        spent += time.perf_counter() - t
+    env.close()
+    return frames / spent
+
+
 class _Null:
     """(i) A trivial estimator for the protocol's cost: its start, every sample."""
 
@@ -290,6 +308,7 @@ def run(quick: bool = False) -> dict:
         "render_fps": render_benchmark("cart", (640, 480), 30 if quick else 300),
         "render_fps_arm": render_benchmark("arm", (640, 480), 30 if quick else 300),
         "render_fps_chart": render_benchmark("cart", (640, 480), 30 if quick else 300, chart=True),
+        "render_env_fps": env_render(30 if quick else 300),
         "threads": threads,
     }
     out["ratio_train_to_physics"] = out["train_us_per_step"] / out["physics_us_per_step"]
@@ -331,7 +350,8 @@ def format_table(r: dict) -> str:
     lines += [f"  {name:34s} {v['ratio_per_core']:7.2f} {v['ratio_one_thread']:8.2f} " + " ".join(
         f"{x:8.3f}" for x in v["breakdown_us_per_core"].values()) for name, v in r["loops_against_floor"].items()]
     lines += ["", f"(f) rendering 640x480: cart {r['render_fps']:.0f} frames/s, arm {r['render_fps_arm']:.0f} frames/s; "
-              f"cart with the strip chart {r['render_fps_chart']:.0f} frames/s",
+              f"cart with the strip chart {r['render_fps_chart']:.0f} frames/s; the arm environment's render() "
+              f"{r['render_env_fps']:.0f} frames/s",
               f"first call (numba cache load or compile, model build): {r['warmup_seconds']:.2f} s",
               f"targets: (b)/(a) = {r['ratio_train_to_physics']:.2f} (<= 5); (c) at 64 = "
               f"{r['train_us_per_seed_step']['64']:.3f} us (<= 1.0); (g) {r['history_arm_us_per_seed_step']:.2f} us "
