@@ -1,0 +1,514 @@
+"""Output-error identification of the payload, online: the maximum-likelihood estimate of the
+payload's parameters (and of the switch state, a nuisance) from the measured q since the switch,
+the plant simulated by MuJoCo (issue 30's rung ``output-error``).
+
+The model of the measurements is the bound's (manip.estimators.bound): y_k = q_k(theta) + n_k,
+theta = (the estimated payload parameters, q0, q0'), white noise of std sigma, the commands known.
+The estimate after sample L minimises
+
+    sum_{k=1..L} |y_k - q_k(theta)|^2 / sigma^2 + (theta - m)^T Lambda (theta - m)
+
+(Lambda a diagonal prior precision: the switch state's estimate, e.g. the measured q at the
+switch with std sigma, and a weak prior on the payload), by Gauss-Newton about a linearisation
+point theta_ref:
+
+    q_k(theta) ~ q_k(theta_ref) + J_k z,   z = (theta - theta_ref) / s   (s: theta_ref's payload
+    entries, so z is relative there; 1 for the state),
+    z_hat = (sum J^T J / sigma^2 + Lambda_z)^-1 (sum J^T r / sigma^2 + Lambda_z (m - theta_ref) / s),
+
+r_k = y_k - q_k(theta_ref). Each seed keeps one MjModel (a manip.physics.plant.Plant) of
+1 + n_theta members that replay the segment's commands: member 0 at theta_ref, member i at
+theta_ref with entry i moved by its step (forward differences: J_k's column i is
+(q_k^(i) - q_k^(0)) / step). Every sample steps the members once (the sensitivities carried
+forward along the segment: 1 + n_theta member-steps, ~8 us on the arm) and adds the sample to the
+normal equations, so an estimate and its covariance follow every sample. When the estimate has
+moved from theta_ref far enough that the linearisation's error (~ z^2) is no longer small against
+its own standard deviation (z_j^2 > tau std_j for some entry), theta_ref moves to the (clipped)
+estimate and the segment is replayed from the switch with the recorded commands and
+measurements: one Gauss-Newton iteration, warm-started. Replays are paid from a credit of
+member-steps (``budget`` per sample), so that the cost per sample stays bounded however long the
+segment; once the estimate has settled, replays stop. The estimate is clipped to the training
+ranges; theta_ref too.
+
+Compiled (numba), with MuJoCo's own mj_step (and mj_setConst where a model needs it) called from
+compiled code. The front door is the class `OutputError`; `update_all` is the compiled kernel an
+integrator calls from its own compiled loop (its arguments: `OutputError.kernel_args`).
+"""
+from __future__ import annotations
+
+import ctypes
+import functools
+import glob
+import math
+import os
+from typing import NamedTuple
+
+import mujoco
+import numba
+import numpy as np
+from numba import typed
+
+from ..errors import InputError
+from ..physics.plant import Plant, model_info
+from ..physics.stepping import mujoco_step_function
+
+PARAMS = ("M", "B", "K")
+REL_STEP = 1e-6    # forward-difference step of a payload parameter, relative to theta_ref's value
+STATE_STEP = 1e-6  # ... of q0 [rad or m] and q0' [rad/s or m/s]
+TAU = 0.3          # re-linearise when some z_j^2 > TAU std_j (the linearisation error ~ z^2 against the std)
+BUDGET = 4.0       # replay member-steps earned per sample, per member of the replica (amortised)
+CREDIT0 = 64.0     # replay member-steps per member available at a switch (the first iterations)
+MAX_ITER = 4       # Gauss-Newton iterations per sample at most
+SIGMA_FLOOR = 1e-9  # [rad or m] the noise std assumed when the sensing is exact
+# Whether a changed payload needs mj_setConst before it acts. The arm's payload mass acts at once
+# (a jointless body's mass enters the composite inertia directly; tests/test_output_error.py
+# checks it); the cart's body mass acts only through dof_M0, which mj_setConst computes.
+NEEDS_SET_CONST = {"arm": False, "cart": True}
+
+
+@functools.lru_cache(maxsize=1)
+def mujoco_set_const_function():
+    """MuJoCo's C ``mj_setConst(mjModel*, mjData*)`` as a ctypes function, from the library the
+    bindings load (as manip.physics.stepping.mujoco_step_function finds mj_step)."""
+    here = os.path.dirname(mujoco.__file__)
+    libs = sorted(glob.glob(os.path.join(here, "libmujoco*.so*")) + glob.glob(os.path.join(here, "libmujoco*.dylib")))
+    if not libs:
+        return None
+    fn = ctypes.CDLL(libs[0]).mj_setConst
+    fn.argtypes, fn.restype = [ctypes.c_void_p, ctypes.c_void_p], None
+    return fn
+
+
+# ---- containers -----------------------------------------------------------------------------
+class Replica(NamedTuple):
+    """One seed's MjModel of R = 1 + n_theta members: live views of its state and command (R, nd)
+    and of the model fields that hold a payload, and each member's element ids."""
+
+    qpos: np.ndarray
+    qvel: np.ndarray
+    ctrl: np.ndarray
+    body_mass: np.ndarray   # (nbody,)
+    biasprm: np.ndarray     # (nu, 10) the arm's payload spring: biasprm[1] = -K, [2] = -B
+    damping: np.ndarray     # (nv,) the cart's B
+    stiffness: np.ndarray   # (njnt,) the cart's K
+    body: np.ndarray        # (R,) payload body id of each member
+    spring: np.ndarray      # (R,) spring actuator id (-1: the cart, B and K on the joint)
+    dof: np.ndarray         # (R,) first dof id
+    jnt: np.ndarray         # (R,) first joint id
+
+
+class Config(NamedTuple):
+    """Constants of the estimator (one value for every seed)."""
+
+    sigma: float          # q error std assumed [rad or m]
+    rel_step: float
+    state_step: float
+    tau: float
+    budget: float         # replay member-steps earned per sample
+    credit0: float        # replay member-steps at a switch
+    max_iter: int
+    set_const: bool       # call mj_setConst after a payload change
+    est: np.ndarray       # (P,) int64: indices into (M, B, K) of the estimated parameters
+    lo: np.ndarray        # (P,) training range of each estimated parameter
+    hi: np.ndarray
+    h: np.ndarray         # (n_theta,) each entry's step in z units (rel_step, then state_step)
+
+
+class State(NamedTuple):
+    """Per seed (leading axis N): the linearisation point, the normal equations, the prior, the
+    estimate and its covariance, the segment's commands and measurements, the credit."""
+
+    ref: np.ndarray       # (N, T) theta_ref: payload entries [model units], then q0, q0'
+    scale: np.ndarray     # (N, T) s: theta = theta_ref + s z
+    known: np.ndarray     # (N, 3) the payload's (M, B, K) with the estimated ones overwritten from ref
+    A: np.ndarray         # (N, T, T) sum J^T J (z units)
+    b: np.ndarray         # (N, T) sum J^T r
+    mean: np.ndarray      # (N, T) prior mean [theta units]
+    prec: np.ndarray      # (N, T) prior precision [theta units^-2]
+    z: np.ndarray         # (N, T) the Gauss-Newton step from ref
+    est: np.ndarray       # (N, T) the estimate [theta units], payload entries clipped
+    cov: np.ndarray       # (N, T, T) its covariance [theta units^2]
+    n: np.ndarray         # (N,) int64 samples since the switch
+    credit: np.ndarray    # (N,) replay member-steps available
+    active: np.ndarray    # (N,) int64 1 after a reset
+    hist_u: np.ndarray    # (N, cap, nd) u_0 .. u_{L-1}
+    hist_y: np.ndarray    # (N, cap, nd) y_1 .. y_L
+    stats: np.ndarray     # (N, 2) int64: replays, replay member-steps since the reset
+    work: np.ndarray      # (N, 3 T + 2, T) scratch of the solve
+
+
+# ---- the members ----------------------------------------------------------------------------
+@numba.njit(cache=True)
+def write_payload(rep, i, M, B, K):
+    """Member i's payload (M [kg], B [N s/m], K [N/m]) into its model fields, as
+    manip.physics.plant.Plant._set_params writes them (mj_setConst is the caller's)."""
+    rep.body_mass[rep.body[i]] = M
+    if rep.spring[i] >= 0:
+        rep.biasprm[rep.spring[i], 1] = -K
+        rep.biasprm[rep.spring[i], 2] = -B
+    else:
+        rep.damping[rep.dof[i]] = B
+        rep.stiffness[rep.jnt[i]] = K
+
+
+@numba.njit(cache=True)
+def start_members(set_const, m_ptr, d_ptr, rep, s, st, cfg):
+    """Members of seed s at theta_ref (State.ref): member 0 there, member 1 + a with entry a moved
+    by its step (a payload entry by rel_step of its value, a state entry by state_step), each at
+    the switch state; mj_setConst first where the model needs it (it resets qpos)."""
+    R, nd = rep.qpos.shape
+    P = cfg.est.shape[0]
+    p = np.empty(3)
+    for i in range(R):
+        for j in range(3):
+            p[j] = st.known[s, j]
+        for a in range(P):
+            p[cfg.est[a]] = st.ref[s, a]
+        if 1 <= i <= P:
+            p[cfg.est[i - 1]] *= 1.0 + cfg.rel_step
+        write_payload(rep, i, p[0], p[1], p[2])
+    if cfg.set_const:
+        set_const(m_ptr, d_ptr)
+    for i in range(R):
+        for d in range(nd):
+            rep.qpos[i, d] = st.ref[s, P + d]
+            rep.qvel[i, d] = st.ref[s, P + nd + d]
+        a = i - 1 - P
+        if 0 <= a < nd:
+            rep.qpos[i, a] += cfg.state_step
+        elif nd <= a < 2 * nd:
+            rep.qvel[i, a - nd] += cfg.state_step
+
+
+@numba.njit(cache=True)
+def step_members(step, m_ptr, d_ptr, rep, u):
+    """Every member of one replica one 2 ms step under the command u (nd) [N m or N]."""
+    R, nd = rep.ctrl.shape
+    for i in range(R):
+        for d in range(nd):
+            rep.ctrl[i, d] = u[d]
+    step(m_ptr, d_ptr)
+
+
+@numba.njit(cache=True)
+def add_sample(rep, s, st, h, y, jcol):
+    """The normal equations of seed s gain the sample y (nd) against the members' positions:
+    J's column a = (q^(1+a) - q^(0)) / h_a (z units), r = y - q^(0); A += J^T J, b += J^T r
+    (lower triangle of A). jcol (n_theta,) is scratch."""
+    R, nd = rep.qpos.shape
+    T = R - 1
+    for d in range(nd):
+        q0 = rep.qpos[0, d]
+        r = y[d] - q0
+        for a in range(T):
+            jcol[a] = (rep.qpos[1 + a, d] - q0) / h[a]
+        for a in range(T):
+            st.b[s, a] += jcol[a] * r
+            for c in range(a + 1):
+                st.A[s, a, c] += jcol[a] * jcol[c]
+
+
+# ---- the estimate -----------------------------------------------------------------------------
+@numba.njit(cache=True)
+def cholesky_inverse(N, L, out):
+    """out = N^-1 for a symmetric positive definite N (T, T) given by its lower triangle, through
+    its Cholesky factor L (scratch, (T, T)). False if N is not positive definite."""
+    T = N.shape[0]
+    for i in range(T):
+        for j in range(i + 1):
+            acc = N[i, j]
+            for k in range(j):
+                acc -= L[i, k] * L[j, k]
+            if i == j:
+                if not acc > 0.0:
+                    return False
+                L[i, i] = math.sqrt(acc)
+            else:
+                L[i, j] = acc / L[j, j]
+    for i in range(T):  # out holds L^-1 (lower), then L^-T L^-1
+        for j in range(T):
+            out[i, j] = 0.0
+        out[i, i] = 1.0 / L[i, i]
+        for j in range(i):
+            acc = 0.0
+            for k in range(j, i):
+                acc -= L[i, k] * out[k, j]
+            out[i, j] = acc / L[i, i]
+    for i in range(T):
+        for j in range(i + 1):
+            acc = 0.0
+            for k in range(i, T):
+                acc += out[k, i] * out[k, j]
+            L[i, j] = acc
+    for i in range(T):
+        for j in range(i + 1):
+            out[i, j] = L[i, j]
+            out[j, i] = L[i, j]
+    return True
+
+
+@numba.njit(cache=True)
+def solve(s, st, cfg):
+    """Seed s's Gauss-Newton step z from theta_ref (module doc), its estimate (payload entries
+    clipped to the ranges) and covariance. Returns the re-linearisation measure max_a
+    dz_a^2 / std_a (z units), dz the clipped estimate's distance from theta_ref; -1 if the
+    normal matrix is not positive definite (the estimate is then left as it was)."""
+    T, P = st.z.shape[1], cfg.est.shape[0]
+    w = st.work[s]
+    N, L, inv, D, rhs = w[:T], w[T:2 * T], w[2 * T:3 * T], w[3 * T], w[3 * T + 1]
+    isig2 = 1.0 / cfg.sigma**2
+    for a in range(T):
+        lam = st.prec[s, a] * st.scale[s, a] ** 2
+        for c in range(a + 1):
+            N[a, c] = st.A[s, a, c] * isig2
+        N[a, a] += lam
+        rhs[a] = st.b[s, a] * isig2 + lam * (st.mean[s, a] - st.ref[s, a]) / st.scale[s, a]
+        D[a] = math.sqrt(N[a, a]) if N[a, a] > 0 else 1.0
+    for a in range(T):
+        for c in range(a + 1):
+            N[a, c] /= D[a] * D[c]
+    if not cholesky_inverse(N, L, inv):
+        return -1.0
+    crit = 0.0
+    for a in range(T):
+        acc = 0.0
+        for c in range(T):
+            acc += inv[a, c] * rhs[c] / D[c]
+        st.z[s, a] = acc / D[a]
+        v = st.ref[s, a] + st.scale[s, a] * st.z[s, a]
+        if a < P:
+            v = min(max(v, cfg.lo[a]), cfg.hi[a])
+        st.est[s, a] = v
+        for c in range(T):
+            st.cov[s, a, c] = inv[a, c] / (D[a] * D[c]) * st.scale[s, a] * st.scale[s, c]
+        dz = (v - st.ref[s, a]) / st.scale[s, a]
+        crit = max(crit, dz * dz / math.sqrt(inv[a, a] / D[a] ** 2))
+    return crit
+
+
+@numba.njit(cache=True)
+def relinearise(step, set_const, m_ptr, d_ptr, rep, s, st, cfg):
+    """theta_ref of seed s moves to its estimate and the segment is replayed from the switch with
+    the recorded commands and measurements (one Gauss-Newton iteration); paid from the credit."""
+    R = rep.qpos.shape[0]
+    T, P = st.z.shape[1], cfg.est.shape[0]
+    for a in range(T):
+        st.ref[s, a] = st.est[s, a]
+        st.scale[s, a] = st.ref[s, a] if a < P else 1.0
+        st.b[s, a] = 0.0
+        for c in range(T):
+            st.A[s, a, c] = 0.0
+    start_members(set_const, m_ptr, d_ptr, rep, s, st, cfg)
+    jcol = st.work[s, 3 * T]  # scratch (the solve's D, rewritten by it)
+    for k in range(st.n[s]):
+        step_members(step, m_ptr, d_ptr, rep, st.hist_u[s, k])
+        add_sample(rep, s, st, cfg.h, st.hist_y[s, k], jcol)
+    st.credit[s] -= R * st.n[s]
+    st.stats[s, 0] += 1
+    st.stats[s, 1] += R * st.n[s]
+
+
+@numba.njit(cache=True)
+def update_seed(step, set_const, m_ptr, d_ptr, rep, s, st, cfg, u, y):
+    """Seed s's next sample: the command u (nd) applied over the last step and the q measured
+    after it, y (nd). The members step once and the sample joins the normal equations; the
+    estimate follows; re-linearised (at most max_iter times) while it has moved too far from
+    theta_ref and the credit pays for a replay of the segment."""
+    if st.active[s] == 0:
+        return
+    R = rep.qpos.shape[0]
+    L, cap = st.n[s], st.hist_u.shape[1]
+    if L < cap:
+        for d in range(u.shape[0]):
+            st.hist_u[s, L, d] = u[d]
+            st.hist_y[s, L, d] = y[d]
+    step_members(step, m_ptr, d_ptr, rep, u)
+    add_sample(rep, s, st, cfg.h, y, st.work[s, 3 * st.z.shape[1]])
+    st.n[s] = L + 1
+    st.credit[s] += cfg.budget * R
+    crit = solve(s, st, cfg)
+    it = 0
+    while crit > cfg.tau and it < cfg.max_iter and st.n[s] <= cap and st.credit[s] >= R * st.n[s]:
+        relinearise(step, set_const, m_ptr, d_ptr, rep, s, st, cfg)
+        crit = solve(s, st, cfg)
+        it += 1
+
+
+@numba.njit(nogil=True, cache=True)
+def update_all(step, set_const, m_ptrs, d_ptrs, reps, st, cfg, u, y):
+    """One sample for every seed: u, y (N, nd) (update_seed). What an integrator's compiled loop
+    calls each 2 ms with OutputError.kernel_args()."""
+    for s in range(st.n.shape[0]):
+        update_seed(step, set_const, m_ptrs[s], d_ptrs[s], reps[s], s, st, cfg, u[s], y[s])
+
+
+@numba.njit(cache=True)
+def reset_seed(set_const, m_ptr, d_ptr, rep, s, st, cfg):
+    """A switch for seed s: theta_ref at the prior mean (State.mean, payload clipped), the segment
+    empty, the credit CREDIT0 per member, the members started; the estimate is the prior's."""
+    R = rep.qpos.shape[0]
+    T, P = st.z.shape[1], cfg.est.shape[0]
+    for a in range(T):
+        v = st.mean[s, a]
+        if a < P:
+            v = min(max(v, cfg.lo[a]), cfg.hi[a])
+        st.ref[s, a] = v
+        st.scale[s, a] = v if a < P else 1.0
+        st.b[s, a] = 0.0
+        for c in range(T):
+            st.A[s, a, c] = 0.0
+    st.n[s] = 0
+    st.credit[s] = cfg.credit0 * R
+    st.active[s] = 1
+    st.stats[s, 0], st.stats[s, 1] = 0, 0
+    start_members(set_const, m_ptr, d_ptr, rep, s, st, cfg)
+    solve(s, st, cfg)
+
+
+@numba.njit(nogil=True, cache=True)
+def reset_seeds(set_const, m_ptrs, d_ptrs, reps, st, cfg, which):
+    """reset_seed for each seed s with which[s] != 0."""
+    for s in range(st.n.shape[0]):
+        if which[s]:
+            reset_seed(set_const, m_ptrs[s], d_ptrs[s], reps[s], s, st, cfg)
+
+
+# ---- the front door ---------------------------------------------------------------------------
+DEFAULT_RANGES = {"arm": ((1.0, 9.0), (1.0, 8.0), (1.0, 9.0)), "cart": ((1.0, 9.0),)}  # estimation-arm, -cart
+DEFAULT_ESTIMATE = {"arm": (0, 1, 2), "cart": (0,)}
+
+
+def _positive(name: str, v, upper: float = math.inf) -> float:
+    """v as a float, checked finite and in (0, upper)."""
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or not 0 < v < upper:
+        raise InputError(f"{name}={v!r}: expected a finite number in (0, {upper:g})")
+    return float(v)
+
+
+def _replica(plant: Plant) -> Replica:
+    """The live views of one seed's Plant that the kernels read and write."""
+    m = plant.model
+    spring = plant.spring_ids if plant.spring_ids is not None else np.full(plant.n, -1)
+    return Replica(plant.qpos, plant.qvel, plant.ctrl, m.body_mass, m.actuator_biasprm, m.dof_damping,
+                   m.jnt_stiffness, plant.payload_ids.astype(np.int64), np.asarray(spring, dtype=np.int64),
+                   plant.dof_ids[:, 0].astype(np.int64), plant.joint_ids[:, 0].astype(np.int64))
+
+
+class OutputError:
+    """The output-error estimator for N seeds (module doc), each with its own MjModel of
+    1 + n_theta replaying members.
+
+        oe = OutputError(model="arm", n=8, sigma=3e-5)
+        oe.reset(q0=y0, qd0=v0, qd0_std=0.5)     # at a switch (all seeds, or seeds=mask)
+        oe.update(u, y)                          # every sample: u (N, nd) applied, y (N, nd) measured after it
+        oe.estimate, oe.covariance, oe.switch_state
+
+    model "arm" or "cart"; sigma the q error std [rad or m] (`SensorSpec.q_error_std`; 0 means
+    exact sensing: SIGMA_FLOOR is used); ranges (P, 2) the training range of each estimated
+    parameter (default the experiments': arm M 1-9, B 1-8, K 1-9; cart M 1-9); estimate which of
+    (M, B, K) are estimated (default arm all, cart M); capacity the longest segment that can be
+    re-linearised [samples] (later samples still join the estimate)."""
+
+    def __init__(self, *, model: str, n: int, sigma: float, ranges=None, estimate=None, capacity: int = 1024,
+                 rel_step: float = REL_STEP, state_step: float = STATE_STEP, tau: float = TAU,
+                 budget: float = BUDGET, credit0: float = CREDIT0, max_iter: int = MAX_ITER):
+        info = model_info(model)
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+            raise InputError(f"n={n!r}: expected a number of seeds >= 1")
+        if isinstance(capacity, bool) or not isinstance(capacity, (int, np.integer)) or capacity < 1:
+            raise InputError(f"capacity={capacity!r}: expected a number of samples >= 1")
+        if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 0:
+            raise InputError(f"max_iter={max_iter!r}: expected an integer >= 0")
+        if isinstance(sigma, bool) or not isinstance(sigma, (int, float)) or not (math.isfinite(sigma) and sigma >= 0):
+            raise InputError(f"sigma={sigma!r}: expected the q error std, finite and >= 0")
+        est = tuple(DEFAULT_ESTIMATE[model] if estimate is None else
+                    sorted({PARAMS.index(p) if isinstance(p, str) and p in PARAMS else p for p in estimate}))
+        if not est or not all(isinstance(j, (int, np.integer)) and 0 <= j < 3 for j in est):
+            raise InputError(f"estimate={estimate!r}: expected a non-empty subset of {PARAMS}")
+        rng = np.array(DEFAULT_RANGES[model] if ranges is None else ranges, dtype=float).reshape(-1, 2)
+        if rng.shape != (len(est), 2) or not np.isfinite(rng).all() or (rng[:, 0] <= 0).any() or \
+                (rng[:, 1] < rng[:, 0]).any():
+            raise InputError(f"ranges={ranges!r}: expected ({len(est)}, 2) of lo, hi with 0 < lo <= hi")
+        self.model, self.n, self.nd, self.P = model, int(n), len(info.joints), len(est)
+        T = self.P + 2 * self.nd
+        self.cfg = Config(max(float(sigma), SIGMA_FLOOR), _positive("rel_step", rel_step, 0.01),
+                          _positive("state_step", state_step, 0.01), _positive("tau", tau),
+                          _positive("budget", budget), _positive("credit0", credit0), int(max_iter),
+                          NEEDS_SET_CONST[model], np.array(est, dtype=np.int64), rng[:, 0].copy(), rng[:, 1].copy(),
+                          np.array([rel_step] * self.P + [state_step] * 2 * self.nd, float))
+        self.plants = [Plant(model, T + 1) for _ in range(self.n)]
+        self.reps = typed.List([_replica(p) for p in self.plants])
+        self.m_ptrs = np.array([p.model._address for p in self.plants], dtype=np.int64)
+        self.d_ptrs = np.array([p.data._address for p in self.plants], dtype=np.int64)
+        z = lambda *shape: np.zeros((self.n, *shape))  # noqa: E731
+        self.st = State(z(T), np.ones((self.n, T)), z(3), z(T, T), z(T), z(T), np.ones((self.n, T)), z(T), z(T),
+                        z(T, T), np.zeros(self.n, np.int64), z(), np.zeros(self.n, np.int64),
+                        z(int(capacity), self.nd), z(int(capacity), self.nd), np.zeros((self.n, 2), np.int64),
+                        z(3 * T + 2, T))
+        self.step_fn, self.set_const_fn = mujoco_step_function(), mujoco_set_const_function()
+
+    def kernel_args(self) -> tuple:
+        """update_all's arguments but the sample's (u, y): update_all(*oe.kernel_args(), u, y)."""
+        return self.step_fn, self.set_const_fn, self.m_ptrs, self.d_ptrs, self.reps, self.st, self.cfg
+
+    def reset(self, seeds=None, *, q0, qd0, q0_std=None, qd0_std: float = 1.0, mean=None, std=None,
+              known=None) -> None:
+        """A switch for ``seeds`` (a boolean mask or indices; default all): the prior of the switch
+        state, q0 (N, nd) with std ``q0_std`` (default sigma: q0 the q measured at the switch) and
+        qd0 (N, nd) with std ``qd0_std`` [rad/s or m/s]; of the estimated payload parameters,
+        ``mean`` (N, P) with ``std`` (default the middle of the ranges, std range / sqrt 12);
+        ``known`` (N, 3) the (M, B, K) of the parameters not estimated (default 0)."""
+        which = np.zeros(self.n, bool)
+        which[np.arange(self.n) if seeds is None else seeds] = True
+        P, nd, cfg = self.P, self.nd, self.cfg
+        lo, hi = cfg.lo, cfg.hi
+        args = {"q0": (q0, nd), "qd0": (qd0, nd), "mean": ((lo + hi) / 2 if mean is None else mean, P),
+                "std": ((hi - lo) / math.sqrt(12) if std is None else std, P),
+                "q0_std": (cfg.sigma if q0_std is None else q0_std, nd), "qd0_std": (qd0_std, nd),
+                "known": (np.zeros(3) if known is None else known, 3)}
+        v = {}
+        for name, (val, width) in args.items():
+            a = np.broadcast_to(np.asarray(val, float), (self.n, width)) if np.ndim(val) < 2 else np.asarray(val, float)
+            if a.shape != (self.n, width) or not np.isfinite(a).all():
+                raise InputError(f"{name}: expected finite values of shape ({self.n}, {width}) or ({width},)")
+            v[name] = a
+        for name in ("std", "q0_std", "qd0_std"):
+            if (v[name] <= 0).any():
+                raise InputError(f"{name}: expected stds > 0")
+        st = self.st
+        st.mean[which] = np.concatenate([v["mean"], v["q0"], v["qd0"]], axis=1)[which]
+        st.prec[which] = 1.0 / np.concatenate([v["std"], v["q0_std"], v["qd0_std"]], axis=1)[which] ** 2
+        st.known[which] = v["known"][which]
+        reset_seeds(self.set_const_fn, self.m_ptrs, self.d_ptrs, self.reps, st, cfg, which.astype(np.int64))
+
+    def update(self, u, y) -> None:
+        """The next sample of every seed: u (N, nd) the command applied over the last step [N m or
+        N], y (N, nd) the q measured after it [rad or m]."""
+        u, y = (np.ascontiguousarray(a, dtype=float) for a in (u, y))
+        for name, a in (("u", u), ("y", y)):
+            if a.shape != (self.n, self.nd):
+                raise InputError(f"{name}: expected shape ({self.n}, {self.nd}), got {a.shape}")
+            if not np.isfinite(a).all():
+                raise InputError(f"{name}: non-finite values")
+        update_all(*self.kernel_args(), u, y)
+
+    @property
+    def estimate(self) -> np.ndarray:
+        """(N, P) the estimated payload parameters, clipped to the ranges [model units]."""
+        return self.st.est[:, :self.P].copy()
+
+    @property
+    def covariance(self) -> np.ndarray:
+        """(N, n_theta, n_theta) the estimate's covariance (Gauss-Newton, at theta_ref; payload
+        entries first, then q0, q0') [model units^2]."""
+        return self.st.cov.copy()
+
+    @property
+    def switch_state(self) -> np.ndarray:
+        """(N, 2 nd) the estimated state at the switch (q0, q0')."""
+        return self.st.est[:, self.P:].copy()
+
+    @property
+    def replays(self) -> np.ndarray:
+        """(N, 2) since each seed's reset: re-linearisations, replay member-steps."""
+        return self.st.stats.copy()

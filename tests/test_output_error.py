@@ -1,0 +1,167 @@
+"""The output-error estimator (manip.estimators.output_error): what could fail. It simulates the
+same plant as the project's Plant, recovers the exact payload noise-free, spreads like the bound
+under noise, clips, keeps seeds apart, runs from a compiled loop, and refuses bad input."""
+import numba
+import numpy as np
+import pytest
+
+from manip.errors import InputError
+from manip.estimators import bound
+from manip.estimators import output_error as oe_mod
+from manip.estimators.output_error import OutputError
+from manip.physics.plant import Plant
+
+
+def true_q(model, p, q0, qd0, u):
+    """The plant's q (T + 1, nd) of one hold under its command (a replay of the project's Plant)."""
+    return bound.replay(bound.replay_plant(model, 1), np.array([p], float), q0[None], qd0[None], u[None],
+                        np.zeros(1, np.int64))[0]
+
+
+def run(oe, u, y, q0, qd0, **reset):
+    """Estimates (N, T, P) after each sample of N holds: u (N, T, nd), y (N, T + 1, nd)."""
+    oe.reset(q0=q0, qd0=qd0, **reset)
+    out = np.empty((u.shape[0], u.shape[1], oe.P))
+    for k in range(u.shape[1]):
+        oe.update(u[:, k], y[:, k + 1])
+        out[:, k] = oe.estimate
+    return out
+
+
+@pytest.fixture(scope="module")
+def arm_holds():
+    objs = [(5, 7, 4), (2, 3, 7), (8, 3, 1.5)]
+    rows = [bound.proxy_hold("arm", p, 0.3, seed=i) for i, p in enumerate(objs)]
+    q0, qd0, u = (np.array([r[i] for r in rows]) for i in range(3))
+    q = np.stack([true_q("arm", p, a, b, c) for p, a, b, c in zip(objs, q0, qd0, u)])
+    return np.array(objs, float), q0, qd0, u, q
+
+
+@pytest.mark.parametrize("model, p", [("arm", (3.0, 5.0, 6.0)), ("cart", (4.0, 2.0, 7.0))])
+def test_payload_written_as_the_plant_writes_it(model, p):
+    """write_payload puts a payload where Plant.set_payloads does; on the arm it acts without
+    mj_setConst (NEEDS_SET_CONST), on the cart only with it."""
+    a, b = Plant(model, 3), Plant(model, 3)
+    a.set_payloads(np.array(p))
+    rep = oe_mod._replica(b)
+    for i in range(3):
+        oe_mod.write_payload(rep, i, *p)
+    for field in ("body_mass", "actuator_biasprm", "dof_damping", "jnt_stiffness"):
+        assert np.array_equal(getattr(a.model, field), getattr(b.model, field)), field
+    x0 = np.full((3, a.ndof), 0.4)
+    for pl in (a, b):
+        pl.reset(x0, -x0)
+        for _ in range(50):
+            pl.step(np.full((3, a.ndof), 2.0))
+    assert np.array_equal(a.qpos, b.qpos) == (not oe_mod.NEEDS_SET_CONST[model])
+
+
+def test_noise_free_exact_within_0_1_s(arm_holds):
+    """Exact sensing (sigma 0): every parameter within 1e-6 of the truth by 0.1 s, from the middle
+    of the ranges, with the switch velocity off by 0.2 rad/s."""
+    p, q0, qd0, u, q = arm_holds
+    oe = OutputError(model="arm", n=len(p), sigma=0.0)
+    est = run(oe, u, q, q[:, 0], qd0 + 0.2, qd0_std=1.0)
+    rel = np.abs(est - p[:, None]) / p[:, None]
+    assert rel[:, 49:].max() < 1e-6, rel[:, 49].max(axis=0)
+    assert np.abs(oe.switch_state - np.concatenate([q0, qd0], 1)).max() < 1e-8
+
+
+def test_cart_noise_free():
+    p = (6.5, 0.0, 0.0)
+    q0, qd0, u = bound.proxy_hold("cart", p, 0.1)
+    q = true_q("cart", p, q0, qd0, u)
+    oe = OutputError(model="cart", n=1, sigma=0.0)
+    est = run(oe, u[None], q[None], q[None, 0], qd0[None] + 0.3)
+    assert abs(est[0, -1, 0] - 6.5) / 6.5 < 1e-6
+
+
+def test_spread_near_the_bound(arm_holds):
+    """Under white q noise (3e-5 rad) the estimate's spread over 24 draws at 0.3 s is that of the
+    bound (within the sampling error of 24 draws), and its own covariance says so too."""
+    p, q0, qd0, u, q = arm_holds
+    h = 0  # (5, 7, 4)
+    sigma, draws = 3e-5, 24
+    std = bound.hold_bounds(model="arm", payloads=p[h], q0=q0[h], qd0=qd0[h], u=u[h], sigma=sigma, probes=(0.3,))[0]
+    rng = np.random.default_rng(7)
+    y = q[h][None] + sigma * rng.standard_normal((draws, *q[h].shape))
+    oe = OutputError(model="arm", n=draws, sigma=sigma)
+    est = run(oe, np.repeat(u[h][None], draws, 0), y, y[:, 0], np.repeat(qd0[h][None], draws, 0) + 0.1,
+              qd0_std=0.5)[:, -1]
+    spread = (est / p[h]).std(axis=0, ddof=1)
+    assert np.all((spread / std > 0.6) & (spread / std < 1.5)), spread / std
+    own = np.sqrt(np.median(np.einsum("nii->ni", oe.covariance)[:, :3], axis=0)) / p[h]
+    assert np.all(np.abs(own / std - 1) < 0.1), own / std
+
+
+def test_clipped_to_the_ranges():
+    """An object heavier than the range's top is estimated at the top."""
+    p = (12.0, 4.0, 5.0)
+    q0, qd0, u = bound.proxy_hold("arm", p, 0.2)
+    q = true_q("arm", p, q0, qd0, u)
+    oe = OutputError(model="arm", n=1, sigma=0.0)
+    est = run(oe, u[None], q[None], q[None, 0], qd0[None])
+    assert est[0, -1, 0] == 9.0 and np.all(est[0] <= [9, 8, 9]) and np.all(est[0] >= 1)
+
+
+def test_seeds_apart(arm_holds):
+    """A seed's estimates are the same alone or with others, and resetting one seed leaves the
+    others as they were."""
+    p, q0, qd0, u, q = arm_holds
+    both = OutputError(model="arm", n=3, sigma=3e-5)
+    alone = OutputError(model="arm", n=1, sigma=3e-5)
+    rng = np.random.default_rng(1)
+    y = q + 3e-5 * rng.standard_normal(q.shape)
+    e3 = run(both, u[:, :40], y, y[:, 0], qd0)
+    e1 = run(alone, u[1:2, :40], y[1:2], y[1:2, 0], qd0[1:2])
+    assert np.array_equal(e3[1], e1[0])
+    before = both.estimate
+    both.reset([0], q0=y[:, 0], qd0=qd0)
+    assert np.array_equal(both.estimate[1:], before[1:]) and not np.array_equal(both.estimate[0], before[0])
+
+
+def test_update_all_from_a_compiled_loop(arm_holds):
+    """update_all runs inside an integrator's own compiled loop, with the same result as update."""
+    p, q0, qd0, u, q = arm_holds
+
+    @numba.njit
+    def loop(args_step, args_const, m, d, reps, st, cfg, u, y):
+        for k in range(u.shape[1]):
+            oe_mod.update_all(args_step, args_const, m, d, reps, st, cfg, u[:, k], y[:, k + 1])
+
+    a, b = OutputError(model="arm", n=3, sigma=3e-5), OutputError(model="arm", n=3, sigma=3e-5)
+    a.reset(q0=q[:, 0], qd0=qd0)
+    b.reset(q0=q[:, 0], qd0=qd0)
+    loop(*a.kernel_args(), np.ascontiguousarray(u[:, :30]), np.ascontiguousarray(q[:, :31]))
+    for k in range(30):
+        b.update(u[:, k], q[:, k + 1])
+    assert np.array_equal(a.estimate, b.estimate)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(sigma=-1.0), "sigma"),
+    (dict(n=0), "n="),
+    (dict(ranges=[(0.0, 9.0), (1, 8), (1, 9)]), "ranges"),
+    (dict(ranges=[(1.0, 9.0)]), "ranges"),
+    (dict(estimate=("X",)), "estimate"),
+    (dict(tau=0.0), "tau"),
+    (dict(model="crane"), "model"),
+])
+def test_bad_construction(kwargs, match):
+    args = dict(model="arm", n=1, sigma=3e-5)
+    args.update(kwargs)
+    with pytest.raises(InputError, match=match):
+        OutputError(**args)
+
+
+def test_bad_samples():
+    oe = OutputError(model="arm", n=2, sigma=3e-5)
+    with pytest.raises(InputError, match="q0"):
+        oe.reset(q0=np.zeros((3, 2)), qd0=np.zeros(2))
+    with pytest.raises(InputError, match="qd0_std"):
+        oe.reset(q0=np.zeros(2), qd0=np.zeros(2), qd0_std=0.0)
+    oe.reset(q0=np.zeros(2), qd0=np.zeros(2))
+    with pytest.raises(InputError, match="u"):
+        oe.update(np.zeros((2, 3)), np.zeros((2, 2)))
+    with pytest.raises(InputError, match="y"):
+        oe.update(np.zeros((2, 2)), np.full((2, 2), np.nan))
