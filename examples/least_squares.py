@@ -1,6 +1,6 @@
 """The ladder's built-in least-squares rung (`--set estimator=least-squares`) written again as a
 plain Python class through the estimator protocol, operation for operation as the compiled rung
-(manip.scheme2.evidence: sample_stats, window_push, window_solve), so that it gives the built-in
+(manip.estimators.evidence: sample_stats, window_push, window_solve), so that it gives the built-in
 rung's estimates to rounding:
 
     manip ladder examples/least_squares.py:LeastSquares --model arm --set sensor_noise=realistic
@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from manip.scheme2.evidence import PIVOT_TOL
+from manip.estimators.evidence import PIVOT_TOL
 
 
 class LeastSquares:

@@ -20,7 +20,7 @@ import numpy as np
 from manip import scheme1, scheme2
 from manip.runs import folders
 from manip.scheme1.loop import Scheme1
-from manip.scheme2 import estimators
+from manip.scheme2 import step
 from manip.scheme2.loop import Scheme2
 from manip.study import speed as bench
 
@@ -55,9 +55,9 @@ def ratios() -> None:
 
 
 @numba.njit
-def _samples(T, ep, io, mem, seg, look, net, xp, kin, ev, c, status, trace):
+def _samples(T, state):
     for j in range(T):
-        estimators.est_step(j, j + 1, 0, ep, io, mem, seg, look, net, xp, kin, ev, c, status, trace)
+        step.est_step(j, j + 1, 0, state)
 
 
 def scheme2_sample(experiment: str, learn: bool, **changes) -> float:
@@ -65,11 +65,11 @@ def scheme2_sample(experiment: str, learn: bool, **changes) -> float:
     cfg = dataclasses.replace(scheme2.EXPERIMENTS[experiment], seeds=N, threads=1, **changes).resolved()
     sim = Scheme2(cfg, folders.seed_sequences(0, N)[0])
     ep = sim.prepare_epoch(sim.draw_training_payloads(), sim.traj.sample(sim.T), learn)
-    args = sim.step_args(ep, slice(0, N), sim.plants[0])
+    state = sim.step_args(ep, slice(0, N), sim.plants[0])
 
     def per_call(alive):
         sim.status[:, 0] = alive
-        return bench._per_step(lambda: _samples(sim.T, *args), sim.T, repeats=5)
+        return bench._per_step(lambda: _samples(sim.T, state), sim.T, repeats=5)
     return (per_call(1) - per_call(0)) / N
 
 

@@ -12,10 +12,10 @@ import torch
 from manip.physics import twolink
 from manip.physics.dynamics import payload_regressor_np
 from manip.physics.plant import Plant
-from manip.physics.stepping import PlantIO
 from manip.runs import folders
-from manip.scheme2 import evidence
-from manip.scheme2.estimators import Epoch, est_step
+from manip.estimators import evidence
+from manip.scheme2.state import Epoch
+from manip.scheme2.step import est_step
 from manip.physics.measure import COMMAND, MEAS_Q, MEAS_V
 from manip.scheme2.loop import Scheme2, reference_update
 from manip.scheme2.networks import HistoryNetwork
@@ -41,9 +41,7 @@ def _epoch(sim, xd, payloads, noise=None):
 
 
 def _step(sim, ep, j, k, k_reset=0):
-    p = sim.plants[0]
-    est_step(j, k, k_reset, ep, PlantIO(p.qpos, p.qvel, p.qacc, p.ctrl), sim.mem, sim.seg, sim.look, sim.net, sim.xp, sim.kin,
-             sim.ev, sim.consts, sim.status, sim.trace)
+    est_step(j, k, k_reset, sim.step_args(ep, slice(0, sim.n), sim.plants[0]))
 
 
 def _perturbed(name, estimator="network", **kw):

@@ -11,9 +11,10 @@ from manip.errors import InputError
 from manip.physics.payloads import CLASS_SETS, class_set, class_test_objects
 from manip.physics.retina import CUES, UNKNOWN_CUE
 from manip.runs import folders
-from manip.scheme2 import recognition, weakform
+from manip.estimators import weakform
+from manip.scheme2 import recognition
 from manip.scheme2.config import EXPERIMENTS, PARAMS
-from manip.scheme2.look import VisualPrior, image
+from manip.integrated.look import VisualPrior, image
 from manip.scheme2.loop import Scheme2
 from manip.scheme2.record import shown_cue
 from manip.study import integrated

@@ -1,4 +1,4 @@
-"""The weak-form evidence of the measured q (manip.scheme2.weakform) and what the sensors give."""
+"""The weak-form evidence of the measured q (manip.estimators.weakform) and what the sensors give."""
 import dataclasses
 import json
 
@@ -8,8 +8,9 @@ import pytest
 from manip.physics import twolink
 from manip.physics.stepping import PlantIO
 from manip.runs import folders
-from manip.scheme2 import EXPERIMENTS, train, weakform
-from manip.scheme2.estimators import Epoch, Memory
+from manip.estimators import weakform
+from manip.scheme2 import EXPERIMENTS, train
+from manip.scheme2.state import Epoch, Memory
 from manip.scheme2.loop import Scheme2
 from manip.physics.measure import MEAS_Q, MEAS_V, RING_FIELDS, Sensing, read_sensors, ring_slots
 

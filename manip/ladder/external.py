@@ -16,7 +16,7 @@ that is NaN keeps the previous one (per parameter; the first is the middle of th
 rungs do. An
 update that raises, or returns the wrong shape, is one line of InputError.
 
-How it runs. The compiled loop (manip.scheme2.estimators, estimator ``external``) measures,
+How it runs. The compiled loop (manip.scheme2.step, estimator ``external``) measures,
 stores the completed sample and commands exactly as for the built-in rungs; its estimate is
 Memory.est, written here before each sample. A hold runs compiled (`external_hold`) and calls
 the user's updates back from compiled code (a ctypes callback) once per sample, after the sample
@@ -42,12 +42,13 @@ import numba
 import numpy as np
 
 from ..errors import InputError
+from ..physics import stepping
 from ..physics.dynamics import Body, bare_torque, payload_regressor
 from ..runs import folders
 from ..physics.measure import completed_sample, read_sensors
 from ..scheme2 import recognition
 from ..scheme2.config import PARAMS, EstimationConfig, config_to_json
-from ..scheme2.estimators import est_step
+from ..scheme2.step import check_state, est_step
 from ..scheme2.loop import Scheme2
 from ..scheme2.record import Recorder2, n_test_epochs
 from ..scheme2.summary import summarise
@@ -73,7 +74,7 @@ class EstimatorSpec:
     start: np.ndarray                     # (P,) the estimate before the first update (the middle of each range)
     known: dict                           # the parameters not estimated, with their values [kg, N s/m, N/m]
     unit: np.ndarray                      # (P,) 1 / RMS of each Psi_j over the desired trajectory: the scale the built-in
-                                          # evidence estimators solve in (manip.scheme2.evidence)
+                                          # evidence estimators solve in (manip.estimators.evidence)
     config: EstimationConfig              # the run's configuration (manip.scheme2.config), e.g. config.window
     body: Body                            # the controller's model of the bare plant (manip.physics.dynamics)
     est_idx: np.ndarray                   # (P,) int: which of M, B, K each estimate is
@@ -156,18 +157,18 @@ FEED = ctypes.CFUNCTYPE(ctypes.c_int64)  # the user's updates, called back from 
 
 
 @numba.njit(nogil=True, cache=True)
-def external_hold(mj_step, model_ptr, data_ptr, feed, k0, k_reset, ep, io, mem, seg, look, net, xp, kin, ev, c, status,
-                  trace, meas, u, count):
+def external_hold(mj_step, model_ptr, data_ptr, feed, k0, k_reset, s, meas, u, count):
     """A hold, compiled: per sample j (step k0 + j) the completed sample into meas, u, count, then
-    feed() (Python: the user's updates write mem.est), est_step with that estimate, mj_step.
-    Returns the samples stepped (fewer if feed returned nonzero: an error to raise)."""
-    for j in range(ep.xd.shape[1]):
-        sense(j, k0 + j, k_reset, ep, io, mem, c.sensing, status, meas, u, count)
+    feed() (Python: the user's updates write mem.est), est_step with that estimate on the
+    StepState s, mj_step. Returns the samples stepped (fewer if feed returned nonzero: an error
+    to raise)."""
+    for j in range(s.ep.xd.shape[1]):
+        sense(j, k0 + j, k_reset, s.ep, s.io, s.mem, s.c.sensing, s.status, meas, u, count)
         if feed() != 0:
             return j
-        est_step(j, k0 + j, k_reset, ep, io, mem, seg, look, net, xp, kin, ev, c, status, trace)
+        est_step(j, k0 + j, k_reset, s)
         mj_step(model_ptr, data_ptr)
-    return ep.xd.shape[1]
+    return s.ep.xd.shape[1]
 
 
 class Timing(NamedTuple):
@@ -282,9 +283,10 @@ class _Driver:
         sim = self.sim
         ep = sim.prepare_epoch(payloads, xd, learn, use_ff, noise_rngs)
         plant = sim.plants[0]
-        args = sim.step_args(ep, sim.groups[0], plant)
+        state = sim.step_args(ep, sim.groups[0], plant)
+        check_state(state, sim.step_count, sim.k_reset)
         k0, k_reset, T = sim.step_count, sim.k_reset, xd.shape[1]
-        mem, status, sens = args[2], sim.status[sim.groups[0]], sim.consts.sensing
+        mem, sens = state.mem, state.c.sensing
         error = []
 
         def feed() -> int:
@@ -295,15 +297,15 @@ class _Driver:
                 error.append(exc)
                 return 1
 
-        if sim.step_fn is not None:
-            external_hold(sim.step_fn, plant.model._address, plant.data._address, FEED(feed), k0, k_reset, *args,
-                          self.meas, self.u, self.count)
+        if sim.compiled:
+            mj_step, model_ptr, data_ptr = stepping.pointers(plant.model, plant.data)
+            external_hold(mj_step, model_ptr, data_ptr, FEED(feed), k0, k_reset, state, self.meas, self.u, self.count)
         else:  # no MuJoCo library to call from compiled code: the same samples from Python
             for j in range(T):
-                sense(j, k0 + j, k_reset, args[0], args[1], mem, sens, status, self.meas, self.u, self.count)
+                sense(j, k0 + j, k_reset, state.ep, state.io, mem, sens, state.status, self.meas, self.u, self.count)
                 if feed():
                     break
-                est_step(j, k0 + j, k_reset, *args)
+                est_step(j, k0 + j, k_reset, state)
                 mujoco.mj_step(plant.model, plant.data)
         if error:
             raise error[0]

@@ -18,7 +18,7 @@ estimator see.
 - ``NAME:S`` scales either: the noise standard deviations, or the encoder's count, by S >= 0.
 - three numbers ``sq,sv,sa``: white noise of those standard deviations on q, q', q''.
 
-Every estimator that regresses under noise uses the measured q alone (manip.scheme2.weakform);
+Every estimator that regresses under noise uses the measured q alone (manip.estimators.weakform);
 ``q_error_std`` is what it assumes of that q's error.
 """
 from __future__ import annotations

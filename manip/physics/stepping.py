@@ -51,3 +51,10 @@ def mujoco_step_function():
     step = ctypes.CDLL(libs[0]).mj_step
     step.argtypes, step.restype = [ctypes.c_void_p, ctypes.c_void_p], None
     return step
+
+
+def pointers(model: mujoco.MjModel, data: mujoco.MjData) -> tuple:
+    """(mj_step, the MjModel's address, the MjData's address): what a compiled loop needs to step
+    ``data`` of ``model`` itself (mujoco_step_function). The one place that reads MuJoCo's raw
+    pointers; the kernels' front doors call it."""
+    return mujoco_step_function(), model._address, data._address

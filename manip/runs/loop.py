@@ -60,26 +60,21 @@ class BatchedPlants:
         for g, p in zip(self.groups, self.plants):
             p.reset(qpos[g], qvel[g])
 
-    def run(self, epoch_fn: Callable, step_fn: Callable, args_of: Callable, steps: int) -> None:
-        """Run ``steps`` samples in every group: ``epoch_fn(mj_step, model_ptr, data_ptr, k0, *args)``
-        when compiled, else ``step_fn(j, k0 + j, *args)`` then mj_step, with
-        ``args = args_of(group_slice, plant)``."""
-        def one(i):
-            g, plant = self.groups[i], self.plants[i]
-            args = args_of(g, plant)
-            if self.step_fn is not None:
-                epoch_fn(self.step_fn, plant.model._address, plant.data._address, self.step_count, *args)
-            else:
-                for j in range(steps):
-                    step_fn(j, self.step_count + j, *args)
-                    mujoco.mj_step(plant.model, plant.data)
+    def run(self, group_fn: Callable, steps: int) -> None:
+        """Run ``steps`` samples in every group, the groups in parallel threads:
+        ``group_fn(group_slice, plant)`` steps one group's plant (through its kernel's front door)."""
         if len(self.plants) == 1:
-            one(0)
+            group_fn(self.groups[0], self.plants[0])
         else:
             if self._pool is None:
                 self._pool = ThreadPoolExecutor(len(self.plants))
-            list(self._pool.map(one, range(len(self.plants))))
+            list(self._pool.map(group_fn, self.groups, self.plants))
         self.advance(steps)
+
+    @property
+    def compiled(self) -> bool:
+        """The groups are stepped by compiled loops that call mj_step (else by the Python reference loop)."""
+        return self.step_fn is not None
 
     def advance(self, steps: int) -> None:
         """Count ``steps`` samples stepped (by `run`, or by a caller's own loop over the plants)

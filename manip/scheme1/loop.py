@@ -5,12 +5,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import mujoco
 import numpy as np
 import torch
 
 from ..paper import N_SOMATIC
 from ..physics.payloads import Payload
 from ..physics.retina import POSITIONS, retina_image
+from ..errors import InputError
+from ..physics import stepping
 from ..physics.stepping import PlantIO
 from ..physics.trajectory import OUSpec, OUTrajectory
 from ..runs import folders
@@ -25,6 +28,31 @@ def exact_command(xd: np.ndarray, params: np.ndarray) -> np.ndarray:
     M x'' + B x' + K x = u): xd (N, T, 3) desired (x'', x', x), params (N, 3) each seed's
     (M, B, K) -> (N, T) [N]. The target of quasi_target=exact (Section 6.2)."""
     return np.einsum("ntc,nc->nt", xd, params)
+
+
+KERNELS = {"modular": (fel.fel_step, fel.fel_epoch), "monolithic": (monolithic.mono_step, monolithic.mono_epoch)}
+
+
+def run_samples(*, network: str, plant, k0: int, ep: fel.Epoch, io: PlantIO, mem: fel.Memory, w: fel.Weights, c,
+                status: np.ndarray, trace: np.ndarray, compiled: bool = True) -> None:
+    """Step ``plant`` (a manip.physics.plant.Plant holding one group's seeds) through epoch ``ep``
+    from global step k0 with the kernels of ``network`` (modular: manip.scheme1.fel; monolithic:
+    manip.scheme1.monolithic): compiled with mj_step called from numba, or (``compiled=False``,
+    the reference path) the step then mj_step from Python."""
+    if network not in KERNELS:
+        raise InputError(f"network {network!r}: expected one of {', '.join(KERNELS)}")
+    n = ep.xd.shape[0]
+    if not (io.qpos.shape[0] == status.shape[0] == trace.shape[0] == mem.soma.shape[0] == n) or k0 < 0:
+        raise InputError(f"scheme 1 step: {n} seeds in ep.xd, {io.qpos.shape[0]} in io, {status.shape[0]} in status, "
+                         f"{trace.shape[0]} in trace, {mem.soma.shape[0]} in mem; k0={k0}")
+    step, epoch = KERNELS[network]
+    if compiled:
+        mj_step, model_ptr, data_ptr = stepping.pointers(plant.model, plant.data)
+        epoch(mj_step, model_ptr, data_ptr, k0, ep, io, mem, w, c, status, trace)
+        return
+    for j in range(ep.xd.shape[1]):
+        step(j, k0 + j, ep, io, mem, w, c, status, trace)
+        mujoco.mj_step(plant.model, plant.data)
 
 
 class Scheme1(BatchedPlants):
@@ -71,11 +99,12 @@ class Scheme1(BatchedPlants):
         self.settings = self.settings._replace(learn=learn)
         self.trace.fill(np.nan)
         ep = fel.Epoch(xd, exact_command(xd, params), self.retina)
-        kernels = (monolithic.mono_epoch, monolithic.mono_step) if self.cfg.network == "monolithic" else \
-            (fel.fel_epoch, fel.fel_step)
-        self.run(*kernels, lambda g, p: (
-            fel.Epoch(*(a[g] for a in ep)), PlantIO(p.qpos, p.qvel, p.qacc, p.ctrl), fel.Memory(*(a[g] for a in self.mem)),
-            fel.Weights(*(a[g] for a in self.weights)), self.settings, self.status[g], self.trace[g]), self.T)
+        k0 = self.step_count
+        self.run(lambda g, p: run_samples(
+            network=self.cfg.network, plant=p, k0=k0, ep=fel.Epoch(*(a[g] for a in ep)),
+            io=PlantIO(p.qpos, p.qvel, p.qacc, p.ctrl), mem=fel.Memory(*(a[g] for a in self.mem)),
+            w=fel.Weights(*(a[g] for a in self.weights)), c=self.settings, status=self.status[g], trace=self.trace[g],
+            compiled=self.compiled), self.T)
         self.epochs_done += 1
         return obj, xd
 

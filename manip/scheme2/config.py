@@ -18,7 +18,7 @@ from ..physics.plant import Plant
 from ..physics.retina import CUES, UNKNOWN_CUE
 from ..physics.trajectory import DEFAULT_SPECS, POS, VEL, OUSpec, OUTrajectory
 from . import recognition
-from .estimators import ESTIMATORS, LEARNING
+from ..estimators.rungs import ESTIMATORS, LEARNING
 
 PARAMS = ("M", "B", "K")
 
@@ -58,10 +58,10 @@ class EstimationConfig:
     history_tap: float = 0.016                  # history network: block length [s]
     history_horizon: int = 8                    # history network: blocks over which its prediction error is measured
     evidence: str = "auto"                      # history network: sample (each sample's Psi of the measured q, q', q'')
-                                                # | weak (the weak form of the measured q, manip.scheme2.weakform)
+                                                # | weak (the weak form of the measured q, manip.estimators.weakform)
                                                 # | auto: weak under sensor noise, sample without
                                                 # | off (cue=on: learn as auto, test on the visual prior alone)
-    cue: str = "off"                            # history: on = the visual prior of Section 7 (manip.scheme2.look)
+    cue: str = "off"                            # history: on = the visual prior of Section 7 (manip.integrated.look)
     classes: str = ""                           # object classes to learn on (manip.physics.payloads.CLASS_SETS); "" none
     class_box: float = 0.08                     # a class's objects lie within +-class_box of its mean, per parameter
     cue_shown: str = "own"                      # test holds show: own (each object's cue) | next (the next class's,
@@ -383,7 +383,7 @@ EXPERIMENTS["estimation-cart-mbk-history"] = dataclasses.replace(
     EXPERIMENTS["estimation-cart-history"], experiment="estimation-cart-mbk-history", estimate="MBK",
     M_range=SPREAD_RANGES[0], B_range=SPREAD_RANGES[1], K_range=SPREAD_RANGES[2], objects=(),
     test_objects=object_set("spread-test"))
-# Section 7: a visual prior that recognises before contact, refined by somatic evidence (manip.scheme2.look),
+# Section 7: a visual prior that recognises before contact, refined by somatic evidence (manip.integrated.look),
 # learned on object classes under realistic sensing; cue=off is the history network alone on the same objects
 for _model, _base in (("arm", "estimation-arm-history"), ("cart", "estimation-cart-history")):
     EXPERIMENTS[f"integrated-{_model}"] = dataclasses.replace(

@@ -11,7 +11,7 @@ eqns 12-17 or small expert networks learned jointly. Parameters not estimated ar
 their training range is a single value, used in tau_known.
 
 ``estimator`` replaces the paper's network by the rungs of a ladder measured the same way
-(manip.scheme2.estimators); the test phase measures recognition after switches
+(manip.estimators.rungs, manip.scheme2.step); the test phase measures recognition after switches
 (manip.scheme2.record, manip.scheme2.recognition). This module holds the closed loop.
 """
 from __future__ import annotations
@@ -29,13 +29,15 @@ from ..physics.payloads import class_set
 from ..physics.stepping import PlantIO
 from ..physics.trajectory import POS, VEL, OUSpec, OUTrajectory
 from ..runs.loop import BatchedPlants, load_rng_states, rng_states
-from . import weakform
+from ..estimators import weakform
 from .config import EstimationConfig, known_and_psi, psi_features, psi_rms
-from .estimators import ESTIMATORS, Consts, Epoch, Experts, Memory, Net, est_epoch, est_step
-from .evidence import Evidence
+from ..estimators.rungs import ESTIMATORS
+from .state import Consts, Epoch, Experts, Memory, Net, StepState, new_scratch
+from .step import run_samples
+from ..estimators.evidence import Evidence
 from ..physics.measure import COMMAND, MEAS_A, MEAS_Q, MEAS_V, RING_FIELDS, Sensing, ring_slots
 from .kinematic import Kinematics
-from .look import Look, VisualPrior, image, uniform_variance
+from ..integrated.look import Look, VisualPrior, image, uniform_variance
 from .networks import EstimationNetwork, HistoryNetwork, KinematicExperts, PsiExperts
 from .tip_learning import TipLearner
 
@@ -51,7 +53,7 @@ def reference_update(est: EstimationNetwork, experts: PsiExperts | None, x, psi,
     """The network's update by autograd: gradient descent on 1/2 |u_target - u_ff|^2 with the
     fixed target u_target = u_ff + u_fb (feedback-error-learning), i.e. d w = eta u_fb . d u_ff/d w.
     ``psi`` is the analytic Psi (N, P, ndof), or the Psi experts' features (N, F) when learned.
-    With ``held``/``hold2`` the estimate used is held + beta (p_hat - held) (manip.scheme2.estimators.est_step)."""
+    With ``held``/``hold2`` the estimate used is held + beta (p_hat - held) (manip.scheme2.step.network_estimate)."""
     p_hat = est(x)
     ps = experts(psi) if experts is not None else psi
     if held is not None:
@@ -135,7 +137,7 @@ class Scheme2(BatchedPlants):
             weak=weakform.weak_form(max(self.sensor.q_error_std, SIGMA_FLOOR), tap, self.dt), weak_on=self.weak_on,
             cue_on=cfg.cue == "on", prior_only=cfg.evidence == "off",
             prior_var=uniform_variance(self.ranges[est]))
-        # Section 7: the object classes and the visual prior (manip.scheme2.look)
+        # Section 7: the object classes and the visual prior (manip.integrated.look)
         self.classes = class_set(cfg.classes) if cfg.classes else ()
         self.prev_class = np.full(n, -1)  # the class of each seed's last learning hold
         self.last_cue = np.full(n, -1)    # the cue shown in the last epoch (-1: none since the reset)
@@ -233,15 +235,17 @@ class Scheme2(BatchedPlants):
         self.trace.fill(np.nan)
         return ep
 
-    def step_args(self, ep: Epoch, g: slice, p) -> tuple:
-        """est_step's arguments after (j, k, k_reset) for the seeds of group g, stepped in plant p."""
-        return (Epoch(*(a[g] for a in ep)), PlantIO(p.qpos, p.qvel, p.qacc, p.ctrl),
-                Memory(*(a[g] for a in self.mem)), weakform.Segment(*(a[g] for a in self.seg)),
-                Look(*(a[g] for a in self.look)),
-                Net(*(a[g] for a in self.net)), Experts(*(a[g] for a in self.xp)),
-                Kinematics(*(a[g] for a in self.kin[:5]), *self.kin[5:]), Evidence(*(a[g] for a in self.ev)),
-                self.consts,
-                self.status[g], self.trace[g])
+    def step_args(self, ep: Epoch, g: slice, p) -> StepState:
+        """The StepState of the seeds of group g, stepped in plant p, for epoch ep (a fresh Scratch)."""
+        n_hid, n_in = self.net.V1.shape[1], self.net.V1.shape[2]
+        P, nd = self.consts.top.shape[0], ep.xd.shape[2]
+        return StepState(
+            Epoch(*(a[g] for a in ep)), PlantIO(p.qpos, p.qvel, p.qacc, p.ctrl), Memory(*(a[g] for a in self.mem)),
+            weakform.Segment(*(a[g] for a in self.seg)), Look(*(a[g] for a in self.look)),
+            Net(*(a[g] for a in self.net)), Experts(*(a[g] for a in self.xp)),
+            self.kin._replace(**{f: getattr(self.kin, f)[g] for f in ("W1", "b1", "W2", "b2", "scale")}),
+            Evidence(*(a[g] for a in self.ev)), self.consts, self.status[g], self.trace[g],
+            new_scratch(n_in, n_hid, P, nd, self.xp.A1.shape[2], self.kin.W1.shape[1], self.ev.theta.shape[1]))
 
     def run_epoch(self, payloads: np.ndarray, xd: np.ndarray, learn: bool, use_ff: bool = True,
                   noise_rngs: list | None = None, cues: np.ndarray | None = None) -> None:
@@ -250,9 +254,9 @@ class Scheme2(BatchedPlants):
         ep = self.prepare_epoch(payloads, xd, learn, use_ff, noise_rngs)
         if cues is not None:
             self.see(cues)
-        k_reset = self.k_reset
-        self.run(lambda *a: est_epoch(*a[:4], k_reset, *a[4:]), lambda j, k, *a: est_step(j, k, k_reset, *a),
-                 lambda g, p: self.step_args(ep, g, p), xd.shape[1])
+        k0, k_reset = self.step_count, self.k_reset
+        self.run(lambda g, p: run_samples(plant=p, k0=k0, k_reset=k_reset, state=self.step_args(ep, g, p),
+                                          compiled=self.compiled), xd.shape[1])
         self.epochs_done += 1
 
     def p_hat(self) -> np.ndarray:

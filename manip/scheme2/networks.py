@@ -1,6 +1,6 @@
 """Torch modules of scheme 2 (Fig. 14), batched over N independent seeds, float64: the
 estimation network, the learned Psi experts and the estimation network with memory. As in
-scheme 1 the compiled loop (manip.scheme2.estimators) updates their memory in place.
+scheme 1 the compiled loop (manip.scheme2.step) updates their memory in place.
 """
 from __future__ import annotations
 
@@ -78,7 +78,7 @@ class PsiExperts(nn.Module):
 
 
 class HistoryNetwork(nn.Module):
-    """The estimation network with memory (manip.scheme2.evidence): a least-squares layer over the
+    """The estimation network with memory (manip.estimators.evidence): a least-squares layer over the
     history of per-block statistics of the measured samples, whose learned weights are a
     memory kernel (log weight theta_b per block age) and a prior precision (log_prec_p); the
     prior mean is fixed (the middle of the training range)."""
@@ -88,7 +88,7 @@ class HistoryNetwork(nn.Module):
         self.theta = _param(n_seeds, n_blocks)
         self.log_prec = _param(n_seeds, n_params)
         self.register_buffer("prior", torch.as_tensor(prior, dtype=DTYPE))
-        # the compiled learning rule's state (manip.scheme2.evidence.history_step)
+        # the compiled learning rule's state (manip.estimators.evidence.history_step)
         self.register_buffer("grad", torch.zeros(n_seeds, n_blocks + n_params, dtype=DTYPE))
         self.register_buffer("msq", torch.zeros(n_seeds, n_blocks + n_params, dtype=DTYPE))
 

@@ -17,7 +17,7 @@ from ..runs.loop import Kind
 from ..runs.loop import train as loop_train
 from . import tip_learning
 from .config import EstimationConfig, config_from_json, config_to_json
-from .look import image
+from ..integrated.look import image
 from .loop import Scheme2
 from .record import Recorder2, n_test_epochs, shown_cue
 from .summary import psi_along_trajectory, summarise
@@ -75,7 +75,7 @@ def _epoch(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, e: int, n_learn:
 
 def learn_look(cfg: EstimationConfig, sim: Scheme2, cues: np.ndarray, decay: float) -> None:
     """The visual prior's step at the end of a learning hold whose object was seen with cues
-    (N,) (manip.scheme2.look): its target is the somatic evidence's own estimate, the least
+    (N,) (manip.integrated.look): its target is the somatic evidence's own estimate, the least
     squares of the segment since the detected switch (seg.fit), for the seeds whose segment
     covers at least half of the hold (a switch detected late leaves too little to learn from)."""
     count = sim.step_count - sim.k_reset - 1

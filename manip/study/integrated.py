@@ -122,7 +122,7 @@ def section(members: list[tuple[Path, dict, dict]], out: Path) -> tuple[list[str
         return [], []
     md = ["## Integrated scheme (Section 7)", "", PAPER, "",
           "A gate over the retina weighs per-class modules whose moment-matched mixture is the history network's "
-          "Bayesian prior (`manip.scheme2.look`); a change of cue restarts the somatic evidence, and the look "
+          "Bayesian prior (`manip.integrated.look`); a change of cue restarts the somatic evidence, and the look "
           "ends when the evidence favours the training range's prior over it 100 to 1 or the switch detector "
           "fires. Errors are pooled medians over seeds and in-range "
           "test objects of each estimate's relative error t seconds after a switch (t = 0: the estimate used at "

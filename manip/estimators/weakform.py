@@ -197,7 +197,7 @@ def restart(seg, m, first, s):
 @numba.njit(cache=True)
 def window_stats(moments, n, wf, fn, nd, P, unit, out):
     """out (Q) = (S, c, yy) of weight function fn over a segment of n samples: S = Phi~ Phi~^T,
-    c = Phi~ y, yy = |y|^2 summed over the joints, Phi~ = unit Phi (manip.scheme2.evidence)."""
+    c = Phi~ y, yy = |y|^2 summed over the joints, Phi~ = unit Phi (manip.estimators.evidence)."""
     D = wf.coef.shape[1]
     A = np.empty(D)   # coefficients of i^m in w(i / n)
     b = np.zeros(D)   # ... in (w(i / n) - w((i - 1) / n)) / dt: the b-type weights
@@ -427,7 +427,7 @@ def prior_log_precision(v, unit, var, lp):
 
 
 def announce_switch(seg: Segment, m: int, first: int) -> None:
-    """A switch announced from outside (a change of the visual cue, manip.scheme2.look) for seed m:
+    """A switch announced from outside (a change of the visual cue, manip.integrated.look) for seed m:
     the segment restarts at sample ``first`` (its samples before are left out), the old segment's
     statistics become the carried evidence, and the segment holds none until its first block ends."""
     seg.items[m, CARRIED] = seg.items[m, SEGMENT]
@@ -471,7 +471,7 @@ def learn_history(m, count, seg, ev, c, sol, g):
     """The history network's learning on the weak-form evidence (seg): feedback-error-learning
     through the solve just made (g: u_fb . Psi_j(desired)), and at a block's end, when the
     detector's window lies in the segment, the payload-torque prediction error of the estimate
-    made before that window on the window (manip.scheme2.evidence.predict_gradient); then the
+    made before that window on the window (manip.estimators.evidence.predict_gradient); then the
     normalised step."""
     P = g.shape[0]
     gt = np.empty(P)

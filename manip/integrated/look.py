@@ -1,5 +1,5 @@
 """Section 7's visual prior: what the look of an object says about its (M, B, K) before any
-movement, for the history network (manip.scheme2.evidence, manip.scheme2.weakform) to refine by
+movement, for the history network (manip.estimators.evidence, manip.estimators.weakform) to refine by
 somatic evidence.
 
 A gate over the retina (Section 4.2's 4x4 image of the object's cue, eqn 8), g = softmax(W v),
@@ -40,8 +40,8 @@ import numpy as np
 import torch
 
 from ..physics.retina import POSITIONS, retina_image
-from . import weakform
-from .evidence import Space, log_marginal, weighted_solve
+from ..estimators import weakform
+from ..estimators.evidence import Space, log_marginal, weighted_solve
 
 VAR_FLOOR = 1e-6  # a module's spread never drops below this fraction of var_broad
 BOX = 3.0  # the prior's variance over the mixture's: a Gaussian as wide as a box of that variance (its half width^2)
@@ -53,7 +53,7 @@ VIGILANCE = 0.25  # a target farther than this (in widths of the range, Euclidea
 class Look(NamedTuple):
     """The visual prior in force, per seed, as the compiled loop reads it."""
 
-    mean: np.ndarray       # (N, P) prior mean, in units (p / unit: manip.scheme2.evidence)
+    mean: np.ndarray       # (N, P) prior mean, in units (p / unit: manip.estimators.evidence)
     var: np.ndarray        # (N, P) prior variance [kg^2, (N s/m)^2, (N/m)^2]
     on: np.ndarray         # (N,) int: 1 while the look holds (set at a change of cue; 0 once look_solve's odds
                            # test or the switch detector ends it)

@@ -47,7 +47,7 @@ class Evidence(NamedTuple):
 
 
 class Space(NamedTuple):
-    """What the solvers read of a run's settings (manip.scheme2.estimators.Consts), passed on
+    """What the solvers read of a run's settings (manip.scheme2.state.Consts), passed on
     its own: every array of a tuple passed to a compiled call is reference-counted on the way in
     and out, and Consts holds twenty."""
 
@@ -226,7 +226,7 @@ def log_marginal(sol, log_prec, prior, v) -> float:
     """log p(evidence | prior), up to a constant no prior changes, of the solve in ``sol`` made
     with prior mean ``prior`` and log precision ``log_prec`` (P) over equations of noise variance
     v: -(p~0^T Lambda p~0 - r^T A^-1 r) / (2 v) - (log det A - log det Lambda) / 2, with
-    Lambda = v times the prior's precision (manip.scheme2.weakform.prior_log_precision)."""
+    Lambda = v times the prior's precision (manip.estimators.weakform.prior_log_precision)."""
     q, ld = 0.0, 0.0
     for p in range(log_prec.shape[0]):
         q += math.exp(log_prec[p]) * prior[p] * prior[p] - sol.r[p] * sol.pt[p]

@@ -1,0 +1,121 @@
+"""The estimation network of Fig. 14 and the learned Psi experts, compiled: the network's input
+(the last four somatic samples, eqn 7's), its forward pass and back-propagation, the experts'
+forward pass and their feedback-error-learning. The torch twins are manip.scheme2.networks."""
+from __future__ import annotations
+
+import math
+
+import numba
+
+from ..paper import N_SOMATIC
+
+
+@numba.njit(cache=True)
+def store_somatic(m, t, meas, u, soma):
+    """The completed sample of time t, its measured (x'', x', x) in meas (3, nd) and its command
+    u (nd), into the somatic ring buffer (eqn 7's input), slot t % L."""
+    slot = t % soma.shape[1]
+    for d in range(meas.shape[1]):
+        for i in range(3):
+            soma[m, slot, d, i] = meas[i, d]
+        soma[m, slot, d, 3] = u[d]
+
+
+@numba.njit(cache=True)
+def network_input(m, k, soma, scale, center, stride, normalize, x):
+    """The estimation network's input: the four somatic samples (Memory.soma) of steps k-1,
+    k-1-stride, ..., each (x'', x', x - center, u) per dof divided by its scale (Consts.scale),
+    optionally to unit length."""
+    nd = soma.shape[2]
+    L = soma.shape[1]
+    n = 0
+    for r in range(N_SOMATIC):
+        n0 = n
+        sl = (k - 1 - r * stride) % L
+        for d in range(nd):
+            x[n] = soma[m, sl, d, 0] / scale[d, 0]
+            x[n + 1] = soma[m, sl, d, 1] / scale[d, 1]
+            x[n + 2] = (soma[m, sl, d, 2] - center[d]) / scale[d, 2]
+            x[n + 3] = soma[m, sl, d, 3] / scale[d, 3]
+            n += 4
+        if normalize:  # each sample to unit length (README: the equation of motion is homogeneous)
+            norm = 0.0
+            for q in range(n0, n):
+                norm += x[q] * x[q]
+            if norm > 0.0:
+                norm = 1.0 / math.sqrt(norm)
+                for q in range(n0, n):
+                    x[q] *= norm
+
+
+@numba.njit(cache=True)
+def network_forward(m, net, top, x, h, o):
+    """Fig. 14's estimation network: tanh hidden layer, sigmoid outputs bounded to (0, top)."""
+    n_hid, n_in, P = net.V1.shape[1], net.V1.shape[2], net.V2.shape[1]
+    for i in range(n_hid):
+        a = net.c1[m, i]
+        for q in range(n_in):
+            a += net.V1[m, i, q] * x[q]
+        h[i] = math.tanh(a)
+    for p in range(P):
+        a = net.c2[m, p]
+        for i in range(n_hid):
+            a += net.V2[m, p, i] * h[i]
+        o[p] = top[p] / (1.0 + math.exp(-a))
+
+
+@numba.njit(cache=True)
+def network_backprop(m, net, x, h, gs, rate):
+    """Gradient step on the network's weights given gs, the ascent direction on each output
+    unit's weighted input (back-propagation through the tanh layer, V2 before its update)."""
+    n_hid, n_in, P = net.V1.shape[1], net.V1.shape[2], net.V2.shape[1]
+    for i in range(n_hid):
+        back = 0.0
+        for p in range(P):
+            back += net.V2[m, p, i] * gs[p]
+        dh = rate * back * (1.0 - h[i] * h[i])
+        net.c1[m, i] += dh
+        for q in range(n_in):
+            net.V1[m, i, q] += dh * x[q]
+    for p in range(P):
+        net.c2[m, p] += rate * gs[p]
+        for i in range(n_hid):
+            net.V2[m, p, i] += rate * gs[p] * h[i]
+
+
+@numba.njit(cache=True)
+def experts_forward(m, xp, f, hh, ps):
+    """Learned Psi experts (Fig. 14): per parameter a tanh MLP of the trajectory features f."""
+    P, He, F, nd = xp.A1.shape[1], xp.A1.shape[2], xp.A1.shape[3], xp.A2.shape[2]
+    for p in range(P):
+        for i in range(He):
+            a = xp.a1[m, p, i]
+            for q in range(F):
+                a += xp.A1[m, p, i, q] * f[q]
+            hh[p, i] = math.tanh(a)
+        for d in range(nd):
+            a = xp.a2[m, p, d]
+            for i in range(He):
+                a += xp.A2[m, p, d, i] * hh[p, i]
+            ps[p, d] = a
+
+
+@numba.njit(cache=True)
+def experts_learn(m, xp, f, hh, est, u_fb, rate):
+    """Feedback-error-learning of the Psi experts: d u_ff / d Psi_p,d = p_hat_p."""
+    P, He, F, nd = xp.A1.shape[1], xp.A1.shape[2], xp.A1.shape[3], xp.A2.shape[2]
+    for p in range(P):
+        ph = est[p]
+        for i in range(He):
+            back = 0.0
+            for d in range(nd):
+                back += xp.A2[m, p, d, i] * u_fb[d] * ph
+            dh = rate * back * (1.0 - hh[p, i] * hh[p, i])
+            xp.a1[m, p, i] += dh
+            for q in range(F):
+                xp.A1[m, p, i, q] += dh * f[q]
+        for d in range(nd):
+            g = rate * u_fb[d] * ph
+            xp.a2[m, p, d] += g
+            for i in range(He):
+                xp.A2[m, p, d, i] += g * hh[p, i]
