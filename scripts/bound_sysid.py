@@ -12,7 +12,8 @@ scale its residual is divided by (sysid divides each channel by ||measured|| / s
 weights make that one scale c for every joint, so that its residual stays white and equal).
 
 Needs the mujoco[sysid] extra (scipy, absl-py, ...). Prints both stds, their ratio, sysid's
-estimate's distance from the truth in bound stds, and the wall times.
+estimate's distance from the truth in bound stds, the output-error rung's estimate at the end of the
+hold against sysid's (in bound stds), and the wall times.
 
     .venv/bin/python scripts/bound_sysid.py [--noise-seed 0]
 """
@@ -27,6 +28,7 @@ import mujoco
 import numpy as np
 
 from manip.estimators import bound
+from manip.estimators.output_error import OutputError
 from manip.physics.plant import load_spec, model_info
 
 HOLDS = {"arm": {"alpha": (1, 2, 8), "gamma": (8, 3, 1), "beta'": (4, 6, 5)},
@@ -120,6 +122,16 @@ def sysid_std(model: str, p, q0, qd0, u, y, sigma: float):
     return opt.as_vector()[:P], std[:P] / pe
 
 
+def output_error_estimate(model: str, q0, qd0, u, y, sigma: float) -> np.ndarray:
+    """The output-error rung's estimate (P,) at the end of the hold: reset at the switch with the
+    measured q there (std sigma) and the switch velocity off by 0.1 (std 0.5), every sample in turn."""
+    oe = OutputError(model=model, n=1, sigma=sigma, ranges=[(0.1, 20.0)] * len(bound.ESTIMATED[model]))
+    oe.reset(q0=y[0], qd0=qd0 + 0.1, qd0_std=0.5)
+    for k in range(len(u)):
+        oe.update(u[k][None], y[k + 1][None])
+    return oe.estimate[0]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--noise-seed", type=int, default=0)
@@ -143,13 +155,19 @@ def main() -> None:
             est, theirs = sysid_std(model, p, q0, qd0, u, y, sigma)
             t_sysid = time.perf_counter() - t
             pe = np.array(p, float)[list(bound.ESTIMATED[model])]
+            t = time.perf_counter()
+            mine = output_error_estimate(model, q0, qd0, u, y, sigma)
+            t_oe = time.perf_counter() - t
             ratio = ours / theirs
             worst = max(worst, float(np.max(np.abs(ratio - 1))))
             print(f"{model} {obj:6} at {SECONDS} s: " + "  ".join(
                 f"{n} bound {100 * a:.4g} % (with q_0 {100 * w:.4g} %) sysid {100 * b:.4g} % ratio {r:.4f}, "
                 f"sysid's error {abs(e - v) / (a * v):.2f} bound stds"
                 for n, a, w, b, r, e, v in zip(names, ours, with_q0, theirs, ratio, est, pe)))
-            print(f"    wall: bound {1e3 * t_ours:.1f} ms, sysid optimize + intervals {t_sysid:.2f} s")
+            print("    output-error estimate - sysid's, in bound stds: " + "  ".join(
+                f"{n} {(m - e) / (a * v):+.3f}" for n, m, e, a, v in zip(names, mine, est, ours, pe)))
+            print(f"    wall: bound {1e3 * t_ours:.1f} ms, sysid optimize + intervals {t_sysid:.2f} s, "
+                  f"output-error online over the hold {1e3 * t_oe:.1f} ms")
     print(f"largest |bound / sysid - 1|: {worst:.4f}")
 
 

@@ -126,7 +126,8 @@ def test_bad_input(kwargs, match):
 def test_bound_matches_mujoco_sysid():
     """mujoco.sysid's intervals (output-error least squares, the same unknowns and data, its
     half-width as a std with the noise std given) agree with the bound within 25 % (measured: 0.1 %),
-    and its estimate lies within four bound stds of the truth; one 0.3 s hold per model
+    its estimate lies within four bound stds of the truth and the output-error rung's within two
+    bound stds of sysid's; one 0.3 s hold per model
     (scripts/bound_sysid.py runs three each and prints the wall times). Skipped without the
     mujoco[sysid] extra."""
     pytest.importorskip("scipy")
@@ -148,3 +149,5 @@ def test_bound_matches_mujoco_sysid():
         assert np.all(np.abs(ours / theirs - 1) < 0.25), (model, ours, theirs)
         truth = np.array(p, float)[list(bound.ESTIMATED[model])]
         assert np.all(np.abs(est - truth) / truth < 4 * ours), (model, est, ours)
+        mine = bs.output_error_estimate(model, q0, qd0, u, y, sigma)  # the online rung at the hold's end
+        assert np.all(np.abs(mine - est) / truth < 2 * ours), (model, mine, est, ours)
