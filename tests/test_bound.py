@@ -151,3 +151,14 @@ def test_bound_matches_mujoco_sysid():
         assert np.all(np.abs(est - truth) / truth < 4 * ours), (model, est, ours)
         mine = bs.output_error_estimate(model, q0, qd0, u, y, sigma)  # the online rung at the hold's end
         assert np.all(np.abs(mine - est) / truth < 2 * ours), (model, mine, est, ours)
+
+
+def test_information_in_model_units():
+    """hold_information's F / (unit unit^T) is the information in model units: its inverse gives
+    the bound std in kg, N s/m, N/m, the relative one times the value."""
+    p = (4.0, 6.0, 5.0)
+    q0, qd0, u = bound.proxy_hold("arm", p, 0.25)
+    args = dict(model="arm", payloads=p, q0=q0, qd0=qd0, u=u, sigma=3e-5, probes=(0.25,))
+    F, unit = bound.hold_information(**args)
+    absolute = np.sqrt(np.diag(np.linalg.inv(F[0] / np.outer(unit, unit))))[:3]
+    assert np.allclose(absolute, bound.hold_bounds(**args)[0] * np.array(p), rtol=1e-6)

@@ -209,20 +209,10 @@ def probe_samples(probes, dt: float, T: int) -> np.ndarray:
     return n
 
 
-def hold_bounds(*, model: str, payloads, q0, qd0, u, sigma: float, estimate=None, probes=PROBES,
-                rel_step: float = REL_STEP, state_step: float = STATE_STEP) -> np.ndarray:
-    """The Cramer-Rao bound of H holds (module doc): (H, n_probe, P), each estimated parameter's
-    bound std relative to its true value at each probe time [s] after the switch (NaN where the
-    true value is 0, inf where the samples do not determine it).
-
-    model "arm" or "cart"; payloads (H, 3) of (M [kg], B [N s/m], K [N/m]), or Payloads; q0, qd0
-    (H, nd) the plant's state at the switch [rad, rad/s or m, m/s]; u (H, T, nd) the commands
-    issued from the switch on [N m or N], one per 2 ms step; sigma the q error std [rad or m];
-    estimate the parameters estimated (names or indices; default: the model's, arm M, B, K,
-    cart M). A single hold may drop the leading axis of every array."""
-    est = _estimate_index(model, estimate)
-    info = model_info(model)
-    nd = len(info.joints)
+def _hold_inputs(model, payloads, q0, qd0, u, sigma, rel_step, state_step):
+    """The holds' arrays checked and with a leading axis: (p (H, 3), q0, qd0 (H, nd), u (H, T, nd),
+    single: whether the caller gave one hold without the axis)."""
+    nd = len(model_info(model).joints)
     p = np.array([x.params if isinstance(x, Payload) else x for x in np.atleast_1d(payloads)]
                  if not isinstance(payloads, np.ndarray) else payloads, dtype=float)
     single = p.ndim == 1
@@ -240,15 +230,47 @@ def hold_bounds(*, model: str, payloads, q0, qd0, u, sigma: float, estimate=None
             raise InputError(f"{name}: non-finite values")
     for row in p:
         Payload("payload", *row)  # M > 0, B >= 0, K >= 0
-    if not (isinstance(sigma, (int, float)) and math.isfinite(sigma) and sigma > 0):
+    if isinstance(sigma, bool) or not (isinstance(sigma, (int, float)) and math.isfinite(sigma) and sigma > 0):
         raise InputError(f"sigma={sigma!r}: expected the q error std, finite and > 0")
     for name, h in (("rel_step", rel_step), ("state_step", state_step)):
         if not (math.isfinite(h) and 0 < h < 0.1):
             raise InputError(f"{name}={h!r}: expected a finite step in (0, 0.1)")
+    return p, q0, qd0, u, single
+
+
+def hold_information(*, model: str, payloads, q0, qd0, u, sigma: float, estimate=None, probes=PROBES,
+                     rel_step: float = REL_STEP, state_step: float = STATE_STEP):
+    """The Fisher information of H holds at each probe (module doc; the arguments as for
+    hold_bounds): (F (H, n_probe, n_theta, n_theta) in theta's units, unit (H, n_theta)) with
+    theta = unit * (theta's entry): a payload entry's unit is its true value (F relative; the value 0
+    has unit 1, absolute), a state entry's 1. F / (unit unit^T) is F in model units, whose inverse
+    gives any derived quantity's bound by the delta method."""
+    est = _estimate_index(model, estimate)
+    p, q0, qd0, u, single = _hold_inputs(model, payloads, q0, qd0, u, sigma, rel_step, state_step)
     n = probe_samples(probes, replay_plant(model, 1).dt, u.shape[1])
-    S = sensitivities(model, p, q0, qd0, u, est, rel_step, state_step)
-    std = marginal_std(information(S, sigma, n), len(est))
-    std = np.where(p[:, None, list(est)] > 0, std, np.nan)
+    F = information(sensitivities(model, p, q0, qd0, u, est, rel_step, state_step), sigma, n)
+    unit = np.ones((len(p), F.shape[-1]))
+    unit[:, :len(est)] = np.where(p[:, list(est)] > 0, p[:, list(est)], 1.0)
+    return (F[0], unit[0]) if single else (F, unit)
+
+
+def hold_bounds(*, model: str, payloads, q0, qd0, u, sigma: float, estimate=None, probes=PROBES,
+                rel_step: float = REL_STEP, state_step: float = STATE_STEP) -> np.ndarray:
+    """The Cramer-Rao bound of H holds (module doc): (H, n_probe, P), each estimated parameter's
+    bound std relative to its true value at each probe time [s] after the switch (NaN where the
+    true value is 0, inf where the samples do not determine it).
+
+    model "arm" or "cart"; payloads (H, 3) of (M [kg], B [N s/m], K [N/m]), or Payloads; q0, qd0
+    (H, nd) the plant's state at the switch [rad, rad/s or m, m/s]; u (H, T, nd) the commands
+    issued from the switch on [N m or N], one per 2 ms step (every hold as long); sigma the q error
+    std [rad or m]; estimate the parameters estimated (names or indices; default: the model's, arm
+    M, B, K, cart M); probes [s], at most T dt. A single hold may drop the leading axis of every
+    array. Cost: ~12 ms per 1 s arm hold here (14 replays of 500 steps), ~3 ms per cart hold."""
+    est = _estimate_index(model, estimate)
+    p, q0, qd0, u, single = _hold_inputs(model, payloads, q0, qd0, u, sigma, rel_step, state_step)
+    F, _ = hold_information(model=model, payloads=p, q0=q0, qd0=qd0, u=u, sigma=sigma, estimate=est, probes=probes,
+                            rel_step=rel_step, state_step=state_step)
+    std = np.where((p[:, list(est)] <= 0)[:, None, :], np.nan, marginal_std(F, len(est)))
     return std[0] if single else std
 
 
