@@ -142,6 +142,13 @@ def test_every_relative_link_resolves(page):
     assert link_failures(page) == []
 
 
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_no_link_to_a_python_file(page):
+    # modules are named in code spans, so that no link breaks when a file moves
+    targets = LINK.findall(SPAN.sub("", split_code(page.read_text())[0]))
+    assert [t for t in targets if t.split("#")[0].endswith(".py")] == []
+
+
 def test_the_docs_are_there():
     names = {p.name for p in PAGES}
     assert len(names - {"README.md"}) >= 5 and "architecture.md" in names and "README.md" in names
@@ -171,7 +178,8 @@ def test_the_checkers_catch_what_they_are_for(tmp_path):
     text = "Run `manip\nbench --json` and\n\n    manip verify   # eqns\n\nnot manip plot.\n"
     assert quoted_commands(text) == ["manip verify   # eqns", "manip bench --json"]
     # a missing file, a missing heading; links inside code do not count
-    (tmp_path / "other.md").write_text("# Title\n\n## Scheme 1, gating network (Sections 4.1–4.4)\n\n## Ψ and `the` arm\n")
+    (tmp_path / "other.md").write_text("# Title\n\n## Scheme 1, gating network (Sections 4.1–4.4)\n\n"
+                                       "## Ψ and `the` arm\n")
     page = tmp_path / "page.md"
     page.write_text("[a](other.md#scheme-1-gating-network-sections-4144) [b](other.md#ψ-and-the-arm) [c](#here)\n"
                     "# Here\n\n[x](missing.md) [y](other.md#nowhere) ![z](pic.png)\n\n`[w](gone.md)`\n\n"
