@@ -65,7 +65,11 @@ def test_noise_free_exact_within_0_1_s(arm_holds):
     rel = np.abs(est - p[:, None]) / p[:, None]
     assert rel[:, 49:].max() < 1e-6, rel[:, 49].max(axis=0)
     assert np.abs(oe.switch_state - np.concatenate([q0, qd0], 1)).max() < 1e-8
-
+    plant, true_now = bound.replay_plant("arm", 1), []
+    for i in range(len(p)):  # the true state after the last sample: a replay's final qpos, qvel
+        bound.replay(plant, p[i:i + 1], q0[i:i + 1], qd0[i:i + 1], u[i:i + 1], np.zeros(1, np.int64))
+        true_now.append(np.concatenate([plant.qpos[0], plant.qvel[0]]))
+    assert np.abs(oe.state_now - np.array(true_now)).max() < 1e-7
 
 def test_cart_noise_free():
     p = (6.5, 0.0, 0.0)

@@ -509,6 +509,17 @@ class OutputError:
         return self.st.est[:, self.P:].copy()
 
     @property
+    def state_now(self) -> np.ndarray:
+        """(N, 2 nd) the estimated plant state (q, q') after the latest sample: member 0's state
+        (theta_ref) moved along the members' differences by the Gauss-Newton step z. What a
+        detected switch's reset takes as its switch state (with a std of the caller's choosing)."""
+        out = np.empty((self.n, 2 * self.nd))
+        for s, rep in enumerate(self.reps):
+            x = np.concatenate([rep.qpos, rep.qvel], axis=1)  # (R, 2 nd)
+            out[s] = x[0] + ((x[1:] - x[0]) / self.cfg.h[:, None] * self.st.z[s][:, None]).sum(axis=0)
+        return out
+
+    @property
     def replays(self) -> np.ndarray:
         """(N, 2) since each seed's reset: re-linearisations, replay member-steps."""
         return self.st.stats.copy()
