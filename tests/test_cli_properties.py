@@ -86,7 +86,7 @@ def test_payload(name, m, b, k, cue):
 
 
 def _field_values(cfg_type):
-    names = [f.name for f in dataclasses.fields(cfg_type)]
+    names = sorted(cfg_type.flat_types())
     values = st.one_of(any_text, st.lists(number_text, max_size=4).map(",".join), st.sampled_from(
         ["1", "0", "2", "0.5", "yes", "off", "M", "MBK", "arm", "cart", "visual", "both", "feedforward", "learned",
          "realistic", "0.1,0.2,0.3", "1,9", "3,3", "history", "least-squares", "network", "true"]))

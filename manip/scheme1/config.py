@@ -3,6 +3,7 @@ the paper's named experiments (Sections 4.1-4.3, 6.4), and the config's JSON for
 from __future__ import annotations
 
 import dataclasses
+import typing
 from dataclasses import dataclass
 
 import numpy as np
@@ -91,6 +92,15 @@ class GatingConfig:
 
     def steps_per_epoch(self, dt: float) -> int:
         return int(round(self.epoch / dt))
+
+    @classmethod
+    def flat_types(cls) -> dict:
+        """Every field ``--set`` can assign, with its type."""
+        return typing.get_type_hints(cls)
+
+    def flat(self) -> dict:
+        """Every field by name (config.json's form, objects aside)."""
+        return dataclasses.asdict(self)
 
 
 def config_to_json(cfg: GatingConfig) -> dict:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import typing
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,81 +18,78 @@ from ..physics.payloads import SPREAD_RANGES, Payload, class_set, class_test_obj
 from ..physics.plant import Plant
 from ..physics.retina import CUES, UNKNOWN_CUE
 from ..physics.trajectory import DEFAULT_SPECS, POS, VEL, OUSpec, OUTrajectory
-from . import recognition
 from ..estimators.rungs import ESTIMATORS, LEARNING
+from .settings import (GROUPS, AdaptiveSettings, HistorySettings, LearnedPsiSettings, LookSettings, NetworkSettings,
+                       RunSettings, SensingSettings, TrajectorySettings)
 
 PARAMS = ("M", "B", "K")
+FIELD_GROUP = {f.name: g for g, cls in GROUPS.items() for f in dataclasses.fields(cls)}  # flat name -> group
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class EstimationConfig:
-    """One scheme-2 experiment."""
+    """One scheme-2 experiment: what it is (model, estimated parameters, Psi, the rung, ranges and
+    objects) and its settings in groups (manip.scheme2.settings), each of which checks itself.
+
+    Every setting keeps its flat name: ``EstimationConfig(sensor_noise="realistic")``,
+    ``dataclasses.replace(cfg, history_tap=0.02)`` and ``cfg.sensor_noise`` reach into the group
+    that holds it (settings.GROUPS; FIELD_GROUP maps each name to its group)."""
 
     experiment: str = "estimation-cart"
     model: str = "cart"                         # cart | arm
     estimate: str = "M"                         # which parameters the network outputs: M or MBK
     psi: str = "analytic"                       # analytic | learned (arm: expert networks) | structured (arm: experts
                                                 # on a learned tip kinematics, manip.scheme2.kinematic)
-    estimator: str = "network"                  # network | supervised | true | least-squares | adaptive | composite | history
-                                                # | window-fit | external (a user's, manip.ladder.external)
+    estimator: str = "network"                  # a rung of manip.estimators.rungs.RUNGS
     M_range: tuple[float, ...] = (1.0, 9.0)     # training range [kg]; one value = known
     B_range: tuple[float, ...] = (0.0,)         # [N s/m]
     K_range: tuple[float, ...] = (0.0,)         # [N/m]
     objects: tuple[Payload, ...] = ()           # train on these instead of the range
     test_objects: tuple[Payload, ...] = ()      # tested after learning, frozen (at least two: holds follow switches)
-    hidden: int = 30                            # estimation network hidden units
-    psi_hidden: int = 32                        # hidden units of each learned Psi expert (structured: the tip's)
-    psi_activation: str = "tanh"                # structured: the tip network's activation, tanh | sin
-    eta_est: float = 1e-3                       # learning rate of the estimation network (network, supervised), per sample
-    eta_psi: float = 1e-5                       # learning rate of the Psi experts, per sample (structured: Adam's)
-    calibration: str = "middle"                 # structured: the calibration object, held after learning: middle (of
-                                                # the ranges) | M,B,K [kg, N s/m, N/m] | none (the outputs up to a scale)
-    calibration_seconds: float = 10.0           # how long it is held [s]; its torque over the hold sets the units
-    eta_hist: float = 0.01                      # history network: step of its normalised update per block [log units]
-    eta_final: float = 1.0                      # the rates decay exponentially to this fraction by the end of learning
-    error_signal: str = "feedback"              # network, history: what they learn from: feedback (u_fb, FEL) | exact
-                                                # (the exact command error u - u_ff, Section 6.2; simulation only)
-    window: float = 0.0                         # least-squares window [s]; 0 = 3 somatic_stride dt, the span of the network's four samples
-    adapt_rate: float = 10.0                    # adaptive, composite: gamma [1/s]; Gamma_j = gamma / E|Psi_j|^2 (estimators.adapt)
-    composite_weight: float = 1.0               # weight of the payload-torque prediction error beside the feedback error (composite, history)
-    history_blocks: int = 24                    # history network: complete blocks of past samples it sees
-    history_tap: float = 0.016                  # history network: block length [s]
-    history_horizon: int = 8                    # history network: blocks over which its prediction error is measured
-    evidence: str = "auto"                      # history network: sample (each sample's Psi of the measured q, q', q'')
-                                                # | weak (the weak form of the measured q, manip.estimators.weakform)
-                                                # | auto: weak under sensor noise, sample without
-                                                # | off (cue=on: learn as auto, test on the visual prior alone)
-    cue: str = "off"                            # history: on = the visual prior of Section 7 (manip.integrated.look)
-    classes: str = ""                           # object classes to learn on (manip.physics.payloads.CLASS_SETS); "" none
-    class_box: float = 0.08                     # a class's objects lie within +-class_box of its mean, per parameter
-    cue_shown: str = "own"                      # test holds show: own (each object's cue) | next (the next class's,
-                                                # cyclically: a misleading look) | unknown (retina.UNKNOWN_CUE)
-    modules: int = 4                            # cue=on: modules the visual gate weighs (at least the classes)
-    eta_module: float = 0.05                    # cue=on: the modules' step toward the somatic estimate, per hold
-    eta_gate: float = 0.5                       # cue=on: the gate's step, per hold
-    sensor_noise: str = "off"                   # off | realistic[:S] | encoder[:S] | "sq,sv,sa": what is measured
-                                                # (manip.physics.sensors)
-    sensor_delay: float = 0.0                   # sensor latency [s], a whole number of 2 ms steps
-    model_error: float = 0.0                    # the controller's bare-arm model: link masses, inertias x (1 + model_error)
-    seeds: int = 8
-    seed: int = 0
-    sim_seconds: float = 2000.0                 # learning phase [s] (estimators that do not learn skip it)
-    test_holds: int = 4                         # holds per test object, each entered by a switch
-    test_hold: float = 1.5                      # length of one test hold [s]
-    epoch: float = 1.0                          # an object is held this long in learning [s]
-    traj_lam: float = DEFAULT_SPECS["cart"].lam            # OU pole [1/s]
-    traj_std: tuple[float, ...] = DEFAULT_SPECS["cart"].std  # OU position std per dof [m or rad]
-    traj_center: tuple[float, ...] = DEFAULT_SPECS["cart"].center  # OU mean position per dof
-    kp: tuple[float, ...] = GAINS["cart"][0]    # feedback gains per dof (manip.physics.feedback)
-    kd: tuple[float, ...] = GAINS["cart"][1]
-    somatic_scale: tuple[float, ...] = ()       # divisors of (x'', x', x, u) per dof; () = auto
-    normalize_samples: bool = False             # each somatic sample (x'', x', x, u) scaled to unit length
-    somatic_stride: int = 1                     # the 4 somatic samples are this many 2 ms steps apart (1: the last four)
-    hold: float = 0.0                           # network only: hold each estimate where |Psi_j| < hold * its RMS; 0 = off
-    metric_every: float = 10.0                  # [s]
-    trace_seconds: float = 10.0                 # full-rate signals kept at the end of learning [s]
-    checkpoint_every: float = 1000.0            # [s] of simulated time
-    threads: int = 0                            # parallel seed groups; 0 = one per core
+    trajectory: TrajectorySettings = TrajectorySettings()
+    sensing: SensingSettings = SensingSettings()
+    network: NetworkSettings = NetworkSettings()
+    history: HistorySettings = HistorySettings()
+    adaptive: AdaptiveSettings = AdaptiveSettings()
+    learned_psi: LearnedPsiSettings = LearnedPsiSettings()
+    look: LookSettings = LookSettings()
+    run: RunSettings = RunSettings()
+
+    def __init__(self, **fields):
+        """Keyword arguments only: the top-level fields, whole groups, and any group's field by its
+        flat name (applied on top of the group given or its default)."""
+        own = {f.name: f for f in dataclasses.fields(EstimationConfig)}
+        unknown = sorted(set(fields) - set(own) - set(FIELD_GROUP))
+        if unknown:
+            raise TypeError(f"EstimationConfig: unexpected field(s) {', '.join(unknown)}")
+        for name, f in own.items():
+            value = fields.get(name, f.default)
+            if name in GROUPS:
+                value = dataclasses.replace(value, **{k: v for k, v in fields.items() if FIELD_GROUP.get(k) == name})
+            object.__setattr__(self, name, value)
+
+    def __getattr__(self, name: str):
+        """A group's field by its flat name (cfg.sensor_noise is cfg.sensing.sensor_noise)."""
+        group = FIELD_GROUP.get(name)
+        if group is None:
+            raise AttributeError(f"'EstimationConfig' has no attribute {name!r}")
+        return getattr(object.__getattribute__(self, group), name)
+
+    @classmethod
+    def flat_types(cls) -> dict:
+        """Every field ``--set`` can assign, by its flat name, with its type."""
+        hints = typing.get_type_hints(cls)
+        out = {name: typ for name, typ in hints.items() if name not in GROUPS}
+        for group in GROUPS.values():
+            out.update(typing.get_type_hints(group))
+        return out
+
+    def flat(self) -> dict:
+        """Every field by its flat name (config.json's form)."""
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in GROUPS}
+        for name in GROUPS:
+            out.update(dataclasses.asdict(getattr(self, name)))
+        return out
 
     @property
     def ndof(self) -> int:
@@ -136,49 +134,28 @@ class EstimationConfig:
             raise InputError(f"calibration={self.calibration!r}: expected an object inside the training ranges")
         return obj
 
-    def _check_classes(self) -> None:
-        """Section 7's settings: cue, classes, class_box, cue_shown, modules."""
-        if self.cue not in ("on", "off"):
-            raise InputError(f"cue {self.cue!r}: expected on or off")
-        if self.cue_shown not in ("own", "next", "unknown"):
-            raise InputError(f"cue_shown {self.cue_shown!r}: expected own, next or unknown")
+    def _check_look(self) -> None:
+        """Section 7's settings against the rest: classes inside the ranges, cues on the test objects."""
         if self.classes:
-            classes = class_set(self.classes)
-            if not 0 < self.class_box < 0.5:
-                raise InputError(f"class_box={self.class_box!r}: expected a fraction between 0 and 0.5")
-            for name, mean, _ in classes:
+            for name, mean, _ in class_set(self.classes):
                 for v, (lo, hi), p in zip(mean, self.ranges(), PARAMS):
                     if not (lo <= v * (1 - self.class_box) and v * (1 + self.class_box) <= hi):
                         raise InputError(f"class {name}: its box of {p} +-{self.class_box:g} leaves the training "
                                          f"range {lo:g}-{hi:g}")
-        if self.cue_shown != "own" and not self.classes:
-            raise InputError(f"cue_shown={self.cue_shown}: needs object classes (classes=...)")
         if self.cue_shown != "own" and any(o.cue is None for o in self.test_objects):
             raise InputError(f"cue_shown={self.cue_shown}: every test object needs a cue")
         if self.cue == "on":
             if self.estimator != "history" or not self.weak_evidence:
                 raise InputError("cue=on: the history network on weak-form evidence (estimator=history, "
                                  "sensor noise on or evidence=weak)")
-            if not self.classes:
-                raise InputError("cue=on: the visual prior learns on object classes (classes=arm or cart)")
-            if self.modules < len(class_set(self.classes)):
-                raise InputError(f"modules={self.modules}: expected at least one per class "
-                                 f"({len(class_set(self.classes))})")
             if any(o.cue is None or o.cue >= len(CUES) for o in self.test_objects):
                 raise InputError(f"cue=on: every test object needs a cue in 0..{len(CUES) - 1} (--object gives "
                                  f"object i cue i; {UNKNOWN_CUE} is the one no class uses)")
         elif self.evidence == "off":
             raise InputError("evidence=off is the visual prior alone: it needs cue=on")
-        for name in ("eta_module", "eta_gate"):
-            if not getattr(self, name) >= 0:
-                raise InputError(f"{name}={getattr(self, name)!r}: expected >= 0")
 
-    def window_samples(self, dt: float) -> int:
-        """Samples in the least-squares window: those no older than ``window`` seconds."""
-        w = self.window or 3 * self.somatic_stride * dt
-        return int(np.floor(w / dt + 1e-9)) + 1
-
-    def resolved(self) -> "EstimationConfig":
+    def _check_rung(self) -> None:
+        """What the model, the estimated parameters, Psi and the rung allow together."""
         if self.model not in ("cart", "arm"):
             raise InputError(f"model {self.model!r}: expected cart or arm")
         if self.estimate not in ("M", "MBK"):
@@ -187,31 +164,16 @@ class EstimationConfig:
             raise InputError(f"psi {self.psi!r}: expected analytic, learned or structured")
         if self.psi == "structured" and (self.model != "arm" or self.estimate != "MBK"):
             raise InputError("psi=structured: the arm with M, B and K estimated (model=arm, estimate=MBK)")
-        if self.psi_activation not in ("tanh", "sin"):
-            raise InputError(f"psi_activation {self.psi_activation!r}: expected tanh or sin")
-        if not 0 < self.calibration_seconds <= 10.0:
-            raise InputError(f"calibration_seconds={self.calibration_seconds!r}: expected more than 0 and at most 10 s")
         self.calibration_object()  # validates
         if self.estimator not in ESTIMATORS:
             raise InputError(f"estimator {self.estimator!r}: expected one of {', '.join(ESTIMATORS)}")
-        if self.evidence not in ("auto", "sample", "weak", "off"):
-            raise InputError(f"evidence {self.evidence!r}: expected auto, sample, weak or off")
-        self._check_classes()
-        if self.error_signal not in ("feedback", "exact"):
-            raise InputError(f"error_signal {self.error_signal!r}: expected feedback or exact")
-        if self.error_signal == "exact" and self.estimator not in ("network", "history"):
-            raise InputError(f"error_signal=exact is for the estimators that learn by FEL (network, history), "
-                             f"not {self.estimator}")
         if self.psi == "structured" and self.estimator not in ("history", "least-squares"):
             raise InputError(f"psi=structured: estimator=history or least-squares, not {self.estimator}")
         if self.psi == "learned" and self.estimator not in ("network", "supervised", "history"):
             raise InputError(f"estimator {self.estimator} works with the analytic Psi: use psi=analytic")
-        nd = 1 if self.model == "cart" else 2
-        for name in ("traj_std", "traj_center", "kp", "kd"):
-            if len(getattr(self, name)) != nd:
-                raise InputError(f"{name}={getattr(self, name)}: expected {nd} value(s), one per joint")
-        if min(self.kp) <= 0 or min(self.kd) <= 0:
-            raise InputError(f"kp={self.kp}, kd={self.kd}: expected gains > 0")
+
+    def _check_objects(self) -> None:
+        """The ranges, and the objects against them."""
         if any(len(getattr(self, f"{p}_range")) not in (1, 2) for p in PARAMS):
             raise InputError(f"M_range, B_range, K_range = {self.M_range}, {self.B_range}, {self.K_range}: expected one value or lo,hi each")
         r = self.ranges()
@@ -234,25 +196,27 @@ class EstimationConfig:
             raise InputError("test_objects: expected at least two (every test hold is entered by a switch)")
         if len({o.name for o in self.test_objects}) < len(self.test_objects):
             raise InputError("test_objects: names must differ")
-        for name in ("sim_seconds", "epoch", "traj_lam", "metric_every", "trace_seconds", "checkpoint_every",
-                     "history_tap"):
-            if not getattr(self, name) > 0:
-                raise InputError(f"{name}={getattr(self, name)!r}: expected > 0")
-        for name in ("eta_est", "eta_psi", "eta_hist", "eta_final", "window", "adapt_rate", "composite_weight", "hold"):
-            if not getattr(self, name) >= 0:
-                raise InputError(f"{name}={getattr(self, name)!r}: expected >= 0")
-        if not self.test_hold > max(recognition.PROBES):
-            raise InputError(f"test_hold={self.test_hold!r}: expected > {max(recognition.PROBES)} s, the last probe")
-        if min(self.hidden, self.psi_hidden, self.seeds, self.somatic_stride, self.test_holds,
-               self.history_blocks, self.history_horizon) < 1 or self.seed < 0:
-            raise InputError("hidden, psi_hidden, seeds, somatic_stride, test_holds, history_blocks, history_horizon "
-                             "must be >= 1, seed >= 0")
-        sensors.parse(self.sensor_noise, self.model)  # validates
-        steps = self.sensor_delay / 0.002
-        if not (0 <= self.sensor_delay <= 1.0) or abs(steps - round(steps)) > 1e-6:
-            raise InputError(f"sensor_delay={self.sensor_delay!r}: expected a whole number of 2 ms steps from 0 to 1 s")
-        if not -0.5 < self.model_error < 0.5:
-            raise InputError(f"model_error={self.model_error!r}: expected a fraction between -0.5 and 0.5")
+
+    def window_samples(self, dt: float) -> int:
+        """Samples in the least-squares window: those no older than ``window`` seconds."""
+        w = self.window or 3 * self.somatic_stride * dt
+        return int(np.floor(w / dt + 1e-9)) + 1
+
+    def resolved(self) -> "EstimationConfig":
+        """The configuration checked (each group, then what the groups allow together), with the
+        network's somatic scale made explicit; one line of InputError where it is not valid."""
+        self._check_rung()
+        nd = 1 if self.model == "cart" else 2
+        self.trajectory.check(nd)
+        self.sensing.check(self.model)
+        self.network.check(self.estimator)
+        self.history.check()
+        self.adaptive.check()
+        self.learned_psi.check()
+        self.look.check()
+        self.run.check()
+        self._check_look()
+        self._check_objects()
         scale = self.somatic_scale or auto_somatic_scale(self)
         if len(scale) != 4 * nd or min(scale) <= 0:
             raise InputError(f"somatic_scale {scale}: expected {4 * nd} numbers > 0")
@@ -324,14 +288,16 @@ def psi_features(xd: np.ndarray, scale: np.ndarray, center: np.ndarray) -> np.nd
 
 
 def config_to_json(cfg: EstimationConfig) -> dict:
-    d = dataclasses.asdict(cfg)
+    """config.json's form: every field by its flat name, objects as dicts."""
+    d = cfg.flat()
     d["objects"] = [dataclasses.asdict(o) for o in cfg.objects]
     d["test_objects"] = [dataclasses.asdict(o) for o in cfg.test_objects]
     return d
 
 
 def config_from_json(d: dict) -> EstimationConfig:
-    names = {f.name for f in dataclasses.fields(EstimationConfig)}
+    """The configuration of a config.json, as written by any version (unknown keys ignored)."""
+    names = set(EstimationConfig.flat_types())
     if "sensor_delay" not in d:  # a run made before the weak-form evidence: its history network regressed on samples
         d = {**d, "evidence": "sample"}
     d = {k: v for k, v in d.items() if k in names}

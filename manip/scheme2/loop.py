@@ -38,7 +38,7 @@ from ..estimators.evidence import Evidence
 from ..physics.measure import COMMAND, MEAS_A, MEAS_Q, MEAS_V, RING_FIELDS, Sensing, ring_slots
 from .kinematic import Kinematics
 from ..integrated.look import Look, VisualPrior, image, uniform_variance
-from .networks import EstimationNetwork, HistoryNetwork, KinematicExperts, PsiExperts
+from .networks import EstimationNetwork, HistoryNetwork, KinematicExperts, PsiExperts, skip_init
 from .tip_learning import TipLearner
 
 HISTORY_INIT_LOG_WEIGHT = math.log(1e-3)  # initial block weight of the history network: the prior rules at first
@@ -83,48 +83,88 @@ class Scheme2(BatchedPlants):
         self.spec = OUSpec(cfg.traj_lam, cfg.traj_std, cfg.traj_center)
         self.traj = OUTrajectory(self.spec, self.dt, [np.random.default_rng(s[0]) for s in streams])
         self.task_rngs = [np.random.default_rng(s[1]) for s in streams]
-        init = [np.random.default_rng(s[2]) for s in streams]
         self.noise_rngs = [np.random.default_rng(s[3]) for s in streams]
         self.sensor = sensors.parse(cfg.sensor_noise, cfg.model)
         self.noise_std = self.sensor.std
-        nd, est = cfg.ndof, cfg.est_index
-        P = len(est)
         self.ranges = cfg.ranges()
         self.known = self.ranges.mean(axis=1)  # used only where a parameter is known
-        self.start = self.known[est]  # every estimate starts in the middle of its range
-        pscale = self.ranges[est, 1]
-        self.est = EstimationNetwork(n, 16 * nd, cfg.hidden, (2 * pscale).tolist()).init_(init, start=self.start.tolist())
-        F = 3 * nd
-        self.experts = PsiExperts(n, P, F, cfg.psi_hidden if cfg.psi == "learned" else 1, nd).init_(init)
-        self.kinematics = KinematicExperts(n, cfg.psi_hidden if cfg.psi == "structured" else 1, cfg.traj_center,
-                                           cfg.traj_std, cfg.psi_activation == "sin").init_(init)
-        self.arm = twolink.arm_params(self.plants[0].model) if cfg.model == "arm" else None
-        if self.arm is not None and cfg.model_error:  # the controller's model of the bare arm (lengths exact)
-            f = 1.0 + cfg.model_error
-            self.arm = dataclasses.replace(self.arm, m1=self.arm.m1 * f, m2=self.arm.m2 * f, I1=self.arm.I1 * f,
-                                           I2=self.arm.I2 * f)
-        rms = psi_rms(cfg, self.spec, self.known, self.arm)
+        self.start = self.known[cfg.est_index]  # every estimate starts in the middle of its range
+        self.arm = controller_arm(cfg, self.plants[0].model)
         self.weak_on = cfg.weak_evidence
+        rms = psi_rms(cfg, self.spec, self.known, self.arm)
+        self._build_learners([np.random.default_rng(s[2]) for s in streams], rms, seed_seqs)
+        self.mem, self.seg = self._buffers()
+        self.consts = self._consts(rms)
+        self._build_look(seed_seqs)
+        self.trace = np.zeros((n, self.T, 3 * cfg.ndof + len(cfg.est_index)))
+        self.k_reset = 0
+        self.test_traj: OUTrajectory | None = None
+        self.test_noise_rngs: list | None = None
+        self.log = np.zeros((n, 1, cfg.ndof, 4))  # structured Psi: the measured samples of the epoch just run
+        self.n_calibration = 0  # epochs of the calibration object after learning (manip.scheme2.training sets it)
+
+    def _build_learners(self, init: list[np.random.Generator], rms: np.ndarray, seed_seqs) -> None:
+        """The networks the rung learns with, and only those (est, experts, kinematics, history,
+        tip_learner; None where unused), and the arrays the kernel reads of them (net, xp, kin,
+        ev; empty placeholders where unused). Each seed's ``init`` stream draws the initial
+        weights in a fixed order (estimation network, Psi experts, tip network); a network a run
+        does not build has its draws skipped where a later one draws (networks.skip_init), so
+        every run starts from the weights it always started from."""
+        cfg, n, nd = self.cfg, self.n, self.cfg.ndof
+        P = len(cfg.est_index)
+        psi_nets = cfg.psi != "analytic"
+        self.est = None
+        if cfg.estimator in ("network", "supervised"):
+            top = (2 * self.ranges[cfg.est_index, 1]).tolist()
+            self.est = EstimationNetwork(n, 16 * nd, cfg.hidden, top).init_(init, start=self.start.tolist())
+        elif psi_nets:
+            skip_init(init, EstimationNetwork.shapes(16 * nd, cfg.hidden, P))
+        self.experts = PsiExperts(n, P, 3 * nd, cfg.psi_hidden, nd).init_(init) if cfg.psi == "learned" else None
+        self.kinematics = None
+        if cfg.psi == "structured":
+            skip_init(init, PsiExperts.shapes(P, 3 * nd, 1, nd))
+            self.kinematics = KinematicExperts(n, cfg.psi_hidden, cfg.traj_center, cfg.traj_std,
+                                               cfg.psi_activation == "sin").init_(init)
         B = (weakform.N_ITEMS if self.weak_on else cfg.history_blocks) if cfg.estimator == "history" else 0
         self.history = HistoryNetwork(n, B, P, self.start * rms).init_(
-            WEAK_INIT_LOG_WEIGHT if self.weak_on else HISTORY_INIT_LOG_WEIGHT)
-        tap = max(1, int(round(cfg.history_tap / self.dt)))
-        delay = int(round(cfg.sensor_delay / self.dt))
-        kp, kd = np.array(cfg.kp, float), np.array(cfg.kd, float)
+            WEAK_INIT_LOG_WEIGHT if self.weak_on else HISTORY_INIT_LOG_WEIGHT) if B else None
+        self.net = net_arrays(self.est, n, P)
+        self.xp = expert_arrays(self.experts, n, P, nd)
+        self.kin = kinematics_arrays(self.kinematics, n, nd)
+        self.ev = evidence_arrays(self.history, n, P)
+        self.tip_learner = TipLearner(self.kinematics, self.arm, cfg.eta_psi, n, self.T, nd, seed_seqs) \
+            if self.kinematics is not None else None
+
+    def _buffers(self) -> tuple[Memory, weakform.Segment]:
+        """The buffers carried from sample to sample (manip.scheme2.state.Memory) and the weak-form
+        segment (manip.estimators.weakform), each sized for what the rung stores."""
+        cfg, n, nd = self.cfg, self.n, self.cfg.ndof
+        P, B = len(cfg.est_index), self.ev.theta.shape[1]
         Q = P * P + P + 1
-        self.mem = Memory(
+        delay = int(round(cfg.sensor_delay / self.dt))
+        mem = Memory(
             soma=np.zeros((n, (N_SOMATIC - 1) * cfg.somatic_stride + 1, nd, 4)),
             ring=np.zeros((n, ring_slots(delay), nd, RING_FIELDS)),
             est=np.tile(self.start, (n, 1)), phi=np.zeros((n, P, nd)), y=np.zeros((n, nd)),
             window=np.zeros((n, cfg.window_samples(self.dt) if cfg.estimator == "least-squares" else 1, Q)),
             total=np.zeros((n, Q)),
             blocks=np.zeros((n, B + cfg.history_horizon + 1 if B and not self.weak_on else 1, Q)))
-        self.seg = weakform.segment_arrays(n, nd, P, tap if self.weak_on else 1, self.start)
+        return mem, weakform.segment_arrays(n, nd, P, self._tap() if self.weak_on else 1, self.start)
+
+    def _tap(self) -> int:
+        """Samples per history block (and per weak-form block)."""
+        return max(1, int(round(self.cfg.history_tap / self.dt)))
+
+    def _consts(self, rms: np.ndarray) -> Consts:
+        """The run's settings as the compiled step reads them (manip.scheme2.state.Consts)."""
+        cfg, nd, est = self.cfg, self.cfg.ndof, self.cfg.est_index
+        kp, kd = np.array(cfg.kp, float), np.array(cfg.kd, float)
         known = self.known.copy()
         known[est] = 0.0
-        self.consts = Consts(
+        tap, delay = self._tap(), int(round(cfg.sensor_delay / self.dt))
+        return Consts(
             estimator=ESTIMATORS[cfg.estimator], body=body_of(cfg.model, self.arm), dt=self.dt,
-            top=self.est.top.numpy(), pscale=pscale, unit=1.0 / rms, prior=self.history.prior.numpy(),
+            top=2 * self.ranges[est, 1], pscale=self.ranges[est, 1], unit=1.0 / rms, prior=self.start * rms,
             hold2=(cfg.hold * rms) ** 2,
             gamma=cfg.adapt_rate / rms**2, est_idx=np.array(est, dtype=np.int64), known=known, kp=kp, kd=kd,
             lam=kp / kd, kd_mean=float(kd.mean()), composite=cfg.composite_weight,
@@ -137,28 +177,17 @@ class Scheme2(BatchedPlants):
             weak=weakform.weak_form(max(self.sensor.q_error_std, SIGMA_FLOOR), tap, self.dt), weak_on=self.weak_on,
             cue_on=cfg.cue == "on", prior_only=cfg.evidence == "off",
             prior_var=uniform_variance(self.ranges[est]))
-        # Section 7: the object classes and the visual prior (manip.integrated.look)
+
+    def _build_look(self, seed_seqs) -> None:
+        """Section 7: the object classes, what each seed saw last, and the visual prior
+        (manip.integrated.look; None with cue=off). The look in force is empty until a cue is seen."""
+        cfg, n, P = self.cfg, self.n, len(self.cfg.est_index)
         self.classes = class_set(cfg.classes) if cfg.classes else ()
         self.prev_class = np.full(n, -1)  # the class of each seed's last learning hold
         self.last_cue = np.full(n, -1)    # the cue shown in the last epoch (-1: none since the reset)
         self.look = Look(np.zeros((n, P)), np.ones((n, P)), np.zeros(n, dtype=np.int64))
-        self.visual = VisualPrior(n, cfg.modules, self.ranges[est], [np.random.default_rng(s.spawn(1)[0])
-                                                                     for s in seed_seqs]) if cfg.cue == "on" else None
-        self.trace = np.zeros((n, self.T, 3 * nd + P))
-        self.k_reset = 0
-        self.test_traj: OUTrajectory | None = None
-        self.test_noise_rngs: list | None = None
-        self.net = Net(*(p.detach().numpy() for p in (self.est.V1, self.est.c1, self.est.V2, self.est.c2)))
-        self.xp = Experts(*(p.detach().numpy() for p in (self.experts.A1, self.experts.a1, self.experts.A2,
-                                                          self.experts.a2)))
-        self.ev = Evidence(*(t.detach().numpy() for t in (self.history.theta, self.history.log_prec, self.history.grad,
-                                                            self.history.msq)))
-        k = self.kinematics
-        self.kin = Kinematics(*(t.detach().numpy() for t in (k.W1, k.b1, k.W2, k.b2, k.scale, k.center, k.std)), k.sine)
-        self.log = np.zeros((n, 1, nd, 4))  # structured Psi: the measured samples of the epoch just run (else unused)
-        self.tip_learner = TipLearner(k, self.arm, cfg.eta_psi, n, self.T, nd, seed_seqs) \
-            if cfg.psi == "structured" else None
-        self.n_calibration = 0  # epochs of the calibration object after learning (manip.scheme2.training sets it)
+        self.visual = VisualPrior(n, cfg.modules, self.ranges[cfg.est_index],
+                                  [np.random.default_rng(s.spawn(1)[0]) for s in seed_seqs]) if cfg.cue == "on" else None
 
     def draw_training_payloads(self) -> np.ndarray:
         """(N, 3): per seed a class other than its last one (self.prev_class) and M, B, K uniform in
@@ -268,17 +297,19 @@ class Scheme2(BatchedPlants):
         nd = self.cfg.ndof
         return ((xd[..., POS] - self.trace[:, :, 2 * nd: 3 * nd]) ** 2).sum(axis=(1, 2))
 
+    def _modules(self) -> dict:
+        """The torch modules the run built, by the key a checkpoint stores them under."""
+        built = {"est": self.est, "experts": self.experts, "kinematics": self.kinematics, "history": self.history,
+                 "tip_learner": self.tip_learner, "visual": self.visual}
+        return {k: v for k, v in built.items() if v is not None}
+
     def state_dict(self) -> dict:
-        s = {**super().state_dict(), "est": self.est.state_dict(), "experts": self.experts.state_dict(),
-             "kinematics": self.kinematics.state_dict(),
-             **({"tip_learner": self.tip_learner.state_dict()} if self.tip_learner else {}),
-             "history": self.history.state_dict(),
+        s = {**super().state_dict(), **{k: v.state_dict() for k, v in self._modules().items()},
              "memory": {k: torch.from_numpy(v.copy()) for k, v in self.mem._asdict().items()},
              "segment": {k: torch.from_numpy(v.copy()) for k, v in self.seg._asdict().items()},
              "look": {k: torch.from_numpy(v.copy()) for k, v in self.look._asdict().items()},
              "classes_seen": {"prev_class": torch.from_numpy(self.prev_class.copy()),
                               "last_cue": torch.from_numpy(self.last_cue.copy())},
-             **({"visual": self.visual.state_dict()} if self.visual else {}),
              "k_reset": self.k_reset, "traj_state": torch.from_numpy(self.traj.state.copy()),
              "rngs": rng_states((*self.traj.rngs, *self.task_rngs, *self.noise_rngs))}
         if self.test_traj is not None:
@@ -287,14 +318,12 @@ class Scheme2(BatchedPlants):
         return s
 
     def load_state_dict(self, s: dict) -> None:
+        """Resume from a checkpoint; one written before a module existed (or by a run that built
+        every network, before runs built only their own) loads too."""
         super().load_state_dict(s)
-        self.est.load_state_dict(s["est"])  # copies into the same memory: the kernel's views stay valid
-        self.experts.load_state_dict(s["experts"])
-        if "kinematics" in s:  # runs made before the structured experts have none
-            self.kinematics.load_state_dict(s["kinematics"])
-        if self.tip_learner:
-            self.tip_learner.load_state_dict(s["tip_learner"])
-        self.history.load_state_dict(s["history"])
+        for k, module in self._modules().items():  # copies into the same memory: the kernel's views stay valid
+            if k in s:
+                module.load_state_dict(s[k])
         memory = dict(s["memory"])
         if "last" in memory and "ring" not in memory:  # a checkpoint from before the sensing ring (manip 0.1.0)
             memory["ring"] = _ring_of_last(memory.pop("last").numpy(), self.mem.ring.shape, s["step_count"])
@@ -306,8 +335,6 @@ class Scheme2(BatchedPlants):
             v[:] = s["look"][k].numpy()
         if "classes_seen" in s:
             self.prev_class[:], self.last_cue[:] = (s["classes_seen"][k].numpy() for k in ("prev_class", "last_cue"))
-        if self.visual:
-            self.visual.load_state_dict(s["visual"])
         self.k_reset = s["k_reset"]
         self.traj.state[:] = s["traj_state"].numpy()
         load_rng_states((*self.traj.rngs, *self.task_rngs, *self.noise_rngs), s["rngs"])
@@ -316,6 +343,52 @@ class Scheme2(BatchedPlants):
             self.test_noise_rngs = [np.random.default_rng(0) for _ in range(self.n)]
             self.test_traj.state[:] = s["test_traj_state"].numpy()
             load_rng_states((*self.test_traj.rngs, *self.test_noise_rngs), s["test_rngs"])
+
+
+def controller_arm(cfg: EstimationConfig, model) -> twolink.ArmParams | None:
+    """The controller's model of the bare arm (None for the cart): the packaged arm's, its link
+    masses and inertias times (1 + model_error), the lengths exact."""
+    if cfg.model != "arm":
+        return None
+    arm = twolink.arm_params(model)
+    if not cfg.model_error:
+        return arm
+    f = 1.0 + cfg.model_error
+    return dataclasses.replace(arm, m1=arm.m1 * f, m2=arm.m2 * f, I1=arm.I1 * f, I2=arm.I2 * f)
+
+
+def _numpy(module, names) -> list[np.ndarray]:
+    return [getattr(module, k).detach().numpy() for k in names]
+
+
+def net_arrays(est: EstimationNetwork | None, n: int, P: int) -> Net:
+    """The estimation network's weights as the kernel reads them (views), or empty placeholders."""
+    if est is None:
+        return Net(np.zeros((n, 1, 1)), np.zeros((n, 1)), np.zeros((n, P, 1)), np.zeros((n, P)))
+    return Net(*_numpy(est, ("V1", "c1", "V2", "c2")))
+
+
+def expert_arrays(experts: PsiExperts | None, n: int, P: int, nd: int) -> Experts:
+    """The learned Psi experts' weights as the kernel reads them (views), or empty placeholders."""
+    if experts is None:
+        return Experts(np.zeros((n, P, 1, 1)), np.zeros((n, P, 1)), np.zeros((n, P, nd, 1)), np.zeros((n, P, nd)))
+    return Experts(*_numpy(experts, ("A1", "a1", "A2", "a2")))
+
+
+def kinematics_arrays(k: KinematicExperts | None, n: int, nd: int) -> Kinematics:
+    """The tip network's parameters as the kernel reads them (views), or empty placeholders."""
+    if k is None:
+        return Kinematics(np.zeros((n, 1, nd)), np.zeros((n, 1)), np.zeros((n, 2, 1)), np.zeros((n, 2)),
+                          np.ones((n, 3)), np.zeros(nd), np.ones(nd), False)
+    return Kinematics(*_numpy(k, ("W1", "b1", "W2", "b2", "scale", "center", "std")), k.sine)
+
+
+def evidence_arrays(history: HistoryNetwork | None, n: int, P: int) -> Evidence:
+    """The history network's weights and learning state as the kernel reads them (views), or
+    empty placeholders (no block weights)."""
+    if history is None:
+        return Evidence(np.zeros((n, 0)), np.zeros((n, P)), np.zeros((n, P)), np.zeros((n, P)))
+    return Evidence(*_numpy(history, ("theta", "log_prec", "grad", "msq")))
 
 
 def _ring_of_last(last: np.ndarray, shape: tuple, step_count: int) -> np.ndarray:

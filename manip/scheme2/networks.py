@@ -28,6 +28,17 @@ def _init_layers(rngs: list[np.random.Generator], first, bias, out, out_std: flo
             out[m] = torch.from_numpy(rng.normal(0.0, out_std, out.shape[1:]))
 
 
+def skip_init(rngs: list[np.random.Generator], shapes: tuple) -> None:
+    """Advance each seed's stream past the draws `_init_layers` makes for layers of ``shapes``
+    (first, bias, out; per seed): a network a run does not build leaves the streams of the
+    networks drawn after it where they always were."""
+    first, bias, out = shapes
+    for rng in rngs:
+        rng.uniform(-1.0, 1.0, first)
+        rng.uniform(-1.0, 1.0, bias)
+        rng.normal(0.0, 1.0, out)
+
+
 class EstimationNetwork(nn.Module):
     """Scheme 2's estimation network (Fig. 14): somatic input -> tanh hidden layer -> sigmoid
     outputs scaled to (0, top_j): the object's parameters p_hat_j (M [kg], B [N s/m], K [N/m];
@@ -39,6 +50,11 @@ class EstimationNetwork(nn.Module):
         self.V1, self.c1 = _param(n_seeds, n_hidden, n_in), _param(n_seeds, n_hidden)
         self.V2, self.c2 = _param(n_seeds, P, n_hidden), _param(n_seeds, P)
         self.register_buffer("top", torch.tensor(top, dtype=DTYPE))
+
+    @staticmethod
+    def shapes(n_in: int, n_hidden: int, P: int) -> tuple:
+        """Per seed, the shapes `_init_layers` draws: V1, c1, V2."""
+        return (n_hidden, n_in), (n_hidden,), (P, n_hidden)
 
     def init_(self, rngs: list[np.random.Generator], start, out_std: float = 0.01) -> "EstimationNetwork":
         """Hidden layer uniform in +-1/sqrt(fan_in); output weights small; output bias such that
@@ -64,6 +80,11 @@ class PsiExperts(nn.Module):
         super().__init__()
         self.A1, self.a1 = _param(n_seeds, n_params, n_hidden, n_features), _param(n_seeds, n_params, n_hidden)
         self.A2, self.a2 = _param(n_seeds, n_params, n_dof, n_hidden), _param(n_seeds, n_params, n_dof)
+
+    @staticmethod
+    def shapes(n_params: int, n_features: int, n_hidden: int, n_dof: int) -> tuple:
+        """Per seed, the shapes `_init_layers` draws: A1, a1, A2."""
+        return (n_params, n_hidden, n_features), (n_params, n_hidden), (n_params, n_dof, n_hidden)
 
     def init_(self, rngs: list[np.random.Generator], out_std: float = 1e-3) -> "PsiExperts":
         """Hidden layer uniform in +-1/sqrt(fan_in); output weights small, bias zero, so that

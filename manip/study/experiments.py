@@ -84,10 +84,16 @@ def _parse(value: str, typ, name: str):
     raise InputError(f"--set {name}: this field cannot be set from the command line")
 
 
+def settable(cfg) -> dict:
+    """Every field of a config that --set and --grid can assign, by name, with its type (a
+    scheme-2 config's groups by their fields' flat names)."""
+    return cfg.flat_types()
+
+
 def apply_overrides(cfg, assignments: list[str]):
     """A copy of the frozen dataclass ``cfg`` with FIELD=VALUE assignments applied."""
-    hints = typing.get_type_hints(type(cfg))
-    fields = {f.name for f in dataclasses.fields(cfg) if f.init}
+    hints = settable(cfg)
+    fields = set(hints)
     changes = {}
     for a in assignments or ():
         name, sep, value = a.partition("=")

@@ -27,7 +27,7 @@ from ..runs import folders
 from ..ladder.table import quartiles, row
 from ..show.figures import run_figures
 from ..show.sweep_figure import sweep_figure
-from .experiments import apply_overrides, configure
+from .experiments import apply_overrides, configure, settable
 
 EXECUTORS = ("local", "submitit-local", "slurm")
 LOCAL_TIMEOUT_MIN = 7 * 24 * 60  # submitit's local executor kills a job after 2 min unless told otherwise
@@ -38,7 +38,7 @@ LOCAL_TIMEOUT_MIN = 7 * 24 * 60  # submitit's local executor kills a job after 2
 def _kind(cfg, field: str) -> str:
     """How a grid value of ``field`` is written: "scalar" (v1,v2 or a JSON list), "tuple" (a
     JSON list of lists of numbers) or "objects" (a JSON list of object set names)."""
-    typ = typing.get_type_hints(type(cfg))[field]
+    typ = settable(cfg)[field]
     if typing.get_origin(typ) is tuple:
         return "objects" if typing.get_args(typ)[0] is Payload else "tuple"
     return "scalar"
@@ -47,7 +47,7 @@ def _kind(cfg, field: str) -> str:
 def parse_grid(specs: list[str], cfg, fixed: list[str] = ()) -> dict[str, list]:
     """``--grid FIELD=v1,v2,...`` (scalars) or ``FIELD=[JSON, ...]`` (any field) -> {field: values}.
     Values stay as written (strings or JSON values); each cell checks its own (`cell_config`)."""
-    fields = {f.name for f in dataclasses.fields(cfg) if f.init} - {"experiment", "seeds", "seed", "sim_seconds"}
+    fields = set(settable(cfg)) - {"experiment", "seeds", "seed", "sim_seconds"}
     set_fields = {a.partition("=")[0].strip().replace("-", "_") for a in fixed}
     grid: dict[str, list] = {}
     for spec in specs:
@@ -69,7 +69,7 @@ def parse_grid(specs: list[str], cfg, fixed: list[str] = ()) -> dict[str, list]:
             if not isinstance(values, list):
                 raise InputError(f"--grid {name}: expected a JSON list")
         elif kind == "scalar":
-            keep = typing.get_type_hints(type(cfg))[name] is str
+            keep = settable(cfg)[name] is str
             values = [v.strip() if keep else _typed(v.strip()) for v in text.split(",")]
         else:
             raise InputError(f"--grid {name}: its values are {'object set names' if kind == 'objects' else 'tuples'}; "
