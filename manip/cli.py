@@ -284,127 +284,165 @@ def _cmd_plot(args) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="manip", description="Gomi & Kawato (1993) on MuJoCo: modular networks that learn "
-                                            "to recognise and control manipulated objects.")
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+def _add_verify(sub) -> None:
+    """`manip verify`."""
+    p = sub.add_parser("verify", help="check eqns 10-17 (Psi) and the cart's dynamics against mj_inverse")
+    p.add_argument("--states", type=_pos_int, default=1000, help="random states to check (default 1000)")
+    p.add_argument("--seed", type=_nonneg_int, default=0, help="seed of the random states (default 0)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_cmd_verify)
 
-    v = sub.add_parser("verify", help="check eqns 10-17 (Psi) and the cart's dynamics against mj_inverse")
-    v.add_argument("--states", type=_pos_int, default=1000, help="random states to check (default 1000)")
-    v.add_argument("--seed", type=_nonneg_int, default=0, help="seed of the random states (default 0)")
-    v.add_argument("--json", action="store_true", help="print one JSON object")
-    v.set_defaults(func=_cmd_verify)
 
-    s = sub.add_parser("simulate", help="feedback-only control of one plant; writes a run folder with Fig. 3")
-    s.add_argument("--model", default="cart", help="cart | arm (default cart)")
-    s.add_argument("--object", action="append", metavar="NAME[=M,B,K]", required=True,
+def _add_simulate(sub) -> None:
+    """`manip simulate`."""
+    p = sub.add_parser("simulate", help="feedback-only control of one plant; writes a run folder with Fig. 3")
+    p.add_argument("--model", default="cart", help="cart | arm (default cart)")
+    p.add_argument("--object", action="append", metavar="NAME[=M,B,K]", required=True,
                    help="object to hold (repeatable: they take turns, 1 s each); a paper name "
                         "(alpha, beta, gamma, alpha*, beta*, alpha', beta', gamma') or NAME=M,B,K in kg, N s/m, N/m")
-    s.add_argument("--seconds", type=_pos_float, default=10.0, help="simulated time [s] (default 10)")
-    s.add_argument("--seed", type=_nonneg_int, default=0, help="root seed (default 0)")
-    s.add_argument("--out", help="run folder to create (default runs/simulate-<model>-<time>)")
-    s.add_argument("--model-file", help="use this MJCF file instead of the packaged model")
-    s.set_defaults(func=_cmd_simulate)
+    p.add_argument("--seconds", type=_pos_float, default=10.0, help="simulated time [s] (default 10)")
+    p.add_argument("--seed", type=_nonneg_int, default=0, help="root seed (default 0)")
+    p.add_argument("--out", help="run folder to create (default runs/simulate-<model>-<time>)")
+    p.add_argument("--model-file", help="use this MJCF file instead of the packaged model")
+    p.set_defaults(func=_cmd_simulate)
 
-    t = sub.add_parser("train", help="train an experiment into a run folder: gating-somatic, gating-visual, "
+
+def _add_train(sub) -> None:
+    """`manip train`."""
+    p = sub.add_parser("train", help="train an experiment into a run folder: gating-somatic, gating-visual, "
                                      "gating-both (scheme 1), estimation-cart, estimation-arm, "
                                      "estimation-arm-learned (scheme 2)")
-    t.add_argument("experiment", nargs="?", help="experiment name")
-    t.add_argument("--seeds", type=_pos_int, help="independent seeds batched in one process (default: 16 or 8)")
-    t.add_argument("--seed", type=_nonneg_int, help="root seed (default 0)")
-    t.add_argument("--sim-seconds", type=_pos_float, help="learning phase length [s]")
-    t.add_argument("--object", action="append", metavar="NAME[=M,B,K]", help="replaces the default object set (repeatable)")
-    t.add_argument("--set", action="append", metavar="FIELD=VALUE", help="set any config field (repeatable)")
-    t.add_argument("--out", help="run folder to create (default runs/<experiment>-<time>)")
-    t.add_argument("--resume", metavar="RUN", help="continue an interrupted run exactly where it stopped")
-    t.add_argument("--quiet", action="store_true", help="no progress bar")
-    t.set_defaults(func=_cmd_train)
+    p.add_argument("experiment", nargs="?", help="experiment name")
+    p.add_argument("--seeds", type=_pos_int, help="independent seeds batched in one process (default: 16 or 8)")
+    p.add_argument("--seed", type=_nonneg_int, help="root seed (default 0)")
+    p.add_argument("--sim-seconds", type=_pos_float, help="learning phase length [s]")
+    p.add_argument("--object", action="append", metavar="NAME[=M,B,K]", help="replaces the default object set (repeatable)")
+    p.add_argument("--set", action="append", metavar="FIELD=VALUE", help="set any config field (repeatable)")
+    p.add_argument("--out", help="run folder to create (default runs/<experiment>-<time>)")
+    p.add_argument("--resume", metavar="RUN", help="continue an interrupted run exactly where it stopped")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_train)
 
-    e = sub.add_parser("eval", help="test phase of a trained run on other objects (Section 4.4; scheme 2: recognition)")
-    e.add_argument("run", help="a trained run folder")
-    e.add_argument("--objects", help="object set: unknown (alpha' beta' gamma', Fig. 12; the default for a gating "
+
+def _add_eval(sub) -> None:
+    """`manip eval`."""
+    p = sub.add_parser("eval", help="test phase of a trained run on other objects (Section 4.4; scheme 2: recognition)")
+    p.add_argument("run", help="a trained run folder")
+    p.add_argument("--objects", help="object set: unknown (alpha' beta' gamma', Fig. 12; the default for a gating "
                                      "run), fig6, fig8, fig10")
-    e.add_argument("--object", action="append", metavar="NAME[=M,B,K]", help="custom objects instead (repeatable)")
-    e.add_argument("--test-seconds", type=_pos_float, help="gating runs: test phase length [s] (default: the run's)")
-    look = e.add_mutually_exclusive_group()
+    p.add_argument("--object", action="append", metavar="NAME[=M,B,K]", help="custom objects instead (repeatable)")
+    p.add_argument("--test-seconds", type=_pos_float, help="gating runs: test phase length [s] (default: the run's)")
+    look = p.add_mutually_exclusive_group()
     look.add_argument("--mislead", action="store_true", help="Section 7: the run's own test objects, each shown with "
                                                              "the next class's cue (the correction)")
     look.add_argument("--unknown-cue", action="store_true", help="Section 7: the run's own test objects, each shown "
                                                                  "with the cue no class uses (the fallback)")
-    e.add_argument("--out", help="folder to create (default RUN/eval-<set>)")
-    e.add_argument("--quiet", action="store_true", help="no progress bar")
-    e.set_defaults(func=_cmd_eval)
+    p.add_argument("--out", help="folder to create (default RUN/eval-<set>)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_eval)
 
-    r = sub.add_parser("render", help="MP4 of a run's test phase, or of feedback control of one payload (EGL)")
-    r.add_argument("run", nargs="?", help="a run folder (trained with manip train)")
-    r.add_argument("--out", help="MP4 file (default RUN/test.mp4)")
-    r.add_argument("--seconds", type=_pos_float, help="length [s] (default: all the run recorded)")
-    r.add_argument("--fps", type=_pos_int, default=30, help="frames per second (default 30)")
-    r.add_argument("--size", type=_size, default=(640, 480), help="WIDTHxHEIGHT (default 640x480)")
-    r.add_argument("--model", help="without RUN: cart | arm under feedback control only")
-    r.add_argument("--object", action="append", metavar="NAME[=M,B,K]", help="without RUN: object(s), 1 s each")
-    r.add_argument("--seed", type=_nonneg_int, default=0, help="without RUN: trajectory seed")
-    r.add_argument("--side-by-side", action="store_true",
+
+def _add_render(sub) -> None:
+    """`manip render`."""
+    p = sub.add_parser("render", help="MP4 of a run's test phase, or of feedback control of one payload (EGL)")
+    p.add_argument("run", nargs="?", help="a run folder (trained with manip train)")
+    p.add_argument("--out", help="MP4 file (default RUN/test.mp4)")
+    p.add_argument("--seconds", type=_pos_float, help="length [s] (default: all the run recorded)")
+    p.add_argument("--fps", type=_pos_int, default=30, help="frames per second (default 30)")
+    p.add_argument("--size", type=_size, default=(640, 480), help="WIDTHxHEIGHT (default 640x480)")
+    p.add_argument("--model", help="without RUN: cart | arm under feedback control only")
+    p.add_argument("--object", action="append", metavar="NAME[=M,B,K]", help="without RUN: object(s), 1 s each")
+    p.add_argument("--seed", type=_nonneg_int, default=0, help="without RUN: trajectory seed")
+    p.add_argument("--side-by-side", action="store_true",
                    help="with RUN: seed 0 before learning (scheme 2: feedback only) beside after learning, "
                         "one MP4 twice as wide as --size (default RUN/side_by_side.mp4)")
-    r.add_argument("--quiet", action="store_true", help="no progress bar")
-    r.set_defaults(func=_cmd_render)
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_render)
 
-    b = sub.add_parser("bench", help="speed of the training loops against the physics (prints its figures)")
-    b.add_argument("--json", action="store_true", help="print one JSON object")
-    b.add_argument("--quick", action="store_true", help="short measurements (less precise)")
-    b.set_defaults(func=_cmd_bench)
 
-    rp = sub.add_parser("report", help="Markdown + HTML report: the paper's values beside ours, per run")
-    rp.add_argument("runs", nargs="+", help="run folders (or folders holding run folders)")
-    rp.add_argument("--out", required=True, help="folder for report.md and report.html")
-    rp.set_defaults(func=_cmd_report)
+def _add_bench(sub) -> None:
+    """`manip bench`."""
+    p = sub.add_parser("bench", help="speed of the training loops against the physics (prints its figures)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--quick", action="store_true", help="short measurements (less precise)")
+    p.set_defaults(func=_cmd_bench)
 
-    rr = sub.add_parser("reproduce", help="every experiment at its default budget, then the report and videos")
-    rr.add_argument("--out", help="folder to create (default runs/reproduce-<time>)")
-    rr.add_argument("--quick", action="store_true", help="tiny budgets: checks the pipeline, reproduces nothing")
-    rr.add_argument("--full", action="store_true", help="also the learned-Psi experiments and the scheme-2 ladder with the sensor-noise preset")
-    rr.add_argument("--quiet", action="store_true", help="no progress bars")
-    rr.set_defaults(func=_cmd_reproduce)
 
-    sw = sub.add_parser("sweep", help="a grid of settings of one experiment, a run folder per cell (local pool, "
+def _add_report(sub) -> None:
+    """`manip report`."""
+    p = sub.add_parser("report", help="Markdown + HTML report: the paper's values beside ours, per run")
+    p.add_argument("runs", nargs="+", help="run folders (or folders holding run folders)")
+    p.add_argument("--out", required=True, help="folder for report.md and report.html")
+    p.set_defaults(func=_cmd_report)
+
+
+def _add_reproduce(sub) -> None:
+    """`manip reproduce`."""
+    p = sub.add_parser("reproduce", help="every experiment at its default budget, then the report and videos")
+    p.add_argument("--out", help="folder to create (default runs/reproduce-<time>)")
+    p.add_argument("--quick", action="store_true", help="tiny budgets: checks the pipeline, reproduces nothing")
+    p.add_argument("--full", action="store_true", help="also the learned-Psi experiments and the scheme-2 ladder with the sensor-noise preset")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(func=_cmd_reproduce)
+
+
+def _add_sweep(sub) -> None:
+    """`manip sweep`."""
+    p = sub.add_parser("sweep", help="a grid of settings of one experiment, a run folder per cell (local pool, "
                                       "submitit locally or on SLURM); the same command again resumes")
-    sw.add_argument("experiment", help="experiment name (as for train)")
-    sw.add_argument("--grid", action="append", required=True, metavar="FIELD=v1,v2,...",
+    p.add_argument("experiment", help="experiment name (as for train)")
+    p.add_argument("--grid", action="append", required=True, metavar="FIELD=v1,v2,...",
                     help="values of a config field (repeatable; cells are the product); tuples and object sets as "
                          "a JSON list: 'traj_std=[[0.3,0.3],[0.5,0.5]]', 'objects=[\"fig6\",\"fig8\"]'")
-    sw.add_argument("--zip", action="store_true", help="pair the grids (equal lengths) instead of their product")
-    sw.add_argument("--seeds", type=_pos_int, help="seeds per cell (default: the experiment's)")
-    sw.add_argument("--seed", type=_nonneg_int, help="root seed of every cell (default 0)")
-    sw.add_argument("--sim-seconds", type=_pos_float, help="learning phase length of every cell [s]")
-    sw.add_argument("--set", action="append", metavar="FIELD=VALUE", help="set a config field in every cell")
-    sw.add_argument("--out", required=True, help="sweep folder (the same again continues it)")
-    sw.add_argument("--executor", default="local", choices=("local", "submitit-local", "slurm"),
+    p.add_argument("--zip", action="store_true", help="pair the grids (equal lengths) instead of their product")
+    p.add_argument("--seeds", type=_pos_int, help="seeds per cell (default: the experiment's)")
+    p.add_argument("--seed", type=_nonneg_int, help="root seed of every cell (default 0)")
+    p.add_argument("--sim-seconds", type=_pos_float, help="learning phase length of every cell [s]")
+    p.add_argument("--set", action="append", metavar="FIELD=VALUE", help="set a config field in every cell")
+    p.add_argument("--out", required=True, help="sweep folder (the same again continues it)")
+    p.add_argument("--executor", default="local", choices=("local", "submitit-local", "slurm"),
                     help="local: a process pool (default); submitit-local: submitit's local executor; slurm: a "
                          "SLURM job array through submitit (prints the job ids and returns)")
-    sw.add_argument("--workers", type=_pos_int, help="cells at once (default: cores / threads per run)")
-    sw.add_argument("--slurm-partition", help="SLURM partition")
-    sw.add_argument("--slurm-time", type=_pos_int, default=60, help="SLURM time limit per cell [min] (default 60)")
-    sw.add_argument("--slurm-cpus", type=_pos_int, default=1, help="CPUs per SLURM job (default 1)")
-    sw.add_argument("--quiet", action="store_true", help="no progress bar")
-    sw.set_defaults(func=_cmd_sweep)
+    p.add_argument("--workers", type=_pos_int, help="cells at once (default: cores / threads per run)")
+    p.add_argument("--slurm-partition", help="SLURM partition")
+    p.add_argument("--slurm-time", type=_pos_int, default=60, help="SLURM time limit per cell [min] (default 60)")
+    p.add_argument("--slurm-cpus", type=_pos_int, default=1, help="CPUs per SLURM job (default 1)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_sweep)
 
-    ld = sub.add_parser("ladder", help="score your own estimator (a Python class: reset(spec), update(q, qd, qdd, "
+
+def _add_ladder(sub) -> None:
+    """`manip ladder`."""
+    p = sub.add_parser("ladder", help="score your own estimator (a Python class: reset(spec), update(q, qd, qdd, "
                                        "u)) on the scheme-2 ladder's test holds, beside the true-parameter and "
                                        "least-squares rungs")
-    ld.add_argument("estimator", metavar="FILE.py:CLASS", help="the file and the class in it (README, 'Bring your own "
+    p.add_argument("estimator", metavar="FILE.py:CLASS", help="the file and the class in it (README, 'Bring your own "
                                                                 "estimator')")
-    ld.add_argument("--model", default="arm", help="arm (estimation-arm's test holds, M, B, K) or cart "
+    p.add_argument("--model", default="arm", help="arm (estimation-arm's test holds, M, B, K) or cart "
                                                     "(estimation-cart's, M); default arm")
-    ld.add_argument("--set", action="append", metavar="FIELD=VALUE",
+    p.add_argument("--set", action="append", metavar="FIELD=VALUE",
                     help="set a field of the experiment's config, as for train (seeds, seed, sensor_noise, "
                          "test_holds, window, ...; repeatable)")
-    ld.add_argument("--out", help="folder to create (default runs/ladder-<CLASS>-<time>)")
-    ld.set_defaults(func=_cmd_ladder)
+    p.add_argument("--out", help="folder to create (default runs/ladder-<CLASS>-<time>)")
+    p.set_defaults(func=_cmd_ladder)
 
-    pl = sub.add_parser("plot", help="redraw a run folder's figures from its files")
-    pl.add_argument("run")
-    pl.set_defaults(func=_cmd_plot)
+
+def _add_plot(sub) -> None:
+    """`manip plot`."""
+    p = sub.add_parser("plot", help="redraw a run folder's figures from its files")
+    p.add_argument("run")
+    p.set_defaults(func=_cmd_plot)
+
+
+COMMANDS = (_add_verify, _add_simulate, _add_train, _add_eval, _add_render, _add_bench, _add_report, _add_reproduce, _add_sweep, _add_ladder, _add_plot)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="manip", description="Gomi & Kawato (1993) on MuJoCo: modular networks that learn "
+                                            "to recognise and control manipulated objects.")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    for add in COMMANDS:
+        add(sub)
     return p
 
 

@@ -10,7 +10,8 @@ import pytest
 from manip.errors import InputError
 from manip.physics.dynamics import bare_torque_np, payload_regressor_np
 from manip.ladder import table as ladder
-from manip.scheme2 import EXPERIMENTS, recognition
+from manip.estimators import recognition
+from manip.scheme2 import EXPERIMENTS
 from manip.ladder.external import external_config, run_holds
 from manip.scheme2.summary import summarise
 

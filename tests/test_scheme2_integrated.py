@@ -12,7 +12,7 @@ from manip.physics.payloads import CLASS_SETS, class_set, class_test_objects
 from manip.physics.retina import CUES, UNKNOWN_CUE
 from manip.runs import folders
 from manip.estimators import weakform
-from manip.scheme2 import recognition
+from manip.estimators import recognition
 from manip.scheme2.config import EXPERIMENTS, PARAMS
 from manip.integrated.look import VisualPrior, image
 from manip.scheme2.loop import Scheme2

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from manip.ladder import table as ladder
-from manip.scheme2 import recognition
+from manip.estimators import recognition
 
 DT = 0.002
 

@@ -50,7 +50,7 @@ from ..physics.trajectory import DEFAULT_SPECS, POS, VEL, OUTrajectory
 
 PARAMS = ("M", "B", "K")  # the payload's parameters, in Payload.params order
 ESTIMATED = {"arm": (0, 1, 2), "cart": (0,)}  # which of them each model's experiments estimate
-# Probe times [s] after the switch: manip.scheme2.recognition.PROBES and 1.0 s (issue 31)
+# Probe times [s] after the switch: manip.estimators.recognition.PROBES and 1.0 s (issue 31)
 PROBES = (0.0, 0.05, 0.1, 0.25, 0.5, 1.0)
 REL_STEP = 1e-4    # central-difference step of a payload parameter, relative to its value
 STATE_STEP = 1e-5  # central-difference step of q0 [rad or m] and of q0' [rad/s or m/s]

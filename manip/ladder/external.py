@@ -46,7 +46,7 @@ from ..physics import stepping
 from ..physics.dynamics import Body, bare_torque, payload_regressor
 from ..runs import folders
 from ..physics.measure import completed_sample, read_sensors
-from ..scheme2 import recognition
+from ..estimators import recognition
 from ..scheme2.config import PARAMS, EstimationConfig, config_to_json
 from ..scheme2.step import check_state, est_step
 from ..scheme2.loop import Scheme2

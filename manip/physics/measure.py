@@ -19,7 +19,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from .sensors import derive, quantise
+from .sensors import SensorSpec, derive, encoder_of, quantise
 
 TRUE_Q, TRUE_V, TRUE_A, COMMAND, MEAS_Q, MEAS_V, MEAS_A = range(7)
 RING_FIELDS = 7
@@ -33,6 +33,12 @@ class Sensing(NamedTuple):
     alpha: float    # derivative filter gain
     dt: float       # [s]
     delay: int      # sensor latency [samples]
+
+
+def sensing_of(spec: SensorSpec, dt: float, delay: int) -> Sensing:
+    """The Sensing of a sensor setting, sampled every dt [s], ``delay`` samples late."""
+    e = encoder_of(spec, dt)
+    return Sensing(encoder=e.on, count=e.count, alpha=e.alpha, dt=e.dt, delay=delay)
 
 
 def ring_slots(delay: int) -> int:

@@ -12,7 +12,7 @@ their training range is a single value, used in tau_known.
 
 ``estimator`` replaces the paper's network by the rungs of a ladder measured the same way
 (manip.estimators.rungs, manip.scheme2.step); the test phase measures recognition after switches
-(manip.scheme2.record, manip.scheme2.recognition). This module holds the closed loop.
+(manip.scheme2.record, manip.estimators.recognition). This module holds the closed loop.
 """
 from __future__ import annotations
 
@@ -35,7 +35,7 @@ from ..estimators.rungs import ESTIMATORS
 from .state import Consts, Epoch, Experts, Memory, Net, StepState, new_scratch
 from .step import run_samples
 from ..estimators.evidence import Evidence
-from ..physics.measure import COMMAND, MEAS_A, MEAS_Q, MEAS_V, RING_FIELDS, Sensing, ring_slots
+from ..physics.measure import COMMAND, MEAS_A, MEAS_Q, MEAS_V, RING_FIELDS, ring_slots, sensing_of
 from .kinematic import Kinematics
 from ..integrated.look import Look, VisualPrior, image, uniform_variance
 from .networks import EstimationNetwork, HistoryNetwork, KinematicExperts, PsiExperts, skip_init
@@ -173,7 +173,7 @@ class Scheme2(BatchedPlants):
             eta_est=cfg.eta_est, eta_psi=cfg.eta_psi, eta_hist=cfg.eta_hist, learn=True, use_ff=True,
             learned_psi=cfg.psi == "learned", kinematic=cfg.psi == "structured", normalize=cfg.normalize_samples,
             exact_error=cfg.error_signal == "exact",
-            sensing=Sensing(*sensors.encoder_of(self.sensor, self.dt)[:4], delay),
+            sensing=sensing_of(self.sensor, self.dt, delay),
             weak=weakform.weak_form(max(self.sensor.q_error_std, SIGMA_FLOOR), tap, self.dt), weak_on=self.weak_on,
             cue_on=cfg.cue == "on", prior_only=cfg.evidence == "off",
             prior_var=uniform_variance(self.ranges[est]))

@@ -1,5 +1,5 @@
 """What a scheme-2 run records: learning metrics, the last seconds of learning, and the test
-holds (each entered by a switch; manip.scheme2.recognition measures them), checkpointed."""
+holds (each entered by a switch; manip.estimators.recognition measures them), checkpointed."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -10,7 +10,7 @@ from ..physics.payloads import Payload, class_set
 from ..physics.retina import UNKNOWN_CUE
 from ..runs import folders
 from ..runs.loop import ArrayRecorder
-from . import recognition
+from ..estimators import recognition
 from .config import EstimationConfig
 from .loop import Scheme2
 
@@ -18,7 +18,7 @@ FIT_STEPS = 2000  # samples of the trajectory learned Psi is measured on (psi_fi
 
 
 def test_schedule(cfg: EstimationConfig) -> np.ndarray:
-    """Object index of every hold of a test pass, the warm-up hold first (manip.scheme2.recognition)."""
+    """Object index of every hold of a test pass, the warm-up hold first (manip.estimators.recognition)."""
     groups = [o.cue for o in cfg.test_objects] if cfg.classes else None  # Section 7: the class changes at every switch
     return recognition.hold_sequence(len(cfg.test_objects), cfg.test_holds, cfg.seed, groups)
 

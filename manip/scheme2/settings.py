@@ -12,7 +12,7 @@ from ..physics import sensors
 from ..physics.feedback import GAINS
 from ..physics.payloads import class_set
 from ..physics.trajectory import DEFAULT_SPECS
-from . import recognition
+from ..estimators import recognition
 
 
 def _at_least(group, names, bound: float, strict: bool) -> None:

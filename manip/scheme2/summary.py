@@ -9,7 +9,7 @@ import torch
 from ..physics.stepping import CAUSES
 from ..physics.trajectory import OUTrajectory
 from ..runs import convergence, folders
-from . import recognition
+from ..estimators import recognition
 from .config import PARAMS, EstimationConfig, known_and_psi, psi_features
 from .loop import Scheme2
 from .record import FIT_STEPS, Recorder2, in_range, shown_cue
