@@ -1,7 +1,7 @@
 """The scheme-2 ladder: one row of statistics per run, over seeds and in-range test objects.
 
 A row gives, for the estimate actually used in the command, the median relative error of
-each estimated parameter at each probe time after a switch (manip.scheme2.recognition.PROBES and
+each estimated parameter at each probe time after a switch (manip.estimators.recognition.PROBES and
 the end of the hold), the median recognition time (a hold never recognised counts as +inf)
 and the median tracking gain RMSE(feedback alone) / RMSE(learned), each median taken over
 every (seed, in-range object) pair of the run's test phase, with the 25-75 % spread, and the
