@@ -1,7 +1,10 @@
 """The output-error estimator (manip.estimators.output_error) against the bound
 (manip.estimators.bound) on simulated holds: the efficiency ratio median |error| / (0.674 x median
-bound std) per object and parameter at 0.25 s and 0.5 s after the switch, pooled (the median over
-objects), and the estimator's cost per seed-sample.
+bound std) per object and parameter at 0.1, 0.25, 0.5 (and 1) s after the switch, pooled (the
+median over objects), and the estimator's cost per seed-sample. Beside it, unclipped, and with each
+error divided by its own hold's bound before the median (1 for an efficient estimator however
+different the holds' bounds are; the issue's ratio divides medians, which holds of very different
+bounds pull away from 1).
 
 Each hold: one of the experiment's test objects on the desired trajectory of a root seed, the
 switch at its start, PD feedback plus the bare arm's feedforward on the exact state
@@ -64,14 +67,19 @@ def run(oe: OutputError, y, u, q0_prior, qd0_prior, known, probes_n):
     oe.reset(q0=q0_prior, qd0=qd0_prior, qd0_std=0.5, known=known)
     out = np.empty((H, len(probes_n), oe.P))
     raw = np.empty_like(out)
-    t = time.perf_counter()
-    for k in range(T):
-        oe.update(u[:, k], y[:, k + 1])
-        for i, n in enumerate(probes_n):
-            if k + 1 == n:
-                out[:, i] = oe.estimate
-                raw[:, i] = oe.st.ref[:, :oe.P] + oe.st.scale[:, :oe.P] * oe.st.z[:, :oe.P]
-    return out, raw, time.perf_counter() - t
+    wall, k = 0.0, 0
+    for i, n in enumerate(probes_n):  # blocks of samples up to each probe (compiled), then the raw step
+        t = time.process_time()
+        est = oe.update_many(u[:, k:n], y[:, k + 1:n + 1]) if n > k else oe.estimate[:, None]
+        wall += time.process_time() - t
+        out[:, i] = est[:, -1]
+        raw[:, i] = oe.st.ref[:, :oe.P] + oe.st.scale[:, :oe.P] * oe.st.z[:, :oe.P]
+        k = n
+    if k < T:
+        t = time.process_time()
+        oe.update_many(u[:, k:], y[:, k + 1:])
+        wall += time.process_time() - t
+    return out, raw, wall
 
 
 @numba.njit(cache=True)
@@ -82,15 +90,16 @@ def _physics_only(step, m_ptrs, d_ptrs, reps, u):
             step_members(step, m_ptrs[s], d_ptrs[s], reps[s], u[s, k])
 
 
-def physics_floor(oe: OutputError, u) -> float:
-    """[s] per seed-sample of stepping each seed's 1 + n_theta members once (no estimation), the best of 3."""
+def physics_floor(oe: OutputError, u, clock=time.process_time) -> float:
+    """[s] of CPU per seed-sample of stepping each seed's 1 + n_theta members once (no estimation),
+    the best of 3."""
     args = oe.kernel_args()
     _physics_only(args[0], args[2], args[3], args[4], u[:, :2])
     best = np.inf
     for _ in range(3):
-        t = time.perf_counter()
+        t = clock()
         _physics_only(args[0], args[2], args[3], args[4], u)
-        best = min(best, time.perf_counter() - t)
+        best = min(best, clock() - t)
     return best / (u.shape[0] * u.shape[1])
 
 
@@ -129,25 +138,27 @@ def main() -> None:
     floor = physics_floor(oe, u)
     R = oe.plants[0].n
     print(f"{model}, {args.sensing} (sigma {sigma:.3g}), {len(pay)} holds x {args.draws} draws, "
-          f"{u.shape[1]} samples: {1e6 * per:.1f} us per seed-sample (N = {len(pay)} seeds; stepping the {R} "
+          f"{u.shape[1]} samples: {1e6 * per:.1f} us CPU per seed-sample (N = {len(pay)} seeds; stepping the {R} "
           f"members once per sample alone: {1e6 * floor:.1f} us, so {per / floor:.2f}x that), replays per hold "
           f"{oe.replays[:, 0].mean():.1f}, replay member-steps per sample {oe.replays[:, 1].mean() / u.shape[1]:.1f}")
     objs = list(OBJECTS[model])
     for i, t in enumerate(probes):
-        print(f"  {t:.2f} s after the switch: ratio median|error| / (0.674 median bound) [clipped; raw]")
+        print(f"  {t:.2f} s after the switch: ratio median|error| / (0.674 median bound) with the estimate clipped "
+              "[unclipped; unclipped with each error over its own hold's bound]")
         ratios = []
         for o in objs:
             sel = [h for h, nm in enumerate(names) if nm == o]
             med_e = np.median(errs[sel, :, i].reshape(-1, len(est)), axis=0)
             med_r = np.median(raws[sel, :, i].reshape(-1, len(est)), axis=0)
             med_b = np.median(std[sel, i], axis=0)
-            ratios.append((med_e / (0.674 * med_b), med_r / (0.674 * med_b)))
-            print(f"    {o:7}" + "".join(f"  {pn} {ratios[-1][0][j]:5.2f} [{ratios[-1][1][j]:5.2f}] "
+            per_hold = np.median((raws[sel, :, i] / std[sel, None, i]).reshape(-1, len(est)), axis=0) / 0.674
+            ratios.append((med_e / (0.674 * med_b), med_r / (0.674 * med_b), per_hold))
+            print(f"    {o:7}" + "".join(f"  {pn} {ratios[-1][0][j]:5.2f} [{ratios[-1][1][j]:5.2f}; {per_hold[j]:4.2f}] "
                                          f"(err {100 * med_e[j]:.3g} %, bound {100 * med_b[j]:.3g} %)"
                                          for j, pn in enumerate(pnames)))
-        pooled = np.median(np.array([r[0] for r in ratios]), axis=0)
-        pooled_raw = np.median(np.array([r[1] for r in ratios]), axis=0)
-        print("    pooled " + "  ".join(f"{pn} {pooled[j]:.2f} [{pooled_raw[j]:.2f}]" for j, pn in enumerate(pnames)))
+        pooled = [np.median(np.array([r[c] for r in ratios]), axis=0) for c in range(3)]
+        print("    pooled " + "  ".join(f"{pn} {pooled[0][j]:.2f} [{pooled[1][j]:.2f}; {pooled[2][j]:.2f}]"
+                                        for j, pn in enumerate(pnames)))
 
 
 if __name__ == "__main__":

@@ -342,6 +342,19 @@ def update_all(step, set_const, m_ptrs, d_ptrs, reps, st, cfg, u, y):
         update_seed(step, set_const, m_ptrs[s], d_ptrs[s], reps[s], s, st, cfg, u[s], y[s])
 
 
+@numba.njit(nogil=True, cache=True)
+def update_steps(step, set_const, m_ptrs, d_ptrs, reps, st, cfg, u, y, out):
+    """update_all for T samples in turn: u, y (T, N, nd); out (T, N, P) receives each sample's
+    (clipped) payload estimate. One call per block: a call from Python unboxes its containers
+    (~30-70 us here), which a per-sample call would pay every 2 ms."""
+    P = cfg.est.shape[0]
+    for k in range(u.shape[0]):
+        update_all(step, set_const, m_ptrs, d_ptrs, reps, st, cfg, u[k], y[k])
+        for s in range(st.n.shape[0]):
+            for a in range(P):
+                out[k, s, a] = st.est[s, a]
+
+
 @numba.njit(cache=True)
 def reset_seed(set_const, m_ptr, d_ptr, rep, s, st, cfg):
     """A switch for seed s: theta_ref at the prior mean (State.mean, payload clipped), the segment
@@ -401,7 +414,8 @@ class OutputError:
         oe = OutputError(model="arm", n=8, sigma=3e-5)
         oe.reset(q0=y0, qd0=v0, qd0_std=0.5)     # at a switch (all seeds, or seeds=mask)
         oe.update(u, y)                          # every sample: u (N, nd) applied, y (N, nd) measured after it
-        oe.estimate, oe.covariance, oe.switch_state
+        oe.estimate, oe.covariance, oe.switch_state, oe.state_now
+        oe.update_many(u, y)                     # or T samples at once: (N, T, nd) each; estimates (N, T, P)
 
     model "arm" or "cart"; sigma the q error std [rad or m] (`SensorSpec.q_error_std`; 0 means
     exact sensing: SIGMA_FLOOR is used); ranges (P, 2) the training range of each estimated
@@ -491,6 +505,20 @@ class OutputError:
             if not np.isfinite(a).all():
                 raise InputError(f"{name}: non-finite values")
         update_all(*self.kernel_args(), u, y)
+
+    def update_many(self, u, y) -> np.ndarray:
+        """T samples in one compiled call: u, y (N, T, nd) as for update, sample by sample.
+        Returns the estimate after each (N, T, P)."""
+        u, y = (np.asarray(a, dtype=float) for a in (u, y))
+        for name, a in (("u", u), ("y", y)):
+            if a.ndim != 3 or a.shape[0] != self.n or a.shape[2] != self.nd or a.shape != u.shape:
+                raise InputError(f"{name}: expected shape ({self.n}, T, {self.nd}), as u, got {a.shape}")
+            if not np.isfinite(a).all():
+                raise InputError(f"{name}: non-finite values")
+        out = np.empty((u.shape[1], self.n, self.P))
+        update_steps(*self.kernel_args(), np.ascontiguousarray(u.transpose(1, 0, 2)),
+                     np.ascontiguousarray(y.transpose(1, 0, 2)), out)
+        return out.transpose(1, 0, 2).copy()
 
     @property
     def estimate(self) -> np.ndarray:
