@@ -16,7 +16,7 @@ q0' = the true value plus an error of 0.1 (std 0.5) and the payload's prior the 
 ranges (std range / sqrt 12); it is given the switch time.
 
     .venv/bin/python scripts/bound_efficiency.py [--model arm|cart] [--sensing realistic|encoder]
-        [--draws 8] [--seeds 0,1,2] [--seconds 0.5] [--tau T] [--budget B]
+        [--draws 8] [--seeds 0,1,2] [--seconds 0.5] [--tau T] [--budget B] [--feedback exact|measured]
 """
 from __future__ import annotations
 
@@ -28,7 +28,10 @@ import numpy as np
 
 from manip.estimators import bound
 from manip.estimators.output_error import OutputError, step_members
-from manip.physics import sensors
+from manip.physics import sensors, twolink
+from manip.physics.feedback import GAINS
+from manip.physics.plant import Plant
+from manip.physics.trajectory import DEFAULT_SPECS, POS, VEL, OUTrajectory
 
 OBJECTS = {
     "arm": {"alpha": (1, 2, 8), "beta": (5, 7, 4), "gamma": (8, 3, 1), "alpha'": (2, 3, 7), "beta'": (4, 6, 5),
@@ -59,6 +62,38 @@ def measure(q: np.ndarray, spec: sensors.SensorSpec, rng) -> np.ndarray:
     if spec.encoder:
         return spec.count * np.rint(q / spec.count)
     return q + spec.std[0] * rng.standard_normal(q.shape)
+
+
+def closed_loop(model: str, pay: np.ndarray, seeds, seconds: float, spec: sensors.SensorSpec, rng):
+    """The holds of ``holds`` (same objects, trajectories, switch) with PD feedback on the measured
+    state: q measured as ``measure`` does, q' with the setting's white noise (realistic) or the
+    encoder's filtered difference (sensors.derive's form). The command now depends on the noise.
+    Returns (q0, qd0, u (H, T, nd), q, y (H, T + 1, nd))."""
+    H, dt = len(pay), 0.002
+    T = int(round(seconds / dt))
+    xd = np.stack([OUTrajectory(DEFAULT_SPECS[model], dt, [bound.trajectory_rng(s)]).sample(T)[0]
+                   for s in seeds for _ in OBJECTS[model]])  # (H, T, nd, 3)
+    plant = Plant(model, H)
+    ff = (twolink.arm_inverse_dynamics(xd[..., POS], xd[..., VEL], xd[..., 0], twolink.arm_params(plant.model))
+          if model == "arm" else np.zeros(xd.shape[:3]))
+    kp, kd = (np.asarray(g, float) for g in GAINS[model])
+    plant.set_payloads(pay)
+    plant.reset(xd[:, 0, :, POS], xd[:, 0, :, VEL])
+    q, y, u = np.empty((H, T + 1, plant.ndof)), np.empty((H, T + 1, plant.ndof)), np.empty((H, T, plant.ndof))
+    q0, qd0 = plant.qpos.copy(), plant.qvel.copy()
+    alpha = dt / (sensors.DERIVATIVE_TAU + dt)
+    v = np.zeros((H, plant.ndof))
+    for k in range(T + 1):
+        q[:, k] = plant.qpos
+        y[:, k] = measure(plant.qpos, spec, rng)
+        if spec.encoder:
+            v = v + alpha * ((y[:, k] - y[:, k - 1]) / dt - v) if k else np.zeros_like(v)
+        else:
+            v = plant.qvel + spec.std[1] * rng.standard_normal(v.shape)
+        if k < T:
+            u[:, k] = ff[:, k] + kp * (xd[:, k, :, POS] - y[:, k]) + kd * (xd[:, k, :, VEL] - v)
+            plant.step(u[:, k])
+    return q0, qd0, u, q, y
 
 
 def run(oe: OutputError, y, u, q0_prior, qd0_prior, known, probes_n):
@@ -112,12 +147,16 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=0.5)
     ap.add_argument("--tau", type=float, default=None, help="OutputError's tau (default its TAU)")
     ap.add_argument("--budget", type=float, default=None, help="OutputError's budget (default its BUDGET)")
+    ap.add_argument("--feedback", default="exact", choices=("exact", "measured"),
+                    help="PD on the exact state (the bound is the proxy hold's) or on the measured one (each draw "
+                         "its own command and bound)")
     args = ap.parse_args()
     model, spec = args.model, sensors.parse(args.sensing, args.model)
     sigma = spec.q_error_std
     est = bound.ESTIMATED[model]
     pnames = [bound.PARAMS[j] for j in est]
-    names, pay, q0, qd0, u, q = holds(model, [int(s) for s in args.seeds.split(",")], args.seconds)
+    seeds = [int(s) for s in args.seeds.split(",")]
+    names, pay, q0, qd0, u, q = holds(model, seeds, args.seconds)
     probes = [t for t in PROBES if t <= args.seconds + 1e-12]
     n = bound.probe_samples(probes, 0.002, u.shape[1])
     std = bound.hold_bounds(model=model, payloads=pay, q0=q0, qd0=qd0, u=u, sigma=sigma, probes=probes)
@@ -127,13 +166,20 @@ def main() -> None:
     known = np.where(np.isin(np.arange(3), est), 0.0, pay)
     errs, raws, wall = [], [], 0.0
     run(oe, measure(q, spec, rng), u, q[:, 0], qd0, known, n)  # compile
+    stds = []
     for _ in range(args.draws):
-        y = measure(q, spec, rng)
+        if args.feedback == "measured":
+            q0, qd0, u, q, y = closed_loop(model, pay, seeds, args.seconds, spec, rng)
+            std = bound.hold_bounds(model=model, payloads=pay, q0=q0, qd0=qd0, u=u, sigma=sigma, probes=probes)
+        else:
+            y = measure(q, spec, rng)
+        stds.append(std)
         e, r, w = run(oe, y, u, y[:, 0], qd0 + 0.1 * np.sign(rng.standard_normal(qd0.shape)), known, n)
         errs.append(np.abs(e - pay[:, None, est]) / pay[:, None, est])
         raws.append(np.abs(r - pay[:, None, est]) / pay[:, None, est])
         wall += w
     errs, raws = np.stack(errs, 1), np.stack(raws, 1)  # (H, draws, n_probe, P)
+    std_d = np.stack(stds, 1)  # (H, draws, n_probe, P): each draw's own bound
     per = wall / (args.draws * len(pay) * u.shape[1])
     floor = physics_floor(oe, u)
     R = oe.plants[0].n
@@ -150,8 +196,8 @@ def main() -> None:
             sel = [h for h, nm in enumerate(names) if nm == o]
             med_e = np.median(errs[sel, :, i].reshape(-1, len(est)), axis=0)
             med_r = np.median(raws[sel, :, i].reshape(-1, len(est)), axis=0)
-            med_b = np.median(std[sel, i], axis=0)
-            per_hold = np.median((raws[sel, :, i] / std[sel, None, i]).reshape(-1, len(est)), axis=0) / 0.674
+            med_b = np.median(std_d[sel, :, i].reshape(-1, len(est)), axis=0)
+            per_hold = np.median((raws[sel, :, i] / std_d[sel, :, i]).reshape(-1, len(est)), axis=0) / 0.674
             ratios.append((med_e / (0.674 * med_b), med_r / (0.674 * med_b), per_hold))
             print(f"    {o:7}" + "".join(f"  {pn} {ratios[-1][0][j]:5.2f} [{ratios[-1][1][j]:5.2f}; {per_hold[j]:4.2f}] "
                                          f"(err {100 * med_e[j]:.3g} %, bound {100 * med_b[j]:.3g} %)"
