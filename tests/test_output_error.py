@@ -142,6 +142,22 @@ def test_update_all_from_a_compiled_loop(arm_holds):
     assert np.array_equal(a.estimate, b.estimate)
 
 
+def test_a_lost_seed_leaves_the_others(arm_holds):
+    """A replica driven out of range (here by hand) freezes that seed's estimate and marks it lost;
+    the other seeds go on; a reset brings it back."""
+    p, q0, qd0, u, q = arm_holds
+    oe = OutputError(model="arm", n=3, sigma=0.0)
+    oe.reset(q0=q[:, 0], qd0=qd0)
+    oe.update_many(u[:, :20], q[:, 1:21])
+    oe.reps[1].qvel[0, 0] = np.nan
+    frozen = oe.estimate[1]
+    est = oe.update_many(u[:, 20:50], q[:, 21:51])
+    assert oe.lost.tolist() == [False, True, False] and np.array_equal(est[1, -1], frozen)
+    assert np.abs(est[[0, 2], -1] - p[[0, 2]]).max() / p.min() < 1e-5
+    oe.reset([1], q0=q[:, 0], qd0=qd0)
+    assert not oe.lost.any()
+
+
 @pytest.mark.parametrize("kwargs, match", [
     (dict(sigma=-1.0), "sigma"),
     (dict(n=0), "n="),

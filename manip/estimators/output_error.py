@@ -50,7 +50,7 @@ from numba import typed
 
 from ..errors import InputError
 from ..physics.plant import Plant, model_info
-from ..physics.stepping import mujoco_step_function
+from ..physics.stepping import STATE_BOUND, mujoco_step_function
 
 PARAMS = ("M", "B", "K")
 REL_STEP = 1e-6    # forward-difference step of a payload parameter, relative to theta_ref's value
@@ -130,7 +130,7 @@ class State(NamedTuple):
     cov: np.ndarray       # (N, T, T) its covariance [theta units^2]
     n: np.ndarray         # (N,) int64 samples since the switch
     credit: np.ndarray    # (N,) replay member-steps available
-    active: np.ndarray    # (N,) int64 1 after a reset
+    active: np.ndarray    # (N,) int64 1 after a reset; -1 lost (a replay left the range), estimate frozen
     hist_u: np.ndarray    # (N, cap, nd) u_0 .. u_{L-1}
     hist_y: np.ndarray    # (N, cap, nd) y_1 .. y_L
     stats: np.ndarray     # (N, 2) int64: replays, replay member-steps since the reset
@@ -188,6 +188,16 @@ def step_members(step, m_ptr, d_ptr, rep, u):
         for d in range(nd):
             rep.ctrl[i, d] = u[d]
     step(m_ptr, d_ptr)
+
+
+@numba.njit(cache=True)
+def members_ok(rep):
+    """Every member's state finite and within STATE_BOUND (manip.physics.stepping)."""
+    for i in range(rep.qpos.shape[0]):
+        for d in range(rep.qpos.shape[1]):
+            if not (abs(rep.qpos[i, d]) < STATE_BOUND and abs(rep.qvel[i, d]) < STATE_BOUND):
+                return False
+    return True
 
 
 @numba.njit(cache=True)
@@ -302,6 +312,9 @@ def relinearise(step, set_const, m_ptr, d_ptr, rep, s, st, cfg):
     jcol = st.work[s, 3 * T]  # scratch (the solve's D, rewritten by it)
     for k in range(st.n[s]):
         step_members(step, m_ptr, d_ptr, rep, st.hist_u[s, k])
+        if not members_ok(rep):
+            st.active[s] = -1
+            return
         add_sample(rep, s, st, cfg.h, st.hist_y[s, k], jcol)
     st.credit[s] -= R * st.n[s]
     st.stats[s, 0] += 1
@@ -314,7 +327,7 @@ def update_seed(step, set_const, m_ptr, d_ptr, rep, s, st, cfg, u, y):
     after it, y (nd). The members step once and the sample joins the normal equations; the
     estimate follows; re-linearised (at most max_iter times) while it has moved too far from
     theta_ref and the credit pays for a replay of the segment."""
-    if st.active[s] == 0:
+    if st.active[s] != 1:
         return
     R = rep.qpos.shape[0]
     L, cap = st.n[s], st.hist_u.shape[1]
@@ -323,6 +336,9 @@ def update_seed(step, set_const, m_ptr, d_ptr, rep, s, st, cfg, u, y):
             st.hist_u[s, L, d] = u[d]
             st.hist_y[s, L, d] = y[d]
     step_members(step, m_ptr, d_ptr, rep, u)
+    if not members_ok(rep):  # a replay left the plant's range: the seed is lost until its next reset
+        st.active[s] = -1
+        return
     add_sample(rep, s, st, cfg.h, y, st.work[s, 3 * st.z.shape[1]])
     st.n[s] = L + 1
     st.credit[s] += cfg.budget * R
@@ -330,6 +346,8 @@ def update_seed(step, set_const, m_ptr, d_ptr, rep, s, st, cfg, u, y):
     it = 0
     while crit > cfg.tau and it < cfg.max_iter and st.n[s] <= cap and st.credit[s] >= R * st.n[s]:
         relinearise(step, set_const, m_ptr, d_ptr, rep, s, st, cfg)
+        if st.active[s] != 1:
+            return
         crit = solve(s, st, cfg)
         it += 1
 
@@ -546,6 +564,11 @@ class OutputError:
             x = np.concatenate([rep.qpos, rep.qvel], axis=1)  # (R, 2 nd)
             out[s] = x[0] + ((x[1:] - x[0]) / self.cfg.h[:, None] * self.st.z[s][:, None]).sum(axis=0)
         return out
+
+    @property
+    def lost(self) -> np.ndarray:
+        """(N,) bool: seeds whose replay left the plant's range since their reset (estimate frozen)."""
+        return self.st.active == -1
 
     @property
     def replays(self) -> np.ndarray:
