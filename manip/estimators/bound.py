@@ -215,7 +215,7 @@ def _hold_inputs(model, payloads, q0, qd0, u, sigma, rel_step, state_step):
     nd = len(model_info(model).joints)
     p = np.array([x.params if isinstance(x, Payload) else x for x in np.atleast_1d(payloads)]
                  if not isinstance(payloads, np.ndarray) else payloads, dtype=float)
-    single = p.ndim == 1
+    single = np.ndim(q0) == 1  # one hold without the leading axis
     p, q0, qd0 = np.atleast_2d(p), np.atleast_2d(np.asarray(q0, float)), np.atleast_2d(np.asarray(qd0, float))
     u = np.asarray(u, float)
     u = u[None] if u.ndim == 2 else u
