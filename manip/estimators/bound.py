@@ -23,8 +23,11 @@ q0' in rad/s (or m/s).
 The sensitivities come from MuJoCo: open-loop replays of the recorded command with each entry
 of theta perturbed by +-h (central differences), every replay a member of one batched
 MjModel (manip.physics.plant.Plant, which sets each member's payload at run time), stepped by
-MuJoCo's own mj_step from compiled code. All probes come from one set of replays; several holds
-of the same length share one model. No dynamics are written here.
+MuJoCo's own mj_step from compiled code. All probes come from one set of replays; holds of the
+same length share a model up to MEMBERS_PER_MODEL replays (the arm: one hold per model, 14
+replays). No dynamics are written here. The bound agrees with mujoco.sysid's intervals (the same
+unknowns and samples, the noise std given) to 0.1 % (scripts/bound_sysid.py), and with the cart's
+exact sensitivities to 1e-6 (tests/test_bound.py).
 
 Steps (`scripts/bound_steps.py` prints the relative error of the sensitivities against the
 Richardson extrapolation of two large steps): REL_STEP 1e-4 of each parameter's value, error
