@@ -21,11 +21,11 @@ mid-episode while the plant keeps running.
   truncated: ``episode_seconds`` reached.
 - info: ``payload`` {"M": kg, "B": N s/m, "K": N/m} the payload held now (the next action acts
   on it), ``switched`` a switch to a new payload happened in this step (at any of its plant steps),
-  ``time_since_switch`` [s] (since the plant step of the latest switch, 0 when it was the step's last;
-  since the episode's start before the first switch), ``desired`` (nd, 3) the
-  desired (x_d'', x_d', x_d) of this step (what the next action tracks), ``command`` (nd,) the
-  command applied in the step's last plant step [N m or N] (NaN: refused), ``object`` the payload's index in the object set (-1:
-  drawn from ranges or a context), ``hold`` the hold's index in the episode.
+  ``time_since_switch`` [s] (since the plant step of the latest switch, 0 when it was the step's
+  last; since the episode's start before the first switch), ``desired`` (nd, 3) the desired
+  (x_d'', x_d', x_d) of this step (what the next action tracks), ``command`` (nd,) the command
+  applied in the step's last plant step [N m or N] (NaN: refused), ``object`` the payload's index
+  in the object set (-1: drawn from ranges or a context), ``hold`` the hold's index in the episode.
 - Settings (gymnasium.make keywords, or per episode as reset options): manip.envs.settings.EnvSettings:
   objects or ranges, hold [s] (default 1.5, the ladder's), schedule (random, the default; fixed;
   none), sensor_noise, feedback, episode_seconds, context, trajectory, kp, kd; fixed when made:
