@@ -9,8 +9,8 @@ The estimate after sample L minimises
     sum_{k=1..L} |y_k - q_k(theta)|^2 / sigma^2 + (theta - m)^T Lambda (theta - m)
 
 (Lambda a diagonal prior precision: the switch state's estimate, e.g. the measured q at the
-switch with std sigma, and a weak prior on the payload), by Gauss-Newton about a linearisation
-point theta_ref:
+switch with std sigma, which is the bound's sample k = 0, and a weak prior on the payload), by
+Gauss-Newton about a linearisation point theta_ref:
 
     q_k(theta) ~ q_k(theta_ref) + J_k z,   z = (theta - theta_ref) / s   (s: theta_ref's payload
     entries, so z is relative there; 1 for the state),
@@ -20,7 +20,7 @@ r_k = y_k - q_k(theta_ref). Each seed keeps one MjModel (a manip.physics.plant.P
 1 + n_theta members that replay the segment's commands: member 0 at theta_ref, member i at
 theta_ref with entry i moved by its step (forward differences: J_k's column i is
 (q_k^(i) - q_k^(0)) / step). Every sample steps the members once (the sensitivities carried
-forward along the segment: 1 + n_theta member-steps, ~8 us on the arm) and adds the sample to the
+forward along the segment: 1 + n_theta member-steps, ~7 us of CPU on the arm) and adds the sample to the
 normal equations, so an estimate and its covariance follow every sample. When the estimate has
 moved from theta_ref far enough that the linearisation's error (~ z^2) is no longer small against
 its own standard deviation (z_j^2 > tau std_j for some entry), theta_ref moves to the (clipped)
@@ -29,6 +29,12 @@ measurements: one Gauss-Newton iteration, warm-started. Replays are paid from a 
 member-steps (``budget`` per sample), so that the cost per sample stays bounded however long the
 segment; once the estimate has settled, replays stop. The estimate is clipped to the training
 ranges; theta_ref too.
+
+Measured (scripts/bound_efficiency.py, bound_cost.py; arm, realistic, 18 holds): ~8 re-linearisations
+per 0.5 s hold, 13-15 replay member-steps per sample beside the 8 of the extension; ~20 us of CPU
+per seed-sample with 8 seeds (the 8 members stepped once alone: 7 us). TAU 0.3 leaves the estimate
+within 0.14 bound stds (median 0.001) of a fully converged one (TAU 0.01, 10x the replays); TAU 1
+within 1.3 (median 0.003). The steps: estimates move by < 1e-3 bound stds between 1e-5 and 1e-7.
 
 Compiled (numba), with MuJoCo's own mj_step (and mj_setConst where a model needs it) called from
 compiled code. The front door is the class `OutputError`; `update_all` is the compiled kernel an
