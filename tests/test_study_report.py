@@ -1,10 +1,13 @@
 """`manip reproduce --quick`: every experiment, the eval, videos and the report, at tiny budgets."""
 import json
 
+import re
+
 import imageio.v2 as iio
 
 from manip import scheme1, scheme2
-from manip.study import reproduce
+from manip.ladder import table
+from manip.study import report, reproduce
 
 
 def test_reproduce_quick_writes_report_with_every_table_and_videos(cli, tmp_path):
@@ -12,6 +15,7 @@ def test_reproduce_quick_writes_report_with_every_table_and_videos(cli, tmp_path
     r = cli("reproduce", "--quick", "--quiet", "--out", out)
     assert r.returncode == 0, r.stderr
     md = (out / "report.md").read_text()
+    _check_summary(out, md)
     for title in ("## gating-somatic", "## gating-visual", "## gating-both", "## gating-somatic on unknown objects",
                   "## estimation-cart", "## estimation-arm", "## estimation-arm-learned",
                   "## estimation-cart-history", "## estimation-arm-history",
@@ -62,10 +66,53 @@ def test_reproduce_quick_writes_report_with_every_table_and_videos(cli, tmp_path
     # `manip report` on the reproduction rebuilds the same claims: its runs, their evals, the 6.3 study
     r = cli("report", out, "--out", tmp_path / "again")
     assert r.returncode == 0, r.stderr
-    again = (tmp_path / "again" / "report.md").read_text().split("## Discussion claims (Section 6)")[1].split("\n## ")[0]
+    again = (tmp_path / "again" / "report.md").read_text()
+    again = again.split("## Discussion claims (Section 6)")[1].split("\n## ")[0]
     assert again.count("| 6.") == claims.count("| 6.") and "unknown objects (Section 4.4)" in again
     for run, video in videos.items():
         if video.startswith("no video"):
             continue
         reader = iio.get_reader(out / video)
         assert reader.get_meta_data()["fps"] == 30 and reader.count_frames() == 30
+
+
+def _check_summary(out, md):
+    """The report opens with its summary: a row per capability and claim, each with a verdict and a
+    link to a section of the report (in report.md and report.html), carrying the runs' numbers."""
+    assert md.split("\n## ")[1].startswith("Summary\n")  # the first section
+    screen = md.split("## Summary\n")[1].split("\n## ")[0]
+    rows = [line for line in screen.splitlines() if line.startswith("| ") and not line.startswith("| capability")]
+    assert 10 <= len(rows) <= 40  # one screen, every capability
+    heads = report.anchors(md.split("\n"))
+    page = (out / "report.html").read_text()
+    for line in rows:
+        what, head, verdict, section = (c.strip() for c in line.strip("| ").split(" | "))
+        assert verdict, line
+        target = re.fullmatch(r"\[(.+)\]\(#(.+)\)", section)
+        assert target and heads.get(target.group(1)) == target.group(2), line  # a heading of this report
+        assert f'id="{target.group(2)}"' in page and f'<a href="#{target.group(2)}">' in page
+    for title in ("gating-visual", "estimation-cart-history", "Scheme 2: the ladder of estimators",
+                  "Discussion claims (Section 6)", "Integrated scheme (Section 7)",
+                  "The Psi equations (eqns 12–17) against MuJoCo"):
+        assert f"](#{report.anchor(title)}) |" in screen, title
+    # its numbers are the runs': gating-visual's seeds that succeed, estimation-cart-history's gain
+    s = json.loads((out / "gating-visual" / "summary.json").read_text())
+    n_ok = sum(r["assessment"]["success"] for r in s["per_seed"] if "assessment" in r)
+    row = next(line for line in rows if line.startswith("| Scheme 1, gating-visual "))
+    assert f"| {n_ok}/2 seeds succeed" in row and ("| held (" in row) == (2 * n_ok >= 2)
+    s = json.loads((out / "estimation-cart-history" / "summary.json").read_text())
+    row = next(line for line in rows if line.startswith("| Scheme 2, estimation-cart-history: "))
+    assert f"gain {table.fmt(table.row(s)['gain']['median'])}×" in row
+
+
+def test_summary_links_to_headings_and_counts_repeats():
+    md = ["# report", "", "## estimation-cart", "", "## Learned Ψ (Section 5)", "## estimation-cart", "",
+          "## Where `manip reproduce` spent its time"]
+    assert report.anchors(md) == {"report": "report", "estimation-cart": "estimation-cart",
+                                  "Learned Ψ (Section 5)": "learned-ψ-section-5",
+                                  "Where `manip reproduce` spent its time": "where-manip-reproduce-spent-its-time"}
+    lines = report._summary([("a claim", "3/4 seeds", "held (3/4 seeds)", "Learned Ψ (Section 5)"),
+                             ("no section", "1 | 2", "measured", "nowhere")], md)
+    assert lines[0] == "## Summary"
+    assert "| a claim | 3/4 seeds | held (3/4 seeds) | [Learned Ψ (Section 5)](#learned-ψ-section-5) |" in lines
+    assert "| no section | 1 / 2 | measured | nowhere |" in lines  # no heading: no link; a cell keeps the table

@@ -13,7 +13,7 @@ import numpy as np
 
 from .. import scheme1, scheme2
 from ..errors import InputError
-from ..paper import PAPER, SECTION5_LEARNED_PSI
+from ..paper import PAPER, SECTION5_LEARNED_PSI, SECTION6
 from ..physics import verify
 from ..runs import folders
 from ..ladder import table
@@ -67,7 +67,7 @@ def _variant(cfg: dict) -> str:
     exps = scheme2.EXPERIMENTS if "estimator" in cfg else scheme1.EXPERIMENTS
     if cfg["experiment"] not in exps:
         return ""
-    base = dataclasses.asdict(exps[cfg["experiment"]])
+    base = exps[cfg["experiment"]].flat()
     return "".join(f" --set {k}={cfg[k]}" for k in VARIANT_FIELDS if k in base and k in cfg and cfg[k] != base[k])
 
 
@@ -76,6 +76,12 @@ LADDER_FIELDS = ("estimator", "window", "adapt_rate", "composite_weight", "eta_e
 VARIANT_FIELDS = LADDER_FIELDS + ("error_signal", "quasi_target")
 LADDER_ORDER = ("true", "least-squares", "window-fit", "adaptive", "composite", "supervised", "network", "history",
                 "external")
+# the headings of the report's sections that its summary links to
+LADDER_TITLE = "Scheme 2: the ladder of estimators"
+LEARNED_PSI_TITLE = "Learned Ψ (Section 5)"
+NOISE_TITLE = "Recognition against sensor noise"
+INTEGRATED_TITLE = "Integrated scheme (Section 7)"  # manip.study.integrated's section
+CLAIMS_TITLE = "Discussion claims (Section 6)"  # manip.study.claims's section
 
 
 def _rung(cfg: dict) -> str:
@@ -109,7 +115,7 @@ def _ladder(members: list[tuple[Path, dict, dict]], out: Path) -> tuple[list[str
     groups: dict[tuple[str, str], list] = {}
     for run, s, cfg in members:
         groups.setdefault((s["model"], s["sensor_noise"]), []).append((run, s, cfg))
-    md, pngs = ["## Scheme 2: the ladder of estimators", "",
+    md, pngs = ["## " + LADDER_TITLE, "",
                 "What the same signals allow, measured the same way: after each switch to a test object (the "
                 "plant running, no reset), the median over seeds and in-range test objects of each estimate's "
                 "relative error at 0.1 / 0.25 / 0.5 s, the recognition time (from then on every estimate stays "
@@ -185,20 +191,22 @@ def _learned_weights(members: list[tuple[Path, dict, dict]], out: Path) -> list[
     return md + [""]
 
 
-def _learned_psi(members: list[tuple[Path, dict, dict]], out: Path) -> list[str]:
+def _learned_psi(members: list[tuple[Path, dict, dict]], out: Path) -> tuple[list[str], tuple[str, str] | None]:
     """Section 5's expectation for learned Psi, measured: per run with learned experts (trained
     runs), each expert against the analytic Psi (residual after its best scale, after the best mix
     of all experts, medians over seeds), the estimates' error 0.5 s after a switch (calibrated
-    where a calibration object was held; else after the best scale), and the verdict."""
+    where a calibration object was held; else after the best scale), and the verdict. Returns the
+    lines and, for the summary, (headline, verdict): the headline the row of the estimation
+    network with the best-fitting experts (None: no such runs)."""
     rows = [(run, s) for run, s, cfg in members
             if s.get("psi", "analytic") != "analytic" and cfg.get("command") != "eval" and s["status"] == "complete"
             and all("psi_fit" in r for r in s["per_seed"])]
     if not rows:
-        return []
-    md = ["## Learned Ψ (Section 5)", "", f"The paper: {SECTION5_LEARNED_PSI}", "",
+        return [], None
+    md = ["## " + LEARNED_PSI_TITLE, "", f"The paper: {SECTION5_LEARNED_PSI}", "",
           "| run | experts, estimator | residual after the best scale: M / B / K | after the best mix "
           "| error 0.5 s after a switch: M / B / K | calibration |", "|---|---|---|---|---|---|"]
-    verdicts = {}
+    verdicts, best = {}, None
     for run, s in rows:
         est = s["estimate"]
         scale = {p: np.median([r["psi_fit"][p]["rel_residual"] for r in s["per_seed"]]) for p in est}
@@ -218,8 +226,12 @@ def _learned_psi(members: list[tuple[Path, dict, dict]], out: Path) -> list[str]
         missed = [f"{p}'s expert {scale[p]:.3f} from Ψ" for p in est if scale[p] > 0.05]
         missed += [f"a mix better than {p}'s scale by {scale[p] - mix[p]:.3f}" for p in est if scale[p] - mix[p] > 0.02]
         missed += [f"{p} {table.fmt(err[p], True)} off" for p in est if not err[p] <= (0.02 if p == "M" else 0.05)]
-        if s["estimator"] != "least-squares":  # the claim is the estimation network's; least squares is a rung beside it
+        if s["estimator"] != "least-squares":  # the claim is the estimation network's; least squares a rung beside it
             verdicts.setdefault(s["psi"], []).extend(f"`{folders.relative(run, out)}`: {m}" for m in missed)
+            fit = max(scale.values())
+            if best is None or fit < best[0]:
+                best = (fit, f"{s['experiment']}: experts {' / '.join(f'{scale[p]:.3f}' for p in est)} from Ψ, "
+                             f"{' / '.join(table.fmt(err[p], True) for p in est)} off at 0.5 s")
     verdict = "holds as stated" if verdicts.get("learned") == [] else \
         "holds with structure and one calibration object" if verdicts.get("structured") == [] else "does not hold"
     why = "; ".join(sum(verdicts.values(), []))
@@ -227,14 +239,14 @@ def _learned_psi(members: list[tuple[Path, dict, dict]], out: Path) -> list[str]
                   for run, _ in rows if (run / "psi_fit.png").exists()]
     return md + ["", f"Verdict: {verdict}. It holds when each expert is within 0.05 of Ψ after one scale, no mix of "
                  "the experts fits better by more than 0.02, and the estimates are within 2 / 5 / 5 % 0.5 s after a "
-                 f"switch{f'; missed: {why}' if why else ''}.", ""]
+                 f"switch{f'; missed: {why}' if why else ''}.", ""], (best[1] if best else "—", verdict)
 
 
 def _noise_section(folder: Path, out: Path) -> list[str]:
     """The noise study (manip.study.noise): the error 0.5 s after a switch and the tracking gain
     per model, rung and noise scale, its commands and recognition-noise.png."""
     rec = folders.read_json(folder / "noise.json")
-    md = ["## Recognition against sensor noise", "",
+    md = ["## " + NOISE_TITLE, "",
           f"Each estimator on the cart and the arm with `sensor_noise={rec['preset']}:S`, S the noise scale, the "
           "median over seeds and in-range test objects of each estimate's relative error 0.5 s after a switch and the "
           "tracking gain; the commands, run in this folder:", ""]
@@ -277,7 +289,8 @@ def _scheme1_section(run: Path, s: dict, cfg: dict) -> list[str]:
         if paper and name in paper["expert_of"]:
             pw = " ".join(f"{v:g}" for v in paper["weights"][paper["expert_of"][name] - 1]) + \
                 f" (expert {paper['expert_of'][name]})"
-        own = [r["expert_weights"][r["assessment"]["expert_of"][name]] for r in rows if name in r["assessment"]["expert_of"]]
+        own = [r["expert_weights"][r["assessment"]["expert_of"][name]] for r in rows
+               if name in r["assessment"]["expert_of"]]
         ours = " / ".join(_mean_sd([w[p] for w in own]) for p in range(3))
         g = [max(r["gating_mean"][name]) for r in rows if name in r["gating_mean"]]
         out.append(f"| {name} | {o['M']:g} {o['B']:g} {o['K']:g} | {pw} | {ours} | {_mean_sd(g)} |")
@@ -310,7 +323,8 @@ def _scheme2_section(run: Path, s: dict, cfg: dict) -> list[str]:
            f"estimating {est} with {s['psi']} Psi; training ranges {s['train_ranges']}; diverged: "
            f"{sum(r['status'] != 'ok' for r in s['per_seed'])}.{cond}", "",
            f"| object | trained | in range | true {' '.join(est)} | {key} (mean ± sd over seeds) | "
-           "rel. error (median) | tracking RMSE learned | feedback only | ratio |", "|---|---|---|---|---|---|---|---|---|"]
+           "rel. error (median) | tracking RMSE learned | feedback only | ratio |",
+           "|---|---|---|---|---|---|---|---|---|"]
     if not rows:
         return out + ["", "No seed finished its test phase."]
     for i, t in enumerate(rows[0]["test"]):
@@ -323,7 +337,8 @@ def _scheme2_section(run: Path, s: dict, cfg: dict) -> list[str]:
         out.append(f"| {t['object']} | {'yes' if t['trained'] else 'no'} | {'yes' if t['in_range'] else 'no'} | "
                    f"{true} | {e} | {rel} | {rl:.4f} | {rf:.4f} | {rf / rl:.1f} |")
     if s["psi"] != "analytic":
-        out += ["", "Learned Psi experts against the analytic Psi (`psi_fit` in summary.json; the estimates p_hat_j / c_j "
+        out += ["", "Learned Psi experts against the analytic Psi (`psi_fit` in summary.json; the estimates "
+                "p_hat_j / c_j "
                 "are `estimated_rescaled`):", "",
                 "| parameter | best scale c (Psi ≈ c Psi_hat) | relative residual after the fit | after the best mix "
                 "of all experts | rescaled estimate's rel. error (median over objects and seeds) |",
@@ -346,7 +361,8 @@ def _scheme2_section(run: Path, s: dict, cfg: dict) -> list[str]:
             "| tracking RMSE with the learned feedforward ≥ 5× smaller than feedback alone (inside the range) | "
             + held(lambda x: not x["in_range"] or x["rmse_feedback_only"] >= 5 * x["rmse_learned"]) + " |",
             "| recognition: 0.5 s after a switch M within 5 %, B and K within 10 %, recognised within 0.5 s, tracking "
-            "≥ 10× (inside the range, median over holds) | " + held(lambda x: not x["in_range"] or _recognises(x)) + " |"]
+            "≥ 10× (inside the range, median over holds) | "
+            + held(lambda x: not x["in_range"] or _recognises(x)) + " |"]
     return out
 
 
@@ -355,8 +371,9 @@ def _sweep_section(folder: Path, out: Path) -> list[str]:
     rec = sweep.read_sweep(folder)
     counts = ", ".join(f"{sum(c['status'] == k for c in rec['cells'])} {k}" for k in ("complete", "failed", "pending"))
     wall = sum(c.get("wall_seconds") or 0 for c in rec["cells"])
-    md = [f"## Sweep: {rec['experiment']} over {' × '.join(rec['grid'])}", "",
-          f"Sweep folder `{folders.relative(folder, out)}`; {len(rec['cells'])} cells ({counts}), {rec['seeds']} seeds each, "
+    md = [f"## {_sweep_title(rec)}", "",
+          f"Sweep folder `{folders.relative(folder, out)}`; {len(rec['cells'])} cells ({counts}), "
+          f"{rec['seeds']} seeds each, "
           f"root seed {rec['seed']} in every cell; training wall time {wall:.0f} s summed over cells.", "",
           f"    {sweep.command(rec, folders.relative(folder, out))}", ""]
     keys = next((headline(c["metrics"]) for c in rec["cells"] if c["metrics"]), [])
@@ -369,6 +386,10 @@ def _sweep_section(folder: Path, out: Path) -> list[str]:
         md.append("| " + " | ".join([*(str(c["fields"][f]) for f in rec["grid"]), c["status"], *cols,
                                      c["error"] or ""]) + " |")
     return md + ["", f"![{folder.name}/sweep.png]({folders.relative(folder / 'sweep.png', out)})", ""]
+
+
+def _sweep_title(rec: dict) -> str:
+    return f"Sweep: {rec['experiment']} over {' × '.join(rec['grid'])}"
 
 
 _SWEEP_HEADS = {"success_rate": "success rate (95 % CI)", "gain_median": "tracking gain, median (25–75 %)",
@@ -397,19 +418,32 @@ def _recognises(t: dict) -> bool:
             and t["recognition_time"] <= 0.5 and t["rmse_feedback_only"] >= 10 * t["rmse_learned"])
 
 
+def _title(run: Path, s: dict, cfg: dict, out: Path) -> str:
+    """The heading of a run's section (without '## ')."""
+    title = s.get("evaluated_on") and f"{s['experiment']} on {s['evaluated_on']} objects" or s["experiment"]
+    if cfg.get("command") == "eval" and "estimator" in cfg:
+        title = f"{s['experiment']} on {', '.join(o['name'] for o in cfg['test_objects'])}"
+    title += _variant(cfg).replace(" --set ", ", ").replace(",", " with", 1)
+    if cfg.get("command") == "ladder":
+        title = f"{s['experiment']}'s test holds, your estimator {_estimator_file(run, cfg, out)}"
+    return title
+
+
 def build(run_dirs: list[Path], out: Path, verify_states: int = 1000) -> tuple[Path, Path]:
-    """Write report.md and report.html (figures embedded) into ``out``; returns both paths."""
+    """Write report.md and report.html (figures embedded) into ``out``; returns both paths. The
+    report opens with one screen (`_summary`) that links to the sections after it."""
     out = Path(out)
     if not out.exists():  # created only now: manip.cli checks the runs first
         folders.new_run_dir(out)
     md = ["# manip: Gomi & Kawato (1993) reproduced on MuJoCo", "",
           "Each section below is one run folder. Every number comes from the run's `summary.json`, "
           "and the command under each heading, run in this report's folder, reproduces it.", ""]
-    figures, scheme2_runs, members, studies = [], [], [], []
+    figures, scheme2_runs, members, studies, folds = [], [], [], [], []  # folds: noise studies and sweeps
     for run in map(Path, run_dirs):
         if (run / "noise.json").exists():  # the noise study: its sweeps in one table and one figure
             md += _noise_section(run, out)
             figures.append(run / "recognition-noise.png")
+            folds.append(run)
             continue
         if (run / "objects_experts.json").exists():  # Section 6.3: its two sweeps and its figure
             studies.append(run)
@@ -422,43 +456,37 @@ def build(run_dirs: list[Path], out: Path, verify_states: int = 1000) -> tuple[P
         if (run / "sweep.json").exists():
             md += _sweep_section(run, out)
             figures.append(run / "sweep.png")
+            folds.append(run)
             continue
         s, cfg = folders.read_json(run / "summary.json"), folders.read_json(run / "config.json")
         members.append((run, s, cfg))
         if "estimator" in cfg and s["status"] == "complete":
             scheme2_runs.append((run, s, cfg))
-        title = s.get("evaluated_on") and f"{s['experiment']} on {s['evaluated_on']} objects" or s["experiment"]
-        if cfg.get("command") == "eval" and "estimator" in cfg:
-            title = f"{s['experiment']} on {', '.join(o['name'] for o in cfg['test_objects'])}"
-        title += _variant(cfg).replace(" --set ", ", ").replace(",", " with", 1)
-        if cfg.get("command") == "ladder":
-            title = f"{s['experiment']}'s test holds, your estimator {_estimator_file(run, cfg, out)}"
-        md += [f"## {title}", "", f"Run folder `{folders.relative(run, out)}`; status {s['status']}; wall time {s['wall_seconds']:.0f} s.", "",
-               f"    {_command(run, cfg, out)}", ""]
+        md += [f"## {_title(run, s, cfg, out)}", "", f"Run folder `{folders.relative(run, out)}`; status "
+               f"{s['status']}; wall time {s['wall_seconds']:.0f} s.", "", f"    {_command(run, cfg, out)}", ""]
         md += _scheme1_section(run, s, cfg) if "gate_input" in cfg else _scheme2_section(run, s, cfg)
         md.append("")
-        for png in sorted(run.glob("*.png"), key=lambda p: [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", p.name)]):
+        for png in sorted(run.glob("*.png"),
+                          key=lambda p: [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", p.name)]):
             md += [f"![{run.name}/{png.name}]({folders.relative(png, out)})", ""]
             figures.append(png)
     if scheme2_runs:
         lines, pngs = _ladder(scheme2_runs, out)
         md[4:4] = lines  # before the per-run sections
         figures += pngs
-    lines, pngs = integrated.section(members, out)
-    md[4:4] = lines
+    integrated_lines, pngs = integrated.section(members, out)
+    md[4:4] = integrated_lines
     figures += pngs
-    md[4:4] = _learned_psi(members, out)
-    md[4:4] = claims.section(members, lambda r, c: _command(r, c, out), studies)
+    psi_lines, psi_row = _learned_psi(members, out)
+    md[4:4] = psi_lines
+    claim_lines = claims.section(members, lambda r, c: _command(r, c, out), studies)
+    md[4:4] = claim_lines
     r = verify.run(verify_states, 0)
-    md += ["## The Psi equations (eqns 12–17) against MuJoCo", "", "    manip verify", "",
-           f"The verified terms agree with `mj_inverse` to a relative error of {r['cart_max_rel_err']:.1e} (cart), "
-           f"{r['arm_payload_max_rel_err']:.1e} (arm payload, Psi) and {r['arm_full_max_rel_err']:.1e} (arm, eqn 10), "
-           f"over {r['n_states']} random states.", "",
-           "| Psi | eqn | printed form vs verified: max abs difference | verdict (ERRATA.md) |", "|---|---|---|---|"]
-    for k in verify.PSI_KEYS:
-        d = r["printed_max_abs_diff"][k]
-        md.append(f"| {k} | {verify.PSI_EQNS[k]} | {d:.3g} | {'correct' if d <= 1e-9 else 'wrong as printed'} |")
-    md += _time_section(out, run_dirs)
+    md += _verify_section(r) + _time_section(out, run_dirs)
+    rows = [*_summary_runs(members, out), *_summary_studies(scheme2_runs, members, folds, claim_lines, psi_row,
+                                                              integrated_lines),
+            *_summary_verify(r), *_summary_time(out, run_dirs)]
+    md[4:4] = _summary(rows, md)
     md_path, html_path = out / "report.md", out / "report.html"
     text = "\n".join(md) + "\n"
     _write(md_path, text)
@@ -466,24 +494,256 @@ def build(run_dirs: list[Path], out: Path, verify_states: int = 1000) -> tuple[P
     return md_path, html_path
 
 
+def _verify_section(r: dict) -> list[str]:
+    """`manip verify`'s result ``r``: the verified terms against mj_inverse, and each printed Psi."""
+    md = ["## " + VERIFY_TITLE, "", "    manip verify", "",
+          f"The verified terms agree with `mj_inverse` to a relative error of {r['cart_max_rel_err']:.1e} (cart), "
+          f"{r['arm_payload_max_rel_err']:.1e} (arm payload, Psi) and {r['arm_full_max_rel_err']:.1e} (arm, eqn 10), "
+          f"over {r['n_states']} random states.", "",
+          "| Psi | eqn | printed form vs verified: max abs difference | verdict (ERRATA.md) |", "|---|---|---|---|"]
+    for k in verify.PSI_KEYS:
+        d = r["printed_max_abs_diff"][k]
+        md.append(f"| {k} | {verify.PSI_EQNS[k]} | {d:.3g} | {'correct' if d <= 1e-9 else 'wrong as printed'} |")
+    return md
+
+
+VERIFY_TITLE = "The Psi equations (eqns 12–17) against MuJoCo"
+TIME_TITLE = "Where `manip reproduce` spent its time"
+
+
+# ---------------------------------------------------------------- the summary screen
+# One row per capability or claim: (what, its headline number, its verdict, the heading of its
+# section), each read from the summaries the section itself reads.
+
+Row = tuple[str, str, str, str]
+SUMMARY_TITLE = "Summary"
+
+
+def _held(k: int, n: int) -> str:
+    """A per-run claim's verdict: held when at least half of the seeds meet it."""
+    return "n/a" if n == 0 else f"{'held' if 2 * k >= n else 'did not hold'} ({k}/{n} seeds)"
+
+
+def _summary_runs(members: list[tuple[Path, dict, dict]], out: Path) -> list[Row]:
+    """The rows of the per-run sections (the first run of each heading): each scheme-1 experiment
+    and evaluation on other objects; each scheme-2 experiment with analytic Psi, alone or with
+    sensor noise, and each user's estimator. The ladder's rungs, Section 6's pairs and runs,
+    learned Psi and Section 7 have their rows from their own sections."""
+    rows, seen = [], set()
+    for run, s, cfg in members:
+        title = _title(run, s, cfg, out)
+        if title in seen or s["status"] != "complete":
+            continue
+        seen.add(title)
+        row = _summary_scheme1(s, cfg, title) if "gate_input" in cfg else _summary_scheme2(s, cfg, title)
+        rows += [row] if row else []
+    return sorted(rows, key=lambda r: not r[0].startswith("Scheme 1"))  # scheme 1 first, else in the runs' order
+
+
+def _summary_scheme1(s: dict, cfg: dict, title: str) -> Row | None:
+    """A gating run: the seeds that succeed (Figs 6, 8, 10), or an evaluation's seeds whose
+    unknown objects each go to the nearest expert (Section 4.4, Fig. 12)."""
+    if s.get("network") == "monolithic" or _variant(cfg):  # Section 6.4 and 6.2: the claims' rows
+        return None
+    rows = [r for r in s["per_seed"] if "assessment" in r]
+    fig = PAPER.get(s.get("evaluated_on", s["experiment"]), {}).get("figure")
+    where = f"Scheme 1, {title}" + (f" ({fig})" if fig else "")
+    if "evaluated_on" in s:
+        k = sum(bool(r["assessment"]["goes_to_nearest"]) for r in rows)
+        return (f"{where}: each object goes to the expert nearest its M, B, K",
+                f"{k}/{len(rows)} seeds send every object to the nearest expert", _held(k, len(rows)), title)
+    k = sum(bool(r["assessment"]["success"]) for r in rows)
+    worst = [max(r["assessment"]["rel_err"].values()) for r in rows if r["assessment"]["rel_err"]]
+    far = f"; the worst object's expert {100 * np.median(worst):.1f} % from its M, B, K (median over seeds)"
+    return f"{where}: a seed succeeds", f"{k}/{len(rows)} seeds succeed" + (far if worst else ""), \
+        _held(k, len(rows)), title
+
+
+def _summary_scheme2(s: dict, cfg: dict, title: str) -> Row | None:
+    """An estimation run: the median errors 0.5 s after a switch, recognition time and tracking
+    gain (manip.ladder.table), and the recognition target of its section."""
+    changed = set(re.findall(r"--set (\w+)=", _variant(cfg))) - {"sensor_noise", "evidence"}
+    if cfg.get("command") == "eval" or s.get("psi", "analytic") != "analytic" or \
+            str(s["experiment"]).startswith("integrated-") or (changed and cfg.get("command") != "ladder"):
+        return None
+    r, est = table.row(s), s["estimate"]
+    rt = r["recognition_time"]["median"]
+    head = (f"{' / '.join(est)} {' / '.join(table.fmt(r['error']['0.5'][p]['median'], True) for p in est)} off at "
+            f"0.5 s; recognition {'never' if rt is None else table.fmt(rt) + ' s'}; "
+            f"gain {table.fmt(r['gain']['median'])}×")
+    live = [x for x in s["per_seed"] if x["status"] == "ok" and x["test"]]
+    k = sum(all(not t["in_range"] or _recognises(t) for t in x["test"]) for x in live)
+    return f"Scheme 2, {title}: recognises", head, _held(k, len(live)), title
+
+
+def _summary_studies(scheme2_runs, members, folds: list[Path], claim_lines: list[str],
+                     psi_row: tuple[str, str] | None, integrated_lines: list[str]) -> list[Row]:
+    """The rows of the sections over many runs, in the paper's order: the ladder, the noise study,
+    learned Psi, Section 6's claims (as its section states them), Section 7 (its targets met, per
+    model), sweeps."""
+    rows = []
+    best: dict[str, tuple] = {}
+    for run, s, cfg in scheme2_runs:  # the ladder: the fastest recognition per model without noise, oracle aside
+        t = table.row(s)["recognition_time"]["median"] if s["sensor_noise"] == "off" else None
+        if t is not None and s["estimator"] != "true" and cfg.get("command") != "eval" and \
+                (s["model"] not in best or t < best[s["model"]][0]):
+            best[s["model"]] = (t, _rung(cfg), table.row(s)["gain"]["median"])
+    if scheme2_runs:
+        fastest = "; ".join(f"{m}: {rung}, {table.fmt(t)} s, gain {table.fmt(g)}×"
+                            for m, (t, rung, g) in sorted(best.items()))
+        rows.append(("Scheme 2's ladder, noise-free: the fastest recognition per model (the true parameters aside)",
+                     fastest or "no rung recognises", "measured", LADDER_TITLE))
+    for folder in folds:
+        if (folder / "noise.json").exists():
+            rows += _summary_noise(folders.read_json(folder / "noise.json"))
+    if psi_row:
+        rows.append(("Section 5: learned Ψ experts become Ψ, the outputs M, B, K", *psi_row, LEARNED_PSI_TITLE))
+    for line in sorted((x for x in claim_lines if x.startswith("| 6.")), key=lambda x: x[:6]):  # 6.2, 6.3, 6.4
+        if line.startswith("| 6."):
+            cells = [c.strip() for c in line.strip().strip("|").split(" | ")]
+            clauses = cells[2].split("; ")
+            head = f"{cells[2].split(':')[0]}: {clauses[-1]}" if cells[0] == "6.2" else clauses[0]
+            rows.append((f"Section {cells[0]}: {SECTION6.get(cells[0], '')}", head, cells[3].split(":")[0],
+                         CLAIMS_TITLE))
+    rows += _summary_integrated(members, integrated_lines)
+    for folder in folds:
+        if (folder / "sweep.json").exists():
+            rec = sweep.read_sweep(folder)
+            done = sum(c["status"] == "complete" for c in rec["cells"])
+            rows.append((_sweep_title(rec), f"{done}/{len(rec['cells'])} cells complete", "measured",
+                         _sweep_title(rec)))
+    return rows
+
+
+def _summary_integrated(members, lines: list[str]) -> list[Row]:
+    """Section 7, per model: the integrated rung's error at the switch's first sample and gain
+    beside somatic evidence alone's (manip.study.integrated.pooled), and how many of the
+    section's targets are met (its target table's last column)."""
+    by_model: dict[str, dict[str, dict]] = {}
+    for run, s, cfg in members:
+        name = integrated.rung(s, cfg)
+        if name and s["status"] == "complete":
+            by_model.setdefault(s["model"], {})[name] = integrated.pooled(s)
+    met: dict[str, list[bool]] = {}
+    model = None
+    for line in lines:
+        model = line[4:] if line.startswith("### ") else model
+        if model and line.startswith("| ") and line.rstrip().endswith(("| yes |", "| no |")):
+            met.setdefault(model, []).append(line.rstrip().endswith("| yes |"))
+    rows = []
+    for model, r in sorted(by_model.items()):
+        both, alone = r.get(integrated.RUNGS[0]), r.get(integrated.RUNGS[1])
+        if not both:
+            continue
+        p = next(iter(both["error"]["0"]))
+
+        def err(x):
+            return table.fmt(x["error"]["0"][p], True) if np.isfinite(x["error"]["0"][p]) else "—"
+        head = f"{p} {err(both)} off at a switch's first sample, gain {both['gain']:.1f}×" + (
+            f" (somatic evidence alone {err(alone)}, {alone['gain']:.1f}×)" if alone else "")
+        ok = met.get(model, [])
+        rows.append((f"Section 7, {model}: the look's prior refined by somatic evidence", head,
+                     f"{sum(ok)} of {len(ok)} targets met", INTEGRATED_TITLE))
+    return rows
+
+
+def _summary_noise(rec: dict) -> list[Row]:
+    """The noise study: per model, at the preset's scale (×1), the rung with the largest tracking gain."""
+    rows = []
+    for model in dict.fromkeys(r["model"] for r in rec["rows"]):
+        at = [r for r in rec["rows"] if r["model"] == model and r["scale"] == 1 and r["status"] == "complete"]
+        if at:
+            r = max(at, key=lambda r: r["gain"] or 0.0)
+            errs = " / ".join(table.fmt(e[0], True) for e in r["error_0.5"].values())
+            rows.append((f"Sensor noise, {model}: the best rung at sensor_noise={rec['preset']}",
+                         f"{r['rung']}: {errs} off at 0.5 s, gain {table.fmt(r['gain'])}×", "measured", NOISE_TITLE))
+    return rows
+
+
+def _summary_verify(r: dict) -> list[Row]:
+    wrong = [k for k in verify.PSI_KEYS if r["printed_max_abs_diff"][k] > 1e-9]
+    worst = max(r["cart_max_rel_err"], r["arm_payload_max_rel_err"], r["arm_full_max_rel_err"])
+    return [("Ψ (eqns 12–17) and eqn 10 against mj_inverse", f"verified terms within {worst:.1e} relative; printed "
+             f"{', '.join(wrong) or 'none'} wrong", f"{len(wrong)} of {len(verify.PSI_KEYS)} printed forms wrong "
+             "(ERRATA.md)", VERIFY_TITLE)]
+
+
+def _summary_time(out: Path, run_dirs: list[Path]) -> list[Row]:
+    rec = _reproduce_record(out, run_dirs)
+    per_run = (rec or {}).get("wall_seconds_per_run") or {}
+    if not per_run:
+        return []
+    name, sec = max(per_run.items(), key=lambda kv: kv[1])
+    return [("`manip reproduce`'s wall time", f"{rec.get('wall_seconds', sum(per_run.values())):.0f} s; the longest, "
+             f"{name}, {sec:.0f} s", "measured", TIME_TITLE)]
+
+
+def anchor(heading: str) -> str:
+    """A heading's Markdown anchor, by GitHub's rule: lower case, everything but letters, digits,
+    '_', '-' and spaces dropped, spaces as '-' (a repeated heading gets -1, -2, ...: `anchors`)."""
+    return re.sub(r"[^\w\- ]", "", heading.strip().lower()).replace(" ", "-")
+
+
+def anchors(md: list[str]) -> dict[str, str]:
+    """Heading text -> the anchor of its first occurrence, over the headings of the lines ``md``."""
+    seen: dict[str, int] = {}
+    out: dict[str, str] = {}
+    for line in md:
+        m = re.match(r"#{1,6} (.+)$", line)
+        if m:
+            a = anchor(m.group(1))
+            n = seen.get(a, 0)
+            seen[a] = n + 1
+            out.setdefault(m.group(1).strip(), a if n == 0 else f"{a}-{n}")
+    return out
+
+
+def _summary(rows: list[Row], md: list[str]) -> list[str]:
+    """The one screen the report opens with: a row per capability and claim, linked to its
+    section in ``md`` (the report's lines after the summary)."""
+    links = anchors([f"## {SUMMARY_TITLE}", *md])
+
+    def cell(x: str) -> str:
+        return x.replace("|", "/")
+    lines = [f"## {SUMMARY_TITLE}", "",
+             "Each capability and claim of this report with its headline number (medians over seeds and in-range "
+             "test objects, as in its section), its verdict and its section. A claim of one run holds when at least "
+             "half of its seeds meet it: a scheme-1 seed succeeds when each object's expert holds its M, B, K within "
+             "10 %, objects of different physics use different experts and those of the same physics one, and u_fb "
+             "shrinks (test-phase mean square ≤ "
+             "0.1 × the first 10 s); a scheme-2 seed recognises when, 0.5 s after a switch, M is within 5 % and B, K "
+             "within 10 %, recognition takes at most 0.5 s and tracking gains at least 10× (every in-range test "
+             "object, median over its holds). Section 6, learned Ψ and Section 7 carry their sections' own "
+             "verdicts.", "",
+             "| capability or claim | headline | verdict | section |", "|---|---|---|---|"]
+    for what, head, verdict, title in rows:
+        link = f"[{cell(title)}](#{links[title]})" if title in links else cell(title)
+        lines.append(f"| {cell(what)} | {cell(head)} | {cell(verdict)} | {link} |")
+    return lines + [""]
+
+
+def _reproduce_record(out: Path, run_dirs: list[Path]) -> dict | None:
+    """The reproduce.json in ``out`` or beside the runs (None: none)."""
+    paths = [p / "reproduce.json" for p in dict.fromkeys([Path(out), *(Path(r).parent for r in run_dirs)])]
+    path = next((p for p in paths if p.exists()), None)
+    return None if path is None else folders.read_json(path)
+
+
 def _time_section(out: Path, run_dirs: list[Path]) -> list[str]:
     """Where `manip reproduce` spent its wall time, from the reproduce.json in ``out`` or beside
     the runs (none: no section). The videos come after the report, so the report a reproduction
     writes lists the runs alone; `manip report` on the folder afterwards lists the videos too."""
-    paths = [p / "reproduce.json" for p in dict.fromkeys([Path(out), *(Path(r).parent for r in run_dirs)])]
-    path = next((p for p in paths if p.exists()), None)
-    if path is None:
-        return []
-    r = folders.read_json(path)
-    per_run = r.get("wall_seconds_per_run") or {}
+    r = _reproduce_record(out, run_dirs)
+    per_run = (r or {}).get("wall_seconds_per_run") or {}
     if not per_run:
         return []
     total = sum(per_run.values())
-    md = ["## Where `manip reproduce` spent its time", "",
+    md = ["## " + TIME_TITLE, "",
           f"Wall seconds per run ({r.get('wall_seconds', total):.0f} s in all): training, evaluation and the "
           f"run's figures; `report` and `videos` are the report and the videos.", "",
           "| run | wall s | share |", "|---|---|---|"]
-    md += [f"| {name} | {sec:.1f} | {sec / total:.0%} |" for name, sec in sorted(per_run.items(), key=lambda kv: -kv[1])]
+    md += [f"| {name} | {sec:.1f} | {sec / total:.0%} |"
+           for name, sec in sorted(per_run.items(), key=lambda kv: -kv[1])]
     md += [f"| total | {total:.1f} | |", ""]
     return md
 
@@ -493,16 +753,21 @@ def _write(path: Path, text: str) -> None:
 
 
 def _html(md: str, base: Path) -> str:
-    """A minimal Markdown-to-HTML for what `build` writes: headings, tables, code lines,
-    paragraphs and images (embedded as data URIs, so the page stands alone)."""
-    body, table = [], []
+    """A minimal Markdown-to-HTML for what `build` writes: headings (with the anchors `anchors`
+    gives them), tables, code lines, paragraphs, links within the page and images (embedded as
+    data URIs, so the page stands alone)."""
+    body, table, seen = [], [], {}
+    link = re.compile(r"\[([^\]]+)\]\((#[^)\s]+)\)")
+
+    def text(x: str) -> str:
+        return link.sub(r'<a href="\2">\1</a>', html.escape(x))
 
     def flush():
         if table:
             rows = [r.strip("|").split("|") for r in table if not set(r.replace("|", "").strip()) <= set("-: ")]
             head, *rest = rows
-            body.append("<table><tr>" + "".join(f"<th>{html.escape(c.strip())}</th>" for c in head) + "</tr>" +
-                        "".join("<tr>" + "".join(f"<td>{html.escape(c.strip())}</td>" for c in r) + "</tr>" for r in rest)
+            body.append("<table><tr>" + "".join(f"<th>{text(c.strip())}</th>" for c in head) + "</tr>" +
+                        "".join("<tr>" + "".join(f"<td>{text(c.strip())}</td>" for c in r) + "</tr>" for r in rest)
                         + "</table>")
             table.clear()
     for line in md.splitlines():
@@ -515,15 +780,21 @@ def _html(md: str, base: Path) -> str:
             body.append(f'<p><img alt="{html.escape(m.group(1))}" src="data:image/png;base64,{data}"></p>')
         elif line.startswith("#"):
             level = len(line) - len(line.lstrip("#"))
-            body.append(f"<h{level}>{html.escape(line.lstrip('# '))}</h{level}>")
+            title = line.lstrip("# ").strip()
+            a = anchor(title)
+            n = seen.get(a, 0)
+            seen[a] = n + 1
+            body.append(f'<h{level} id="{html.escape(a if n == 0 else f"{a}-{n}")}">{html.escape(title)}</h{level}>')
         elif line.startswith("    "):
             body.append(f"<pre>{html.escape(line.strip())}</pre>")
         elif line.strip():
-            body.append(f"<p>{html.escape(line)}</p>".replace("`", ""))
+            body.append(f"<p>{text(line)}</p>".replace("`", ""))
     flush()
-    style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em}table{border-collapse:collapse}"
-             "td,th{border:1px solid #bbb;padding:3px 8px;font-size:90%}img{max-width:100%}pre{background:#f4f4f4;padding:4px}")
-    return f"<!doctype html><html><head><meta charset='utf-8'><title>manip report</title><style>{style}</style></head>" \
+    style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em}"
+             "table{border-collapse:collapse}td,th{border:1px solid #bbb;padding:3px 8px;font-size:90%}"
+             "img{max-width:100%}pre{background:#f4f4f4;padding:4px}")
+    return f"<!doctype html><html><head><meta charset='utf-8'><title>manip report</title>" \
+           f"<style>{style}</style></head>" \
            f"<body>{''.join(body)}</body></html>\n"
 
 
@@ -544,5 +815,6 @@ def find_runs(paths: list[Path]) -> list[Path]:
         else:
             raise InputError(f"{p}: not a folder")
     if not found:
-        raise InputError(f"no run or sweep folders (with summary.json and config.json, or sweep.json) in {', '.join(map(str, paths))}")
+        raise InputError("no run or sweep folders (with summary.json and config.json, or sweep.json) in "
+                         f"{', '.join(map(str, paths))}")
     return found
