@@ -158,6 +158,21 @@ def test_a_lost_seed_leaves_the_others(arm_holds):
     assert not oe.lost.any()
 
 
+@pytest.mark.parametrize("model", ["arm", "cart"])
+def test_resumed_equals_uninterrupted(model):
+    """state_dict / load_state_dict into a fresh estimator: the same estimates bit for bit."""
+    p = (5.0, 7.0, 4.0) if model == "arm" else (3.0, 0.0, 0.0)
+    q0, qd0, u = bound.proxy_hold(model, p, 0.2)
+    y = true_q(model, p, q0, qd0, u) + 3e-5 * np.random.default_rng(2).standard_normal((len(u) + 1, len(q0)))
+    a, b = OutputError(model=model, n=1, sigma=3e-5), OutputError(model=model, n=1, sigma=3e-5)
+    a.reset(q0=y[None, 0], qd0=qd0[None])
+    a.update_many(u[None, :40], y[None, 1:41])
+    b.load_state_dict(a.state_dict())
+    rest_a = a.update_many(u[None, 40:], y[None, 41:])
+    rest_b = b.update_many(u[None, 40:], y[None, 41:])
+    assert np.array_equal(rest_a, rest_b) and a.replays[0, 0] > 2
+
+
 @pytest.mark.parametrize("kwargs, match", [
     (dict(sigma=-1.0), "sigma"),
     (dict(n=0), "n="),

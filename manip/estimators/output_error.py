@@ -158,11 +158,11 @@ def write_payload(rep, i, M, B, K):
 
 
 @numba.njit(cache=True)
-def start_members(set_const, m_ptr, d_ptr, rep, s, st, cfg):
-    """Members of seed s at theta_ref (State.ref): member 0 there, member 1 + a with entry a moved
-    by its step (a payload entry by rel_step of its value, a state entry by state_step), each at
-    the switch state; mj_setConst first where the model needs it (it resets qpos)."""
-    R, nd = rep.qpos.shape
+def member_payloads(set_const, m_ptr, d_ptr, rep, s, st, cfg):
+    """The payloads of seed s's members at theta_ref (State.ref, State.known): member 0 there,
+    member 1 + a (a payload entry) with that parameter times 1 + rel_step, the state members at
+    theta_ref; then mj_setConst where the model needs it (it resets qpos: the caller sets states)."""
+    R = rep.qpos.shape[0]
     P = cfg.est.shape[0]
     p = np.empty(3)
     for i in range(R):
@@ -175,6 +175,15 @@ def start_members(set_const, m_ptr, d_ptr, rep, s, st, cfg):
         write_payload(rep, i, p[0], p[1], p[2])
     if cfg.set_const:
         set_const(m_ptr, d_ptr)
+
+
+@numba.njit(cache=True)
+def start_members(set_const, m_ptr, d_ptr, rep, s, st, cfg):
+    """Members of seed s at theta_ref (member_payloads), each at the switch state of theta_ref,
+    a state member with its entry moved by state_step."""
+    R, nd = rep.qpos.shape
+    P = cfg.est.shape[0]
+    member_payloads(set_const, m_ptr, d_ptr, rep, s, st, cfg)
     for i in range(R):
         for d in range(nd):
             rep.qpos[i, d] = st.ref[s, P + d]
@@ -543,6 +552,27 @@ class OutputError:
         update_steps(*self.kernel_args(), np.ascontiguousarray(u.transpose(1, 0, 2)),
                      np.ascontiguousarray(y.transpose(1, 0, 2)), out)
         return out.transpose(1, 0, 2).copy()
+
+    def state_dict(self) -> dict:
+        """Everything needed to go on exactly (a checkpoint): the State's arrays and each seed's
+        members' state (qpos, qvel (N, R, nd)); numpy arrays by name."""
+        out = {f"st.{k}": v.copy() for k, v in self.st._asdict().items()}
+        out["members.qpos"] = np.stack([r.qpos for r in self.reps])
+        out["members.qvel"] = np.stack([r.qvel for r in self.reps])
+        return out
+
+    def load_state_dict(self, d: dict) -> None:
+        """Restore a state_dict of an OutputError built with the same arguments: bit for bit the
+        same estimates from then on."""
+        for k, v in self.st._asdict().items():
+            a = np.asarray(d.get(f"st.{k}"))
+            if a.shape != v.shape:
+                raise InputError(f"state_dict: st.{k} of shape {a.shape}, expected {v.shape}")
+            v[...] = a
+        for s, rep in enumerate(self.reps):
+            member_payloads(self.set_const_fn, self.m_ptrs[s], self.d_ptrs[s], rep, s, self.st, self.cfg)
+            rep.qpos[...] = d["members.qpos"][s]
+            rep.qvel[...] = d["members.qvel"][s]
 
     @property
     def estimate(self) -> np.ndarray:
