@@ -81,6 +81,7 @@ def _check_summary(out, md):
     link to a section of the report (in report.md and report.html), carrying the runs' numbers."""
     assert md.split("\n## ")[1].startswith("Summary\n")  # the first section
     screen = md.split("## Summary\n")[1].split("\n## ")[0]
+    assert "\n| capability or claim | headline | verdict | section |\n|---|---|---|---|\n| " in screen
     rows = [line for line in screen.splitlines() if line.startswith("| ") and not line.startswith("| capability")]
     assert 10 <= len(rows) <= 40  # one screen, every capability
     heads = report.anchors(md.split("\n"))
@@ -113,6 +114,7 @@ def test_summary_links_to_headings_and_counts_repeats():
                                   "Where `manip reproduce` spent its time": "where-manip-reproduce-spent-its-time"}
     lines = report._summary([("a claim", "3/4 seeds", "held (3/4 seeds)", "Learned Ψ (Section 5)"),
                              ("no section", "1 | 2", "measured", "nowhere")], md)
-    assert lines[0] == "## Summary"
+    assert lines[0] == "## Summary" and lines[4:6] == ["| capability or claim | headline | verdict | section |",
+                                                       "|---|---|---|---|"]
     assert "| a claim | 3/4 seeds | held (3/4 seeds) | [Learned Ψ (Section 5)](#learned-ψ-section-5) |" in lines
     assert "| no section | 1 / 2 | measured | nowhere |" in lines  # no heading: no link; a cell keeps the table

@@ -6,6 +6,7 @@ import base64
 import dataclasses
 import html
 import json
+import math
 import re
 from pathlib import Path
 
@@ -226,7 +227,7 @@ def _learned_psi(members: list[tuple[Path, dict, dict]], out: Path) -> tuple[lis
         missed = [f"{p}'s expert {scale[p]:.3f} from Ψ" for p in est if scale[p] > 0.05]
         missed += [f"a mix better than {p}'s scale by {scale[p] - mix[p]:.3f}" for p in est if scale[p] - mix[p] > 0.02]
         missed += [f"{p} {table.fmt(err[p], True)} off" for p in est if not err[p] <= (0.02 if p == "M" else 0.05)]
-        if s["estimator"] != "least-squares":  # the claim is the estimation network's; least squares a rung beside it
+        if s["estimator"] != "least-squares":  # the claim is the estimation network's; least squares is a rung beside it
             verdicts.setdefault(s["psi"], []).extend(f"`{folders.relative(run, out)}`: {m}" for m in missed)
             fit = max(scale.values())
             if best is None or fit < best[0]:
@@ -289,8 +290,7 @@ def _scheme1_section(run: Path, s: dict, cfg: dict) -> list[str]:
         if paper and name in paper["expert_of"]:
             pw = " ".join(f"{v:g}" for v in paper["weights"][paper["expert_of"][name] - 1]) + \
                 f" (expert {paper['expert_of'][name]})"
-        own = [r["expert_weights"][r["assessment"]["expert_of"][name]] for r in rows
-               if name in r["assessment"]["expert_of"]]
+        own = [r["expert_weights"][r["assessment"]["expert_of"][name]] for r in rows if name in r["assessment"]["expert_of"]]
         ours = " / ".join(_mean_sd([w[p] for w in own]) for p in range(3))
         g = [max(r["gating_mean"][name]) for r in rows if name in r["gating_mean"]]
         out.append(f"| {name} | {o['M']:g} {o['B']:g} {o['K']:g} | {pw} | {ours} | {_mean_sd(g)} |")
@@ -323,8 +323,7 @@ def _scheme2_section(run: Path, s: dict, cfg: dict) -> list[str]:
            f"estimating {est} with {s['psi']} Psi; training ranges {s['train_ranges']}; diverged: "
            f"{sum(r['status'] != 'ok' for r in s['per_seed'])}.{cond}", "",
            f"| object | trained | in range | true {' '.join(est)} | {key} (mean ± sd over seeds) | "
-           "rel. error (median) | tracking RMSE learned | feedback only | ratio |",
-           "|---|---|---|---|---|---|---|---|---|"]
+           "rel. error (median) | tracking RMSE learned | feedback only | ratio |", "|---|---|---|---|---|---|---|---|---|"]
     if not rows:
         return out + ["", "No seed finished its test phase."]
     for i, t in enumerate(rows[0]["test"]):
@@ -337,8 +336,7 @@ def _scheme2_section(run: Path, s: dict, cfg: dict) -> list[str]:
         out.append(f"| {t['object']} | {'yes' if t['trained'] else 'no'} | {'yes' if t['in_range'] else 'no'} | "
                    f"{true} | {e} | {rel} | {rl:.4f} | {rf:.4f} | {rf / rl:.1f} |")
     if s["psi"] != "analytic":
-        out += ["", "Learned Psi experts against the analytic Psi (`psi_fit` in summary.json; the estimates "
-                "p_hat_j / c_j "
+        out += ["", "Learned Psi experts against the analytic Psi (`psi_fit` in summary.json; the estimates p_hat_j / c_j "
                 "are `estimated_rescaled`):", "",
                 "| parameter | best scale c (Psi ≈ c Psi_hat) | relative residual after the fit | after the best mix "
                 "of all experts | rescaled estimate's rel. error (median over objects and seeds) |",
@@ -361,8 +359,7 @@ def _scheme2_section(run: Path, s: dict, cfg: dict) -> list[str]:
             "| tracking RMSE with the learned feedforward ≥ 5× smaller than feedback alone (inside the range) | "
             + held(lambda x: not x["in_range"] or x["rmse_feedback_only"] >= 5 * x["rmse_learned"]) + " |",
             "| recognition: 0.5 s after a switch M within 5 %, B and K within 10 %, recognised within 0.5 s, tracking "
-            "≥ 10× (inside the range, median over holds) | "
-            + held(lambda x: not x["in_range"] or _recognises(x)) + " |"]
+            "≥ 10× (inside the range, median over holds) | " + held(lambda x: not x["in_range"] or _recognises(x)) + " |"]
     return out
 
 
@@ -372,8 +369,7 @@ def _sweep_section(folder: Path, out: Path) -> list[str]:
     counts = ", ".join(f"{sum(c['status'] == k for c in rec['cells'])} {k}" for k in ("complete", "failed", "pending"))
     wall = sum(c.get("wall_seconds") or 0 for c in rec["cells"])
     md = [f"## {_sweep_title(rec)}", "",
-          f"Sweep folder `{folders.relative(folder, out)}`; {len(rec['cells'])} cells ({counts}), "
-          f"{rec['seeds']} seeds each, "
+          f"Sweep folder `{folders.relative(folder, out)}`; {len(rec['cells'])} cells ({counts}), {rec['seeds']} seeds each, "
           f"root seed {rec['seed']} in every cell; training wall time {wall:.0f} s summed over cells.", "",
           f"    {sweep.command(rec, folders.relative(folder, out))}", ""]
     keys = next((headline(c["metrics"]) for c in rec["cells"] if c["metrics"]), [])
@@ -466,8 +462,7 @@ def build(run_dirs: list[Path], out: Path, verify_states: int = 1000) -> tuple[P
                f"{s['status']}; wall time {s['wall_seconds']:.0f} s.", "", f"    {_command(run, cfg, out)}", ""]
         md += _scheme1_section(run, s, cfg) if "gate_input" in cfg else _scheme2_section(run, s, cfg)
         md.append("")
-        for png in sorted(run.glob("*.png"),
-                          key=lambda p: [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", p.name)]):
+        for png in sorted(run.glob("*.png"), key=lambda p: [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", p.name)]):
             md += [f"![{run.name}/{png.name}]({folders.relative(png, out)})", ""]
             figures.append(png)
     if scheme2_runs:
@@ -482,10 +477,17 @@ def build(run_dirs: list[Path], out: Path, verify_states: int = 1000) -> tuple[P
     claim_lines = claims.section(members, lambda r, c: _command(r, c, out), studies)
     md[4:4] = claim_lines
     r = verify.run(verify_states, 0)
-    md += _verify_section(r) + _time_section(out, run_dirs)
+    md += ["## " + VERIFY_TITLE, "", "    manip verify", "",
+           f"The verified terms agree with `mj_inverse` to a relative error of {r['cart_max_rel_err']:.1e} (cart), "
+           f"{r['arm_payload_max_rel_err']:.1e} (arm payload, Psi) and {r['arm_full_max_rel_err']:.1e} (arm, eqn 10), "
+           f"over {r['n_states']} random states.", "",
+           "| Psi | eqn | printed form vs verified: max abs difference | verdict (ERRATA.md) |", "|---|---|---|---|"]
+    for k in verify.PSI_KEYS:
+        d = r["printed_max_abs_diff"][k]
+        md.append(f"| {k} | {verify.PSI_EQNS[k]} | {d:.3g} | {'correct' if d <= 1e-9 else 'wrong as printed'} |")
+    md += _time_section(out, run_dirs)
     rows = [*_summary_runs(members, out), *_summary_studies(scheme2_runs, members, folds, claim_lines, psi_row,
-                                                              integrated_lines),
-            *_summary_verify(r), *_summary_time(out, run_dirs)]
+                                                              integrated_lines), *_summary_verify(r)]
     md[4:4] = _summary(rows, md)
     md_path, html_path = out / "report.md", out / "report.html"
     text = "\n".join(md) + "\n"
@@ -494,74 +496,49 @@ def build(run_dirs: list[Path], out: Path, verify_states: int = 1000) -> tuple[P
     return md_path, html_path
 
 
-def _verify_section(r: dict) -> list[str]:
-    """`manip verify`'s result ``r``: the verified terms against mj_inverse, and each printed Psi."""
-    md = ["## " + VERIFY_TITLE, "", "    manip verify", "",
-          f"The verified terms agree with `mj_inverse` to a relative error of {r['cart_max_rel_err']:.1e} (cart), "
-          f"{r['arm_payload_max_rel_err']:.1e} (arm payload, Psi) and {r['arm_full_max_rel_err']:.1e} (arm, eqn 10), "
-          f"over {r['n_states']} random states.", "",
-          "| Psi | eqn | printed form vs verified: max abs difference | verdict (ERRATA.md) |", "|---|---|---|---|"]
-    for k in verify.PSI_KEYS:
-        d = r["printed_max_abs_diff"][k]
-        md.append(f"| {k} | {verify.PSI_EQNS[k]} | {d:.3g} | {'correct' if d <= 1e-9 else 'wrong as printed'} |")
-    return md
-
-
 VERIFY_TITLE = "The Psi equations (eqns 12–17) against MuJoCo"
-TIME_TITLE = "Where `manip reproduce` spent its time"
 
 
-# ---------------------------------------------------------------- the summary screen
-# One row per capability or claim: (what, its headline number, its verdict, the heading of its
-# section), each read from the summaries the section itself reads.
+# ------------------------------------- the summary screen: rows (what, headline, verdict, its section's heading)
 
 Row = tuple[str, str, str, str]
-SUMMARY_TITLE = "Summary"
+SUMMARY = ("Each capability and claim of this report with its headline number (medians over seeds and in-range test "
+           "objects, as in its section), its verdict and its section. A claim of one run (scheme 1: a seed succeeds; "
+           "scheme 2: a seed recognises, as its section's last table states them) holds when at least half of its "
+           "seeds meet it; Section 6, learned Ψ and Section 7 carry their sections' own verdicts.")
 
 
 def _held(k: int, n: int) -> str:
-    """A per-run claim's verdict: held when at least half of the seeds meet it."""
     return "n/a" if n == 0 else f"{'held' if 2 * k >= n else 'did not hold'} ({k}/{n} seeds)"
 
 
 def _summary_runs(members: list[tuple[Path, dict, dict]], out: Path) -> list[Row]:
-    """The rows of the per-run sections (the first run of each heading): each scheme-1 experiment
-    and evaluation on other objects; each scheme-2 experiment with analytic Psi, alone or with
-    sensor noise, and each user's estimator. The ladder's rungs, Section 6's pairs and runs,
-    learned Psi and Section 7 have their rows from their own sections."""
+    """Per-run rows (the first run of a heading, scheme 1 first); rungs, Sections 6, 7: `_summary_studies`."""
     rows, seen = [], set()
     for run, s, cfg in members:
         title = _title(run, s, cfg, out)
-        if title in seen or s["status"] != "complete":
-            continue
-        seen.add(title)
-        row = _summary_scheme1(s, cfg, title) if "gate_input" in cfg else _summary_scheme2(s, cfg, title)
-        rows += [row] if row else []
-    return sorted(rows, key=lambda r: not r[0].startswith("Scheme 1"))  # scheme 1 first, else in the runs' order
+        if title not in seen and s["status"] == "complete":
+            seen.add(title)
+            rows += [r for r in [(_summary_scheme1 if "gate_input" in cfg else _summary_scheme2)(s, cfg, title)] if r]
+    return sorted(rows, key=lambda r: not r[0].startswith("Scheme 1"))
 
 
-def _summary_scheme1(s: dict, cfg: dict, title: str) -> Row | None:
-    """A gating run: the seeds that succeed (Figs 6, 8, 10), or an evaluation's seeds whose
-    unknown objects each go to the nearest expert (Section 4.4, Fig. 12)."""
+def _summary_scheme1(s: dict, cfg: dict, title: str) -> Row | None:  # the claims of its section's last table
     if s.get("network") == "monolithic" or _variant(cfg):  # Section 6.4 and 6.2: the claims' rows
         return None
     rows = [r for r in s["per_seed"] if "assessment" in r]
-    fig = PAPER.get(s.get("evaluated_on", s["experiment"]), {}).get("figure")
-    where = f"Scheme 1, {title}" + (f" ({fig})" if fig else "")
+    where = f"Scheme 1, {title} ({PAPER.get(s.get('evaluated_on', s['experiment']), {}).get('figure', 'custom')})"
     if "evaluated_on" in s:
         k = sum(bool(r["assessment"]["goes_to_nearest"]) for r in rows)
         return (f"{where}: each object goes to the expert nearest its M, B, K",
                 f"{k}/{len(rows)} seeds send every object to the nearest expert", _held(k, len(rows)), title)
     k = sum(bool(r["assessment"]["success"]) for r in rows)
-    worst = [max(r["assessment"]["rel_err"].values()) for r in rows if r["assessment"]["rel_err"]]
-    far = f"; the worst object's expert {100 * np.median(worst):.1f} % from its M, B, K (median over seeds)"
-    return f"{where}: a seed succeeds", f"{k}/{len(rows)} seeds succeed" + (far if worst else ""), \
-        _held(k, len(rows)), title
+    worst = [max(r["assessment"]["rel_err"].values()) for r in rows if r["assessment"]["rel_err"]] or [math.nan]
+    return (f"{where}: a seed succeeds", f"{k}/{len(rows)} seeds succeed; the worst object's expert "
+            f"{100 * np.median(worst):.1f} % from its M, B, K (median over seeds)", _held(k, len(rows)), title)
 
 
-def _summary_scheme2(s: dict, cfg: dict, title: str) -> Row | None:
-    """An estimation run: the median errors 0.5 s after a switch, recognition time and tracking
-    gain (manip.ladder.table), and the recognition target of its section."""
+def _summary_scheme2(s: dict, cfg: dict, title: str) -> Row | None:  # ladder.table's row; `_recognises` per seed
     changed = set(re.findall(r"--set (\w+)=", _variant(cfg))) - {"sensor_noise", "evidence"}
     if cfg.get("command") == "eval" or s.get("psi", "analytic") != "analytic" or \
             str(s["experiment"]).startswith("integrated-") or (changed and cfg.get("command") != "ladder"):
@@ -578,85 +555,50 @@ def _summary_scheme2(s: dict, cfg: dict, title: str) -> Row | None:
 
 def _summary_studies(scheme2_runs, members, folds: list[Path], claim_lines: list[str],
                      psi_row: tuple[str, str] | None, integrated_lines: list[str]) -> list[Row]:
-    """The rows of the sections over many runs, in the paper's order: the ladder, the noise study,
-    learned Psi, Section 6's claims (as its section states them), Section 7 (its targets met, per
-    model), sweeps."""
-    rows = []
-    best: dict[str, tuple] = {}
-    for run, s, cfg in scheme2_runs:  # the ladder: the fastest recognition per model without noise, oracle aside
-        t = table.row(s)["recognition_time"]["median"] if s["sensor_noise"] == "off" else None
-        if t is not None and s["estimator"] != "true" and cfg.get("command") != "eval" and \
-                (s["model"] not in best or t < best[s["model"]][0]):
-            best[s["model"]] = (t, _rung(cfg), table.row(s)["gain"]["median"])
-    if scheme2_runs:
-        fastest = "; ".join(f"{m}: {rung}, {table.fmt(t)} s, gain {table.fmt(g)}×"
-                            for m, (t, rung, g) in sorted(best.items()))
-        rows.append(("Scheme 2's ladder, noise-free: the fastest recognition per model (the true parameters aside)",
-                     fastest or "no rung recognises", "measured", LADDER_TITLE))
-    for folder in folds:
-        if (folder / "noise.json").exists():
-            rows += _summary_noise(folders.read_json(folder / "noise.json"))
+    """Rows of the sections over many runs, in the paper's order: the ladder's fastest rung per model (noise-free,
+    the true parameters aside), the noise study's best gain at the preset, learned Psi, Section 6, Section 7."""
+    rows, best = [], {}
+    for r, cfg in [(table.row(s), cfg) for _, s, cfg in scheme2_runs if s["sensor_noise"] == "off"
+                   and s["estimator"] != "true" and cfg.get("command") != "eval"]:
+        if r["recognition_time"]["median"] is not None and \
+                r["recognition_time"]["median"] < best.get(r["model"], (math.inf,))[0]:
+            best[r["model"]] = (r["recognition_time"]["median"], _rung(cfg), r["gain"]["median"])
+    rows += [("Scheme 2's ladder, noise-free: the fastest recognition per model (the true parameters aside)", "; ".join(
+        f"{m}: {n}, {table.fmt(t)} s, gain {table.fmt(g)}×" for m, (t, n, g) in sorted(best.items())) or "none",
+        "measured", LADDER_TITLE)] if scheme2_runs else []
+    for rec in [folders.read_json(f / "noise.json") for f in folds if (f / "noise.json").exists()]:
+        for model in dict.fromkeys(r["model"] for r in rec["rows"]):
+            at = [r for r in rec["rows"] if (r["model"], r["scale"], r["status"]) == (model, 1, "complete")]
+            r = max(at, key=lambda r: r["gain"] or 0.0) if at else None
+            rows += [(f"Sensor noise, {model}: the best rung at sensor_noise={rec['preset']}", f"{r['rung']}: "
+                      + " / ".join(table.fmt(e[0], True) for e in r["error_0.5"].values())
+                      + f" off at 0.5 s, gain {table.fmt(r['gain'])}×", "measured", NOISE_TITLE)] if r else []
     if psi_row:
         rows.append(("Section 5: learned Ψ experts become Ψ, the outputs M, B, K", *psi_row, LEARNED_PSI_TITLE))
     for line in sorted((x for x in claim_lines if x.startswith("| 6.")), key=lambda x: x[:6]):  # 6.2, 6.3, 6.4
-        if line.startswith("| 6."):
-            cells = [c.strip() for c in line.strip().strip("|").split(" | ")]
-            clauses = cells[2].split("; ")
-            head = f"{cells[2].split(':')[0]}: {clauses[-1]}" if cells[0] == "6.2" else clauses[0]
-            rows.append((f"Section {cells[0]}: {SECTION6.get(cells[0], '')}", head, cells[3].split(":")[0],
-                         CLAIMS_TITLE))
-    rows += _summary_integrated(members, integrated_lines)
-    for folder in folds:
-        if (folder / "sweep.json").exists():
-            rec = sweep.read_sweep(folder)
-            done = sum(c["status"] == "complete" for c in rec["cells"])
-            rows.append((_sweep_title(rec), f"{done}/{len(rec['cells'])} cells complete", "measured",
-                         _sweep_title(rec)))
-    return rows
+        cells = [c.strip() for c in line.strip().strip("|").split(" | ")]
+        head = f"{cells[2].split(':')[0]}: {cells[2].split('; ')[-1]}" if cells[0] == "6.2" else cells[2].split("; ")[0]
+        rows.append((f"Section {cells[0]}: {SECTION6.get(cells[0], '')}", head, cells[3].split(":")[0], CLAIMS_TITLE))
+    return rows + _summary_integrated(integrated_lines)
 
 
-def _summary_integrated(members, lines: list[str]) -> list[Row]:
-    """Section 7, per model: the integrated rung's error at the switch's first sample and gain
-    beside somatic evidence alone's (manip.study.integrated.pooled), and how many of the
-    section's targets are met (its target table's last column)."""
-    by_model: dict[str, dict[str, dict]] = {}
-    for run, s, cfg in members:
-        name = integrated.rung(s, cfg)
-        if name and s["status"] == "complete":
-            by_model.setdefault(s["model"], {})[name] = integrated.pooled(s)
-    met: dict[str, list[bool]] = {}
-    model = None
-    for line in lines:
-        model = line[4:] if line.startswith("### ") else model
-        if model and line.startswith("| ") and line.rstrip().endswith(("| yes |", "| no |")):
-            met.setdefault(model, []).append(line.rstrip().endswith("| yes |"))
-    rows = []
-    for model, r in sorted(by_model.items()):
-        both, alone = r.get(integrated.RUNGS[0]), r.get(integrated.RUNGS[1])
-        if not both:
-            continue
-        p = next(iter(both["error"]["0"]))
-
-        def err(x):
-            return table.fmt(x["error"]["0"][p], True) if np.isfinite(x["error"]["0"][p]) else "—"
-        head = f"{p} {err(both)} off at a switch's first sample, gain {both['gain']:.1f}×" + (
-            f" (somatic evidence alone {err(alone)}, {alone['gain']:.1f}×)" if alone else "")
-        ok = met.get(model, [])
-        rows.append((f"Section 7, {model}: the look's prior refined by somatic evidence", head,
-                     f"{sum(ok)} of {len(ok)} targets met", INTEGRATED_TITLE))
-    return rows
-
-
-def _summary_noise(rec: dict) -> list[Row]:
-    """The noise study: per model, at the preset's scale (×1), the rung with the largest tracking gain."""
-    rows = []
-    for model in dict.fromkeys(r["model"] for r in rec["rows"]):
-        at = [r for r in rec["rows"] if r["model"] == model and r["scale"] == 1 and r["status"] == "complete"]
-        if at:
-            r = max(at, key=lambda r: r["gain"] or 0.0)
-            errs = " / ".join(table.fmt(e[0], True) for e in r["error_0.5"].values())
-            rows.append((f"Sensor noise, {model}: the best rung at sensor_noise={rec['preset']}",
-                         f"{r['rung']}: {errs} off at 0.5 s, gain {table.fmt(r['gain'])}×", "measured", NOISE_TITLE))
+def _summary_integrated(lines: list[str]) -> list[Row]:
+    """Section 7 per model, from its ``lines``: the integrated rung's error at 0 s and gain, and the targets met."""
+    rows, model, cells = [], None, {}
+    for line in [*lines, "### "]:
+        if line.startswith("### ") and model and integrated.RUNGS[0] in cells:
+            both, alone, met = cells[integrated.RUNGS[0]], cells.get(integrated.RUNGS[1]), cells.get("met", [])
+            p = cells["rung"][2].split(" ")[0]
+            also = f" (somatic evidence alone {alone[2].split(' / ')[0]}, {alone[-1]}×)" if alone else ""
+            rows.append((f"Section 7, {model}: the look's prior refined by somatic evidence",
+                         f"{p} {both[2].split(' / ')[0]} off at a switch's first sample, gain {both[-1]}×{also}",
+                         f"{sum(met)} of {len(met)} targets met", INTEGRATED_TITLE))
+        model, cells = (line[4:], {}) if line.startswith("### ") else (model, cells)
+        row = [c.strip() for c in line.strip().strip("|").split(" | ")] if line.startswith("| ") else []
+        if row and row[-1] in ("yes", "no"):
+            cells.setdefault("met", []).append(row[-1] == "yes")
+        elif row:
+            cells[row[0]] = row
     return rows
 
 
@@ -668,82 +610,48 @@ def _summary_verify(r: dict) -> list[Row]:
              "(ERRATA.md)", VERIFY_TITLE)]
 
 
-def _summary_time(out: Path, run_dirs: list[Path]) -> list[Row]:
-    rec = _reproduce_record(out, run_dirs)
-    per_run = (rec or {}).get("wall_seconds_per_run") or {}
-    if not per_run:
-        return []
-    name, sec = max(per_run.items(), key=lambda kv: kv[1])
-    return [("`manip reproduce`'s wall time", f"{rec.get('wall_seconds', sum(per_run.values())):.0f} s; the longest, "
-             f"{name}, {sec:.0f} s", "measured", TIME_TITLE)]
-
-
 def anchor(heading: str) -> str:
-    """A heading's Markdown anchor, by GitHub's rule: lower case, everything but letters, digits,
-    '_', '-' and spaces dropped, spaces as '-' (a repeated heading gets -1, -2, ...: `anchors`)."""
+    """A heading's Markdown anchor, as GitHub makes it: lower case, only letters, digits, '_', '-', spaces as '-'."""
     return re.sub(r"[^\w\- ]", "", heading.strip().lower()).replace(" ", "-")
 
 
 def anchors(md: list[str]) -> dict[str, str]:
     """Heading text -> the anchor of its first occurrence, over the headings of the lines ``md``."""
-    seen: dict[str, int] = {}
-    out: dict[str, str] = {}
-    for line in md:
-        m = re.match(r"#{1,6} (.+)$", line)
-        if m:
-            a = anchor(m.group(1))
-            n = seen.get(a, 0)
-            seen[a] = n + 1
-            out.setdefault(m.group(1).strip(), a if n == 0 else f"{a}-{n}")
+    seen, out = {}, {}
+    for m in filter(None, (re.match(r"#{1,6} (.+)$", line) for line in md)):
+        a = anchor(m.group(1))
+        seen[a] = seen.get(a, -1) + 1
+        out.setdefault(m.group(1).strip(), a if seen[a] == 0 else f"{a}-{seen[a]}")
     return out
 
 
 def _summary(rows: list[Row], md: list[str]) -> list[str]:
-    """The one screen the report opens with: a row per capability and claim, linked to its
-    section in ``md`` (the report's lines after the summary)."""
-    links = anchors([f"## {SUMMARY_TITLE}", *md])
-
-    def cell(x: str) -> str:
-        return x.replace("|", "/")
-    lines = [f"## {SUMMARY_TITLE}", "",
-             "Each capability and claim of this report with its headline number (medians over seeds and in-range "
-             "test objects, as in its section), its verdict and its section. A claim of one run holds when at least "
-             "half of its seeds meet it: a scheme-1 seed succeeds when each object's expert holds its M, B, K within "
-             "10 %, objects of different physics use different experts and those of the same physics one, and u_fb "
-             "shrinks (test-phase mean square ≤ "
-             "0.1 × the first 10 s); a scheme-2 seed recognises when, 0.5 s after a switch, M is within 5 % and B, K "
-             "within 10 %, recognition takes at most 0.5 s and tracking gains at least 10× (every in-range test "
-             "object, median over its holds). Section 6, learned Ψ and Section 7 carry their sections' own "
-             "verdicts.", "",
-             "| capability or claim | headline | verdict | section |", "|---|---|---|---|"]
-    for what, head, verdict, title in rows:
-        link = f"[{cell(title)}](#{links[title]})" if title in links else cell(title)
-        lines.append(f"| {cell(what)} | {cell(head)} | {cell(verdict)} | {link} |")
-    return lines + [""]
-
-
-def _reproduce_record(out: Path, run_dirs: list[Path]) -> dict | None:
-    """The reproduce.json in ``out`` or beside the runs (None: none)."""
-    paths = [p / "reproduce.json" for p in dict.fromkeys([Path(out), *(Path(r).parent for r in run_dirs)])]
-    path = next((p for p in paths if p.exists()), None)
-    return None if path is None else folders.read_json(path)
+    """The screen the report opens with: a row per capability and claim, linked to its section in ``md``."""
+    links = anchors(["## Summary", *md])
+    cell = (lambda x: x.replace("|", "/"))
+    return ["## Summary", "", SUMMARY, "", "| capability or claim | headline | verdict | section |", "|---" * 4 + "|",
+            *(f"| {cell(what)} | {cell(head)} | {cell(verdict)} | " + (f"[{cell(title)}](#{links[title]})"
+              if title in links else cell(title)) + " |" for what, head, verdict, title in rows), ""]
 
 
 def _time_section(out: Path, run_dirs: list[Path]) -> list[str]:
     """Where `manip reproduce` spent its wall time, from the reproduce.json in ``out`` or beside
     the runs (none: no section). The videos come after the report, so the report a reproduction
     writes lists the runs alone; `manip report` on the folder afterwards lists the videos too."""
-    r = _reproduce_record(out, run_dirs)
-    per_run = (r or {}).get("wall_seconds_per_run") or {}
+    paths = [p / "reproduce.json" for p in dict.fromkeys([Path(out), *(Path(r).parent for r in run_dirs)])]
+    path = next((p for p in paths if p.exists()), None)
+    if path is None:
+        return []
+    r = folders.read_json(path)
+    per_run = r.get("wall_seconds_per_run") or {}
     if not per_run:
         return []
     total = sum(per_run.values())
-    md = ["## " + TIME_TITLE, "",
+    md = ["## Where `manip reproduce` spent its time", "",
           f"Wall seconds per run ({r.get('wall_seconds', total):.0f} s in all): training, evaluation and the "
           f"run's figures; `report` and `videos` are the report and the videos.", "",
           "| run | wall s | share |", "|---|---|---|"]
-    md += [f"| {name} | {sec:.1f} | {sec / total:.0%} |"
-           for name, sec in sorted(per_run.items(), key=lambda kv: -kv[1])]
+    md += [f"| {name} | {sec:.1f} | {sec / total:.0%} |" for name, sec in sorted(per_run.items(), key=lambda kv: -kv[1])]
     md += [f"| total | {total:.1f} | |", ""]
     return md
 
@@ -781,20 +689,17 @@ def _html(md: str, base: Path) -> str:
         elif line.startswith("#"):
             level = len(line) - len(line.lstrip("#"))
             title = line.lstrip("# ").strip()
-            a = anchor(title)
-            n = seen.get(a, 0)
-            seen[a] = n + 1
-            body.append(f'<h{level} id="{html.escape(a if n == 0 else f"{a}-{n}")}">{html.escape(title)}</h{level}>')
+            seen[anchor(title)] = n = seen.get(anchor(title), -1) + 1  # as `anchors` counts repeated headings
+            a = html.escape(anchor(title) + (f"-{n}" if n else ""))
+            body.append(f'<h{level} id="{a}">{html.escape(title)}</h{level}>')
         elif line.startswith("    "):
             body.append(f"<pre>{html.escape(line.strip())}</pre>")
         elif line.strip():
             body.append(f"<p>{text(line)}</p>".replace("`", ""))
     flush()
-    style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em}"
-             "table{border-collapse:collapse}td,th{border:1px solid #bbb;padding:3px 8px;font-size:90%}"
-             "img{max-width:100%}pre{background:#f4f4f4;padding:4px}")
-    return f"<!doctype html><html><head><meta charset='utf-8'><title>manip report</title>" \
-           f"<style>{style}</style></head>" \
+    style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em}table{border-collapse:collapse}"
+             "td,th{border:1px solid #bbb;padding:3px 8px;font-size:90%}img{max-width:100%}pre{background:#f4f4f4;padding:4px}")
+    return f"<!doctype html><html><head><meta charset='utf-8'><title>manip report</title><style>{style}</style></head>" \
            f"<body>{''.join(body)}</body></html>\n"
 
 
@@ -815,6 +720,5 @@ def find_runs(paths: list[Path]) -> list[Path]:
         else:
             raise InputError(f"{p}: not a folder")
     if not found:
-        raise InputError("no run or sweep folders (with summary.json and config.json, or sweep.json) in "
-                         f"{', '.join(map(str, paths))}")
+        raise InputError(f"no run or sweep folders (with summary.json and config.json, or sweep.json) in {', '.join(map(str, paths))}")
     return found
