@@ -3,7 +3,6 @@ self-contained HTML page. Everything comes from run folders (and `manip verify`)
 from __future__ import annotations
 
 import base64
-import dataclasses
 import html
 import json
 import math
