@@ -12,8 +12,8 @@ import manip  # noqa: F401  registers the environments
 from manip.errors import InputError
 from manip.physics import sensors
 from manip.physics.payloads import named_object
-from manip.show.palette import object_colour
 from manip.runs.simulate import SimulateConfig, feedback_rollout
+from manip.show.palette import object_colour
 
 IDS = {"arm": "manip/PayloadArm-v0", "cart": "manip/PayloadCart-v0"}
 

@@ -38,12 +38,20 @@ import numba
 import numpy as np
 
 from ..physics import sensors
+from ..physics.measure import (
+    MEAS_Q,
+    MEAS_V,
+    RING_FIELDS,
+    Sensing,
+    completed_sample,
+    read_sensors,
+    record_command,
+    ring_slots,
+)
 from ..physics.plant import Plant
 from ..physics.stepping import COMMAND_BOUND, STATE_BOUND, PlantIO, hold_still, mujoco_step_function
 from ..physics.trajectory import POS, VEL, OUTrajectory
 from ..runs import folders
-from ..physics.measure import MEAS_Q, MEAS_V, RING_FIELDS, Sensing, completed_sample, read_sensors, record_command, \
-    ring_slots
 from .settings import EnvSettings
 
 OBS_BOUND = 2 * STATE_BOUND  # |measured q| [rad or m], |q'| [rad/s or m/s]: beyond it the episode has diverged
@@ -84,13 +92,13 @@ def advance_once(mj_step, model_ptr, data_ptr, j, k, buf, io, mem, enc, count, a
                  action, obs, reward, command, status, T, n_steps, flags, add):
     """One plant step of every member with live[m]: the command on the measured state of
     step k[m] plus the action, mj_step (every member), then the observation and reward of step
-    k[m] + 1 (added to reward[m] with ``add``, a frame skip's later steps); j and k advance. Per member m its settings: sensing enc[m], count[m], alpha[m]
-    (manip.physics.measure.Sensing), gains kp[m], kd[m] (nd), feedback[m], hold T[m] and
-    episode n_steps[m] [steps]. Members not live get no command. A member whose command leaves
-    the bounds is refused (module doc); one whose state leaves them is marked after the step;
-    either is marked in status (N, 3) [alive, step, cause] and held still from then on
-    (manip.physics.stepping). flags (N,): 1 terminated now, 2 truncated (k = n_steps), 4 its hold
-    ended; returns how many members have a flag."""
+    k[m] + 1 (added to reward[m] with ``add``, a frame skip's later steps); j and k advance. Per
+    member m its settings: sensing enc[m], count[m], alpha[m] (manip.physics.measure.Sensing),
+    gains kp[m], kd[m] (nd), feedback[m], hold T[m] and episode n_steps[m] [steps]. Members not
+    live get no command. A member whose command leaves the bounds is refused (module doc); one
+    whose state leaves them is marked after the step; either is marked in status (N, 3) [alive,
+    step, cause] and held still from then on (manip.physics.stepping). flags (N,): 1 terminated
+    now, 2 truncated (k = n_steps), 4 its hold ended; returns how many members have a flag."""
     n, nd = io.qpos.shape
     R = mem.ring.shape[1]
     u = np.empty(nd)

@@ -50,8 +50,7 @@ from gymnasium import spaces
 from ..errors import InputError
 from .episodes import ACC_BOUND, OBS_BOUND, Episodes, episode_root
 from .rendering import RENDER_MODES, Frames, check_render_mode, render_fps
-from .settings import ACTION_BOUND, CONTEXT_FEATURES, ContextFeature, EnvSettings, sample_context, \
-    settings_from_kwargs
+from .settings import ACTION_BOUND, CONTEXT_FEATURES, ContextFeature, EnvSettings, sample_context, settings_from_kwargs
 
 
 def make_spaces(model: str, nd: int) -> tuple[spaces.Box, spaces.Box]:

@@ -62,7 +62,8 @@ class EnvSettings:
     schedule: str = "random"                      # random: each hold a new object at random, never the one before;
                                                   # fixed: the objects in order, cycling; none: the first (or the
                                                   # context) for the whole episode
-    sensor_noise: str = "off"                     # off | realistic[:S] | encoder[:S] | "sq,sv,sa" (manip.physics.sensors)
+    sensor_noise: str = "off"                     # off | realistic[:S] | encoder[:S] | "sq,sv,sa"
+                                                  # (manip.physics.sensors)
     feedback: bool = True                         # the action is added to the PD feedback on the measured state;
                                                   # False: the action is the whole command
     episode_seconds: float = 15.0                 # then the episode is truncated [s]
@@ -91,7 +92,8 @@ class EnvSettings:
                 raise InputError(f"ranges={self.ranges!r}: expected ((lo, hi) of M, (lo, hi) of B, (lo, hi) of K)")
             for p, (lo, hi) in zip(PARAMS, ranges):
                 if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi and (lo > 0 if p == "M" else lo >= 0)):
-                    raise InputError(f"ranges: {p} ({lo}, {hi}): expected finite 0 {'<' if p == 'M' else '<='} lo <= hi")
+                    raise InputError(f"ranges: {p} ({lo}, {hi}): expected finite 0 {'<' if p == 'M' else '<='} "
+                                     "lo <= hi")
         if self.schedule not in SCHEDULES:
             raise InputError(f"schedule={self.schedule!r}: expected one of {', '.join(SCHEDULES)}")
         if self.schedule == "random" and not ranges and len(objs) < 2 and not self.context:

@@ -189,7 +189,8 @@ class Scene:
         except Exception as exc:
             self.gl.free()
             why = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-            raise InputError(f"rendering: OpenGL context unusable for MuJoCo rendering ({why}); {_INSTALL_HINT}") from None
+            raise InputError(f"rendering: OpenGL context unusable for MuJoCo rendering ({why}); "
+                             f"{_INSTALL_HINT}") from None
 
     def _draw_grid(self) -> None:
         for p0, p1 in self.grid:

@@ -85,7 +85,8 @@ def scheme1_step(n_seeds: int, epochs: int = 10, experiment: str = "gating-somat
 
 def scheme1_train_run(n_seeds: int = 16, sim_seconds: float | None = None) -> float:
     """(c') `manip train gating-somatic` itself at its default budget (recorder, checkpoints,
-    summary, all included; its figures are drawn by whoever asked for the run): microseconds per seed-step, from its wall time."""
+    summary, all included; its figures are drawn by whoever asked for the run): microseconds per
+    seed-step, from its wall time."""
     cfg = dataclasses.replace(scheme1.EXPERIMENTS["gating-somatic"], seeds=n_seeds)
     if sim_seconds is not None:
         cfg = dataclasses.replace(cfg, sim_seconds=sim_seconds, test_seconds=10.0)
@@ -349,9 +350,9 @@ def format_table(r: dict) -> str:
               f"  {'loop':34s} {'x floor':>7s} {'1 thread':>8s} {'physics':>8s} {'fwd+book':>8s} {'learning':>8s}"]
     lines += [f"  {name:34s} {v['ratio_per_core']:7.2f} {v['ratio_one_thread']:8.2f} " + " ".join(
         f"{x:8.3f}" for x in v["breakdown_us_per_core"].values()) for name, v in r["loops_against_floor"].items()]
-    lines += ["", f"(f) rendering 640x480: cart {r['render_fps']:.0f} frames/s, arm {r['render_fps_arm']:.0f} frames/s; "
-              f"cart with the strip chart {r['render_fps_chart']:.0f} frames/s; the arm environment's render() "
-              f"{r['render_env_fps']:.0f} frames/s",
+    lines += ["", f"(f) rendering 640x480: cart {r['render_fps']:.0f} frames/s, arm {r['render_fps_arm']:.0f} "
+              f"frames/s; cart with the strip chart {r['render_fps_chart']:.0f} frames/s; the arm environment's "
+              f"render() {r['render_env_fps']:.0f} frames/s",
               f"first call (numba cache load or compile, model build): {r['warmup_seconds']:.2f} s",
               f"targets: (b)/(a) = {r['ratio_train_to_physics']:.2f} (<= 5); (c) at 64 = "
               f"{r['train_us_per_seed_step']['64']:.3f} us (<= 1.0); (g) {r['history_arm_us_per_seed_step']:.2f} us "
