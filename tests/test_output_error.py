@@ -158,6 +158,22 @@ def test_a_lost_seed_leaves_the_others(arm_holds):
     assert not oe.lost.any()
 
 
+def test_catch_up_after_a_late_reset(arm_holds):
+    """A seed reset late and caught up on the samples since the switch has the estimate it would
+    have had, reset at the switch; the other seeds are not touched by the catch-up."""
+    p, q0, qd0, u, q = arm_holds
+    y = q + 3e-5 * np.random.default_rng(4).standard_normal(q.shape)
+    timely, late = OutputError(model="arm", n=3, sigma=3e-5), OutputError(model="arm", n=3, sigma=3e-5)
+    timely.reset(q0=y[:, 0], qd0=qd0)
+    timely.update_many(u[:, :60], y[:, 1:61])
+    late.reset(q0=y[:, 0], qd0=qd0)
+    late.update_many(u[:, :60], y[:, 1:61])
+    others = late.estimate
+    late.reset([2], q0=y[:, 0], qd0=qd0)  # found late: seed 2 again from the switch
+    late.catch_up(2, u[2, :60], y[2, 1:61])
+    assert np.array_equal(late.estimate, timely.estimate) and np.array_equal(late.estimate[:2], others[:2])
+
+
 @pytest.mark.parametrize("model", ["arm", "cart"])
 def test_resumed_equals_uninterrupted(model):
     """state_dict / load_state_dict into a fresh estimator: the same estimates bit for bit."""

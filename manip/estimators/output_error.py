@@ -388,6 +388,15 @@ def update_steps(step, set_const, m_ptrs, d_ptrs, reps, st, cfg, u, y, out):
                 out[k, s, a] = st.est[s, a]
 
 
+@numba.njit(nogil=True, cache=True)
+def catch_up_seed(step, set_const, m_ptr, d_ptr, rep, s, st, cfg, u, y):
+    """update_seed for T samples of seed s alone: u, y (T, nd). After a switch found late (a
+    detector's segment starts before the sample that found it), the reset at the segment's start
+    is followed by the samples since, kept by the caller."""
+    for k in range(u.shape[0]):
+        update_seed(step, set_const, m_ptr, d_ptr, rep, s, st, cfg, u[k], y[k])
+
+
 @numba.njit(cache=True)
 def reset_seed(set_const, m_ptr, d_ptr, rep, s, st, cfg):
     """A switch for seed s: theta_ref at the prior mean (State.mean, payload clipped), the segment
@@ -449,6 +458,7 @@ class OutputError:
         oe.update(u, y)                          # every sample: u (N, nd) applied, y (N, nd) measured after it
         oe.estimate, oe.covariance, oe.switch_state, oe.state_now
         oe.update_many(u, y)                     # or T samples at once: (N, T, nd) each; estimates (N, T, P)
+        oe.reset([s], ...); oe.catch_up(s, u, y) # a switch found late: seed s from the segment's start
 
     model "arm" or "cart"; sigma the q error std [rad or m] (`SensorSpec.q_error_std`; 0 means
     exact sensing: SIGMA_FLOOR is used); ranges (P, 2) the training range of each estimated
@@ -552,6 +562,18 @@ class OutputError:
         update_steps(*self.kernel_args(), np.ascontiguousarray(u.transpose(1, 0, 2)),
                      np.ascontiguousarray(y.transpose(1, 0, 2)), out)
         return out.transpose(1, 0, 2).copy()
+
+    def catch_up(self, seed: int, u, y) -> None:
+        """Samples of one seed alone, in turn: u, y (T, nd) (catch_up_seed: a switch found late)."""
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < self.n:
+            raise InputError(f"seed={seed!r}: expected an index in [0, {self.n})")
+        u, y = (np.ascontiguousarray(a, dtype=float) for a in (u, y))
+        if u.ndim != 2 or u.shape[1] != self.nd or y.shape != u.shape or not (np.isfinite(u).all() and
+                                                                           np.isfinite(y).all()):
+            raise InputError(f"u, y: expected finite arrays of one shape (T, {self.nd}), got {u.shape}, {y.shape}")
+        s = int(seed)
+        catch_up_seed(self.step_fn, self.set_const_fn, self.m_ptrs[s], self.d_ptrs[s], self.reps[s], s, self.st,
+                      self.cfg, u, y)
 
     def state_dict(self) -> dict:
         """Everything needed to go on exactly (a checkpoint): the State's arrays and each seed's
