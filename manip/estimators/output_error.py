@@ -110,8 +110,8 @@ class Config(NamedTuple):
     rel_step: float
     state_step: float
     tau: float
-    budget: float         # replay member-steps earned per sample
-    credit0: float        # replay member-steps at a switch
+    budget: float         # replay member-steps earned per sample, per member
+    credit0: float        # replay member-steps per member at a switch
     max_iter: int
     set_const: bool       # call mj_setConst after a payload change
     est: np.ndarray       # (P,) int64: indices into (M, B, K) of the estimated parameters
@@ -122,7 +122,8 @@ class Config(NamedTuple):
 
 class State(NamedTuple):
     """Per seed (leading axis N): the linearisation point, the normal equations, the prior, the
-    estimate and its covariance, the segment's commands and measurements, the credit."""
+    estimate and its covariance, the segment's commands and measurements, the credit. T is
+    n_theta here and in the kernels (P + 2 nd), cap the capacity in samples."""
 
     ref: np.ndarray       # (N, T) theta_ref: payload entries [model units], then q0, q0'
     scale: np.ndarray     # (N, T) s: theta = theta_ref + s z
