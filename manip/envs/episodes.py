@@ -37,7 +37,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from ..physics import sensors
+from ..physics import sensors, stepping
 from ..physics.measure import (
     MEAS_Q,
     MEAS_V,
@@ -49,7 +49,7 @@ from ..physics.measure import (
     ring_slots,
 )
 from ..physics.plant import Plant
-from ..physics.stepping import COMMAND_BOUND, STATE_BOUND, PlantIO, hold_still, mujoco_step_function
+from ..physics.stepping import COMMAND_BOUND, STATE_BOUND, PlantIO, hold_still
 from ..physics.trajectory import POS, VEL, OUTrajectory
 from ..runs import folders
 from .settings import EnvSettings
@@ -201,7 +201,6 @@ class Episodes:
         self.plant = Plant(settings.model, n)
         self.dt = self.plant.dt
         self.nd = nd = self.plant.ndof
-        self.step_fn = mujoco_step_function()
         self.status = np.ones((n, 3), dtype=np.int64)
         self.status[:, 1:] = 0
         self.params = np.zeros((n, 3))          # the payload each member holds now (M, B, K)
@@ -218,7 +217,7 @@ class Episodes:
         self._any_switched = False
         p = self.plant
         self.io = PlantIO(p.qpos, p.qvel, p.qacc, p.ctrl)
-        self._model_ptr, self._data_ptr = p.model._address, p.data._address
+        self.step_fn, self._model_ptr, self._data_ptr = stepping.pointers(p.model, p.data)
         self.trajs: list[OUTrajectory | None] = [None] * n
         self.task_rngs: list = [None] * n
         self.noise_rngs: list = [None] * n
@@ -243,7 +242,8 @@ class Episodes:
         self.T[m] = max(1, int(round(s.hold / self.dt)))
         self.n_steps[m] = max(1, int(round(s.episode_seconds / self.dt)))
         sensor = sensors.parse(s.sensor_noise, s.model)
-        self.enc[m], self.count[m], self.alpha[m] = sensors.encoder_of(sensor, self.dt)[:3]
+        enc = sensors.encoder_of(sensor, self.dt)
+        self.enc[m], self.count[m], self.alpha[m] = enc.on, enc.count, enc.alpha
         self.kp[m], self.kd[m] = s.kp, s.kd
         self.feedback[m] = s.feedback
         self.noise_scale[m] = np.asarray(sensor.std, float)[::-1]  # (q'', q', q), as sensors.draw

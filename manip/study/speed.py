@@ -15,9 +15,9 @@ import numpy as np
 import torch
 
 from .. import scheme1, scheme2
+from ..physics import stepping
 from ..physics.feedback import GAINS
 from ..physics.plant import Plant
-from ..physics.stepping import mujoco_step_function
 from ..physics.trajectory import DEFAULT_SPECS, OUSpec, OUTrajectory
 from ..runs import folders
 from ..scheme1 import fel
@@ -66,9 +66,9 @@ def physics_loops(steps: int = 50000) -> dict:
         for _ in range(steps):
             mujoco.mj_step(m, d)
 
-    step = mujoco_step_function()
+    step, model_ptr, data_ptr = stepping.pointers(m, d)
     return {"mj_step_us": _per_step(mj_step_only, steps), "python_us": _per_step(python_loop, steps),
-            "compiled_us": _per_step(lambda: _pd_loop(step, m._address, d._address, xd, qpos, qvel, ctrl, kp, kd),
+            "compiled_us": _per_step(lambda: _pd_loop(step, model_ptr, data_ptr, xd, qpos, qvel, ctrl, kp, kd),
                                      steps)}
 
 
