@@ -1,10 +1,11 @@
 # make run   set up .venv (when missing) and run the main job
 # make test  set up .venv (when missing) and run the tests
+# make lint  ruff check (its configuration: pyproject.toml [tool.ruff])
 PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 
-.PHONY: run test setup clean
+.PHONY: run test lint setup clean
 
 $(BIN)/manip: pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -22,6 +23,9 @@ run: setup
 
 test: setup
 	$(BIN)/python -m pytest
+
+lint: setup
+	$(BIN)/ruff check .
 
 clean:
 	rm -rf $(VENV) build dist *.egg-info
