@@ -1,6 +1,7 @@
 """Compiled per-sample dynamics of the cart and the two-link arm, for the closed loops of
 scheme 2: the payload regressor (Psi at a measured state, and Slotine and Li's regressor at
-reference signals) and the bare plant's torque. One sample, scalars in, small arrays out.
+reference signals), the rigid payload's six-parameter regressor (objects with shape, issue 31) and the
+bare plant's torque. One sample, scalars in, small arrays out.
 
 The numpy functions of `manip.physics.twolink` are the reference (checked against mj_inverse by
 `manip verify`); tests/test_dynamics.py ties these to them.
@@ -69,6 +70,45 @@ def payload_regressor(body, q, v, vr, ar, out):
 
 
 @numba.njit(cache=True)
+def rigid_regressor(body, q, v, vr, ar, out):
+    """out (6, ndof): the rigid payload's torque per unit of each of (M, M cx, M cy, I, B, K) (RIGID_PARAMS
+    of manip.physics.payloads), so that it needs theta . out [N or N m]; rows 0, 4, 5 are
+    payload_regressor's rows 0, 1, 2 (the point mass), bit for bit.
+
+    Arm (the derivation: manip.physics.twolink's module docstring), with phi = q1 + q2, the hand's axes
+    r = (cos phi, sin phi), n = (-sin phi, cos phi), the reference rates w_r = vr1 + vr2, dw_r = ar1 + ar2,
+    the measured w = v1 + v2, and a_r = J ar + J'(q, v) vr:
+      out[1] = J^T (dw_r n - w w_r r) + (n . a_r) [1, 1]      (M cx)
+      out[2] = J^T (-dw_r r - w w_r n) - (r . a_r) [1, 1]     (M cy)
+      out[3] = dw_r [1, 1]                                     (I about the hand's axis)
+    This is the regressor of H_p(q) ar + C_p(q, v) vr with H_p = M J_c^T J_c + I_com [1, 1]^T [1, 1] and
+    C_p = M J_c^T J_c'(q, v), J_c the centre of mass's Jacobian, so d/dt H - 2 C stays skew-symmetric;
+    with vr = v, ar = q'' it is twolink.psi_rigid. Cart: (ar, 0, 0, 0, vr, q) (a sliding body has no
+    rotation, so its shape does nothing)."""
+    payload_regressor(body, q, v, vr, ar, out[3:])  # rows M, B, K into 3, 4, 5
+    for i in range(out.shape[1]):
+        out[0, i] = out[3, i]
+        out[1, i], out[2, i], out[3, i] = 0.0, 0.0, 0.0
+    if body.arm == 0:
+        return
+    l1, l2 = body.l1, body.l2
+    c1, s1 = math.cos(q[0]), math.sin(q[0])
+    c12, s12 = math.cos(q[0] + q[1]), math.sin(q[0] + q[1])
+    w, wr, dwr = v[0] + v[1], vr[0] + vr[1], ar[0] + ar[1]
+    j00, j01 = -l1 * s1 - l2 * s12, -l2 * s12  # J: rows x, y; columns joints
+    j10, j11 = l1 * c1 + l2 * c12, l2 * c12
+    ax = j00 * ar[0] + j01 * ar[1] - l1 * c1 * v[0] * vr[0] - l2 * c12 * w * wr  # a_r = J ar + J'(v) vr
+    ay = j10 * ar[0] + j11 * ar[1] - l1 * s1 * v[0] * vr[0] - l2 * s12 * w * wr
+    fx, fy = -dwr * s12 - w * wr * c12, dwr * c12 - w * wr * s12  # dw_r n - w w_r r
+    na = -s12 * ax + c12 * ay
+    out[1, 0], out[1, 1] = j00 * fx + j10 * fy + na, j01 * fx + j11 * fy + na
+    fx, fy = -dwr * c12 + w * wr * s12, -dwr * s12 - w * wr * c12  # -dw_r r - w w_r n
+    ra = c12 * ax + s12 * ay
+    out[2, 0], out[2, 1] = j00 * fx + j10 * fy - ra, j01 * fx + j11 * fy - ra
+    out[3, 0], out[3, 1] = dwr, dwr
+
+
+@numba.njit(cache=True)
 def bare_torque(body, q, v, vr, ar, out):
     """out (ndof): H(q) ar + C(q, v) vr [N m], the bare arm without its payload, with C the
     Coriolis matrix b sin q2 [[-v2, -(v1 + v2)], [v1, 0]] (d/dt H - 2 C is skew-symmetric).
@@ -87,6 +127,13 @@ def payload_regressor_np(body: Body, q, v, vr, ar) -> np.ndarray:
     """payload_regressor for one sample from Python: (3, ndof)."""
     out = np.empty((3, len(q)))
     payload_regressor(body, *(np.asarray(x, float) for x in (q, v, vr, ar)), out)
+    return out
+
+
+def rigid_regressor_np(body: Body, q, v, vr, ar) -> np.ndarray:
+    """rigid_regressor for one sample from Python: (6, ndof)."""
+    out = np.empty((6, len(q)))
+    rigid_regressor(body, *(np.asarray(x, float) for x in (q, v, vr, ar)), out)
     return out
 
 

@@ -1,12 +1,17 @@
-"""Manipulated objects: validated (M, B, K) payloads and the paper's object sets.
+"""Manipulated objects: validated (M, B, K) payloads, optionally with shape, and the paper's object sets.
 
-Units: M mass [kg], B viscosity [N s/m], K stiffness [N/m].
+Units: M mass [kg], B viscosity [N s/m], K stiffness [N/m]; shape (issue 31): cx, cy [m] the object's
+centre of mass in the hand's frame (the frame of link 2 at the tip, x along link 2), I_com [kg m^2] its
+rotational inertia about its own centre of mass (the axis normal to the plane). A point mass has
+cx = cy = I_com = 0.
 """
 from __future__ import annotations
 
 import math
 import numbers
 from dataclasses import dataclass
+
+import numpy as np
 
 from ..errors import InputError
 
@@ -17,6 +22,8 @@ class Payload:
 
     ``cue`` is the index of the 3x3 visual cue shown on the retina for this object
     (Section 4.2; objects with the same cue look alike), or None where no cue is defined.
+    ``cx``, ``cy``, ``I_com`` give the object a shape (issue 31); all 0 is a point mass at the tip,
+    exactly the object of the paper.
     """
 
     name: str
@@ -24,6 +31,9 @@ class Payload:
     B: float  # viscosity [N s/m], >= 0
     K: float  # stiffness [N/m], >= 0
     cue: int | None = None
+    cx: float = 0.0     # centre of mass along link 2, in the hand's frame at the tip [m], finite
+    cy: float = 0.0     # centre of mass across link 2 (counter-clockwise side) [m], finite
+    I_com: float = 0.0  # rotational inertia about the centre of mass, normal to the plane [kg m^2], >= 0
 
     def __post_init__(self):
         name = self.name
@@ -31,7 +41,8 @@ class Payload:
                 not name.isprintable() or any(c in name for c in FORBIDDEN):
             raise InputError(f"object name {str(name)[:MAX_NAME]!r}: expected 1 to {MAX_NAME} printable characters, "
                              f"no surrounding spaces, none of {' '.join(FORBIDDEN)}")
-        for field, low, strict in (("M", 0.0, True), ("B", 0.0, False), ("K", 0.0, False)):
+        for field, low, strict in (("M", 0.0, True), ("B", 0.0, False), ("K", 0.0, False),
+                                   ("cx", -math.inf, False), ("cy", -math.inf, False), ("I_com", 0.0, False)):
             v = getattr(self, field)
             if not isinstance(v, numbers.Real) or isinstance(v, bool):
                 raise InputError(f"object {name}: {field}={str(v)[:40]!r} is not a number")
@@ -40,9 +51,9 @@ class Payload:
             except (OverflowError, ValueError):
                 v = math.inf
             if not math.isfinite(v) or (v <= low if strict else v < low):
-                want = "finite and > 0" if strict else "finite and >= 0"
+                want = "finite and > 0" if strict else "finite" if low == -math.inf else "finite and >= 0"
                 raise InputError(f"object {name}: {field}={v!r}, expected {want}")
-            object.__setattr__(self, field, v)
+            object.__setattr__(self, field, v + 0.0 if field in SHAPE else v)  # + 0.0: no -0.0 in a shape
         if self.cue is not None and (not isinstance(self.cue, numbers.Integral) or isinstance(self.cue, bool)
                                      or self.cue < 0):
             raise InputError(f"object {name}: cue={str(self.cue)[:40]!r}, expected None or an integer >= 0")
@@ -54,12 +65,84 @@ class Payload:
         """(M [kg], B [N s/m], K [N/m])."""
         return (self.M, self.B, self.K)
 
+    @property
+    def shape(self) -> tuple[float, float, float]:
+        """(cx [m], cy [m], I_com [kg m^2]); (0, 0, 0) for a point mass."""
+        return (self.cx, self.cy, self.I_com)
+
+    @property
+    def has_shape(self) -> bool:
+        """True unless the object is a point mass at the tip (cx = cy = I_com = 0)."""
+        return self.shape != (0.0, 0.0, 0.0)
+
+    @property
+    def I(self) -> float:  # noqa: E743 (the paper's and the issue's symbol)
+        """Inertia about the hand's axis (the tip), parallel-axis theorem: I_com + M (cx^2 + cy^2) [kg m^2]."""
+        return self.I_com + self.M * (self.cx**2 + self.cy**2)
+
+    @property
+    def gyration(self) -> float:
+        """Radius of gyration about the centre of mass, sqrt(I_com / M) [m]."""
+        return math.sqrt(self.I_com / self.M)
+
+    @property
+    def rigid_params(self) -> tuple[float, float, float, float, float, float]:
+        """The six parameters the rigid payload's torque is linear in (RIGID_PARAMS):
+        (M [kg], M cx [kg m], M cy [kg m], I [kg m^2] about the hand's axis, B [N s/m], K [N/m])."""
+        return (self.M, self.M * self.cx, self.M * self.cy, self.I, self.B, self.K)
+
     def as_dict(self) -> dict:
-        return {"M": self.M, "B": self.B, "K": self.K}
+        """M, B, K, and cx, cy, I_com only for an object with shape (a point mass's dict is as before)."""
+        d = {"M": self.M, "B": self.B, "K": self.K}
+        return {**d, "cx": self.cx, "cy": self.cy, "I_com": self.I_com} if self.has_shape else d
 
 
 MAX_NAME = 64
 FORBIDDEN = ("=", ",", "$", "\\")  # the --object syntax; mathtext in the figures' legends
+SHAPE = ("cx", "cy", "I_com")
+RIGID_PARAMS = ("M", "Mcx", "Mcy", "I", "B", "K")  # the linear parameters of a rigid payload, in Payload.rigid_params
+
+# Issue 31's training ranges of a shape: the centre of mass within +-0.08 m on each axis of the hand's
+# frame [m], the radius of gyration sqrt(I_com / M) within 0-0.10 m (so I_com <= M 0.01 m^2).
+COM_RANGE = (-0.08, 0.08)
+GYRATION_RANGE = (0.0, 0.10)
+
+
+def in_shape_range(payload: Payload) -> bool:
+    """Whether the shape of ``payload`` lies in the training ranges (COM_RANGE for cx and cy,
+    GYRATION_RANGE for the radius of gyration); a point mass is in range."""
+    lo, hi = COM_RANGE
+    g_lo, g_hi = GYRATION_RANGE
+    return lo <= payload.cx <= hi and lo <= payload.cy <= hi and g_lo <= payload.gyration <= g_hi
+
+
+def draw_shapes(rng: np.random.Generator, M) -> np.ndarray:
+    """Random shapes in the training ranges for objects of mass ``M`` [kg] (n,): (n, 3) of (cx [m],
+    cy [m], I_com [kg m^2]), cx and cy uniform in COM_RANGE, the radius of gyration k uniform in
+    GYRATION_RANGE and I_com = M k^2. Draws cx, cy, k for each object in turn from ``rng``."""
+    M = np.atleast_1d(np.asarray(M, float))
+    u = rng.uniform(size=(len(M), 3))
+    lo, hi = COM_RANGE
+    g_lo, g_hi = GYRATION_RANGE
+    k = g_lo + (g_hi - g_lo) * u[:, 2]
+    return np.column_stack([lo + (hi - lo) * u[:, 0], lo + (hi - lo) * u[:, 1], M * k**2])
+
+
+def rigid_params_of(p) -> np.ndarray:
+    """(..., 6) physical (M, B, K, cx, cy, I_com) -> (..., 6) linear (M, M cx, M cy, I, B, K) with
+    I = I_com + M (cx^2 + cy^2) [kg m^2] (Payload.rigid_params, batched)."""
+    M, B, K, cx, cy, Ic = np.moveaxis(np.asarray(p, float), -1, 0)
+    return np.stack([M, M * cx, M * cy, Ic + M * (cx**2 + cy**2), B, K], -1)
+
+
+def physical_of(theta) -> np.ndarray:
+    """(..., 6) linear (M, M cx, M cy, I, B, K) -> (..., 6) physical (M, B, K, cx, cy, I_com): the inverse
+    of rigid_params_of, cx = (M cx) / M, cy = (M cy) / M, I_com = I - M (cx^2 + cy^2). For an estimate:
+    nothing is validated (M may be 0 or negative, I_com negative)."""
+    M, Mcx, Mcy, inertia, B, K = np.moveaxis(np.asarray(theta, float), -1, 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cx, cy = Mcx / M, Mcy / M
+    return np.stack([M, B, K, cx, cy, inertia - M * (cx**2 + cy**2)], -1)
 
 
 # The paper's objects (M, B, K) and the figure each is listed in.
@@ -152,20 +235,23 @@ def object_set(name: str) -> tuple[Payload, ...]:
 
 
 def parse_object(spec: str, cue: int | None = None) -> Payload:
-    """Parse ``NAME`` (a paper object) or ``NAME=M,B,K`` (a custom one), as given to --object."""
+    """Parse ``NAME`` (a paper object), ``NAME=M,B,K`` (a custom point mass) or ``NAME=M,B,K,cx,cy,I_com``
+    (a custom object with shape), as given to --object."""
     if not isinstance(spec, str):
         raise InputError(f"object {spec!r}: expected NAME or NAME=M,B,K")
     if "=" not in spec:
         return named_object(spec.strip(), cue)
     name, _, values = spec.partition("=")
     parts = values.split(",")
-    if len(parts) != 3:
-        raise InputError(f"object {spec[:80]!r}: expected NAME=M,B,K with three numbers, got {len(parts)}")
+    if len(parts) not in (3, 6):
+        raise InputError(f"object {spec[:80]!r}: expected NAME=M,B,K with three numbers (a point mass) or "
+                         f"NAME=M,B,K,cx,cy,I_com with six, got {len(parts)}")
     try:
-        m, b, k = (float(p) for p in parts)
+        v = [float(p) for p in parts]
     except ValueError:
-        raise InputError(f"object {spec[:80]!r}: M, B, K must be numbers") from None
-    return Payload(name.strip(), m, b, k, cue=cue)
+        what = "M, B, K" if len(parts) == 3 else "M, B, K, cx, cy, I_com"
+        raise InputError(f"object {spec[:80]!r}: {what} must be numbers") from None
+    return Payload(name.strip(), *v[:3], cue, *v[3:])
 
 
 def parse_objects(specs: list[str]) -> tuple[Payload, ...]:

@@ -40,7 +40,8 @@ def models_dir() -> Path:
     for cand in (here / "models", here.parent / "models"):
         if (cand / MODELS["cart"].file).is_file():
             return cand
-    raise FileNotFoundError(f"manip's MJCF models are missing: looked in {here / 'models'} and {here.parent / 'models'}")
+    raise FileNotFoundError(f"manip's MJCF models are missing: looked in {here / 'models'} and "
+                            f"{here.parent / 'models'}")
 
 
 def model_info(name: str) -> ModelInfo:
@@ -82,7 +83,8 @@ def batch_spec(name: str, n: int, path: str | Path | None = None) -> mujoco.MjSp
 
 
 class Plant:
-    """N copies of one model stepped together; payload (M, B, K) settable per member at run time.
+    """N copies of one model stepped together; payload (M, B, K), and on the arm its shape (cx, cy,
+    I_com), settable per member at run time.
 
     Attributes with a batch axis (views into MjData, so they are live):
       qpos, qvel, qacc  (N, ndof)  joint position [m or rad], velocity, acceleration
@@ -123,29 +125,73 @@ class Plant:
         self.qacc = self.data.qacc.reshape(n, self.ndof)
         self.ctrl = self.data.ctrl.reshape(n, nu1)[:, : self.ndof]
         self.dt = float(m.opt.timestep)  # [s]
+        ids = self.payload_ids  # the model file's centre of mass, orientation and inertia of the payload
+        self._shape0 = (m.body_ipos[ids].copy(), m.body_iquat[ids].copy(), m.body_inertia[ids].copy())
 
     # --- payload -----------------------------------------------------------------
     def set_payloads(self, payloads) -> None:
-        """Give member i the payload ``payloads[i]``: a Payload, or a row (M [kg], B [N s/m], K [N/m]).
+        """Give member i the payload ``payloads[i]``: a Payload, a row (M [kg], B [N s/m], K [N/m]), or a
+        row (M, B, K, cx [m], cy [m], I_com [kg m^2]) of an object with shape (arm only: its centre of
+        mass in the hand's frame and its inertia about it; the cart has no rotation).
 
-        One payload for all members is broadcast. The simulation state is kept:
-        ``mj_setConst`` (needed for a changed body mass to take effect) resets qpos, so the
-        state (and the last step's qacc) is saved and restored around it.
+        One payload for all members is broadcast. Rows of 3 (and Payloads without shape) change the mass,
+        B and K alone, as ever: the payload body keeps the centre of mass and inertia of the model file (a
+        point mass at the tip). Rows of 6 set them too (`_set_shape`); cx = cy = I_com = 0 is that point mass.
+        The simulation state is kept: ``mj_setConst`` (needed for a changed body mass to take effect)
+        resets qpos, so the state (and the last step's qacc) is saved and restored around it.
         """
-        p = np.array([x.params if isinstance(x, Payload) else x for x in np.atleast_1d(payloads)]
-                     if not isinstance(payloads, np.ndarray) else payloads, dtype=float)
-        p = np.broadcast_to(np.atleast_2d(p), (self.n, 3)) if p.size == 3 else p
-        if p.shape != (self.n, 3):
-            raise InputError(f"payloads: expected shape ({self.n}, 3) of (M, B, K), got {p.shape}")
+        p = self._payload_rows(payloads)
         for row in p:
-            Payload("payload", *row)  # validates: finite, M > 0, B >= 0, K >= 0
-        self._set_params(p)
+            Payload("payload", *row[:3], None, *row[3:])  # validates: finite, M > 0, B >= 0, K >= 0, I_com >= 0
+        if p.shape[1] == 6 and self.spring_ids is None and p[:, 3:].any():
+            bad = p[np.any(p[:, 3:], 1)][0, 3:].tolist()
+            raise InputError(f"payloads: a shape (cx, cy, I_com) on the cart, whose payload only slides (no "
+                             f"rotation), means nothing: expected cx = cy = I_com = 0, got {bad}")
+        self._set_params(p[:, :3], p[:, 3:] if p.shape[1] == 6 and self.spring_ids is not None else None)
+
+    def _payload_rows(self, payloads) -> np.ndarray:
+        """``payloads`` as an (N, 3) or (N, 6) float array (broadcast from one payload; rows of 3 beside
+        rows of 6 padded as point masses)."""
+        if isinstance(payloads, np.ndarray):
+            p = np.asarray(payloads, dtype=float)
+        else:
+            rows = [(x.params + x.shape if x.has_shape else x.params) if isinstance(x, Payload) else x
+                    for x in np.atleast_1d(np.asarray(payloads, dtype=object))] if not isinstance(payloads, Payload) \
+                else [payloads.params + payloads.shape if payloads.has_shape else payloads.params]
+            if len({np.size(r) for r in rows}) > 1:
+                rows = [np.concatenate([np.ravel(r), np.zeros(6 - np.size(r))]) if np.size(r) == 3 else r for r in rows]
+            try:
+                p = np.array(rows, dtype=float)
+            except (TypeError, ValueError) as exc:
+                raise InputError(f"payloads: expected Payloads or rows of (M, B, K) or (M, B, K, cx, cy, I_com) "
+                                 f"({exc})") from None
+        if p.size in (3, 6) and (p.ndim == 1 or (p.ndim == 2 and p.shape[0] == 1)):  # one payload for all
+            p = np.broadcast_to(p.reshape(1, -1), (self.n, p.size))
+        if p.ndim != 2 or p.shape not in ((self.n, 3), (self.n, 6)):
+            raise InputError(f"payloads: expected shape ({self.n}, 3) of (M, B, K) or ({self.n}, 6) of "
+                             f"(M, B, K, cx, cy, I_com), got {p.shape}")
+        return p
 
     def remove_payloads(self) -> None:
         """The bare plant: payload M = B = K = 0 for every member (the arm alone, for tau_idm)."""
         self._set_params(np.zeros((self.n, 3)))
 
-    def _set_params(self, p: np.ndarray) -> None:
+    def _set_shape(self, shape: np.ndarray | None) -> None:
+        """The arm's payload body: centre of mass ``body_ipos`` = (cx, cy, 0) in the body's frame (the hand's
+        frame at the tip: `payload` sits at the tip of link 2 without rotation, so its x is along link 2),
+        principal axes along that frame, and inertia about them ``body_inertia`` = (I_com/2, I_com/2, I_com),
+        a flat disc's (only Izz acts on a planar arm, but MuJoCo's compiler rejects an inertia that breaks
+        A + B >= C, so the model stays one a recompile or a saved XML accepts). ``shape`` (N, 3) of (cx, cy,
+        I_com); None: the model file's centre of mass, orientation and inertia (the point mass)."""
+        m, ids = self.model, self.payload_ids
+        if shape is None:
+            m.body_ipos[ids], m.body_iquat[ids], m.body_inertia[ids] = self._shape0
+            return
+        m.body_ipos[ids] = np.column_stack([shape[:, 0], shape[:, 1], np.zeros(self.n)])
+        m.body_iquat[ids] = (1.0, 0.0, 0.0, 0.0)
+        m.body_inertia[ids] = np.column_stack([shape[:, 2] / 2, shape[:, 2] / 2, shape[:, 2]])
+
+    def _set_params(self, p: np.ndarray, shape: np.ndarray | None = None) -> None:
         m = self.model
         m.body_mass[self.payload_ids] = p[:, 0]
         if self.spring_ids is None:
@@ -154,11 +200,12 @@ class Plant:
         else:
             m.actuator_biasprm[self.spring_ids, 1] = -p[:, 2]
             m.actuator_biasprm[self.spring_ids, 2] = -p[:, 1]
+            self._set_shape(shape)
         spec = mujoco.mjtState.mjSTATE_INTEGRATION
         state = np.empty(mujoco.mj_stateSize(m, spec))
         mujoco.mj_getState(m, self.data, state, spec)
         qacc = self.data.qacc.copy()  # the last step's acceleration: part of the somatic signal
-        mujoco.mj_setConst(m, self.data)
+        mujoco.mj_setConst(m, self.data)  # also recomputes body_sameframe from the new body_ipos
         mujoco.mj_setState(m, self.data, state, spec)
         self.data.qacc[:] = qacc
 
@@ -170,6 +217,14 @@ class Plant:
         else:
             bk = -m.actuator_biasprm[self.spring_ids][:, [2, 1]]
         return np.column_stack([m.body_mass[self.payload_ids], bk])
+
+    def payload_shapes(self) -> np.ndarray:
+        """The shape each member's payload has now, read back from the model: (N, 3) of (cx [m], cy [m],
+        I_com [kg m^2]); zeros for the cart (no shape)."""
+        if self.spring_ids is None:
+            return np.zeros((self.n, 3))
+        m = self.model
+        return np.column_stack([m.body_ipos[self.payload_ids, :2], m.body_inertia[self.payload_ids, 2]])
 
     # --- simulation --------------------------------------------------------------
     def reset(self, qpos=None, qvel=None) -> None:

@@ -7,6 +7,35 @@ angular velocities [rad/s], accelerations [rad/s^2]. Psi_1i [kg^-1 N m = m^2/s^2
 Psi_2i [m^2/s], Psi_3i [m^2]: M Psi_1i + B Psi_2i + K Psi_3i is a torque [N m].
 
 Arrays broadcast over leading axes; q, qd, qdd have shape (..., 2).
+
+Objects with shape (issue 31): the rigid payload's regressor, six rows linear in
+theta = (M, M cx, M cy, I, B, K) (manip.physics.payloads.RIGID_PARAMS). The derivation:
+  The payload is a rigid body fixed in the hand's frame (link 2's frame at the tip, x along link 2),
+  its centre of mass at c = (cx, cy) in that frame, mass M, inertia I_com about its centre of mass
+  (axis z). With phi = q1 + q2 the hand's angle, R = R(phi) the rotation by phi, S = [[0, -1], [1, 0]]
+  (S R = dR/dphi), x the tip (eqn 10's) and J its Jacobian, the centre of mass is at
+      p   = x + R c
+      p'  = J q' + phi' S R c                            (phi' = q1' + q2')
+      p'' = J q'' + J' q' + phi'' S R c - phi'^2 R c     (S S = -1)
+  and its Jacobian is J_c = J + (S R c) [1, 1] (dphi/dq_i = 1). The body's angular velocity is
+  phi' about z, so its rotational Jacobian is [1, 1] and the gyroscopic term w x I_com w vanishes in
+  the plane. The torque the payload needs (Newton-Euler projected on the joints) is
+      tau = J_c^T M p'' + [1, 1]^T I_com phi''  +  J^T e_x (B x_x' + K x_x)      (the spring at the tip)
+  Write u = S R c and w = R c; u.w = 0 (S is skew and commutes with R), u.u = |c|^2, so
+      J_c^T M p'' = M J^T a + J^T (phi'' S R - phi'^2 R) (M c) + [1, 1]^T (S R (M c)).a + [1, 1]^T M |c|^2 phi''
+  with a = J q'' + J' q' the tip's acceleration. With r = R e_x = (cos phi, sin phi) and
+  n = R e_y = S r = (-sin phi, cos phi) (the hand's axes in the world; S n = -r):
+      tau = M Psi_M + (M cx) Psi_cx + (M cy) Psi_cy + I Psi_I + B Psi_B + K Psi_K,
+      Psi_M  = J^T a                                             (psi's row 0, eqns 12, 15)
+      Psi_cx = J^T (phi'' n - phi'^2 r) + (n.a) [1, 1]           (psi_com_x)
+      Psi_cy = J^T (-phi'' r - phi'^2 n) - (r.a) [1, 1]          (psi_com_y)
+      Psi_I  = phi'' [1, 1]                                      (psi_inertia)
+      Psi_B, Psi_K as for a point mass                           (psi's rows 1, 2, eqns 13-17)
+  where I = I_com + M (cx^2 + cy^2) is the inertia about the hand's axis (parallel axes): the
+  M |c|^2 phi'' of the translation and the I_com phi'' of the rotation merge into one term, so theta
+  enters linearly and a point mass (c = 0, I_com = 0) leaves Psi_M, Psi_B, Psi_K. Units: Psi_cx, Psi_cy
+  [m/s^2] (times kg m gives N m), Psi_I [1/s^2] (times kg m^2). rigid_payload_torque_direct evaluates the
+  unexpanded J_c^T M p'' + [1, 1]^T I_com phi'' for the check; `manip verify` compares with mj_inverse.
 """
 from __future__ import annotations
 
@@ -86,12 +115,13 @@ def psi_printed(q, qd, qdd, l1, l2):
     c1, s1, c2, s2, c12, s12 = _angles(q)
     qd, qdd = np.asarray(qd, float), np.asarray(qdd, float)
     d1, d2, a1, a2 = qd[..., 0], qd[..., 1], qdd[..., 0], qdd[..., 1]
-    p11 = a1 * (l1**2 + l2**2 + 2 * l1 * l2 * c2) + a2 * (l2**2 + l1 * l2 * c2) - (2 * d1 + d2) * d2 * l1 * l2 * s2  # (12)
-    p21 = (d1 * (l1 * s1 + l2 * s12) + d2 * l2 * s12) * (l1 * s1 + l2 * s12)                                      # (13)
-    p31 = (l1 * c1 + l2 * c12) * (l1 * s1 + l2 * s12)                                                              # (14)
-    p12 = a1 * (l2**2 + 2 * l1 * l2 * c2) + a2 * l2**2 - d1**2 * l1 * l2 * s2                                      # (15)
-    p22 = d1 * l2 * (l1 * s1 + l2) * s12 + d2 * l2**2 * s12                                                        # (16)
-    p32 = l2 * (l1 * c1 + l2 * c12) * s12                                                                          # (17)
+    p11 = (a1 * (l1**2 + l2**2 + 2 * l1 * l2 * c2) + a2 * (l2**2 + l1 * l2 * c2)
+           - (2 * d1 + d2) * d2 * l1 * l2 * s2)                                # (12)
+    p21 = (d1 * (l1 * s1 + l2 * s12) + d2 * l2 * s12) * (l1 * s1 + l2 * s12)   # (13)
+    p31 = (l1 * c1 + l2 * c12) * (l1 * s1 + l2 * s12)                          # (14)
+    p12 = a1 * (l2**2 + 2 * l1 * l2 * c2) + a2 * l2**2 - d1**2 * l1 * l2 * s2  # (15)
+    p22 = d1 * l2 * (l1 * s1 + l2) * s12 + d2 * l2**2 * s12                    # (16)
+    p32 = l2 * (l1 * c1 + l2 * c12) * s12                                      # (17)
     return np.stack([np.stack([p11, p12], -1), np.stack([p21, p22], -1), np.stack([p31, p32], -1)], -2)
 
 
@@ -99,6 +129,82 @@ def payload_torque(psi_values, M, B, K):
     """Eqn 11: tau_m,i = M Psi_1i + B Psi_2i + K Psi_3i [N m], shape (..., 2)."""
     p = np.stack(np.broadcast_arrays(*(np.asarray(v, float) for v in (M, B, K))), -1)
     return np.einsum("...j,...ji->...i", p, psi_values)
+
+
+def hand_axes(q):
+    """The hand's axes in the world, r = (cos phi, sin phi) (along link 2) and n = (-sin phi, cos phi),
+    phi = q1 + q2; each (..., 2) [1]."""
+    _, _, _, _, c12, s12 = _angles(q)
+    return np.stack([c12, s12], -1), np.stack([-s12, c12], -1)
+
+
+def _hand_rates(qd, qdd):
+    """phi' = q1' + q2' [rad/s] and phi'' = q1'' + q2'' [rad/s^2], each (...)."""
+    qd, qdd = np.asarray(qd, float), np.asarray(qdd, float)
+    return qd[..., 0] + qd[..., 1], qdd[..., 0] + qdd[..., 1]
+
+
+def _jt(J, f):
+    """J^T f for J (..., 2, 2), f (..., 2)."""
+    return np.einsum("...ji,...j->...i", J, f)
+
+
+def psi_com_x(q, qd, qdd, l1, l2):
+    """Regressor of M cx (..., 2) [m/s^2]: J^T (phi'' n - phi'^2 r) + (n . a) [1, 1], with a the tip's
+    acceleration and r, n the hand's axes (module docstring)."""
+    r, n = hand_axes(q)
+    w, dw = _hand_rates(qd, qdd)
+    a = tip_acceleration(q, qd, qdd, l1, l2)
+    f = dw[..., None] * n - (w**2)[..., None] * r
+    return _jt(jacobian(q, l1, l2), f) + np.sum(n * a, -1)[..., None]
+
+
+def psi_com_y(q, qd, qdd, l1, l2):
+    """Regressor of M cy (..., 2) [m/s^2]: J^T (-phi'' r - phi'^2 n) - (r . a) [1, 1] (module docstring)."""
+    r, n = hand_axes(q)
+    w, dw = _hand_rates(qd, qdd)
+    a = tip_acceleration(q, qd, qdd, l1, l2)
+    f = -dw[..., None] * r - (w**2)[..., None] * n
+    return _jt(jacobian(q, l1, l2), f) - np.sum(r * a, -1)[..., None]
+
+
+def psi_inertia(qdd):
+    """Regressor of I, the payload's inertia about the hand's axis (..., 2) [1/s^2]: phi'' [1, 1]
+    (it depends on the joint accelerations alone)."""
+    qdd = np.asarray(qdd, float)
+    dw = qdd[..., 0] + qdd[..., 1]
+    return np.stack([dw, dw], -1)
+
+
+def psi_rigid(q, qd, qdd, l1, l2):
+    """The rigid payload's regressor (..., 6, 2): rows (M, M cx, M cy, I, B, K) of RIGID_PARAMS, so that
+    the payload needs theta . Psi [N m] (rigid_payload_torque). Rows 0, 4, 5 are psi's rows 0, 1, 2."""
+    ps = psi(q, qd, qdd, l1, l2)
+    rows = (ps[..., 0, :], psi_com_x(q, qd, qdd, l1, l2), psi_com_y(q, qd, qdd, l1, l2), psi_inertia(qdd),
+            ps[..., 1, :], ps[..., 2, :])
+    return np.stack(np.broadcast_arrays(*rows), -2)
+
+
+def rigid_payload_torque(psi_values, theta):
+    """tau_m,i = sum_j theta_j Psi_ji [N m], (..., 2), for Psi (..., 6, 2) of psi_rigid and theta (..., 6)
+    = (M [kg], M cx [kg m], M cy [kg m], I [kg m^2], B [N s/m], K [N/m])."""
+    return np.einsum("...j,...ji->...i", np.asarray(theta, float), psi_values)
+
+
+def rigid_payload_torque_direct(q, qd, qdd, M, B, K, cx, cy, I_com, l1, l2):
+    """The rigid payload's torque unexpanded (..., 2) [N m]: J_c^T M p'' + [1, 1]^T I_com phi'' +
+    J^T e_x (B x_x' + K x_x), with p = x + R(phi) c the centre of mass and J_c = J + (S R c) [1, 1]
+    (module docstring). M [kg], B, K, cx, cy [m], I_com [kg m^2] broadcast over (...)."""
+    r, n = hand_axes(q)
+    w, dw = _hand_rates(qd, qdd)
+    cx, cy, M, I_com = (np.asarray(v, float)[..., None] for v in (cx, cy, M, I_com))
+    rc = cx * r + cy * n                 # R c
+    src = cx * n - cy * r                # S R c
+    J = jacobian(q, l1, l2)
+    Jc = J + src[..., :, None]           # each column gains S R c
+    pdd = tip_acceleration(q, qd, qdd, l1, l2) + dw[..., None] * src - (w**2)[..., None] * rc
+    spring = payload_torque_cartesian(q, qd, qdd, 0.0, B, K, l1, l2)
+    return _jt(Jc, M * pdd) + I_com * dw[..., None] + spring
 
 
 def arm_inverse_dynamics(q, qd, qdd, arm):
