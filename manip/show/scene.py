@@ -4,6 +4,13 @@ the cart's wall), the payload in the object's colour with its spring and damper,
 position as a translucent dark ghost, rendered by MuJoCo's classic OpenGL renderer into an
 offscreen EGL context (CPU: Mesa llvmpipe) and read back as an RGB frame.
 
+An object with shape (issue 31: its centre of mass (cx, cy) in the hand's frame, its radius of gyration
+k about it) is drawn on the arm as a flat square plate of the same mass and inertia about its centre
+(side sqrt(6) k: a uniform square plate of side s has k^2 = s^2 / 6), centred on (cx, cy) and turning with
+the hand, a rod from the grip at the tip to the centre of mass, and a dark dot on the centre of mass; the
+grip's ball shrinks so that a small offset stays visible. A point mass is drawn as before (the shape's
+geoms are in a geom group the scene then leaves off).
+
 Units: joint positions as in the models (cart slide [m]; arm shoulder, elbow [rad]), lengths [m],
 sizes [pixels].
 """
@@ -39,6 +46,14 @@ ROD_RGBA = np.array((0.62, 0.63, 0.67, 1.0), np.float32)      # the damper's pis
 GRID_RGBA = np.array((0.74, 0.76, 0.8, 1.0), np.float32)    # the floor's grid lines
 GRID_SPACING = {"cart": 0.5, "arm": 0.1}  # [m] between the floor's grid lines
 CART_ELEVATION = math.radians(14.0)   # the cart's camera looks down by this angle [rad]
+SHAPE_GROUP = 3             # geom group of the shape's geoms, on only while an object with shape is drawn
+SHAPE_MIN_HALF = 0.012      # [m] the plate's smallest half side (a shape of zero inertia still shows)
+SHAPE_THICKNESS = 0.006     # [m] the plate's half thickness; it lies under the arm (z below the links)
+SHAPE_Z = -0.03             # [m] the plate's centre below the arm's plane
+ROD_RADIUS = 0.007          # [m] the rod from the grip to the centre of mass
+COM_RADIUS = 0.013          # [m] the dot on the centre of mass
+GRIP_RADIUS = 0.026         # [m] the grip's ball while an object with shape is held
+COM_RGBA = (0.12, 0.12, 0.14, 1.0)
 HALF_EXTENT = {"cart": 3.3, "arm": 0.75}  # [m] half the view's width: the cart's rail spans +-3 m, the arm
                                           # reaches 0.65 m plus the payload ball
 
@@ -100,6 +115,35 @@ def _spring_and_damper(scn, a, b, side, offset: float, px: float, coils: int = 7
     _add_connector(scn, line, px, a2 + 0.45 * (b2 - a2), b2, ROD_RGBA)
 
 
+def _add_shape_geoms(spec: mujoco.MjSpec) -> None:
+    """The arm's shape geoms in body `payload` (visual only: no mass, no contacts, group SHAPE_GROUP):
+    the plate `payload_shape`, the rod `payload_rod` and the dot `payload_com`; `shape_pose` places them."""
+    body = spec.body("payload")
+    kind = mujoco.mjtGeom
+    for name, typ, size, rgba in (("payload_shape", kind.mjGEOM_BOX, (SHAPE_MIN_HALF, SHAPE_MIN_HALF, SHAPE_THICKNESS),
+                                   (0.85, 0.3, 0.2, 1.0)),
+                                  ("payload_rod", kind.mjGEOM_CAPSULE, (ROD_RADIUS, 0.01, 0.0), (0.85, 0.3, 0.2, 1.0)),
+                                  ("payload_com", kind.mjGEOM_SPHERE, (COM_RADIUS, 0.0, 0.0), COM_RGBA)):
+        body.add_geom(name=name, type=typ, size=size, rgba=rgba, group=SHAPE_GROUP, contype=0, conaffinity=0,
+                      mass=0.0)
+
+
+def shape_pose(cx: float, cy: float, gyration: float):
+    """Where the shape's geoms sit in the hand's frame (the payload body's) for an object whose centre of
+    mass is at (cx, cy) [m] with radius of gyration ``gyration`` [m]: {geom: (pos (3,), quat (4,), size (3,))}.
+    The plate's half side is sqrt(6) k / 2 (a uniform square plate of that side has radius of gyration k
+    about its centre), at least SHAPE_MIN_HALF; the rod runs from the tip to the centre of mass."""
+    half = max(SHAPE_MIN_HALF, math.sqrt(6.0) * gyration / 2)
+    length = math.hypot(cx, cy)
+    quat = np.zeros(4)
+    axis = np.array([cx, cy, 0.0]) / length if length > 1e-9 else np.array([1.0, 0.0, 0.0])
+    mujoco.mju_quatZ2Vec(quat, axis)  # the capsule's axis (its z) along the offset
+    one = np.array([1.0, 0.0, 0.0, 0.0])
+    return {"payload_shape": (np.array([cx, cy, SHAPE_Z]), one, np.array([half, half, SHAPE_THICKNESS])),
+            "payload_rod": (np.array([cx / 2, cy / 2, -0.004]), quat, np.array([ROD_RADIUS, max(length / 2, 1e-4), 0])),
+            "payload_com": (np.array([cx, cy, 0.0]), one, np.array([COM_RADIUS, 0.0, 0.0]))}
+
+
 def _grid_lines(m: mujoco.MjModel, spacing: float) -> list:
     """End points [m] of grid lines every ``spacing`` across the (finite) geom 'floor', just above it.
     Lines, not a texture: a textured floor halved the CPU renderer's frame rate."""
@@ -135,6 +179,8 @@ class Scene:
             g.size = np.asarray(g.size) * GHOST_SCALE
         spec.copy_during_attach = True
         spec.attach(ghost, prefix=GHOST_PREFIX, frame=spec.worldbody.add_frame())
+        if model == "arm":
+            _add_shape_geoms(spec)
 
         # Speed and framing, set here rather than in the XML.
         spec.visual.quality.shadowsize = 0
@@ -161,7 +207,15 @@ class Scene:
         self.q_adr = m.jnt_qposadr[[jid(j) for j in info.joints]]
         self.ghost_adr = m.jnt_qposadr[[jid(GHOST_PREFIX + j) for j in info.joints]]
         payload = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "payload")
-        self.payload_geoms = np.nonzero(m.geom_bodyid == payload)[0]
+        gid = lambda name: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, name)  # noqa: E731
+        shape_names = ("payload_shape", "payload_rod", "payload_com") if model == "arm" else ()
+        self.shape_geoms = {n: gid(n) for n in shape_names}
+        for g in self.shape_geoms.values():  # compiled at the body's origin, so flagged as in its frame, which
+            m.geom_sameframe[g] = mujoco.mjtSameFrame.mjSAMEFRAME_NONE  # would make kinematics skip geom_pos
+        self.payload_geoms = np.array([g for g in np.nonzero(m.geom_bodyid == payload)[0]
+                                       if g != self.shape_geoms.get("payload_com")])  # all but the dark dot
+        self.ball = gid("payload_ball")
+        self.ball_size = m.geom_size[self.ball].copy() if self.ball >= 0 else None
         self.tip = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "tip")
         box = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "payload_box")
         self.box_half = float(m.geom_size[box, 0]) if box >= 0 else 0.0
@@ -207,15 +261,34 @@ class Scene:
             tx, ty = d.site_xpos[self.tip, :2]
             _spring_and_damper(self.scene, (0, ty, 0), (tx, ty, 0), (0, 1, 0), 0.022, self.line_px)
 
-    def render(self, q, q_desired, colour, top_left: str, top_right: str, bottom: str) -> np.ndarray:
+    def _set_shape(self, shape) -> None:
+        """Draw the payload with ``shape`` = (cx [m], cy [m], radius of gyration [m]) in the hand's frame,
+        or as the point mass of the model (None, or all zero)."""
+        if not self.shape_geoms:
+            if shape is not None and any(shape):
+                raise InputError(f"rendering: a shape {tuple(shape)} on the {self.kind}, whose payload has none")
+            return
+        m = self.model
+        on = shape is not None and any(float(v) != 0.0 for v in shape)
+        self.option.geomgroup[SHAPE_GROUP] = int(on)
+        m.geom_size[self.ball] = (GRIP_RADIUS, 0.0, 0.0) if on else self.ball_size
+        if on:
+            for name, (pos, quat, size) in shape_pose(*(float(v) for v in shape)).items():
+                g = self.shape_geoms[name]
+                m.geom_pos[g], m.geom_quat[g], m.geom_size[g] = pos, quat, size
+
+    def render(self, q, q_desired, colour, top_left: str, top_right: str, bottom: str, shape=None) -> np.ndarray:
         """One RGB frame (height, width, 3) uint8 of the plant at ``q``, its ghost at ``q_desired``
         (joint positions [rad or m]) and the payload in ``colour`` (RGB in [0, 1]), with the texts at
         the top left, top right and bottom left (a view of an internal buffer: copy before the next
-        call). Several scenes may be alive at once (one per environment): each draws in its own
-        context, made current for the call."""
+        call). ``shape`` (arm): the held object's (cx [m], cy [m], radius of gyration sqrt(I_com / M)
+        [m]), drawn as a plate (module docstring); None or zeros: a point mass, as ever. Several scenes
+        may be alive at once (one per environment): each draws in its own context, made current for
+        the call."""
         m, d = self.model, self.data
         d.qpos[self.q_adr] = q
         d.qpos[self.ghost_adr] = q_desired
+        self._set_shape(shape)
         m.geom_rgba[self.payload_geoms, :3] = colour
         mujoco.mj_kinematics(m, d)
         mujoco.mj_camlight(m, d)
