@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-NETWORK, SUPERVISED, TRUE, LEAST_SQUARES, ADAPTIVE, COMPOSITE, HISTORY, WINDOW_FIT, EXTERNAL = range(9)
+NETWORK, SUPERVISED, TRUE, LEAST_SQUARES, ADAPTIVE, COMPOSITE, HISTORY, WINDOW_FIT, EXTERNAL, OUTPUT_ERROR = range(10)
 
 
 class Rung(NamedTuple):
@@ -32,6 +32,9 @@ RUNGS: dict[str, Rung] = {
                                    "evidence whose memory kernel and prior are learned (manip.estimators.evidence)"),
     "window-fit": Rung(WINDOW_FIT, False, "least squares of the weak form of the equation of motion, from the "
                                           "measured q alone, over the segment since the last detected switch"),
+    "output-error": Rung(OUTPUT_ERROR, False, "the maximum-likelihood payload from the measured q over the segment since "
+                                              "the detected switch, the plant replayed by MuJoCo "
+                                              "(manip.estimators.output_error)"),
     "external": Rung(EXTERNAL, False, "a user's estimator in Python (manip.ladder.external), its estimate written "
                                       "before each sample"),
 }

@@ -42,15 +42,14 @@ import numba
 import numpy as np
 
 from ..errors import InputError
+from ..estimators import recognition
 from ..physics import stepping
 from ..physics.dynamics import Body, bare_torque, payload_regressor
 from ..runs import folders
-from ..physics.measure import completed_sample, read_sensors
-from ..estimators import recognition
 from ..scheme2.config import PARAMS, EstimationConfig, config_to_json
-from ..scheme2.step import check_state, est_step
 from ..scheme2.loop import Scheme2
 from ..scheme2.record import Recorder2, n_test_epochs
+from ..scheme2.step import check_state, completed_samples, est_step
 from ..scheme2.summary import summarise
 from ..scheme2.training import run_test_hold
 
@@ -137,22 +136,6 @@ def spec_of(sim: Scheme2, seed: int) -> EstimatorSpec:
 
 
 # ---- stepping the test holds from Python ---------------------------------------------------------
-@numba.njit(nogil=True, cache=True)
-def sense(j, k, k_reset, ep, io, mem, sens, status, meas, u, count):
-    """The sample completed at step k for every live seed, as est_step will find it (reading
-    the sensors twice in a step gives the same values): its measured (q'', q', q) into
-    meas (N, 3, nd), its command into u (N, nd), its count since the reset into count (N,)
-    (-1: none yet, or a diverged seed)."""
-    nd = meas.shape[2]
-    q, v = np.empty(nd), np.empty(nd)
-    for m in range(status.shape[0]):
-        if status[m, 0] == 0:
-            count[m] = -1
-            continue
-        read_sensors(m, j, k, k_reset, ep.noise, io, mem.ring, sens, q, v)
-        count[m] = completed_sample(m, k, k_reset, mem.ring, sens, meas[m], u[m])
-
-
 FEED = ctypes.CFUNCTYPE(ctypes.c_int64)  # the user's updates, called back from compiled code: 0 = go on
 
 
@@ -163,7 +146,7 @@ def external_hold(mj_step, model_ptr, data_ptr, feed, k0, k_reset, s, meas, u, c
     StepState s, mj_step. Returns the samples stepped (fewer if feed returned nonzero: an error
     to raise)."""
     for j in range(s.ep.xd.shape[1]):
-        sense(j, k0 + j, k_reset, s.ep, s.io, s.mem, s.c.sensing, s.status, meas, u, count)
+        completed_samples(j, k0 + j, k_reset, s, meas, u, count)
         if feed() != 0:
             return j
         est_step(j, k0 + j, k_reset, s)
@@ -286,7 +269,7 @@ class _Driver:
         state = sim.step_args(ep, sim.groups[0], plant)
         check_state(state, sim.step_count, sim.k_reset)
         k0, k_reset, T = sim.step_count, sim.k_reset, xd.shape[1]
-        mem, sens = state.mem, state.c.sensing
+        mem = state.mem
         error = []
 
         def feed() -> int:
@@ -302,7 +285,7 @@ class _Driver:
             external_hold(mj_step, model_ptr, data_ptr, FEED(feed), k0, k_reset, state, self.meas, self.u, self.count)
         else:  # no MuJoCo library to call from compiled code: the same samples from Python
             for j in range(T):
-                sense(j, k0 + j, k_reset, state.ep, state.io, mem, sens, state.status, self.meas, self.u, self.count)
+                completed_samples(j, k0 + j, k_reset, state, self.meas, self.u, self.count)
                 if feed():
                     break
                 est_step(j, k0 + j, k_reset, state)

@@ -60,6 +60,10 @@ class BatchedPlants:
         for g, p in zip(self.groups, self.plants):
             p.reset(qpos[g], qvel[g])
 
+    def joint_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Copies of every seed's joint positions and velocities (N, ndof) [rad, rad/s or m, m/s]."""
+        return (np.concatenate([p.qpos for p in self.plants]).copy(), np.concatenate([p.qvel for p in self.plants]).copy())
+
     def run(self, group_fn: Callable, steps: int) -> None:
         """Run ``steps`` samples in every group, the groups in parallel threads:
         ``group_fn(group_slice, plant)`` steps one group's plant (through its kernel's front door)."""

@@ -110,7 +110,7 @@ class EstimationConfig:
     @property
     def weak_evidence(self) -> bool:
         """The estimator regresses on the weak form of the measured q (window-fit; history as ``evidence`` says)."""
-        if self.estimator == "window-fit":
+        if self.estimator in ("window-fit", "output-error"):  # output-error: the weak form's switch detector
             return True
         if self.estimator != "history":
             return False
@@ -169,6 +169,8 @@ class EstimationConfig:
             raise InputError(f"estimator {self.estimator!r}: expected one of {', '.join(ESTIMATORS)}")
         if self.psi == "structured" and self.estimator not in ("history", "least-squares"):
             raise InputError(f"psi=structured: estimator=history or least-squares, not {self.estimator}")
+        if self.estimator == "output-error" and self.psi != "analytic":
+            raise InputError("estimator=output-error replays the plant with the true payload model: use psi=analytic")
         if self.psi == "learned" and self.estimator not in ("network", "supervised", "history"):
             raise InputError(f"estimator {self.estimator} works with the analytic Psi: use psi=analytic")
 

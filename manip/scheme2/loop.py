@@ -33,6 +33,7 @@ from ..estimators import weakform
 from .config import EstimationConfig, known_and_psi, psi_features, psi_rms
 from ..estimators.rungs import ESTIMATORS
 from .state import Consts, Epoch, Experts, Memory, Net, StepState, new_scratch
+from . import output_error_rung
 from .step import run_samples
 from ..estimators.evidence import Evidence
 from ..physics.measure import COMMAND, MEAS_A, MEAS_Q, MEAS_V, RING_FIELDS, ring_slots, sensing_of
@@ -96,6 +97,10 @@ class Scheme2(BatchedPlants):
         self.mem, self.seg = self._buffers()
         self.consts = self._consts(rms)
         self._build_look(seed_seqs)
+        self.oe_rungs = {g.start: output_error_rung.Rung(
+            model=cfg.model, n=g.stop - g.start, nd=cfg.ndof, sigma=self.sensor.q_error_std,
+            ranges=self.ranges[cfg.est_index], estimate=cfg.est_index) for g in self.groups} \
+            if cfg.estimator == "output-error" else {}  # per group of seeds, the output-error rung's estimator
         self.trace = np.zeros((n, self.T, 3 * cfg.ndof + len(cfg.est_index)))
         self.k_reset = 0
         self.test_traj: OUTrajectory | None = None
@@ -210,6 +215,8 @@ class Scheme2(BatchedPlants):
         for name, a in self.mem._asdict().items():
             a[:] = self.start if name == "est" else 0.0
         weakform.clear(self.seg, self.start)
+        for rung in self.oe_rungs.values():
+            rung.clear()
         self.look.on[:] = 0
         self.last_cue[:] = -1
         self.k_reset = self.step_count
@@ -262,6 +269,7 @@ class Scheme2(BatchedPlants):
         if self.trace.shape[1] != T:
             self.trace = np.zeros((n, T, self.trace.shape[2]))
         self.trace.fill(np.nan)
+        self.epoch_start = self.joint_state()  # the state the epoch starts from (its switch, in a test hold)
         return ep
 
     def step_args(self, ep: Epoch, g: slice, p) -> StepState:
@@ -284,8 +292,13 @@ class Scheme2(BatchedPlants):
         if cues is not None:
             self.see(cues)
         k0, k_reset = self.step_count, self.k_reset
-        self.run(lambda g, p: run_samples(plant=p, k0=k0, k_reset=k_reset, state=self.step_args(ep, g, p),
-                                          compiled=self.compiled), xd.shape[1])
+        if self.oe_rungs:
+            self.run(lambda g, p: output_error_rung.run_samples(
+                plant=p, k0=k0, k_reset=k_reset, state=self.step_args(ep, g, p), rung=self.oe_rungs[g.start],
+                compiled=self.compiled), xd.shape[1])
+        else:
+            self.run(lambda g, p: run_samples(plant=p, k0=k0, k_reset=k_reset, state=self.step_args(ep, g, p),
+                                              compiled=self.compiled), xd.shape[1])
         self.epochs_done += 1
 
     def p_hat(self) -> np.ndarray:
@@ -310,6 +323,7 @@ class Scheme2(BatchedPlants):
              "look": {k: torch.from_numpy(v.copy()) for k, v in self.look._asdict().items()},
              "classes_seen": {"prev_class": torch.from_numpy(self.prev_class.copy()),
                               "last_cue": torch.from_numpy(self.last_cue.copy())},
+             **({"output_error": {str(k): r.state_dict() for k, r in self.oe_rungs.items()}} if self.oe_rungs else {}),
              "k_reset": self.k_reset, "traj_state": torch.from_numpy(self.traj.state.copy()),
              "rngs": rng_states((*self.traj.rngs, *self.task_rngs, *self.noise_rngs))}
         if self.test_traj is not None:
@@ -335,6 +349,8 @@ class Scheme2(BatchedPlants):
             v[:] = s["look"][k].numpy()
         if "classes_seen" in s:
             self.prev_class[:], self.last_cue[:] = (s["classes_seen"][k].numpy() for k in ("prev_class", "last_cue"))
+        for k, rung in self.oe_rungs.items():
+            rung.load_state_dict(s["output_error"][str(k)])
         self.k_reset = s["k_reset"]
         self.traj.state[:] = s["traj_state"].numpy()
         load_rng_states((*self.traj.rngs, *self.task_rngs, *self.noise_rngs), s["rngs"])

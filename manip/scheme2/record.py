@@ -10,7 +10,8 @@ from ..physics.payloads import Payload, class_set
 from ..physics.retina import UNKNOWN_CUE
 from ..runs import folders
 from ..runs.loop import ArrayRecorder
-from ..estimators import recognition
+from ..estimators import bound, recognition
+from ..physics import sensors
 from .config import EstimationConfig
 from .loop import Scheme2
 
@@ -45,6 +46,8 @@ class Recorder2(ArrayRecorder):
     def __init__(self, cfg: EstimationConfig, n: int, T: int, T_hold: int, n_learn: int):
         P, nd = len(cfg.estimate), cfg.ndof
         self.cfg, self.T, self.T_hold, self.n_learn = cfg, T, T_hold, n_learn
+        spec = sensors.parse(cfg.sensor_noise, cfg.model)
+        self.sigma = 0.0 if spec.exact else spec.q_error_std  # the q error std the bound assumes [rad or m]
         self.seq = test_schedule(cfg)
         H = len(self.seq) - 1
         self.per_window = max(1, int(round(cfg.metric_every / cfg.epoch)))
@@ -61,6 +64,8 @@ class Recorder2(ArrayRecorder):
             "learn_desired": np.full((self.n_trace * T, nd, 3), np.nan), "learn_true": np.full((self.n_trace, 3), np.nan),
             "hold_err": np.full((n, H, len(recognition.PROBES) + 1, P), np.nan), "hold_rec": np.full((n, H), np.nan),
             "hold_curve": np.full((n, H, G, P), np.nan), "hold_est": np.full((n, H, P), np.nan),
+            # under noisy sensing, the Cramer-Rao bound std of each parameter at each probe (manip.estimators.bound)
+            "hold_bound": np.full((n, H, len(recognition.PROBES) + 1, P), np.nan),
             "hold_sq_learned": np.full((n, H), np.nan), "hold_sq_fb": np.full((n, H), np.nan),
             "test_trace": np.full((H + 1, T_hold, C), np.nan), "test_desired": np.full((H + 1, T_hold, nd, 3), np.nan),
             "test_fb_trace": np.full((H + 1, T_hold, C), np.nan),  # the feedback-only pass (side-by-side video)
@@ -110,6 +115,23 @@ class Recorder2(ArrayRecorder):
         a["hold_curve"][:, i] = recognition.error_curve(rel, dt)
         a["hold_est"][:, i] = sim.p_hat()[:, self.T_hold // 2:].mean(axis=1)
         a["hold_sq_learned"][:, i] = sim.tracking_sq_error(xd)
+        if self.sigma > 0:
+            a["hold_bound"][:, i] = self.hold_bound(sim, payloads)
+
+    def hold_bound(self, sim: Scheme2, payloads: np.ndarray) -> np.ndarray:
+        """(N, probes + 1, P): the bound std of each estimated parameter relative to its value, at
+        each probe and the hold's end, from the measured q of the hold just run, conditioned on
+        the commands it issued and unknown switch state (manip.estimators.bound)."""
+        nd, dt = self.cfg.ndof, self.cfg.test_hold / self.T_hold
+        u = sim.trace[:, :, :nd] + sim.trace[:, :, nd:2 * nd]  # u_ff + u_fb: the command applied at each step
+        q0, qd0 = sim.epoch_start
+        out = np.full((sim.n, len(recognition.PROBES) + 1, len(self.cfg.est_index)), np.nan)
+        ok = (sim.status[:, 0] == 1) & np.isfinite(u).all(axis=(1, 2))  # a diverged seed's hold has no bound
+        if ok.any():
+            out[ok] = bound.hold_bounds(model=self.cfg.model, payloads=payloads[ok], q0=q0[ok], qd0=qd0[ok], u=u[ok],
+                                        sigma=self.sigma, estimate=self.cfg.est_index,
+                                        probes=(*recognition.PROBES, (self.T_hold - 1) * dt))
+        return out
 
     def save(self, out: Path, traces: bool = True) -> None:
         """metrics.npz (when there was learning), recognition.npz, and with ``traces`` the trace files."""
@@ -118,7 +140,7 @@ class Recorder2(ArrayRecorder):
             folders.write_npz(out / "metrics.npz", **{k: a[k] for k in ("window_end_s", "ufb_ms", "est_rel_err")},
                            estimate=np.array(list(cfg.estimate)))
         true = np.array([o.params for o in cfg.test_objects])
-        folders.write_npz(out / "recognition.npz", **{k: a[k] for k in ("hold_err", "hold_rec", "hold_curve")},
+        folders.write_npz(out / "recognition.npz", **{k: a[k] for k in ("hold_err", "hold_rec", "hold_curve", "hold_bound")},
                        hold_object=self.seq[1:], probes=np.array(recognition.PROBES), curve_dt=recognition.CURVE_DT,
                        true=true, estimate=np.array(list(cfg.estimate)),
                        in_range=np.array([in_range(o, cfg.ranges()) for o in cfg.test_objects]))

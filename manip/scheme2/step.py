@@ -23,32 +23,50 @@ import mujoco
 import numba
 import numpy as np
 
-from ..estimators import adaptive, evidence, weakform
-from ..estimators.rungs import (ADAPTIVE, COMPOSITE, EXTERNAL, HISTORY, LEAST_SQUARES, NETWORK, SUPERVISED, TRUE,
-                                WINDOW_FIT)
 from ..errors import InputError
+from ..estimators import adaptive, evidence, weakform
+from ..estimators.rungs import (
+    ADAPTIVE,
+    COMPOSITE,
+    EXTERNAL,
+    HISTORY,
+    LEAST_SQUARES,
+    NETWORK,
+    OUTPUT_ERROR,
+    SUPERVISED,
+    TRUE,
+    WINDOW_FIT,
+)
 from ..integrated.look import look_solve
 from ..physics import stepping
 from ..physics.dynamics import bare_torque, payload_regressor
 from ..physics.measure import completed_sample, read_sensors, record_command
 from ..physics.stepping import COMMAND_BOUND, STATE_BOUND, hold_still
 from .kinematic import kinematic_psi
-from .network_kernels import (experts_forward, experts_learn, network_backprop, network_forward, network_input,
-                              store_somatic)
+from .network_kernels import (
+    experts_forward,
+    experts_learn,
+    network_backprop,
+    network_forward,
+    network_input,
+    store_somatic,
+)
 from .state import StepState
 
 
 @numba.njit(inline="always")
 def weak_evidence(c) -> bool:
-    """The rung regresses on the weak form of the measured q (window-fit; history under noise)."""
-    return c.weak_on and (c.estimator == WINDOW_FIT or c.estimator == HISTORY)
+    """The rung reads the weak form of the measured q (window-fit; history under noise) or its
+    switch detector (output-error)."""
+    e = c.estimator
+    return c.weak_on and (e == WINDOW_FIT or e == HISTORY or e == OUTPUT_ERROR)
 
 
 @numba.njit(inline="always")
 def sample_evidence(c) -> bool:
     """The rung regresses on each sample's Psi of the measured state (least squares, history)."""
     e = c.estimator
-    return not (e == NETWORK or e == SUPERVISED or e == TRUE or e == EXTERNAL)
+    return not (e == NETWORK or e == SUPERVISED or e == TRUE or e == EXTERNAL or e == OUTPUT_ERROR)
 
 
 @numba.njit(cache=True)
@@ -192,7 +210,7 @@ def estimate(m, k, k_reset, count, s, sp) -> None:
         weak_history_estimate(m, count, s, sp)
     elif e == HISTORY:
         evidence.history_forward(mem.blocks[m], s.ev.theta[m], s.ev.log_prec[m], k - k_reset, sp, sc.sol, sc.est)
-    else:  # adaptive, composite; external: written from Python before this sample
+    else:  # adaptive, composite; external, output-error: written before this sample
         sc.est[:] = mem.est[m]
 
 
@@ -305,6 +323,21 @@ def learn(m, j, k, k_reset, count, s, sp) -> None:
 
 
 # ---- one sample, an epoch, and the front door -----------------------------------------------
+@numba.njit(nogil=True, cache=True)
+def completed_samples(j, k, k_reset, s, meas, u, count):
+    """The sample completed at step k for every live seed of StepState s, as est_step will find
+    it (reading the sensors twice in a step gives the same values): its measured (q'', q', q)
+    into meas (N, 3, nd), its command into u (N, nd), its count since the reset into count (N,)
+    (-1: none yet, or a diverged seed). What the rungs fed from outside est_step read."""
+    sc = s.sc
+    for m in range(s.status.shape[0]):
+        if s.status[m, 0] == 0:
+            count[m] = -1
+            continue
+        read_sensors(m, j, k, k_reset, s.ep.noise, s.io, s.mem.ring, s.c.sensing, sc.q, sc.v)
+        count[m] = completed_sample(m, k, k_reset, s.mem.ring, s.c.sensing, meas[m], u[m])
+
+
 @numba.njit(nogil=True, cache=True)  # strict IEEE order: see manip.scheme1.fel
 def est_step(j, k, k_reset, s):
     """One 2 ms sample of scheme 2 for every seed of the group held in s (a StepState): j the

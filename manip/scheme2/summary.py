@@ -61,6 +61,17 @@ def _num(x) -> float | None:
     return float(x) if np.isfinite(x) else None
 
 
+def bound_vs_time(bounds: np.ndarray, labels: list[str], estimate: str) -> dict:
+    """{"bound_vs_time": {probe: {param: the median over an object's holds of the bound std
+    relative to the true value}}} from its holds' bounds (holds, probes + 1, P); {} where the
+    sensing is exact (no bound recorded) or the run predates the bound."""
+    if not np.isfinite(bounds).any():
+        return {}
+    with np.errstate(invalid="ignore"):
+        med = np.median(bounds, axis=0)  # inf where the samples do not determine a parameter
+    return {"bound_vs_time": {lab: {p: _num(med[r, j]) for j, p in enumerate(estimate)} for r, lab in enumerate(labels)}}
+
+
 def feedback_alone_ms(cfg: EstimationConfig) -> np.ndarray:
     """Mean square of u_fb [N^2 or (N m)^2, mean over joints] per seed with feedback alone on
     the payloads, trajectories and sensor noise of the first epochs of each seed's learning
@@ -107,6 +118,7 @@ def summarise(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, wall: float, 
                              for p, v in est.items()},
                  "error_vs_time": {lab: {p: _num(err[r, j]) for j, p in enumerate(cfg.estimate)}
                                    for r, lab in enumerate(labels)},
+                 **bound_vs_time(a["hold_bound"][m, hs], labels, cfg.estimate),
                  "recognition_time": recognition.median_time(a["hold_rec"][m, hs]) if alive else None,
                  "rmse_learned": _num(np.sqrt(a["hold_sq_learned"][m, hs].sum() / n)),
                  "rmse_feedback_only": _num(np.sqrt(a["hold_sq_fb"][m, hs].sum() / n))}
