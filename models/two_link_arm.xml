@@ -24,6 +24,10 @@
        actuator `payload_spring`, length = x of site `tip` in the frame of world site
        `origin`; force = -K x - B x' (gainprm 0, affine bias "0 -K -B")         [N s/m, N/m]
   `payload_spring` is part of the plant, not of the action space: its ctrl is never used.
+  An object with shape (issue 31) is set at run time, not here: `payload`'s frame is link 2's frame
+  moved to the tip (x along link 2), and manip.physics.plant writes its centre of mass (cx, cy, 0) [m]
+  (body_ipos) and inertia (I_com/2, I_com/2, I_com) [kg m^2] (body_inertia, a flat disc: only Izz acts
+  in the plane, but the compiler's A + B >= C must hold) before mj_setConst.
   The values below are object alpha of Fig. 6 (M=1, B=2, K=8); `manip.plant` sets any
   payload at run time. Motors `shoulder` and `elbow` apply joint torques [N m], unbounded.
   Timestep 2 ms, Euler integration, eulerdamp and auto-reset off, as for the cart.

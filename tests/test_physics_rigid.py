@@ -1,6 +1,8 @@
 """Objects with shape (issue 31): the Payload's shape, the plant's payload body, and the rigid payload's
 regressor (M, M cx, M cy, I, B, K) against mj_inverse, forward dynamics, an independent Lagrangian and
 its compiled twin."""
+import dataclasses
+
 import mujoco
 import numpy as np
 import pytest
@@ -282,3 +284,10 @@ def test_rigid_slotine_li_regressor_keeps_dH_minus_2C_skew(body):
         Nm = (H(q + 1e-6 * v) - H(q - 1e-6 * v)) / 2e-6 - 2 * C
         np.testing.assert_allclose(Nm + Nm.T, 0.0, atol=1e-6)
         np.testing.assert_allclose(H(q), H(q).T, atol=1e-14)
+
+
+def test_record_keeps_a_point_mass_as_it_was():
+    point, shaped = Payload("a", 1, 2, 8, 0), Payload("h", 2, 1, 3, 1, 0.05, 0.0, 0.002)
+    assert point.record() == {"name": "a", "M": 1.0, "B": 2.0, "K": 8.0, "cue": 0}
+    assert shaped.record() == dataclasses.asdict(shaped)
+    assert Payload(**point.record()) == point and Payload(**shaped.record()) == shaped

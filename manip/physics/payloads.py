@@ -91,6 +91,12 @@ class Payload:
         (M [kg], M cx [kg m], M cy [kg m], I [kg m^2] about the hand's axis, B [N s/m], K [N/m])."""
         return (self.M, self.M * self.cx, self.M * self.cy, self.I, self.B, self.K)
 
+    def record(self) -> dict:
+        """Every field by name as dataclasses.asdict gives it (config.json's form), the shape only when it is
+        non-zero, so that a point mass's record stays what it was; ``Payload(**record)`` rebuilds the object."""
+        d = {"name": self.name, "M": self.M, "B": self.B, "K": self.K, "cue": self.cue}
+        return {**d, "cx": self.cx, "cy": self.cy, "I_com": self.I_com} if self.has_shape else d
+
     def as_dict(self) -> dict:
         """M, B, K, and cx, cy, I_com only for an object with shape (a point mass's dict is as before)."""
         d = {"M": self.M, "B": self.B, "K": self.K}
