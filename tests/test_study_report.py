@@ -1,6 +1,5 @@
 """`manip reproduce --quick`: every experiment, the eval, videos and the report, at tiny budgets."""
 import json
-
 import re
 
 import imageio.v2 as iio

@@ -13,10 +13,10 @@ import numpy as np
 
 from .. import scheme1, scheme2
 from ..errors import InputError
+from ..ladder import table
 from ..paper import PAPER, SECTION5_LEARNED_PSI, SECTION6
 from ..physics import verify
 from ..runs import folders
-from ..ladder import table
 from ..scheme2.config import config_from_json, regression_condition
 from ..show.figures import condition_curves, recognition_curves, recognition_median_curve
 from ..show.sweep_figure import headline
@@ -226,7 +226,7 @@ def _learned_psi(members: list[tuple[Path, dict, dict]], out: Path) -> tuple[lis
         missed = [f"{p}'s expert {scale[p]:.3f} from Ψ" for p in est if scale[p] > 0.05]
         missed += [f"a mix better than {p}'s scale by {scale[p] - mix[p]:.3f}" for p in est if scale[p] - mix[p] > 0.02]
         missed += [f"{p} {table.fmt(err[p], True)} off" for p in est if not err[p] <= (0.02 if p == "M" else 0.05)]
-        if s["estimator"] != "least-squares":  # the claim is the estimation network's; least squares is a rung beside it
+        if s["estimator"] != "least-squares":  # the claim is the estimation network's; least squares a rung beside it
             verdicts.setdefault(s["psi"], []).extend(f"`{folders.relative(run, out)}`: {m}" for m in missed)
             fit = max(scale.values())
             if best is None or fit < best[0]:
@@ -289,7 +289,8 @@ def _scheme1_section(run: Path, s: dict, cfg: dict) -> list[str]:
         if paper and name in paper["expert_of"]:
             pw = " ".join(f"{v:g}" for v in paper["weights"][paper["expert_of"][name] - 1]) + \
                 f" (expert {paper['expert_of'][name]})"
-        own = [r["expert_weights"][r["assessment"]["expert_of"][name]] for r in rows if name in r["assessment"]["expert_of"]]
+        own = [r["expert_weights"][r["assessment"]["expert_of"][name]] for r in rows
+               if name in r["assessment"]["expert_of"]]
         ours = " / ".join(_mean_sd([w[p] for w in own]) for p in range(3))
         g = [max(r["gating_mean"][name]) for r in rows if name in r["gating_mean"]]
         out.append(f"| {name} | {o['M']:g} {o['B']:g} {o['K']:g} | {pw} | {ours} | {_mean_sd(g)} |")
@@ -322,7 +323,7 @@ def _scheme2_section(run: Path, s: dict, cfg: dict) -> list[str]:
            f"estimating {est} with {s['psi']} Psi; training ranges {s['train_ranges']}; diverged: "
            f"{sum(r['status'] != 'ok' for r in s['per_seed'])}.{cond}", "",
            f"| object | trained | in range | true {' '.join(est)} | {key} (mean ± sd over seeds) | "
-           "rel. error (median) | tracking RMSE learned | feedback only | ratio |", "|---|---|---|---|---|---|---|---|---|"]
+           "rel. error (median) | tracking RMSE learned | feedback only | ratio |", "|---" * 9 + "|"]
     if not rows:
         return out + ["", "No seed finished its test phase."]
     for i, t in enumerate(rows[0]["test"]):
@@ -335,8 +336,8 @@ def _scheme2_section(run: Path, s: dict, cfg: dict) -> list[str]:
         out.append(f"| {t['object']} | {'yes' if t['trained'] else 'no'} | {'yes' if t['in_range'] else 'no'} | "
                    f"{true} | {e} | {rel} | {rl:.4f} | {rf:.4f} | {rf / rl:.1f} |")
     if s["psi"] != "analytic":
-        out += ["", "Learned Psi experts against the analytic Psi (`psi_fit` in summary.json; the estimates p_hat_j / c_j "
-                "are `estimated_rescaled`):", "",
+        out += ["", "Learned Psi experts against the analytic Psi (`psi_fit` in summary.json; the estimates "
+                "p_hat_j / c_j are `estimated_rescaled`):", "",
                 "| parameter | best scale c (Psi ≈ c Psi_hat) | relative residual after the fit | after the best mix "
                 "of all experts | rescaled estimate's rel. error (median over objects and seeds) |",
                 "|---|---|---|---|---|"]
@@ -357,8 +358,9 @@ def _scheme2_section(run: Path, s: dict, cfg: dict) -> list[str]:
                                                   for p in est)) + " |",
             "| tracking RMSE with the learned feedforward ≥ 5× smaller than feedback alone (inside the range) | "
             + held(lambda x: not x["in_range"] or x["rmse_feedback_only"] >= 5 * x["rmse_learned"]) + " |",
-            "| recognition: 0.5 s after a switch M within 5 %, B and K within 10 %, recognised within 0.5 s, tracking "
-            "≥ 10× (inside the range, median over holds) | " + held(lambda x: not x["in_range"] or _recognises(x)) + " |"]
+            "| recognition: 0.5 s after a switch M within 5 %, B and K within 10 %, recognised within 0.5 s, "
+            "tracking ≥ 10× (inside the range, median over holds) | "
+            + held(lambda x: not x["in_range"] or _recognises(x)) + " |"]
     return out
 
 
@@ -368,8 +370,9 @@ def _sweep_section(folder: Path, out: Path) -> list[str]:
     counts = ", ".join(f"{sum(c['status'] == k for c in rec['cells'])} {k}" for k in ("complete", "failed", "pending"))
     wall = sum(c.get("wall_seconds") or 0 for c in rec["cells"])
     md = [f"## {_sweep_title(rec)}", "",
-          f"Sweep folder `{folders.relative(folder, out)}`; {len(rec['cells'])} cells ({counts}), {rec['seeds']} seeds each, "
-          f"root seed {rec['seed']} in every cell; training wall time {wall:.0f} s summed over cells.", "",
+          f"Sweep folder `{folders.relative(folder, out)}`; {len(rec['cells'])} cells ({counts}), "
+          f"{rec['seeds']} seeds each, root seed {rec['seed']} in every cell; training wall time {wall:.0f} s "
+          "summed over cells.", "",
           f"    {sweep.command(rec, folders.relative(folder, out))}", ""]
     keys = next((headline(c["metrics"]) for c in rec["cells"] if c["metrics"]), [])
     heads = [_SWEEP_HEADS.get(k, k.split("_")[0] + " error at 0.5 s, median (25–75 %)") for k in keys]
@@ -396,12 +399,12 @@ def _sweep_value(m: dict, key: str) -> str:
     """A headline metric with its spread (the 95 % interval of a success rate, else 25-75 %)."""
     lo, hi = ("success_ci95_low", "success_ci95_high") if key == "success_rate" else \
         (key.replace("_median", "_q25"), key.replace("_median", "_q75"))
-    if key == "success_rate":
-        f = (lambda x: "—" if x is None else f"{x:.2f}")
-    elif "_err_" in key:
-        f = (lambda x: table.fmt(x, True))
-    else:
-        f = (lambda x: "∞" if x is None else f"{x:.3g}" + ("×" if key.startswith("gain") else ""))
+
+    def f(x):
+        if "_err_" in key:
+            return table.fmt(x, True)
+        return ("—" if key == "success_rate" else "∞") if x is None else f"{x:.2f}" if key == "success_rate" else \
+            f"{x:.3g}" + ("×" if key.startswith("gain") else "")
     return f"{f(m.get(key))}" + (f" ({f(m.get(lo))}–{f(m.get(hi))})" if lo in m else "")
 
 
@@ -461,7 +464,8 @@ def build(run_dirs: list[Path], out: Path, verify_states: int = 1000) -> tuple[P
                f"{s['status']}; wall time {s['wall_seconds']:.0f} s.", "", f"    {_command(run, cfg, out)}", ""]
         md += _scheme1_section(run, s, cfg) if "gate_input" in cfg else _scheme2_section(run, s, cfg)
         md.append("")
-        for png in sorted(run.glob("*.png"), key=lambda p: [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", p.name)]):
+        for png in sorted(run.glob("*.png"), key=lambda p: [int(t) if t.isdigit() else t
+                                                             for t in re.split(r"(\d+)", p.name)]):
             md += [f"![{run.name}/{png.name}]({folders.relative(png, out)})", ""]
             figures.append(png)
     if scheme2_runs:
@@ -485,8 +489,8 @@ def build(run_dirs: list[Path], out: Path, verify_states: int = 1000) -> tuple[P
         d = r["printed_max_abs_diff"][k]
         md.append(f"| {k} | {verify.PSI_EQNS[k]} | {d:.3g} | {'correct' if d <= 1e-9 else 'wrong as printed'} |")
     md += _time_section(out, run_dirs)
-    rows = [*_summary_runs(members, out), *_summary_studies(scheme2_runs, members, folds, claim_lines, psi_row,
-                                                              integrated_lines), *_summary_verify(r)]
+    rows = _summary_runs(members, out) + _summary_studies(scheme2_runs, folds, claim_lines, psi_row,
+                                                          integrated_lines, verified=r)
     md[4:4] = _summary(rows, md)
     md_path, html_path = out / "report.md", out / "report.html"
     text = "\n".join(md) + "\n"
@@ -501,10 +505,10 @@ VERIFY_TITLE = "The Psi equations (eqns 12–17) against MuJoCo"
 # ------------------------------------- the summary screen: rows (what, headline, verdict, its section's heading)
 
 Row = tuple[str, str, str, str]
-SUMMARY = ("Each capability and claim of this report with its headline number (medians over seeds and in-range test "
-           "objects, as in its section), its verdict and its section. A claim of one run (scheme 1: a seed succeeds; "
-           "scheme 2: a seed recognises, as its section's last table states them) holds when at least half of its "
-           "seeds meet it; Section 6, learned Ψ and Section 7 carry their sections' own verdicts.")
+SUMMARY = ("Each capability and claim with its headline number (medians over seeds and in-range test objects, as in "
+           "its section), its verdict and its section. A claim of one run (as its section's last table states it) "
+           "holds when at least half of its seeds meet it; Section 6, learned Ψ and Section 7 carry their sections' "
+           "verdicts.")
 
 
 def _held(k: int, n: int) -> str:
@@ -552,16 +556,14 @@ def _summary_scheme2(s: dict, cfg: dict, title: str) -> Row | None:  # ladder.ta
     return f"Scheme 2, {title}: recognises", head, _held(k, len(live)), title
 
 
-def _summary_studies(scheme2_runs, members, folds: list[Path], claim_lines: list[str],
-                     psi_row: tuple[str, str] | None, integrated_lines: list[str]) -> list[Row]:
+def _summary_studies(scheme2_runs, folds: list[Path], claim_lines: list[str], psi_row: tuple[str, str] | None,
+                     integrated_lines: list[str], verified: dict) -> list[Row]:
     """Rows of the sections over many runs, in the paper's order: the ladder's fastest rung per model (noise-free,
-    the true parameters aside), the noise study's best gain at the preset, learned Psi, Section 6, Section 7."""
-    rows, best = [], {}
-    for r, cfg in [(table.row(s), cfg) for _, s, cfg in scheme2_runs if s["sensor_noise"] == "off"
-                   and s["estimator"] != "true" and cfg.get("command") != "eval"]:
-        if r["recognition_time"]["median"] is not None and \
-                r["recognition_time"]["median"] < best.get(r["model"], (math.inf,))[0]:
-            best[r["model"]] = (r["recognition_time"]["median"], _rung(cfg), r["gain"]["median"])
+    the true parameters aside), the noise study's best gain at the preset, learned Psi, Sections 6, 7, verify."""
+    rows, times = [], ((table.row(s), cfg) for _, s, cfg in scheme2_runs
+                       if s["sensor_noise"] == "off" and s["estimator"] != "true" and cfg.get("command") != "eval")
+    best = {x[1]: (x[0], *x[2:]) for x in sorted(((r["recognition_time"]["median"], r["model"], _rung(cfg),
+            r["gain"]["median"]) for r, cfg in times if r["recognition_time"]["median"] is not None), reverse=True)}
     rows += [("Scheme 2's ladder, noise-free: the fastest recognition per model (the true parameters aside)", "; ".join(
         f"{m}: {n}, {table.fmt(t)} s, gain {table.fmt(g)}×" for m, (t, n, g) in sorted(best.items())) or "none",
         "measured", LADDER_TITLE)] if scheme2_runs else []
@@ -578,7 +580,12 @@ def _summary_studies(scheme2_runs, members, folds: list[Path], claim_lines: list
         cells = [c.strip() for c in line.strip().strip("|").split(" | ")]
         head = f"{cells[2].split(':')[0]}: {cells[2].split('; ')[-1]}" if cells[0] == "6.2" else cells[2].split("; ")[0]
         rows.append((f"Section {cells[0]}: {SECTION6.get(cells[0], '')}", head, cells[3].split(":")[0], CLAIMS_TITLE))
-    return rows + _summary_integrated(integrated_lines)
+    wrong = [k for k in verify.PSI_KEYS if verified["printed_max_abs_diff"][k] > 1e-9]
+    worst = max(verified[k] for k in ("cart_max_rel_err", "arm_payload_max_rel_err", "arm_full_max_rel_err"))
+    return rows + _summary_integrated(integrated_lines) + [(
+        "Ψ (eqns 12–17) and eqn 10 against mj_inverse", f"verified terms within {worst:.1e} relative; printed "
+        f"{', '.join(wrong) or 'none'} wrong", f"{len(wrong)} of {len(verify.PSI_KEYS)} printed forms wrong "
+        "(ERRATA.md)", VERIFY_TITLE)]
 
 
 def _summary_integrated(lines: list[str]) -> list[Row]:
@@ -601,14 +608,6 @@ def _summary_integrated(lines: list[str]) -> list[Row]:
     return rows
 
 
-def _summary_verify(r: dict) -> list[Row]:
-    wrong = [k for k in verify.PSI_KEYS if r["printed_max_abs_diff"][k] > 1e-9]
-    worst = max(r["cart_max_rel_err"], r["arm_payload_max_rel_err"], r["arm_full_max_rel_err"])
-    return [("Ψ (eqns 12–17) and eqn 10 against mj_inverse", f"verified terms within {worst:.1e} relative; printed "
-             f"{', '.join(wrong) or 'none'} wrong", f"{len(wrong)} of {len(verify.PSI_KEYS)} printed forms wrong "
-             "(ERRATA.md)", VERIFY_TITLE)]
-
-
 def anchor(heading: str) -> str:
     """A heading's Markdown anchor, as GitHub makes it: lower case, only letters, digits, '_', '-', spaces as '-'."""
     return re.sub(r"[^\w\- ]", "", heading.strip().lower()).replace(" ", "-")
@@ -627,10 +626,11 @@ def anchors(md: list[str]) -> dict[str, str]:
 def _summary(rows: list[Row], md: list[str]) -> list[str]:
     """The screen the report opens with: a row per capability and claim, linked to its section in ``md``."""
     links = anchors(["## Summary", *md])
-    cell = (lambda x: x.replace("|", "/"))
+    bar = str.maketrans("|", "/")  # a cell keeps the table
     return ["## Summary", "", SUMMARY, "", "| capability or claim | headline | verdict | section |", "|---" * 4 + "|",
-            *(f"| {cell(what)} | {cell(head)} | {cell(verdict)} | " + (f"[{cell(title)}](#{links[title]})"
-              if title in links else cell(title)) + " |" for what, head, verdict, title in rows), ""]
+            *(f"| {what.translate(bar)} | {head.translate(bar)} | {verdict.translate(bar)} | " + (
+                f"[{title.translate(bar)}](#{links[title]})" if title in links else title.translate(bar)) + " |"
+              for what, head, verdict, title in rows), ""]
 
 
 def _time_section(out: Path, run_dirs: list[Path]) -> list[str]:
@@ -650,7 +650,7 @@ def _time_section(out: Path, run_dirs: list[Path]) -> list[str]:
           f"Wall seconds per run ({r.get('wall_seconds', total):.0f} s in all): training, evaluation and the "
           f"run's figures; `report` and `videos` are the report and the videos.", "",
           "| run | wall s | share |", "|---|---|---|"]
-    md += [f"| {name} | {sec:.1f} | {sec / total:.0%} |" for name, sec in sorted(per_run.items(), key=lambda kv: -kv[1])]
+    md += [f"| {name} | {sec:.1f} | {sec / total:.0%} |" for name, sec in sorted(per_run.items(), key=lambda x: -x[1])]
     md += [f"| total | {total:.1f} | |", ""]
     return md
 
@@ -696,10 +696,11 @@ def _html(md: str, base: Path) -> str:
         elif line.strip():
             body.append(f"<p>{text(line)}</p>".replace("`", ""))
     flush()
-    style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em}table{border-collapse:collapse}"
-             "td,th{border:1px solid #bbb;padding:3px 8px;font-size:90%}img{max-width:100%}pre{background:#f4f4f4;padding:4px}")
-    return f"<!doctype html><html><head><meta charset='utf-8'><title>manip report</title><style>{style}</style></head>" \
-           f"<body>{''.join(body)}</body></html>\n"
+    style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em}"
+             "table{border-collapse:collapse}td,th{border:1px solid #bbb;padding:3px 8px;font-size:90%}"
+             "img{max-width:100%}pre{background:#f4f4f4;padding:4px}")
+    return f"<!doctype html><html><head><meta charset='utf-8'><title>manip report</title><style>{style}</style>" \
+           f"</head><body>{''.join(body)}</body></html>\n"
 
 
 def find_runs(paths: list[Path]) -> list[Path]:
@@ -719,5 +720,6 @@ def find_runs(paths: list[Path]) -> list[Path]:
         else:
             raise InputError(f"{p}: not a folder")
     if not found:
-        raise InputError(f"no run or sweep folders (with summary.json and config.json, or sweep.json) in {', '.join(map(str, paths))}")
+        raise InputError("no run or sweep folders (with summary.json and config.json, or sweep.json) in "
+                         + ", ".join(map(str, paths)))
     return found

@@ -22,7 +22,6 @@ from ..show.render import render_run
 from . import noise, report
 from .objects_experts import study
 
-
 # The scheme-2 ladder beside each estimation experiment (issue "Scheme 2 measured against what the
 # signals allow"): (run name suffix, config changes, seeds or None for the experiment's own).
 # Estimators that do not learn skip the learning phase; the supervised oracle runs 2 seeds and
@@ -104,8 +103,8 @@ def plan(quick: bool = False, full: bool = False) -> list[tuple[str, object, obj
 
 
 def reproduce(out: Path | None = None, quick: bool = False, quiet: bool = False, full: bool = False) -> Path:
-    """Train every experiment and the ladder's rungs (module doc of `plan`), evaluate
-    gating-somatic and the single networks on the unknown objects (Sections 4.4, 6.4), write the report and a video of each
+    """Train every experiment and the ladder's rungs (module doc of `plan`), evaluate gating-somatic and the
+    single networks on the unknown objects (Sections 4.4, 6.4), write the report and a video of each
     experiment's test phase (not of the rungs). Returns the folder."""
     out = folders.check_new_run_dir(Path(out) if out else folders.default_run_dir("reproduce"))
     out.mkdir(parents=True, exist_ok=True)
@@ -125,8 +124,8 @@ def reproduce(out: Path | None = None, quick: bool = False, quiet: bool = False,
         if name in scheme.EXPERIMENTS:
             filmed.append(run)
         if name in EVALUATED:
-            ev = timed(f"{name}/eval-unknown", lambda: scheme1.evaluate(run, object_set("fig12"), "unknown", quiet=quiet,
-                                                                        test_seconds=3.0 if quick else None))
+            ev = timed(f"{name}/eval-unknown", lambda: scheme1.evaluate(
+                run, object_set("fig12"), "unknown", quiet=quiet, test_seconds=3.0 if quick else None))
             timed(f"{name}/eval-unknown", lambda: run_figures(ev))
             filmed.append(ev)
             done.append(ev)
