@@ -49,6 +49,42 @@ def _cmd_verify(args) -> int:
     return 0 if r["ok"] else 1
 
 
+def _cmd_bound(args) -> int:
+    from .estimators import bound
+    from .physics import sensors
+    from .physics.payloads import parse_objects
+
+    if args.model not in ("arm", "cart"):
+        raise InputError(f"--model {args.model!r}: expected arm or cart")
+    noise = "realistic"
+    for a in args.set or ():
+        name, sep, value = a.partition("=")
+        if name.strip().replace("-", "_") != "sensor_noise" or not sep:
+            raise InputError(f"--set {a[:60]!r}: manip bound takes --set sensor_noise=S alone")
+        noise = value.strip()
+    spec = sensors.parse(noise, args.model)
+    if spec.exact:
+        raise InputError(f"sensor_noise={noise}: exact sensing has no bound (zero noise); give realistic, encoder or "
+                         "sq,sv,sa")
+    obj = parse_objects([args.object])[0]
+    if args.model == "cart" and (obj.B or obj.K):
+        raise InputError(f"object {obj.name}: the cart's experiments know B = K = 0; give NAME=M,0,0")
+    result = bound.proxy_bound(model=args.model, payload=obj, sigma=spec.q_error_std, seconds=args.seconds)
+    if args.json:
+        print(json.dumps(result))
+        return 0
+    print(f"Cramer-Rao bound std (relative) of {obj.name} ({obj.M:g} kg, {obj.B:g} N s/m, {obj.K:g} N/m) on the "
+          f"{args.model}, q error std {spec.q_error_std:.3g} ({noise}), the switch at the start of root seed 0's "
+          "desired trajectory;\ncommand: PD feedback plus the bare plant's feedforward on the exact state (in a run, "
+          "each hold's bound comes from that rung's own command)")
+    params = [k for k in result if k != "seconds"]
+    print("  t [s]  " + "  ".join(f"{p:>9s}" for p in params))
+    for i, t in enumerate(result["seconds"]):
+        cells = ["inf" if result[p][i] is None else f"{100 * result[p][i]:.3g} %" for p in params]
+        print(f"  {t:5.2f}  " + "  ".join(f"{c:>9s}" for c in cells))
+    return 0
+
+
 def _cmd_simulate(args) -> int:
     from .physics.payloads import parse_objects
     from .runs.simulate import SimulateConfig, simulate
@@ -293,6 +329,20 @@ def _add_verify(sub) -> None:
     p.set_defaults(func=_cmd_verify)
 
 
+def _add_bound(sub) -> None:
+    """`manip bound`."""
+    p = sub.add_parser("bound", help="the Cramer-Rao bound of one object's parameters against time after a switch, "
+                                     "from the measured q (before training anything)")
+    p.add_argument("--model", default="arm", help="arm (M, B, K) or cart (M); default arm")
+    p.add_argument("--object", required=True, metavar="NAME=M,B,K", help="the object held after the switch "
+                                                                        "(kg, N s/m, N/m), or a paper name")
+    p.add_argument("--set", action="append", metavar="sensor_noise=S",
+                   help="the sensing (manip.physics.sensors; default realistic)")
+    p.add_argument("--seconds", type=_pos_float, default=1.0, help="last probe time after the switch [s] (default 1)")
+    p.add_argument("--json", action="store_true", help='print {"seconds": [...], "<param>": [...]}')
+    p.set_defaults(func=_cmd_bound)
+
+
 def _add_simulate(sub) -> None:
     """`manip simulate`."""
     p = sub.add_parser("simulate", help="feedback-only control of one plant; writes a run folder with Fig. 3")
@@ -434,7 +484,7 @@ def _add_plot(sub) -> None:
     p.set_defaults(func=_cmd_plot)
 
 
-COMMANDS = (_add_verify, _add_simulate, _add_train, _add_eval, _add_render, _add_bench, _add_report, _add_reproduce, _add_sweep, _add_ladder, _add_plot)
+COMMANDS = (_add_verify, _add_bound, _add_simulate, _add_train, _add_eval, _add_render, _add_bench, _add_report, _add_reproduce, _add_sweep, _add_ladder, _add_plot)
 
 
 def build_parser() -> argparse.ArgumentParser:

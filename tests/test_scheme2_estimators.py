@@ -336,6 +336,7 @@ def test_sensor_noise_reaches_only_the_measurements():
     noise = np.stack([rng.standard_normal((steps, 1, 3)) * np.array(sim.noise_std)[::-1] for _ in range(2)])
     ep = _epoch(sim, xd, payloads, noise)
     plant = sim.plants[0]
+    prev_true = None  # the true (x'', x', x) of the sample before
     for j in range(steps):
         q, v = plant.qpos.copy(), plant.qvel.copy()
         _step(sim, ep, j, j)
@@ -376,7 +377,8 @@ def test_true_parameters_give_mujocos_inverse_dynamics_and_near_zero_tracking_er
 @pytest.mark.parametrize("name,estimator,noise", [("estimation-cart", "network", "off"),
                                                   ("estimation-arm-learned", "network", "off"),
                                                   ("estimation-arm", "history", "realistic"),
-                                                  ("estimation-arm", "composite", "realistic")])
+                                                  ("estimation-arm", "composite", "realistic"),
+                                                  ("estimation-arm", "output-error", "realistic")])
 def test_batched_equals_unbatched(name, estimator, noise):
     cfg = _cfg(name, seeds=3, hidden=8, psi_hidden=4, estimator=estimator, sensor_noise=noise)
     batch = Scheme2(cfg, folders.seed_sequences(4, 3)[0], threads=2)
@@ -394,7 +396,7 @@ def test_batched_equals_unbatched(name, estimator, noise):
             np.testing.assert_array_equal(a[0], b[i])
 
 
-@pytest.mark.parametrize("estimator", ["network", "history"])
+@pytest.mark.parametrize("estimator", ["network", "history", "output-error"])
 def test_resume_equals_uninterrupted(tmp_path, estimator):
     from manip.scheme2 import train
 
@@ -412,7 +414,8 @@ def test_resume_equals_uninterrupted(tmp_path, estimator):
     ca, cb = (torch.load(r / "checkpoint.pt", weights_only=True)["sim"] for r in (full, part))
     for k in ("qpos", "qvel"):
         assert torch.equal(ca[k], cb[k])
-    for group in ("est", "history", "memory"):
+    for group in {"network": ("est", "memory"), "history": ("history", "memory"),
+                  "output-error": ("memory",)}[estimator]:
         for k, v in ca[group].items():
             assert torch.equal(v, cb[group][k]), (group, k)
 

@@ -15,6 +15,7 @@ import math
 import numpy as np
 
 LABELS = ("0.05", "0.1", "0.25", "0.5", "end")
+EFFICIENT = 0.674  # the median |error| of an efficient estimator, in units of its std (a Gaussian's 0.75 quantile)
 
 
 def quartiles(values) -> dict:
@@ -42,14 +43,57 @@ def row(summary: dict) -> dict:
             by_obj.setdefault(t["object"], []).append(err(t, "0.5", p, s["status"] == "ok"))
         med = [quartiles(v)["median"] for v in by_obj.values()]
         worst[p] = None if any(m is None for m in med) else max(med, default=None)
-    gains = [t["rmse_feedback_only"] / t["rmse_learned"] if s["status"] == "ok" and t["rmse_learned"] else 0.0
-             for s, t in tests]
-    return {"estimator": summary["estimator"], "model": summary["model"], "psi": summary["psi"],
+    gains = [_gain(s, t) for s, t in tests]
+    return {**efficiency(summary), "per_object": per_object(summary), "estimator": summary["estimator"], "model": summary["model"], "psi": summary["psi"],
             "sensor_noise": summary["sensor_noise"], "experiment": summary["experiment"],
             "sim_seconds": summary["sim_seconds"], "seeds": len(summary["per_seed"]),
             "objects": sorted({t["object"] for _, t in tests}), "error": errors, "worst_at_0.5": worst,
             "recognition_time": quartiles([t["recognition_time"] for _, t in tests]),
             "gain": quartiles(gains)}
+
+
+def _gain(seed_row: dict, t: dict) -> float:
+    """RMSE with feedback alone / RMSE with the estimate, 0 for a diverged seed."""
+    return t["rmse_feedback_only"] / t["rmse_learned"] if seed_row["status"] == "ok" and t["rmse_learned"] else 0.0
+
+
+def _by_object(summary: dict, value) -> dict[str, list]:
+    """value(seed row, test row) of every seed, per in-range test object."""
+    out: dict[str, list] = {}
+    for s in summary["per_seed"]:
+        for t in s["test"]:
+            if t["in_range"]:
+                out.setdefault(t["object"], []).append(value(s, t))
+    return out
+
+
+def per_object(summary: dict) -> dict:
+    """Per in-range test object, the median over seeds of its recognition time and tracking gain."""
+    rec = _by_object(summary, lambda s, t: t["recognition_time"] if s["status"] == "ok" else None)
+    gain = _by_object(summary, _gain)
+    return {o: {"recognition_time": quartiles(rec[o])["median"], "gain": quartiles(gain[o])["median"]} for o in rec}
+
+
+def efficiency(summary: dict) -> dict:
+    """{"efficiency": {probe: {param: {"pooled": r, "objects": {object: r}}}}}: how near a rung is
+    to the information limit, r = median |error| / (EFFICIENT x median bound std), each median over
+    an object's seeds (its holds' medians), pooled as the median over in-range objects. r = 1: the
+    rung reaches the Cramer-Rao bound (manip.estimators.bound); {} when the run has no bound."""
+    if not any("bound_vs_time" in t for s in summary["per_seed"] for t in s["test"]):
+        return {}
+    out: dict = {}
+    for lab in LABELS:
+        out[lab] = {}
+        for p in summary["estimate"]:
+            err = _by_object(summary, lambda s, t: t["error_vs_time"][lab][p] if s["status"] == "ok" else None)
+            bnd = _by_object(summary, lambda s, t: (t.get("bound_vs_time") or {}).get(lab, {}).get(p)
+                             if s["status"] == "ok" else None)
+            ratio = {}
+            for o in err:
+                e, b = quartiles(err[o])["median"], quartiles(bnd[o])["median"]
+                ratio[o] = None if e is None or not b else e / (EFFICIENT * b)
+            out[lab][p] = {"pooled": quartiles(list(ratio.values()))["median"], "objects": ratio}
+    return {"efficiency": out}
 
 
 def fmt(x, pct: bool = False) -> str:

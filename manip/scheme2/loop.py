@@ -292,7 +292,7 @@ class Scheme2(BatchedPlants):
         if cues is not None:
             self.see(cues)
         k0, k_reset = self.step_count, self.k_reset
-        if self.oe_rungs:
+        if self.oe_rungs and use_ff:  # feedback alone: the estimate is not used
             self.run(lambda g, p: output_error_rung.run_samples(
                 plant=p, k0=k0, k_reset=k_reset, state=self.step_args(ep, g, p), rung=self.oe_rungs[g.start],
                 compiled=self.compiled), xd.shape[1])

@@ -150,6 +150,23 @@ def arm_step(n_seeds: int, epochs: int = 4, experiment: str = "estimation-arm", 
     return _per_step(run, epochs * sim.T, repeats)
 
 
+def output_error_step(n_seeds: int = 8, holds: int = 2, repeats: int = 3) -> float:
+    """(j) The output-error rung (manip.scheme2.output_error_rung) on the arm under realistic
+    sensing: microseconds per seed-sample of test holds (one thread, physics and its replays
+    included), each hold entered by a switch."""
+    cfg = dataclasses.replace(scheme2.EXPERIMENTS["estimation-arm"], estimator="output-error", seeds=n_seeds,
+                              sensor_noise="realistic", threads=1).resolved()
+    sim = Scheme2(cfg, folders.seed_sequences(0, n_seeds)[0])
+    sim.start_test_pass(cfg.seed)
+    objects = [o.params for o in cfg.test_objects[:2]]
+
+    def run():
+        for h in range(holds):
+            sim.run_epoch(np.tile(objects[h % 2], (sim.n, 1)), sim.test_traj.sample(sim.T_hold), learn=False,
+                          noise_rngs=sim.test_noise_rngs)
+    return _per_step(run, holds * sim.T_hold, repeats) / n_seeds
+
+
 def physics_floor(model: str, n: int, steps: int = 2000) -> float:
     """The batched physics floor: n copies of the model in one MjModel stepped by one mj_step
     every 2 ms with the fixed PD feedback in numpy, a plain loop on one core; us per seed-step."""
@@ -306,6 +323,7 @@ def run(quick: bool = False) -> dict:
         "vector_env_floor_us_per_env_step": floor["arm"]["64"],
         "protocol_overhead_us_per_sample": protocol_overhead(8, quick, 1 if quick else 3),
         "protocol_overhead_us_per_sample_1_seed": protocol_overhead(1, quick, 1 if quick else 3),
+        "output_error_arm_us_per_seed_step": output_error_step(8, 1 if quick else 2, 1 if quick else 3),
         "render_fps": render_benchmark("cart", (640, 480), 30 if quick else 300),
         "render_fps_arm": render_benchmark("arm", (640, 480), 30 if quick else 300),
         "render_fps_chart": render_benchmark("cart", (640, 480), 30 if quick else 300, chart=True),
@@ -339,6 +357,7 @@ def format_table(r: dict) -> str:
         ("(h'') the batched arm physics floor at 64, per seed-step", r["vector_env_floor_us_per_env_step"]),
         ("(i) estimator protocol, trivial estimator, 8 seeds, per seed-sample", r["protocol_overhead_us_per_sample"]),
         ("(i') the same, 1 seed", r["protocol_overhead_us_per_sample_1_seed"]),
+        ("(j) output-error rung, arm, realistic, 8 seeds, per seed-sample", r["output_error_arm_us_per_seed_step"]),
     ]
     lines = [f"{'loop':54s} {'us/step':>9s} {'steps/s':>11s} {'x (a)':>7s}"]
     lines += [f"{name:54s} {v:9.3f} {1e6 / v:11.0f} {v / a:7.2f}" for name, v in rows]
@@ -359,7 +378,8 @@ def format_table(r: dict) -> str:
               f"(<= 5); (g') {r['history_arm_noisy_us_per_seed_step']:.2f} us (<= 5); "
               f"render {r['render_fps']:.0f} fps (>= 100); (h)/(h'') = {r['ratio_vector_env_to_floor']:.2f} (<= 3), "
               f"(h) < (h') {r['vector_env_us_per_env_step'] < r['sync_env_us_per_env_step']}; "
-              f"(i) {r['protocol_overhead_us_per_sample']:.1f} us (<= 20); per core x floor: gating-somatic "
+              f"(i) {r['protocol_overhead_us_per_sample']:.1f} us (<= 20); "
+              f"(j) {r['output_error_arm_us_per_seed_step']:.1f} us (<= 50); per core x floor: gating-somatic "
               f"{r['loops_against_floor']['gating-somatic']['ratio_per_core']:.2f} (<= 2.5), estimation-arm "
               f"{r['loops_against_floor']['estimation-arm']['ratio_per_core']:.2f} and history "
               f"{r['loops_against_floor']['estimation-arm-history']['ratio_per_core']:.2f} (<= 3)"]
