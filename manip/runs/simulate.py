@@ -106,7 +106,8 @@ def simulate(cfg: SimulateConfig, out: Path | None = None) -> Path:
     wall = time.perf_counter() - t0
     _, seeds = folders.seed_sequences(cfg.seed, 1)
     with folders.staged_dir(out) as tmp:
-        folders.write_json(tmp / "config.json", {"command": "simulate", **dataclasses.asdict(cfg), **folders.metadata()})
+        record = {**dataclasses.asdict(cfg), "objects": [o.record() for o in cfg.objects]}
+        folders.write_json(tmp / "config.json", {"command": "simulate", **record, **folders.metadata()})
         folders.write_json(tmp / "seeds.json", seeds)
         save_signals(tmp / "signals.npz", sig)
         err = sig.desired[..., POS] - sig.actual[..., POS]

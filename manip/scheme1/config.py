@@ -105,7 +105,7 @@ class GatingConfig:
 
 def config_to_json(cfg: GatingConfig) -> dict:
     d = dataclasses.asdict(cfg)
-    d["objects"] = [dataclasses.asdict(o) for o in cfg.objects]
+    d["objects"] = [o.record() for o in cfg.objects]
     return d
 
 

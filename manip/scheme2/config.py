@@ -153,6 +153,9 @@ class EstimationConfig:
                                  f"object i cue i; {UNKNOWN_CUE} is the one no class uses)")
         elif self.evidence == "off":
             raise InputError("evidence=off is the visual prior alone: it needs cue=on")
+        if self.switch == "known" and not self.weak_evidence:
+            raise InputError("switch=known announces each test hold's switch to the weak-form segment: it needs a rung "
+                             "on it (window-fit, output-error, or history under noise or with evidence=weak)")
 
     def _check_rung(self) -> None:
         """What the model, the estimated parameters, Psi and the rung allow together."""
@@ -292,8 +295,8 @@ def psi_features(xd: np.ndarray, scale: np.ndarray, center: np.ndarray) -> np.nd
 def config_to_json(cfg: EstimationConfig) -> dict:
     """config.json's form: every field by its flat name, objects as dicts."""
     d = cfg.flat()
-    d["objects"] = [dataclasses.asdict(o) for o in cfg.objects]
-    d["test_objects"] = [dataclasses.asdict(o) for o in cfg.test_objects]
+    d["objects"] = [o.record() for o in cfg.objects]
+    d["test_objects"] = [o.record() for o in cfg.test_objects]
     return d
 
 
