@@ -54,9 +54,9 @@ def test_sample_terms_equal_the_numpy_reference():
     F = weakform.n_terms(2, 3)
     prev, f, extra = np.zeros(2 + 8), np.zeros(F), np.zeros(3)
     got = []
-    scratch = [np.empty((2, 2)), np.empty((2, 2)), np.empty(2), np.empty((3, 2)), np.empty(2), np.empty(2)]
+    scratch = [np.empty((2, 2)), np.empty((1, 2, 2)), np.empty(2), np.empty((3, 2)), np.empty(2), np.empty(2)]
     for k in range(T):
-        weakform.sample_terms(c.body, q[k], u[k], prev, c.known, c.est_idx, c.dt, f, extra, *scratch)
+        weakform.sample_terms(False, c.body, q[k], u[k], prev, c.known, c.est_idx, c.dt, f, extra, *scratch)
         got.append(f.copy())
     got = np.array(got)[1:].reshape(T - 1, 2, 8)  # per joint: y_a, y_b, Phi_a (3), Phi_b (3)
     ya, yb, pa, pb = _reference_terms(q, u, sim.arm, c.dt)

@@ -52,16 +52,17 @@ class Space(NamedTuple):
     and out, and Consts holds twenty."""
 
     unit: np.ndarray   # (P,) 1 / RMS(Psi_j): the solvers work in p / unit
-    top: np.ndarray    # (P,) upper bound of each estimate (0, top)
+    top: np.ndarray    # (P,) upper bound of each estimate [bottom, top]
     prior: np.ndarray  # (P,) the history network's prior mean, in units
     tap: int           # samples per history block
     horizon: int       # history: blocks over which the prediction error is measured
+    bottom: np.ndarray  # (P,) lower bound of each estimate: 0, or below 0 for a centre of mass's moment M cx
 
 
 @numba.njit(cache=True)
 def space_of(c) -> Space:
     """The Space of a Consts."""
-    return Space(c.unit, c.top, c.prior, c.tap, c.horizon)
+    return Space(c.unit, c.top, c.prior, c.tap, c.horizon, c.bottom)
 
 
 class Solve(NamedTuple):
@@ -171,7 +172,7 @@ def cho_solve(sol, b, x):
 @numba.njit(cache=True)
 def _clip_to_estimate(sol, sp, est):
     for p in range(est.shape[0]):
-        est[p] = min(max(sp.unit[p] * sol.pt[p], 0.0), sp.top[p])
+        est[p] = min(max(sp.unit[p] * sol.pt[p], sp.bottom[p]), sp.top[p])
 
 
 @numba.njit(cache=True)
@@ -243,7 +244,7 @@ def weighted_gradient(rows, idx, theta, log_prec, sp, sol, gt, weight, grad):
     B, P = theta.shape[0], log_prec.shape[0]
     v = np.empty(P)
     for p in range(P):
-        if not 0.0 < sp.unit[p] * sol.pt[p] < sp.top[p]:
+        if not sp.bottom[p] < sp.unit[p] * sol.pt[p] < sp.top[p]:
             gt[p] = 0.0
     cho_solve(sol, gt, v)
     for b in range(B):

@@ -40,7 +40,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from ..physics.dynamics import bare_torque, payload_regressor
+from ..physics.dynamics import bare_torque, regressor
 from . import evidence
 
 DEGREE = 5           # of the weight polynomials
@@ -122,55 +122,100 @@ def n_terms(nd: int, P: int) -> int:
     return nd * (2 + 2 * P)
 
 
+def n_extra(n_in: int) -> int:
+    """Per sample, the inner products |A|^2 needs beside the terms: |H|^2, <H, G_j> and <G_j, G_k>
+    (j <= k) over the n_in inertial parameters' G_j."""
+    return 1 + n_in + n_in * (n_in + 1) // 2
+
+
 @numba.njit(cache=True)
-def sample_terms(body, q, u, prev, known, est_idx, dt, f, ring_extra, H, G, col, Y, zero, e):
-    """f (F,) of a sample with measured q (nd) and command u (nd), the previous sample's q, H, G
-    in ``prev`` (updated to this sample's); ring_extra (3,) = |H|^2, <H, G>, |G|^2. H, G (nd, nd),
-    col (nd), Y (3, nd), zero (nd), e (nd) are scratch. Layout per joint d, at d (2 + 2P):
-    y_a, y_b, Phi_a[0..P), Phi_b[0..P)."""
+def sample_terms(rigid, body, q, u, prev, known, est_idx, dt, f, ring_extra, H, G, col, Y, zero, e):
+    """f (F,) of a sample with measured q (nd) and command u (nd), the previous sample's q, H and
+    the G_j in ``prev`` (updated to this sample's); ring_extra (n_extra) the inner products of H
+    and the G_j (n_extra). The payload's regressor (manip.physics.dynamics.regressor: the point
+    payload's M, B, K, or with ``rigid`` M, M cx, M cy, I, B, K) gives each parameter j its mass
+    matrix G_j (its rows with an acceleration, the inertial ones, come first) and its torque at
+    (q, v) without acceleration, h_j; then Phi_a_j = -(G_j - G_j,prev) v / dt + h_j, Phi_b_j =
+    -G_j,prev v (module doc, G = G_M for the point mass). H (nd, nd), G (n_in, nd, nd), col (nd),
+    Y (rows, nd), zero (nd), e (nd) are scratch. Layout per joint d, at d (2 + 2P): y_a, y_b,
+    Phi_a[0..P), Phi_b[0..P)."""
     nd = q.shape[0]
-    P = est_idx.shape[0]
+    P, n_in, R = est_idx.shape[0], G.shape[0], Y.shape[0]
     v = np.empty(nd)
+    pa, pb = np.empty(R), np.empty(R)
     for i in range(nd):
         v[i] = (q[i] - prev[i]) / dt
         zero[i] = 0.0
-    for i in range(nd):  # columns of H and G: the accelerations' coefficients
+    for i in range(nd):  # columns of H and the G_j: the accelerations' coefficients
         for k in range(nd):
             e[k] = 1.0 if k == i else 0.0
         bare_torque(body, q, zero, zero, e, col)
-        payload_regressor(body, q, zero, zero, e, Y)
+        regressor(rigid, body, q, zero, zero, e, Y)
         for d in range(nd):
             H[d, i] = col[d]
-            G[d, i] = Y[0, d]
+            for j in range(n_in):
+                G[j, d, i] = Y[j, d]
     bare_torque(body, q, v, v, zero, col)      # c(q, v) of the bare arm
-    payload_regressor(body, q, v, v, zero, Y)  # J^T J' v, Psi_B, Psi_K at (q, v)
-    hh, hg, gg = 0.0, 0.0, 0.0
+    regressor(rigid, body, q, v, v, zero, Y)   # h_j: J^T J' v, ..., Psi_B, Psi_K at (q, v)
     for d in range(nd):
-        dHv, dGv, Hpv, Gpv = 0.0, 0.0, 0.0, 0.0
+        dHv, Hpv = 0.0, 0.0
         for i in range(nd):
-            Hp, Gp = prev[nd + d * nd + i], prev[nd + nd * nd + d * nd + i]
+            Hp = prev[nd + d * nd + i]
             dHv += (H[d, i] - Hp) * v[i]
-            dGv += (G[d, i] - Gp) * v[i]
             Hpv += Hp * v[i]
-            Gpv += Gp * v[i]
-            hh += H[d, i] * H[d, i]
-            hg += H[d, i] * G[d, i]
-            gg += G[d, i] * G[d, i]
-        pa0, pb0 = -dGv / dt + Y[0, d], -Gpv   # M
-        ya = u[d] - col[d] + dHv / dt - known[0] * pa0 - known[1] * Y[1, d] - known[2] * Y[2, d]
-        yb = Hpv - known[0] * pb0
+        for j in range(R):
+            pa[j], pb[j] = Y[j, d], 0.0
+        for j in range(n_in):
+            dGv, Gpv = 0.0, 0.0
+            for i in range(nd):
+                Gp = prev[nd + (1 + j) * nd * nd + d * nd + i]
+                dGv += (G[j, d, i] - Gp) * v[i]
+                Gpv += Gp * v[i]
+            pa[j], pb[j] = -dGv / dt + Y[j, d], -Gpv
+        ya = u[d] - col[d] + dHv / dt
+        for j in range(R):
+            ya -= known[j] * pa[j]
+        yb = Hpv
+        for j in range(n_in):
+            yb -= known[j] * pb[j]
         o = d * (2 + 2 * P)
         f[o], f[o + 1] = ya, yb
         for p in range(P):
-            j = est_idx[p]
-            f[o + 2 + p] = pa0 if j == 0 else Y[j, d]
-            f[o + 2 + P + p] = pb0 if j == 0 else 0.0
-    ring_extra[0], ring_extra[1], ring_extra[2] = hh, hg, gg
+            f[o + 2 + p] = pa[est_idx[p]]
+            f[o + 2 + P + p] = pb[est_idx[p]]
+    inner_products(H, G, ring_extra)
     for i in range(nd):
         prev[i] = q[i]
         for k in range(nd):
             prev[nd + i * nd + k] = H[i, k]
-            prev[nd + nd * nd + i * nd + k] = G[i, k]
+            for j in range(n_in):
+                prev[nd + (1 + j) * nd * nd + i * nd + k] = G[j, i, k]
+
+
+@numba.njit(cache=True)
+def inner_products(H, G, out):
+    """out = |H|^2, <H, G_j> (j < n_in), <G_j, G_k> (j <= k), Frobenius."""
+    n_in, nd = G.shape[0], H.shape[0]
+    hh = 0.0
+    for d in range(nd):
+        for i in range(nd):
+            hh += H[d, i] * H[d, i]
+    out[0] = hh
+    for j in range(n_in):
+        a = 0.0
+        for d in range(nd):
+            for i in range(nd):
+                a += H[d, i] * G[j, d, i]
+        out[1 + j] = a
+    r = 1 + n_in
+    for j in range(n_in):
+        for k in range(j, n_in):
+            a = 0.0
+            for d in range(nd):
+                for i in range(nd):
+                    a += G[j, d, i] * G[k, d, i]
+            out[r] = a
+            r += 1
 
 
 @numba.njit(cache=True)
@@ -235,8 +280,9 @@ def window_stats(moments, n, wf, fn, nd, P, unit, out):
 class Segment(NamedTuple):
     """Per seed, the weak-form evidence's state (checkpointed; cleared at a reset)."""
 
-    prev: np.ndarray        # (N, nd + 2 nd^2) the last sample's measured q, H(q), G(q) (row-major)
-    ring: np.ndarray        # (N, R, F + 3) the last R samples' terms f and |H|^2, <H, G>, |G|^2; sample s in slot s % R
+    prev: np.ndarray        # (N, nd + (1 + n_in) nd^2) the last sample's measured q, H(q), G_j(q) (row-major)
+    ring: np.ndarray        # (N, R, F + n_extra) the last R samples' terms f and inner products (inner_products);
+                            # sample s in slot s % R
     moments: np.ndarray     # (N, DEGREE + 1, F) sum_i i^m f_i over the segment, i = s - first + 1
     first: np.ndarray       # (N, 2) int: the segment's first sample, the previous segment's
     items: np.ndarray       # (N, N_ITEMS, Q) statistics of the segment (all weights), and those carried from the last
@@ -251,11 +297,13 @@ SEGMENT, CARRIED = 0, 1  # the history network's evidence: the segment, and the 
 N_ITEMS = 2
 
 
-def segment_arrays(n: int, nd: int, P: int, tap: int, start) -> Segment:
+def segment_arrays(n: int, nd: int, P: int, tap: int, start, n_in: int = 1) -> Segment:
+    """A Segment for n seeds of an nd-joint plant, P estimated parameters, blocks of tap samples,
+    the estimates starting at ``start``, n_in inertial parameters (sample_terms)."""
     F, Q, L = n_terms(nd, P), P * P + P + 1, DETECT_BLOCKS + 1
     first = np.zeros((n, 2), dtype=np.int64)
     first[:, 0], first[:, 1] = 1, -1
-    return Segment(np.zeros((n, nd + 2 * nd * nd)), np.zeros((n, DETECT_BLOCKS * tap, F + 3)),
+    return Segment(np.zeros((n, nd + (1 + n_in) * nd * nd)), np.zeros((n, DETECT_BLOCKS * tap, F + n_extra(n_in))),
                    np.zeros((n, DEGREE + 1, F)), first, np.zeros((n, N_ITEMS, Q)), np.zeros((n, L, N_ITEMS, Q)),
                    np.full((n, L), -1, dtype=np.int64), np.zeros((n, Q)), np.zeros(n, dtype=np.int64),
                    np.tile(np.asarray(start, float), (n, 1)))
@@ -273,9 +321,9 @@ class Scratch(NamedTuple):
     """Scratch arrays of one sample."""
 
     H: np.ndarray      # (nd, nd)
-    G: np.ndarray      # (nd, nd)
+    G: np.ndarray      # (n_in, nd, nd)
     col: np.ndarray    # (nd,)
-    Y: np.ndarray      # (3, nd)
+    Y: np.ndarray      # (rows, nd) the payload's regressor (3 rows, or 6 for a rigid payload)
     zero: np.ndarray   # (nd,)
     e: np.ndarray      # (nd,)
     y: np.ndarray      # (nd,) a window's equations
@@ -309,15 +357,30 @@ def detector_window(m, s, seg, det_w, det_dw, ws):
 
 @numba.njit(cache=True)
 def q_noise(c, row, est) -> float:
-    """sigma_q^2 |A|^2 at the sample of ring row ``row`` (its |H|^2, <H, G>, |G|^2 after the
-    terms), A = H + M G with M from the estimate est where estimated: the variance of a weak-form
-    equation per unit of its weights' noise factor."""
-    F = row.shape[0] - 3
-    mass = c.known[0]
+    """sigma_q^2 |A|^2 at the sample of ring row ``row`` (its inner products after the terms,
+    inner_products), A = H + sum_j p_j G_j over the inertial parameters, p_j from the estimate est
+    where estimated: the variance of a weak-form equation per unit of its weights' noise factor."""
+    n_in = c.n_inertial
+    F = row.shape[0] - (1 + n_in + n_in * (n_in + 1) // 2)
+    a = row[F]
+    for j in range(n_in):
+        a += 2.0 * _param(c, est, j) * row[F + 1 + j]
+    r = F + 1 + n_in
+    for j in range(n_in):
+        pj = _param(c, est, j)
+        for k in range(j, n_in):
+            a += (pj * pj if k == j else 2.0 * pj * _param(c, est, k)) * row[r]
+            r += 1
+    return c.weak.sigma_q * c.weak.sigma_q * a
+
+
+@numba.njit(cache=True)
+def _param(c, est, j) -> float:
+    """The value of regressor row j's parameter: its estimate where estimated, else its known value."""
     for p in range(est.shape[0]):
-        if c.est_idx[p] == 0:
-            mass = est[p]
-    return c.weak.sigma_q * c.weak.sigma_q * (row[F] + 2.0 * mass * row[F + 1] + mass * mass * row[F + 2])
+        if c.est_idx[p] == j:
+            return est[p]
+    return c.known[j]
 
 
 @numba.njit(cache=True)
@@ -453,8 +516,8 @@ def add_sample(m, s, q, u, est, seg, c, ws):
     (seg.items) and the window fit (seg.fit)."""
     F = seg.moments.shape[2]
     row = seg.ring[m, s % seg.ring.shape[1]]
-    sample_terms(c.body, q, u, seg.prev[m], c.known, c.est_idx, c.dt, row[:F], row[F:], ws.H, ws.G, ws.col, ws.Y,
-                 ws.zero, ws.e)
+    sample_terms(c.rigid, c.body, q, u, seg.prev[m], c.known, c.est_idx, c.dt, row[:F], row[F:], ws.H, ws.G, ws.col,
+                 ws.Y, ws.zero, ws.e)
     first = seg.first[m, 0]
     if s == 0 or s < first:  # no difference yet (the segment starts at sample 1), or before a segment announced
         return

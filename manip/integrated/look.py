@@ -155,7 +155,7 @@ def look_solve(m, s, seg, look, ev, c, sp, est, lp, lp0, sol) -> bool:
     (False: look.on = 0, sol not to be used). lp, lp0 (P) are scratch."""
     v = weakform.segment_noise(m, s, seg, c, est, ev.theta[m, weakform.SEGMENT])
     weakform.prior_log_precision(v, c.unit, look.var[m], lp)
-    seen = Space(sp.unit, sp.top, look.mean[m], sp.tap, sp.horizon)
+    seen = Space(sp.unit, sp.top, look.mean[m], sp.tap, sp.horizon, sp.bottom)
     if s >= 0 and (s + 1) % c.tap == 0:
         weakform.prior_log_precision(v, c.unit, c.prior_var, lp0)
         weighted_solve(seg.items[m], sol.idx, ev.theta[m], lp0, sp, sol)

@@ -130,6 +130,22 @@ def payload_regressor_np(body: Body, q, v, vr, ar) -> np.ndarray:
     return out
 
 
+@numba.njit(cache=True)
+def regressor(rigid, body, q, v, vr, ar, out):
+    """The payload's regressor at (q, v, vr, ar) into out: the rigid payload's six rows
+    (rigid_regressor) or the point payload's three (payload_regressor)."""
+    if rigid:
+        rigid_regressor(body, q, v, vr, ar, out)
+    else:
+        payload_regressor(body, q, v, vr, ar, out)
+
+
+def inertial_rows(rigid: bool) -> int:
+    """How many of the regressor's rows carry an acceleration (come first): the point payload's M;
+    the rigid payload's M, M cx, M cy, I. B and K follow."""
+    return 4 if rigid else 1
+
+
 def rigid_regressor_np(body: Body, q, v, vr, ar) -> np.ndarray:
     """rigid_regressor for one sample from Python: (6, ndof)."""
     out = np.empty((6, len(q)))

@@ -169,7 +169,7 @@ class Scheme2(BatchedPlants):
         tap, delay = self._tap(), int(round(cfg.sensor_delay / self.dt))
         return Consts(
             estimator=ESTIMATORS[cfg.estimator], body=body_of(cfg.model, self.arm), dt=self.dt,
-            top=2 * self.ranges[est, 1], pscale=self.ranges[est, 1], unit=1.0 / rms, prior=self.start * rms,
+            top=2 * self.ranges[est, 1], bottom=np.zeros(len(est)), pscale=self.ranges[est, 1], unit=1.0 / rms, prior=self.start * rms,
             hold2=(cfg.hold * rms) ** 2,
             gamma=cfg.adapt_rate / rms**2, est_idx=np.array(est, dtype=np.int64), known=known, kp=kp, kd=kd,
             lam=kp / kd, kd_mean=float(kd.mean()), composite=cfg.composite_weight,
@@ -178,7 +178,7 @@ class Scheme2(BatchedPlants):
             eta_est=cfg.eta_est, eta_psi=cfg.eta_psi, eta_hist=cfg.eta_hist, learn=True, use_ff=True,
             learned_psi=cfg.psi == "learned", kinematic=cfg.psi == "structured", normalize=cfg.normalize_samples,
             exact_error=cfg.error_signal == "exact",
-            sensing=sensing_of(self.sensor, self.dt, delay),
+            rigid=False, n_inertial=1, sensing=sensing_of(self.sensor, self.dt, delay),
             weak=weakform.weak_form(max(self.sensor.q_error_std, SIGMA_FLOOR), tap, self.dt), weak_on=self.weak_on,
             cue_on=cfg.cue == "on", prior_only=cfg.evidence == "off",
             prior_var=uniform_variance(self.ranges[est]))
@@ -282,7 +282,8 @@ class Scheme2(BatchedPlants):
             Net(*(a[g] for a in self.net)), Experts(*(a[g] for a in self.xp)),
             self.kin._replace(**{f: getattr(self.kin, f)[g] for f in ("W1", "b1", "W2", "b2", "scale")}),
             Evidence(*(a[g] for a in self.ev)), self.consts, self.status[g], self.trace[g],
-            new_scratch(n_in, n_hid, P, nd, self.xp.A1.shape[2], self.kin.W1.shape[1], self.ev.theta.shape[1]))
+            new_scratch(n_in, n_hid, P, nd, self.xp.A1.shape[2], self.kin.W1.shape[1], self.ev.theta.shape[1],
+                        self.consts.rigid))
 
     def run_epoch(self, payloads: np.ndarray, xd: np.ndarray, learn: bool, use_ff: bool = True,
                   noise_rngs: list | None = None, cues: np.ndarray | None = None) -> None:
@@ -291,6 +292,9 @@ class Scheme2(BatchedPlants):
         ep = self.prepare_epoch(payloads, xd, learn, use_ff, noise_rngs)
         if cues is not None:
             self.see(cues)
+        if self.cfg.switch == "known" and not learn:  # the oracle: every hold's switch announced at its first sample
+            for m in range(self.n):
+                weakform.announce_switch(self.seg, m, self.step_count - self.k_reset)
         k0, k_reset = self.step_count, self.k_reset
         if self.oe_rungs and use_ff:  # feedback alone: the estimate is not used
             self.run(lambda g, p: output_error_rung.run_samples(

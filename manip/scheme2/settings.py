@@ -181,8 +181,12 @@ class RunSettings:
     trace_seconds: float = 10.0    # full-rate signals kept at the end of learning [s]
     checkpoint_every: float = 1000.0  # [s] of simulated time
     threads: int = 0               # parallel seed groups; 0 = one per core
+    switch: str = "detected"       # detected | known: each test hold announces its switch to the weak-form
+                                   # segment (an oracle: what a rung reaches with the switch known)
 
     def check(self) -> None:
+        if self.switch not in ("detected", "known"):
+            raise InputError(f"switch {self.switch!r}: expected detected or known")
         _at_least(self, ("sim_seconds", "epoch", "metric_every", "trace_seconds", "checkpoint_every"), 0.0, True)
         _at_least(self, ("eta_final",), 0.0, False)
         if not self.test_hold > max(recognition.PROBES):

@@ -69,7 +69,8 @@ class Consts(NamedTuple):
     estimator: int
     body: Body
     dt: float             # [s]
-    top: np.ndarray       # (P,) upper bound of each estimate (0, top)
+    top: np.ndarray       # (P,) upper bound of each estimate [bottom, top]
+    bottom: np.ndarray    # (P,) its lower bound: 0, or -top for a centre of mass's moment M cx, M cy
     pscale: np.ndarray    # (P,) parameter scale of the supervised loss: the top of each training range
     unit: np.ndarray      # (P,) 1 / RMS(Psi_j): the evidence estimators solve for p / unit (manip.estimators.evidence)
     prior: np.ndarray     # (P,) the history network's prior mean, the middle of each range, in units
@@ -96,6 +97,8 @@ class Consts(NamedTuple):
     kinematic: bool       # Psi from the experts on a learned tip kinematics (manip.scheme2.kinematic)
     normalize: bool       # each somatic sample of the network's input to unit length
     exact_error: bool     # learn from the exact command error u - u_ff instead of u_fb (Section 6.2)
+    rigid: bool           # the payload has shape: six regressor rows M, M cx, M cy, I, B, K (else M, B, K)
+    n_inertial: int       # the regressor's rows with an acceleration (1, or 4 for a rigid payload)
     sensing: Sensing      # what the sensors give (manip.physics.measure)
     weak: WeakForm        # the weak-form evidence's settings (manip.estimators.weakform)
     weak_on: bool         # regress on the weak form of the measured q (sensor noise) instead of each sample
@@ -126,7 +129,7 @@ class Scratch(NamedTuple):
     u_ff: np.ndarray   # (nd,) the command's parts
     u_fb: np.ndarray
     err: np.ndarray    # (nd,) the error signal learning uses (u_fb, or the exact command error)
-    Y: np.ndarray      # (3, nd) regressor
+    Y: np.ndarray      # (rows, nd) the payload's regressor (3 rows, or 6 for a rigid payload)
     tau0: np.ndarray   # (nd,) the bare plant's torque
     vr: np.ndarray     # (nd,) Slotine-Li reference velocity, acceleration, sliding variable
     ar: np.ndarray
@@ -141,16 +144,18 @@ class Scratch(NamedTuple):
     ws: weakform.Scratch
 
 
-def new_scratch(n_in: int, n_hid: int, P: int, nd: int, He: int, Hk: int, B: int) -> Scratch:
+def new_scratch(n_in: int, n_hid: int, P: int, nd: int, He: int, Hk: int, B: int, rigid: bool) -> Scratch:
     """A Scratch for P estimated parameters of an nd-joint plant, a network of n_in inputs and
-    n_hid hidden units, experts of He hidden units, a tip network of Hk, B history weights."""
+    n_hid hidden units, experts of He hidden units, a tip network of Hk, B history weights, the
+    regressor of a rigid payload (six rows) or of a point payload (three)."""
     Q = P * P + P + 1
+    R, n_inertial = (6, 4) if rigid else (3, 1)
     e = np.empty
     return Scratch(e(n_in), e(n_hid), e(P), e(P), e(P), e(P), e(P), e((P, nd)), e((P, He)), e((3, Hk)),
-                   e(nd), e(nd), e(nd), e(nd), e(nd), e(nd), e(nd), e(nd), e((3, nd)), e(nd), e(nd), e(nd), e(nd),
+                   e(nd), e(nd), e(nd), e(nd), e(nd), e(nd), e(nd), e(nd), e((R, nd)), e(nd), e(nd), e(nd), e(nd),
                    e(nd), e(Q), e((3, nd)), e(nd), e(P), e(P),
                    evidence.Solve(e((P, P)), e(P), e((P, P)), e(P), e(P), e(B), np.arange(B)),
-                   weakform.Scratch(e((nd, nd)), e((nd, nd)), e(nd), e((3, nd)), e(nd), e(nd), e(nd), e((P, nd)),
+                   weakform.Scratch(e((nd, nd)), e((n_inertial, nd, nd)), e(nd), e((R, nd)), e(nd), e(nd), e(nd), e((P, nd)),
                                     e(Q), e(P), e(P),
                                     evidence.Solve(e((P, P)), e(P), e((P, P)), e(P), e(P), e(1), np.arange(1))))
 

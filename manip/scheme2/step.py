@@ -39,7 +39,7 @@ from ..estimators.rungs import (
 )
 from ..integrated.look import look_solve
 from ..physics import stepping
-from ..physics.dynamics import bare_torque, payload_regressor
+from ..physics.dynamics import bare_torque, regressor
 from ..physics.measure import completed_sample, read_sensors, record_command
 from ..physics.stepping import COMMAND_BOUND, STATE_BOUND, hold_still
 from .kinematic import kinematic_psi
@@ -74,14 +74,15 @@ def store_sample(m, s, u, meas, mem, c, xp, kin, psi_all, tau0, hh, kh, stats):
     """Sample s (counted from the last reset) is complete, its measured (x'', x', x) in meas
     (3, nd) and its command u (nd): for the estimators that regress on each sample, store its
     Psi (analytic, or the learned Psi experts' at the measured state), payload torque and
-    statistics. psi_all (3, nd), tau0 (nd), hh (P, H), kh (3, H) and stats (Q) are scratch."""
+    statistics. psi_all (rows, nd: the payload's regressor), tau0 (nd), hh (P, H), kh (3, H) and
+    stats (Q) are scratch."""
     nd = meas.shape[1]
     P = c.top.shape[0]
-    payload_regressor(c.body, meas[2], meas[1], meas[1], meas[0], psi_all)
+    regressor(c.rigid, c.body, meas[2], meas[1], meas[1], meas[0], psi_all)
     bare_torque(c.body, meas[2], meas[1], meas[1], meas[0], tau0)
     for d in range(nd):
         y = u[d] - tau0[d]
-        for i in range(3):
+        for i in range(psi_all.shape[0]):
             y -= c.known[i] * psi_all[i, d]
         mem.y[m, d] = y
         for p in range(P):
@@ -190,7 +191,7 @@ def weak_history_estimate(m, count, s, sp) -> None:
         evidence.weighted_solve(seg.items[m], sc.sol.idx, ev.theta[m], ev.log_prec[m], sp, sc.sol)
     for p in range(sc.est.shape[0]):
         a = look.mean[m, p] if c.prior_only and not c.learn else sc.sol.pt[p]
-        sc.est[p] = min(max(c.unit[p] * a, 0.0), c.top[p])
+        sc.est[p] = min(max(c.unit[p] * a, c.bottom[p]), c.top[p])
 
 
 @numba.njit(inline="always")
