@@ -416,7 +416,9 @@ def rigid_report(theta: np.ndarray, C: np.ndarray) -> np.ndarray:
     with np.errstate(invalid="ignore", divide="ignore"):
         out = np.stack([np.sqrt(var[..., 0]) / M, com(1, Mcx), com(2, Mcy), np.sqrt(var[..., 3]) / inertia,
                         np.sqrt(var[..., 4]) / B, np.sqrt(var[..., 5]) / K], -1)
-    return np.where(np.isinf(var).any(-1)[..., None], np.inf, out)
+    out = np.where(np.isinf(var).any(-1)[..., None], np.inf, out)
+    zero = np.stack([v == 0 for v in (M, M != 0, M != 0, inertia, B, K)], -1)  # a relative bound of 0: NaN
+    return np.where(np.broadcast_to(zero, out.shape), np.nan, out)
 
 
 def hold_bounds_rigid(*, payloads, q0, qd0, u, sigma: float, estimate="rigid", probes=PROBES,
