@@ -19,6 +19,7 @@ import numpy as np
 
 PROBES = (0.0, 0.05, 0.1, 0.25, 0.5)  # [s] after the switch (0: the estimate used at its first sample)
 TOLERANCE = 0.10
+LATE_PROBE = 1.0  # [s] a further probe, where the test holds are longer (objects with shape need it)
 CURVE_DT = 0.01  # [s] spacing of the stored error-vs-time curve
 
 
@@ -67,6 +68,26 @@ def relative_error(p_hat: np.ndarray, true: np.ndarray) -> np.ndarray:
     true = np.asarray(true, float)[..., None, :]
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(true != 0, np.abs(p_hat - true) / np.where(true != 0, true, 1.0), np.nan)
+
+
+RIGID_TOLERANCE = np.array([TOLERANCE] * 4 + [0.005] * 2)  # M, B, K, I relative; cx, cy [m]
+
+
+def rigid_reported(theta: np.ndarray) -> np.ndarray:
+    """(..., 6) linear (M, M cx, M cy, I, B, K) -> (..., 6) what a rigid payload is reported by:
+    (M [kg], B [N s/m], K [N/m], I [kg m^2] about the hand's axis, cx, cy [m]), cx = (M cx) / M."""
+    M, Mcx, Mcy, inertia, B, K = np.moveaxis(np.asarray(theta, float), -1, 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.stack([M, B, K, inertia, Mcx / M, Mcy / M], -1)
+
+
+def rigid_error(theta_hat: np.ndarray, true: np.ndarray) -> np.ndarray:
+    """The errors of a rigid payload's estimates theta_hat (..., T, 6), linear parameters, against
+    the true reported values true (..., 6) (rigid_reported): M, B, K, I relative, cx, cy absolute
+    [m], (..., T, 6); NaN where a relative error's true value is 0."""
+    est, true = rigid_reported(theta_hat), np.asarray(true, float)[..., None, :]
+    rel = relative_error(est[..., :4], true[..., 0, :4])
+    return np.concatenate([rel, np.abs(est[..., 4:] - true[..., 4:])], -1)
 
 
 def probe_indices(n_steps: int, dt: float) -> np.ndarray:

@@ -14,7 +14,17 @@ from ..errors import InputError
 from ..paper import N_SOMATIC
 from ..physics import sensors, twolink
 from ..physics.feedback import GAINS
-from ..physics.payloads import SPREAD_RANGES, Payload, class_set, class_test_objects, object_set
+from ..physics.payloads import (
+    COM_RANGE,
+    GYRATION_RANGE,
+    RIGID_PARAMS,
+    SPREAD_RANGES,
+    Payload,
+    class_set,
+    class_test_objects,
+    object_set,
+    rigid_params_of,
+)
 from ..physics.plant import Plant
 from ..physics.retina import CUES, UNKNOWN_CUE
 from ..physics.trajectory import DEFAULT_SPECS, POS, VEL, OUSpec, OUTrajectory
@@ -23,6 +33,8 @@ from .settings import (GROUPS, AdaptiveSettings, HistorySettings, LearnedPsiSett
                        RunSettings, SensingSettings, TrajectorySettings)
 
 PARAMS = ("M", "B", "K")
+REPORTED_RIGID = ("M", "B", "K", "I", "cx", "cy")  # a rigid run reports M, B, K, I relative, cx, cy in metres
+RIGID_RUNGS = ("true", "least-squares", "window-fit", "output-error", "history")  # those that regress on a regressor
 FIELD_GROUP = {f.name: g for g, cls in GROUPS.items() for f in dataclasses.fields(cls)}  # flat name -> group
 
 
@@ -37,7 +49,8 @@ class EstimationConfig:
 
     experiment: str = "estimation-cart"
     model: str = "cart"                         # cart | arm
-    estimate: str = "M"                         # which parameters the network outputs: M or MBK
+    estimate: str = "M"                         # which parameters are estimated: M, MBK, or rigid (the arm: a payload with
+                                                # shape, the six linear parameters M, M cx, M cy, I, B, K)
     psi: str = "analytic"                       # analytic | learned (arm: expert networks) | structured (arm: experts
                                                 # on a learned tip kinematics, manip.scheme2.kinematic)
     estimator: str = "network"                  # a rung of manip.estimators.rungs.RUNGS
@@ -96,8 +109,49 @@ class EstimationConfig:
         return len(self.traj_std)
 
     @property
+    def rigid(self) -> bool:
+        """The payload has shape: the six linear parameters are estimated (manip.physics.payloads.RIGID_PARAMS)."""
+        return self.estimate == "rigid"
+
+    @property
     def est_index(self) -> list[int]:
-        return [PARAMS.index(c) for c in self.estimate]
+        """The estimated parameters' rows of the payload's regressor (M, B, K; rigid: RIGID_PARAMS)."""
+        return list(range(len(RIGID_PARAMS))) if self.rigid else [PARAMS.index(c) for c in self.estimate]
+
+    @property
+    def params(self) -> tuple[str, ...]:
+        """The estimated linear parameters, in the order of an estimate."""
+        return RIGID_PARAMS if self.rigid else tuple(self.estimate)
+
+    @property
+    def reported(self) -> tuple[str, ...]:
+        """What errors are reported of (error_vs_time): the estimated parameters, or a rigid payload's
+        M, B, K, I (relative) and cx, cy (in metres)."""
+        return REPORTED_RIGID if self.rigid else tuple(self.estimate)
+
+    @property
+    def mbk(self) -> str:
+        """Which of M, B, K are estimated (the rest are known)."""
+        return "MBK" if self.rigid else self.estimate
+
+    def linear_ranges(self) -> np.ndarray:
+        """(P, 2) the training range of each estimated linear parameter: M, B, K's own, and for a
+        rigid payload M cx, M cy within +-M_hi COM_RANGE and I within [0, M_hi (g_hi^2 + 2 c^2)],
+        the largest M times the largest gyration and offsets of the shape's ranges."""
+        r = self.ranges()
+        if not self.rigid:
+            return r[self.est_index]
+        m_hi, c = r[0, 1], max(abs(v) for v in COM_RANGE)
+        inertia = m_hi * (GYRATION_RANGE[1] ** 2 + 2 * c * c)
+        return np.array([r[0], [-m_hi * c, m_hi * c], [-m_hi * c, m_hi * c], [0.0, inertia], r[1], r[2]])
+
+    def payload_row(self, obj: Payload) -> tuple[float, ...]:
+        """What the plant is given for an object: (M, B, K), with shape (M, B, K, cx, cy, I_com)."""
+        return (*obj.params, *obj.shape) if self.rigid else obj.params
+
+    def true_params(self, payloads: np.ndarray) -> np.ndarray:
+        """(N, P) the estimated linear parameters of payloads (N, 3) or, rigid, (N, 6) rows of payload_row."""
+        return rigid_params_of(payloads) if self.rigid else np.ascontiguousarray(payloads[:, self.est_index])
 
     @property
     def learns(self) -> bool:
@@ -161,8 +215,14 @@ class EstimationConfig:
         """What the model, the estimated parameters, Psi and the rung allow together."""
         if self.model not in ("cart", "arm"):
             raise InputError(f"model {self.model!r}: expected cart or arm")
-        if self.estimate not in ("M", "MBK"):
-            raise InputError(f"estimate {self.estimate!r}: expected M or MBK")
+        if self.estimate not in ("M", "MBK", "rigid"):
+            raise InputError(f"estimate {self.estimate!r}: expected M, MBK or rigid")
+        if self.rigid and (self.model != "arm" or self.psi != "analytic" or self.estimator not in RIGID_RUNGS):
+            raise InputError(f"estimate=rigid: the arm, the analytic Psi and a rung that regresses "
+                             f"({', '.join(RIGID_RUNGS)}), not model={self.model}, psi={self.psi}, "
+                             f"estimator={self.estimator}")
+        if not self.rigid and any(o.has_shape for o in (*self.objects, *self.test_objects)):
+            raise InputError("an object with shape (cx, cy, I_com) needs estimate=rigid")
         if self.psi not in ("analytic", "learned", "structured"):
             raise InputError(f"psi {self.psi!r}: expected analytic, learned or structured")
         if self.psi == "structured" and (self.model != "arm" or self.estimate != "MBK"):
@@ -188,14 +248,14 @@ class EstimationConfig:
                     (p == "M" and r[j, 0] <= 0):
                 raise InputError(f"{p}_range={rng}: expected one value or lo,hi with "
                                  f"0 {'<' if p == 'M' else '<='} lo <= hi")
-            if p in self.estimate and not r[j, 1] > 0:
+            if p in self.mbk and not r[j, 1] > 0:
                 raise InputError(f"{p}_range={rng}: an estimated parameter needs a range with a top > 0")
-            if p not in self.estimate and r[j, 0] != r[j, 1]:
+            if p not in self.mbk and r[j, 0] != r[j, 1]:
                 raise InputError(f"{p}_range={rng}: {p} is not estimated (estimate={self.estimate}), so it is known: "
                                  "give one value")
         for o in (*self.objects, *self.test_objects):
             for j, p in enumerate(PARAMS):
-                if p not in self.estimate and getattr(o, p) != r[j, 0]:
+                if p not in self.mbk and getattr(o, p) != r[j, 0]:
                     raise InputError(f"object {o.name}: {p}={getattr(o, p)}, but {p} is known to be {r[j, 0]}")
         if len(self.test_objects) < 2:
             raise InputError("test_objects: expected at least two (every test hold is entered by a switch)")
@@ -244,17 +304,21 @@ def _arm():
     return twolink.arm_params(Plant("arm", 1).model)
 
 
-def known_and_psi(model: str, xd: np.ndarray, known: np.ndarray, est: list[int], arm=None):
+def known_and_psi(model: str, xd: np.ndarray, known: np.ndarray, est: list[int], arm=None, rigid: bool = False):
     """For desired trajectories xd (N, T, ndof, 3): (tau_known (N, T, ndof), Psi (N, T, P, ndof))
     with P = len(est). tau_known holds the bare arm's tau_idm (arm) and the known parameters'
-    terms; ``known`` (3,) gives M, B, K where they are known (ignored where estimated)."""
-    if model == "cart":
+    terms; ``known`` (3,) gives M, B, K where they are known (ignored where estimated). With
+    ``rigid`` (the arm) Psi has the rigid payload's six rows (twolink.psi_rigid) and known is (6,)."""
+    if rigid:
+        psi = twolink.psi_rigid(xd[..., POS], xd[..., VEL], xd[..., 0], arm.l1, arm.l2)  # (N, T, 6, 2)
+        base = twolink.arm_inverse_dynamics(xd[..., POS], xd[..., VEL], xd[..., 0], arm)
+    elif model == "cart":
         psi = xd[:, :, 0, :, None]  # (N, T, 3, 1): Psi_M, Psi_B, Psi_K = x'', x', x
         base = np.zeros(xd.shape[:2] + (1,))
     else:
         psi = twolink.psi(xd[..., POS], xd[..., VEL], xd[..., 0], arm.l1, arm.l2)  # (N, T, 3, 2)
         base = twolink.arm_inverse_dynamics(xd[..., POS], xd[..., VEL], xd[..., 0], arm)
-    others = [j for j in range(3) if j not in est]
+    others = [j for j in range(psi.shape[2]) if j not in est]
     tau_known = base + np.einsum("j,ntji->nti", np.asarray(known, float)[others], psi[:, :, others])
     return tau_known, np.ascontiguousarray(psi[:, :, est])
 
@@ -262,7 +326,8 @@ def known_and_psi(model: str, xd: np.ndarray, known: np.ndarray, est: list[int],
 def psi_rms(cfg: "EstimationConfig", spec: OUSpec, known, arm) -> np.ndarray:
     """RMS of each estimated parameter's Psi_j over 20 s of desired trajectory (P,)."""
     xd = OUTrajectory(spec, 0.002, [np.random.default_rng(54321)]).sample(10000)
-    return np.sqrt((known_and_psi(cfg.model, xd, known, cfg.est_index, arm)[1] ** 2).sum(-1).mean(axis=(0, 1)))
+    psi = known_and_psi(cfg.model, xd, known, cfg.est_index, arm, cfg.rigid)[1]
+    return np.sqrt((psi**2).sum(-1).mean(axis=(0, 1)))
 
 
 def regression_condition(cfg: "EstimationConfig", n_samples: int = N_SOMATIC, stride: int | None = None,
@@ -277,7 +342,8 @@ def regression_condition(cfg: "EstimationConfig", n_samples: int = N_SOMATIC, st
     lag = (n_samples - 1) * stride
     xd = OUTrajectory(spec, 0.002, [np.random.default_rng(777)]).sample(n_steps + lag)
     arm = _arm() if cfg.model == "arm" else None
-    psi = known_and_psi(cfg.model, xd, cfg.ranges().mean(axis=1), cfg.est_index, arm)[1][0]  # (T, P, nd)
+    known = np.zeros(6) if cfg.rigid else cfg.ranges().mean(axis=1)
+    psi = known_and_psi(cfg.model, xd, known, cfg.est_index, arm, cfg.rigid)[1][0]  # (T, P, nd)
     conds = []
     for t in range(lag, n_steps + lag, 97):
         A = psi[t - lag:t + 1:stride].transpose(0, 2, 1).reshape(-1, psi.shape[1])
@@ -360,3 +426,16 @@ for _model, _base in (("arm", "estimation-arm-history"), ("cart", "estimation-ca
     EXPERIMENTS[f"integrated-{_model}"] = dataclasses.replace(
         EXPERIMENTS[_base], experiment=f"integrated-{_model}", cue="on", classes=_model, objects=(),
         test_objects=class_test_objects(_model), sensor_noise="realistic", sim_seconds=1200.0)
+
+# Issue 31, objects with shape: the arm holding the first five of estimation-arm's objects, each with two
+# shapes (centre of mass in the hand's frame [m], radius of gyration [m]: I_com = M k^2), all six linear
+# parameters estimated; estimation-arm-rigid picks its rung by --set estimator (least squares by default)
+RIGID_SHAPES = {"a": (0.05, -0.03, 0.06), "b": (-0.04, 0.06, 0.09)}
+_RIGID_OBJECTS = tuple(Payload(f"{o.name}-{k}", *o.params, cx=cx, cy=cy, I_com=o.M * g * g)
+                       for o in EXPERIMENTS["estimation-arm"].test_objects[:5] for k, (cx, cy, g) in RIGID_SHAPES.items())
+EXPERIMENTS["estimation-arm-rigid"] = dataclasses.replace(
+    EXPERIMENTS["estimation-arm"], experiment="estimation-arm-rigid", estimate="rigid", estimator="least-squares",
+    window=0.05, test_objects=_RIGID_OBJECTS)
+EXPERIMENTS["estimation-arm-rigid-history"] = dataclasses.replace(
+    EXPERIMENTS["estimation-arm-history"], experiment="estimation-arm-rigid-history", estimate="rigid",
+    test_objects=_RIGID_OBJECTS)

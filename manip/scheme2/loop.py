@@ -24,8 +24,8 @@ import torch
 
 from ..paper import N_SOMATIC
 from ..physics import sensors, twolink
-from ..physics.dynamics import body_of
-from ..physics.payloads import class_set
+from ..physics.dynamics import body_of, inertial_rows
+from ..physics.payloads import RIGID_PARAMS, class_set, draw_shapes
 from ..physics.stepping import PlantIO
 from ..physics.trajectory import POS, VEL, OUSpec, OUTrajectory
 from ..runs.loop import BatchedPlants, load_rng_states, rng_states
@@ -88,8 +88,10 @@ class Scheme2(BatchedPlants):
         self.sensor = sensors.parse(cfg.sensor_noise, cfg.model)
         self.noise_std = self.sensor.std
         self.ranges = cfg.ranges()
-        self.known = self.ranges.mean(axis=1)  # used only where a parameter is known
-        self.start = self.known[cfg.est_index]  # every estimate starts in the middle of its range
+        self.lin_ranges = cfg.linear_ranges()  # (P, 2) of the estimated linear parameters
+        # the known parameters' values (the middle of their ranges; a rigid payload's are all estimated)
+        self.known = np.zeros(len(RIGID_PARAMS)) if cfg.rigid else self.ranges.mean(axis=1)
+        self.start = self.lin_ranges.mean(axis=1)  # every estimate starts in the middle of its range
         self.arm = controller_arm(cfg, self.plants[0].model)
         self.weak_on = cfg.weak_evidence
         rms = psi_rms(cfg, self.spec, self.known, self.arm)
@@ -99,7 +101,7 @@ class Scheme2(BatchedPlants):
         self._build_look(seed_seqs)
         self.oe_rungs = {g.start: output_error_rung.Rung(
             model=cfg.model, n=g.stop - g.start, nd=cfg.ndof, sigma=self.sensor.q_error_std,
-            ranges=self.ranges[cfg.est_index], estimate=cfg.est_index) for g in self.groups} \
+            ranges=self.lin_ranges, estimate=cfg.params) for g in self.groups} \
             if cfg.estimator == "output-error" else {}  # per group of seeds, the output-error rung's estimator
         self.trace = np.zeros((n, self.T, 3 * cfg.ndof + len(cfg.est_index)))
         self.k_reset = 0
@@ -154,7 +156,8 @@ class Scheme2(BatchedPlants):
             window=np.zeros((n, cfg.window_samples(self.dt) if cfg.estimator == "least-squares" else 1, Q)),
             total=np.zeros((n, Q)),
             blocks=np.zeros((n, B + cfg.history_horizon + 1 if B and not self.weak_on else 1, Q)))
-        return mem, weakform.segment_arrays(n, nd, P, self._tap() if self.weak_on else 1, self.start)
+        return mem, weakform.segment_arrays(n, nd, P, self._tap() if self.weak_on else 1, self.start,
+                                            inertial_rows(cfg.rigid))
 
     def _tap(self) -> int:
         """Samples per history block (and per weak-form block)."""
@@ -169,7 +172,8 @@ class Scheme2(BatchedPlants):
         tap, delay = self._tap(), int(round(cfg.sensor_delay / self.dt))
         return Consts(
             estimator=ESTIMATORS[cfg.estimator], body=body_of(cfg.model, self.arm), dt=self.dt,
-            top=2 * self.ranges[est, 1], bottom=np.zeros(len(est)), pscale=self.ranges[est, 1], unit=1.0 / rms, prior=self.start * rms,
+            top=2 * self.lin_ranges[:, 1], bottom=2 * np.minimum(self.lin_ranges[:, 0], 0.0),
+            pscale=self.lin_ranges[:, 1], unit=1.0 / rms, prior=self.start * rms,
             hold2=(cfg.hold * rms) ** 2,
             gamma=cfg.adapt_rate / rms**2, est_idx=np.array(est, dtype=np.int64), known=known, kp=kp, kd=kd,
             lam=kp / kd, kd_mean=float(kd.mean()), composite=cfg.composite_weight,
@@ -178,10 +182,10 @@ class Scheme2(BatchedPlants):
             eta_est=cfg.eta_est, eta_psi=cfg.eta_psi, eta_hist=cfg.eta_hist, learn=True, use_ff=True,
             learned_psi=cfg.psi == "learned", kinematic=cfg.psi == "structured", normalize=cfg.normalize_samples,
             exact_error=cfg.error_signal == "exact",
-            rigid=False, n_inertial=1, sensing=sensing_of(self.sensor, self.dt, delay),
+            rigid=cfg.rigid, n_inertial=inertial_rows(cfg.rigid), sensing=sensing_of(self.sensor, self.dt, delay),
             weak=weakform.weak_form(max(self.sensor.q_error_std, SIGMA_FLOOR), tap, self.dt), weak_on=self.weak_on,
             cue_on=cfg.cue == "on", prior_only=cfg.evidence == "off",
-            prior_var=uniform_variance(self.ranges[est]))
+            prior_var=uniform_variance(self.lin_ranges))
 
     def _build_look(self, seed_seqs) -> None:
         """Section 7: the object classes, what each seed saw last, and the visual prior
@@ -196,7 +200,8 @@ class Scheme2(BatchedPlants):
 
     def draw_training_payloads(self) -> np.ndarray:
         """(N, 3): per seed a class other than its last one (self.prev_class) and M, B, K uniform in
-        its box (cfg.classes); or one of cfg.objects; or M, B, K uniform in their ranges."""
+        its box (cfg.classes); or one of cfg.objects; or M, B, K uniform in their ranges. A rigid
+        payload's rows are (N, 6), its shape drawn in the shape's ranges (payloads.draw_shapes)."""
         if self.classes:
             out = np.empty((self.n, 3))
             for m, r in enumerate(self.task_rngs):
@@ -206,9 +211,13 @@ class Scheme2(BatchedPlants):
                 out[m] = np.asarray(self.classes[k][1]) * (1.0 + self.cfg.class_box * (2.0 * r.random(3) - 1.0))
             return out
         if self.cfg.objects:
-            return np.array([self.cfg.objects[r.integers(len(self.cfg.objects))].params for r in self.task_rngs])
+            return np.array([self.cfg.payload_row(self.cfg.objects[r.integers(len(self.cfg.objects))])
+                             for r in self.task_rngs])
         lo, hi = self.ranges[:, 0], self.ranges[:, 1]
-        return np.array([lo + (hi - lo) * r.random(3) for r in self.task_rngs])
+        mbk = np.array([lo + (hi - lo) * r.random(3) for r in self.task_rngs])
+        if not self.cfg.rigid:
+            return mbk
+        return np.array([[*p, *draw_shapes(r, p[0])[0]] for p, r in zip(mbk, self.task_rngs)])  # (N, 6) with shape
 
     def reset_memory(self) -> None:
         """Empty every buffer and restart each estimate in the middle of its range (after a reset)."""
@@ -256,13 +265,13 @@ class Scheme2(BatchedPlants):
         trace emptied. Returns the Epoch the kernel steps through."""
         cfg, n, T = self.cfg, self.n, xd.shape[1]
         self.set_payloads(payloads)
-        tau_known, psi = known_and_psi(cfg.model, xd, self.known, cfg.est_index, self.arm)
+        tau_known, psi = known_and_psi(cfg.model, xd, self.known, cfg.est_index, self.arm, cfg.rigid)
         feat = psi_features(xd, self.consts.scale, self.consts.center) if cfg.psi == "learned" else np.zeros((n, T, 1))
         noise = (sensors.draw(noise_rngs or self.noise_rngs, T, cfg.ndof, self.noise_std) if any(self.noise_std)
                  else np.zeros(xd.shape))
         if cfg.psi == "structured":
             self.log = np.full((n, T, cfg.ndof, 4), np.nan)
-        ep = Epoch(xd, psi, tau_known, feat, noise, np.ascontiguousarray(payloads[:, cfg.est_index]), self.log)
+        ep = Epoch(xd, psi, tau_known, feat, noise, cfg.true_params(payloads), self.log)
         if self.step_count == 0:
             self.reset(xd[:, 0, :, POS], xd[:, 0, :, VEL])
         self.consts = self.consts._replace(learn=learn, use_ff=use_ff)

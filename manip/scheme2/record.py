@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..physics.payloads import Payload, class_set
+from ..physics.payloads import Payload, class_set, in_shape_range
 from ..physics.retina import UNKNOWN_CUE
 from ..runs import folders
 from ..runs.loop import ArrayRecorder
@@ -44,7 +44,7 @@ class Recorder2(ArrayRecorder):
     """Learning metrics, the last seconds of learning, and the test holds (checkpointed)."""
 
     def __init__(self, cfg: EstimationConfig, n: int, T: int, T_hold: int, n_learn: int):
-        P, nd = len(cfg.estimate), cfg.ndof
+        P, nd = len(cfg.reported), cfg.ndof
         self.cfg, self.T, self.T_hold, self.n_learn = cfg, T, T_hold, n_learn
         spec = sensors.parse(cfg.sensor_noise, cfg.model)
         self.sigma = 0.0 if spec.exact else spec.q_error_std  # the q error std the bound assumes [rad or m]
@@ -53,19 +53,22 @@ class Recorder2(ArrayRecorder):
         self.per_window = max(1, int(round(cfg.metric_every / cfg.epoch)))
         W = -(-n_learn // self.per_window)
         self.n_trace = min(n_learn, max(1, int(round(cfg.trace_seconds / cfg.epoch))))
-        C = 3 * nd + P
+        C = 3 * nd + len(cfg.params)
         dt = cfg.test_hold / T_hold
+        self.late = late_probe(cfg)  # the 1 s probe, for holds longer than 1 s
         G = recognition.error_curve(np.zeros((T_hold, 1)), dt).shape[0]
         self.a = {
             "window_end_s": np.full(W, np.nan), "ufb_ms": np.full((W, n), np.nan),
             "est_rel_err": np.full((W, n, P), np.nan), "acc_ufb": np.zeros(n), "acc_err": np.zeros((n, P)),
             "acc_n": np.zeros(1),
             "learn_trace": np.full((self.n_trace * T, C), np.nan),
-            "learn_desired": np.full((self.n_trace * T, nd, 3), np.nan), "learn_true": np.full((self.n_trace, 3), np.nan),
+            "learn_desired": np.full((self.n_trace * T, nd, 3), np.nan),
+            "learn_true": np.full((self.n_trace, 6 if cfg.rigid else 3), np.nan),
             "hold_err": np.full((n, H, len(recognition.PROBES) + 1, P), np.nan), "hold_rec": np.full((n, H), np.nan),
             "hold_curve": np.full((n, H, G, P), np.nan), "hold_est": np.full((n, H, P), np.nan),
             # under noisy sensing, the Cramer-Rao bound std of each parameter at each probe (manip.estimators.bound)
-            "hold_bound": np.full((n, H, len(recognition.PROBES) + 1, P), np.nan),
+            "hold_bound": np.full((n, H, len(probe_times(cfg, T_hold)), P), np.nan),
+            **({"hold_err_late": np.full((n, H, P), np.nan)} if self.late else {}),
             "hold_sq_learned": np.full((n, H), np.nan), "hold_sq_fb": np.full((n, H), np.nan),
             "test_trace": np.full((H + 1, T_hold, C), np.nan), "test_desired": np.full((H + 1, T_hold, nd, 3), np.nan),
             "test_fb_trace": np.full((H + 1, T_hold, C), np.nan),  # the feedback-only pass (side-by-side video)
@@ -79,10 +82,8 @@ class Recorder2(ArrayRecorder):
     def learning_epoch(self, e: int, sim: Scheme2, payloads: np.ndarray, xd: np.ndarray) -> None:
         a, cfg, T = self.a, self.cfg, self.T
         half = sim.p_hat()[:, T // 2:].mean(axis=1)  # (N, P): mean estimate over the epoch's second half
-        true = payloads[:, cfg.est_index]
         a["acc_ufb"] += (sim.trace[:, :, cfg.ndof:2 * cfg.ndof] ** 2).mean(axis=(1, 2))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            a["acc_err"] += np.abs(half - true) / true
+        a["acc_err"] += reported_error(cfg, half[:, None], payloads)[:, 0]
         a["acc_n"] += 1
         if (e + 1) % self.per_window == 0 or e + 1 == self.n_learn:
             w = e // self.per_window
@@ -109,11 +110,15 @@ class Recorder2(ArrayRecorder):
             a["hold_sq_fb"][:, i] = sim.tracking_sq_error(xd)
             return
         dt = self.cfg.test_hold / self.T_hold
-        rel = recognition.relative_error(sim.p_hat(), payloads[:, self.cfg.est_index])  # (N, T, P)
+        rel = reported_error(self.cfg, sim.p_hat(), payloads)  # (N, T, P)
         a["hold_err"][:, i] = rel[:, recognition.probe_indices(self.T_hold, dt)]
-        a["hold_rec"][:, i] = recognition.recognition_time(rel, dt)
+        if self.late:
+            a["hold_err_late"][:, i] = rel[:, int(round(recognition.LATE_PROBE / dt))]
+        tol = recognition.RIGID_TOLERANCE if self.cfg.rigid else recognition.TOLERANCE
+        a["hold_rec"][:, i] = recognition.recognition_time(rel, dt, tol)
         a["hold_curve"][:, i] = recognition.error_curve(rel, dt)
-        a["hold_est"][:, i] = sim.p_hat()[:, self.T_hold // 2:].mean(axis=1)
+        mean = sim.p_hat()[:, self.T_hold // 2:].mean(axis=1)
+        a["hold_est"][:, i] = recognition.rigid_reported(mean) if self.cfg.rigid else mean
         a["hold_sq_learned"][:, i] = sim.tracking_sq_error(xd)
         if self.sigma > 0:
             a["hold_bound"][:, i] = self.hold_bound(sim, payloads)
@@ -125,12 +130,14 @@ class Recorder2(ArrayRecorder):
         nd, dt = self.cfg.ndof, self.cfg.test_hold / self.T_hold
         u = sim.trace[:, :, :nd] + sim.trace[:, :, nd:2 * nd]  # u_ff + u_fb: the command applied at each step
         q0, qd0 = sim.epoch_start
-        out = np.full((sim.n, len(recognition.PROBES) + 1, len(self.cfg.est_index)), np.nan)
+        cfg = self.cfg
+        times = probe_times(cfg, self.T_hold)
+        out = np.full((sim.n, len(times), len(cfg.reported)), np.nan)
         ok = (sim.status[:, 0] == 1) & np.isfinite(u).all(axis=(1, 2))  # a diverged seed's hold has no bound
         if ok.any():
-            out[ok] = bound.hold_bounds(model=self.cfg.model, payloads=payloads[ok], q0=q0[ok], qd0=qd0[ok], u=u[ok],
-                                        sigma=self.sigma, estimate=self.cfg.est_index,
-                                        probes=(*recognition.PROBES, (self.T_hold - 1) * dt))
+            kw = {"model": cfg.model, "payloads": payloads[ok], "q0": q0[ok], "qd0": qd0[ok], "u": u[ok],
+                  "sigma": self.sigma, "probes": times}
+            out[ok] = bound.hold_bounds_rigid(**kw) if cfg.rigid else bound.hold_bounds(estimate=cfg.est_index, **kw)
         return out
 
     def save(self, out: Path, traces: bool = True) -> None:
@@ -138,11 +145,12 @@ class Recorder2(ArrayRecorder):
         a, cfg = self.a, self.cfg
         if self.n_learn:
             folders.write_npz(out / "metrics.npz", **{k: a[k] for k in ("window_end_s", "ufb_ms", "est_rel_err")},
-                           estimate=np.array(list(cfg.estimate)))
-        true = np.array([o.params for o in cfg.test_objects])
-        folders.write_npz(out / "recognition.npz", **{k: a[k] for k in ("hold_err", "hold_rec", "hold_curve", "hold_bound")},
+                           estimate=np.array(list(cfg.reported)))
+        true = np.array([reported_true(cfg, o) for o in cfg.test_objects])
+        keys = ("hold_err", "hold_rec", "hold_curve", "hold_bound", *(("hold_err_late",) if self.late else ()))
+        folders.write_npz(out / "recognition.npz", **{k: a[k] for k in keys},
                        hold_object=self.seq[1:], probes=np.array(recognition.PROBES), curve_dt=recognition.CURVE_DT,
-                       true=true, estimate=np.array(list(cfg.estimate)),
+                       true=true, estimate=np.array(list(cfg.reported)),
                        in_range=np.array([in_range(o, cfg.ranges()) for o in cfg.test_objects]))
         if not traces:
             return
@@ -150,11 +158,51 @@ class Recorder2(ArrayRecorder):
             folders.write_npz(out / "trace_learn.npz", trace=a["learn_trace"], desired=a["learn_desired"],
                            true=a["learn_true"], dt=np.array(cfg.epoch / self.T))
         folders.write_npz(out / "trace_test.npz", trace=a["test_trace"], desired=a["test_desired"],
-                       trace_fb=a["test_fb_trace"], dt=np.array(cfg.test_hold / self.T_hold), true=true, hold_object=self.seq)
+                       trace_fb=a["test_fb_trace"], dt=np.array(cfg.test_hold / self.T_hold),
+                       true=np.array([trace_true(cfg, o) for o in cfg.test_objects]), hold_object=self.seq)
         if "fit_learned" in a:
             folders.write_npz(out / "psi_fit.npz", analytic=a["fit_analytic"], learned=a["fit_learned"],
                               dt=np.array(cfg.test_hold / self.T_hold), estimate=np.array(list(cfg.estimate)))
 
 
 def in_range(o: Payload, ranges: np.ndarray) -> bool:
-    return bool(all(lo <= v <= hi for v, (lo, hi) in zip(o.params, ranges)))
+    """M, B, K within the training ranges (3, 2), and the shape within its ranges."""
+    return bool(all(lo <= v <= hi for v, (lo, hi) in zip(o.params, ranges))) and in_shape_range(o)
+
+
+def late_probe(cfg: EstimationConfig) -> bool:
+    """The test holds are long enough for the 1 s probe (recognition.LATE_PROBE)."""
+    return cfg.test_hold > recognition.LATE_PROBE
+
+
+def probe_times(cfg: EstimationConfig, T_hold: int) -> tuple[float, ...]:
+    """Every probe time of a test hold [s]: recognition.PROBES, the 1 s probe when the hold is
+    longer, and the hold's last sample."""
+    dt = cfg.test_hold / T_hold
+    return (*recognition.PROBES, *((recognition.LATE_PROBE,) if late_probe(cfg) else ()), (T_hold - 1) * dt)
+
+
+def probe_labels(cfg: EstimationConfig) -> list[str]:
+    """The keys of error_vs_time and bound_vs_time, in probe_times' order."""
+    return [f"{t:g}" for t in recognition.PROBES] + (["1"] if late_probe(cfg) else []) + ["end"]
+
+
+def reported_true(cfg: EstimationConfig, o: Payload) -> tuple[float, ...]:
+    """An object's true values of what is reported of it (cfg.reported): M, B, K, or for a rigid
+    payload M, B, K, I, cx, cy."""
+    return (o.M, o.B, o.K, o.I, o.cx, o.cy) if cfg.rigid else o.params
+
+
+def trace_true(cfg: EstimationConfig, o: Payload) -> tuple[float, ...]:
+    """An object's true values of the parameters the trace's estimates are of: M, B, K, or for a
+    rigid payload its six linear parameters."""
+    return o.rigid_params if cfg.rigid else o.params
+
+
+def reported_error(cfg: EstimationConfig, est: np.ndarray, payloads: np.ndarray) -> np.ndarray:
+    """The errors (N, T, P) of estimates est (N, T, P) of payloads (N, 3; rigid (N, 6) of
+    cfg.payload_row): relative of each estimated parameter, or a rigid payload's M, B, K, I
+    relative and cx, cy in metres (recognition.rigid_error)."""
+    if cfg.rigid:
+        return recognition.rigid_error(est, recognition.rigid_reported(cfg.true_params(payloads)))
+    return recognition.relative_error(est, payloads[:, cfg.est_index])

@@ -6,13 +6,14 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from ..physics.payloads import COM_RANGE, GYRATION_RANGE
 from ..physics.stepping import CAUSES
 from ..physics.trajectory import OUTrajectory
 from ..runs import convergence, folders
 from ..estimators import recognition
 from .config import PARAMS, EstimationConfig, known_and_psi, psi_features
 from .loop import Scheme2
-from .record import FIT_STEPS, Recorder2, in_range, shown_cue
+from .record import FIT_STEPS, Recorder2, in_range, probe_labels, reported_true, shown_cue
 
 
 def psi_fit(sim: Scheme2, n_steps: int = FIT_STEPS) -> list[dict]:
@@ -61,6 +62,13 @@ def _num(x) -> float | None:
     return float(x) if np.isfinite(x) else None
 
 
+def _error(p: str, est: float | None, true: float) -> float | None:
+    """An estimate's error: relative, but a centre of mass's (cx, cy) in metres; None where undefined."""
+    if est is None or (not true and p not in ("cx", "cy")):
+        return None
+    return abs(est - true) if p in ("cx", "cy") else abs(est - true) / true
+
+
 def bound_vs_time(bounds: np.ndarray, labels: list[str], estimate: str) -> dict:
     """{"bound_vs_time": {probe: {param: the median over an object's holds of the bound std
     relative to the true value}}} from its holds' bounds (holds, probes + 1, P); {} where the
@@ -94,7 +102,7 @@ def summarise(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, wall: float, 
     trained = {o.params for o in cfg.objects}
     fits = psi_fit(sim) if cfg.psi != "analytic" else None
     done = status == "complete"
-    labels = [f"{t:g}" for t in recognition.PROBES] + ["end"]
+    labels = probe_labels(cfg)
     ref = feedback_alone_ms(cfg) if done and rec.n_learn else None
     ttc = convergence.time_to_criterion(a["window_end_s"], a["ufb_ms"], ref) if ref is not None else None
     per_seed = []
@@ -108,17 +116,19 @@ def summarise(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, wall: float, 
         tests = []
         for i, o in enumerate(cfg.test_objects if done else ()):
             hs = np.flatnonzero(rec.seq[1:] == i)
-            est = {p: _num(a["hold_est"][m, hs, j].mean()) for j, p in enumerate(cfg.estimate)}
+            est = {p: _num(a["hold_est"][m, hs, j].mean()) for j, p in enumerate(cfg.reported)}
             n = len(hs) * rec.T_hold * cfg.ndof
             err = np.median(a["hold_err"][m, hs], axis=0)  # (probes + 1, P)
+            if rec.late:  # the 1 s probe, before the end
+                err = np.insert(err, -1, np.median(a["hold_err_late"][m, hs], axis=0), axis=0)
+            true = dict(zip(cfg.reported, reported_true(cfg, o)))
             t = {"object": o.name, "trained": o.params in trained, "in_range": in_range(o, ranges),
                  "cue_own": o.cue, "cue_shown": shown_cue(cfg, o) if o.cue is not None else None,
-                 "true": o.as_dict(), "estimated": est,
-                 "rel_err": {p: abs(v - getattr(o, p)) / getattr(o, p) if getattr(o, p) and v is not None else None
-                             for p, v in est.items()},
-                 "error_vs_time": {lab: {p: _num(err[r, j]) for j, p in enumerate(cfg.estimate)}
+                 "true": true if cfg.rigid else o.as_dict(), "estimated": est,
+                 "rel_err": {p: _error(p, v, true[p]) for p, v in est.items()},
+                 "error_vs_time": {lab: {p: _num(err[r, j]) for j, p in enumerate(cfg.reported)}
                                    for r, lab in enumerate(labels)},
-                 **bound_vs_time(a["hold_bound"][m, hs], labels, cfg.estimate),
+                 **bound_vs_time(a["hold_bound"][m, hs], labels, cfg.reported),
                  "recognition_time": recognition.median_time(a["hold_rec"][m, hs]) if alive else None,
                  "rmse_learned": _num(np.sqrt(a["hold_sq_learned"][m, hs].sum() / n)),
                  "rmse_feedback_only": _num(np.sqrt(a["hold_sq_fb"][m, hs].sum() / n))}
@@ -136,7 +146,10 @@ def summarise(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, wall: float, 
     extra = {} if cal is None else {"calibration": {
         "object": cal.as_dict(), "seconds": cfg.calibration_seconds,
         "unit_factor": [[_num(v) for v in row] for row in a["cal_scale"]]}}  # what each expert's scale was multiplied by
-    return {**extra, "experiment": cfg.experiment, "status": status, "model": cfg.model, "estimate": cfg.estimate,
+    shape = {"params": list(cfg.reported), "shape_ranges": {"cx": list(COM_RANGE), "cy": list(COM_RANGE),
+                                                           "gyration": list(GYRATION_RANGE)}} if cfg.rigid else {}
+    return {**extra, **shape, "experiment": cfg.experiment, "status": status, "model": cfg.model,
+            "estimate": cfg.estimate,
             "psi": cfg.psi, "estimator": cfg.estimator, "error_signal": cfg.error_signal, "sensor_noise": cfg.sensor_noise,
             "evidence": "weak" if sim.weak_on else "sample", "sensor_delay": cfg.sensor_delay,
             "model_error": cfg.model_error,

@@ -19,7 +19,7 @@ from . import tip_learning
 from .config import EstimationConfig, config_from_json, config_to_json
 from ..integrated.look import image
 from .loop import Scheme2
-from .record import Recorder2, n_test_epochs, shown_cue
+from .record import Recorder2, n_test_epochs, reported_error, shown_cue
 from .summary import psi_along_trajectory, summarise
 
 
@@ -63,8 +63,7 @@ def _epoch(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, e: int, n_learn:
         if e % 10:
             return ""
         with np.errstate(divide="ignore", invalid="ignore"):
-            err = np.nanmedian(np.abs(sim.p_hat()[:, sim.T // 2:].mean(1) - payloads[:, cfg.est_index]) /
-                               payloads[:, cfg.est_index])
+            err = np.nanmedian(reported_error(cfg, sim.p_hat()[:, sim.T // 2:].mean(1)[:, None], payloads))
         return f"learn u_fb^2 {np.nanmedian((sim.trace[:, :, cfg.ndof:2 * cfg.ndof] ** 2).mean((1, 2))):.3g} " \
                f"|p_hat-p|/p {err:.3f}"
     if e - n_learn < sim.n_calibration:
@@ -92,7 +91,7 @@ def run_test_hold(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, i: int, r
     if h == 0:
         sim.start_test_pass(cfg.seed)
     obj = cfg.test_objects[rec.seq[h]]
-    payloads = np.tile(obj.params, (sim.n, 1))
+    payloads = np.tile(cfg.payload_row(obj), (sim.n, 1))
     xd = sim.test_traj.sample(sim.T_hold)
     cues = np.full(sim.n, shown_cue(cfg, obj)) if obj.cue is not None else None
     (run or sim.run_epoch)(payloads, xd, learn=False, use_ff=not fb_only, noise_rngs=sim.test_noise_rngs, cues=cues)

@@ -13,6 +13,7 @@ import numpy as np  # noqa: E402
 
 from ..errors import InputError  # noqa: E402
 from ..paper import FIGURE_NUMBERS, PAPER  # noqa: E402
+from ..physics.payloads import RIGID_PARAMS  # noqa: E402
 from ..physics.trajectory import POS  # noqa: E402
 from ..runs.simulate import Signals, load_signals  # noqa: E402
 from . import style  # noqa: E402
@@ -224,30 +225,52 @@ def scheme1_figures(run: Path) -> list[Path]:
     return written + [p]
 
 
-PARAM_UNITS = {"M": "kg", "B": "N s/m", "K": "N/m"}
+PARAM_UNITS = {"M": "kg", "B": "N s/m", "K": "N/m", "I": "kg m²", "cx": "m", "cy": "m", "Mcx": "kg m", "Mcy": "kg m"}
+ABSOLUTE = {"cx": 0.005, "cy": 0.005}  # errors reported in metres, with their recognition tolerance [m]
+EFFICIENT = 0.674  # an efficient estimator's median |error| in units of its std (manip.ladder.table.EFFICIENT)
 
 
-def recognition_median_curve(run: Path) -> tuple[np.ndarray, np.ndarray, str]:
-    """From a run's recognition.npz: time since the switch (G,) [s] and the median relative
-    error (G, P) over seeds, holds and the test objects inside the training ranges."""
+def recognition_median_curve(run: Path) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """From a run's recognition.npz: time since the switch (G,) [s] and the median error (G, P)
+    (relative; cx, cy in metres) over seeds, holds and the test objects inside the training ranges."""
     with np.load(Path(run) / "recognition.npz") as z:
         curve, obj, inside, dt = z["hold_curve"], z["hold_object"], z["in_range"], float(z["curve_dt"])
-        est = "".join(z["estimate"])
+        est = [str(e) for e in z["estimate"]]
     sel = curve[:, inside[obj]]  # (N, holds inside, G, P)
     return np.arange(curve.shape[2]) * dt, np.nanmedian(sel.reshape(-1, *curve.shape[2:]), axis=0), est
 
 
-def recognition_curves(curves: list[tuple[str, np.ndarray, np.ndarray]], est: str, path: Path, title: str) -> None:
-    """Median relative error of each estimate against the time since a switch, one panel per
-    parameter, one line per (label, t, error (G, P)); the 10 % tolerance dotted."""
+def bound_median_curve(run: Path, times) -> np.ndarray | None:
+    """EFFICIENT x the median Cramer-Rao bound std (probes, P) at a run's probe times over seeds,
+    holds and in-range objects (what an efficient estimator's median error would be); None without
+    a bound (exact sensing, or a run from before it)."""
+    with np.load(Path(run) / "recognition.npz") as z:
+        if "hold_bound" not in z.files or not np.isfinite(z["hold_bound"]).any():
+            return None
+        b, obj, inside = z["hold_bound"], z["hold_object"], z["in_range"]
+    sel = b[:, inside[obj]].reshape(-1, *b.shape[2:])[:, :len(times)]
+    with np.errstate(invalid="ignore"):
+        return EFFICIENT * np.median(sel, axis=0)
+
+
+def recognition_curves(curves: list[tuple[str, np.ndarray, np.ndarray]], est, path: Path, title: str,
+                       bound: tuple[np.ndarray, np.ndarray] | None = None) -> None:
+    """Median error of each estimate against the time since a switch, one panel per parameter,
+    one line per (label, t, error (G, P)); the recognition tolerance dotted (10 %, or 5 mm for a
+    centre of mass); with ``bound`` (times, (probes, P)) EFFICIENT x the Cramer-Rao bound dashed."""
     fig, ax = plt.subplots(1, len(est), figsize=(3.8 * len(est), 3.4), squeeze=False)
     for p, name in enumerate(est):
         for label, t, err in curves:
             ax[0, p].plot(t, np.clip(err[:, p], 1e-9, None), lw=1.2, label=label)
-        ax[0, p].axhline(0.1, color="k", ls=":", lw=0.8)
+        if bound is not None:
+            ok = np.isfinite(bound[1][:, p])
+            ax[0, p].plot(np.asarray(bound[0])[ok], bound[1][ok, p], "k--o", ms=3, lw=0.9,
+                          label=f"{EFFICIENT} x the bound std")
+        ax[0, p].axhline(ABSOLUTE.get(name, 0.1), color="k", ls=":", lw=0.8)
         ax[0, p].set_yscale("log")
         ax[0, p].set_xlabel("time since the switch [s]")
-        ax[0, p].set_ylabel(f"|{name}^ - {name}| / {name} (median) [1]")
+        ax[0, p].set_ylabel(f"|{name}^ - {name}| (median) [m]" if name in ABSOLUTE else
+                            f"|{name}^ - {name}| / {name} (median) [1]")
     ax[0, -1].legend(loc="best")
     fig.suptitle(title)
     _save(fig, path)
@@ -274,7 +297,8 @@ def scheme2_figures(run: Path) -> list[Path]:
     over all seeds."""
     run = Path(run)
     summary = json.loads((run / "summary.json").read_text())
-    est = summary["estimate"]
+    est = summary.get("params") or list(summary["estimate"])  # what errors are reported of
+    rigid = summary["estimate"] == "rigid"
     written = []
     with np.load(run / "trace_test.npz") as z:
         tr, xd, dt, true, hold_obj = z["trace"], z["desired"], float(z["dt"]), z["true"], z["hold_object"]
@@ -284,18 +308,19 @@ def scheme2_figures(run: Path) -> list[Path]:
     n_h, T1, C = tr.shape
     nd = xd.shape[2]
     t = np.arange(n_h * T1) * dt
-    fig, ax = plt.subplots(len(est) + 1, 1, figsize=(10, 2.1 * (len(est) + 1) + 0.5), sharex=True)
-    for p, name in enumerate(est):
-        j = "MBK".index(name)
+    traced = RIGID_PARAMS if rigid else est  # the trace's estimates: a rigid payload's six linear parameters
+    fig, ax = plt.subplots(len(traced) + 1, 1, figsize=(10, 2.1 * (len(traced) + 1) + 0.5), sharex=True)
+    for p, name in enumerate(traced):
+        j = p if rigid else "MBK".index(name)
         ax[p].step(t, np.repeat(true[hold_obj, j], T1), where="post", color="k", label=f"actual {name}")
         ax[p].plot(t, tr[:, :, 3 * nd + p].ravel(), lw=0.8, label=f"estimated {name}")
-        ax[p].set_ylabel(f"({'abcd'[p]}) {name} [{PARAM_UNITS[name]}]")
+        ax[p].set_ylabel(f"({'abcdefg'[p]}) {name} [{PARAM_UNITS[name]}]")
         ax[p].legend(loc="upper left")
     for d in range(nd):
         sfx = f" joint {d + 1}" if nd > 1 else ""
         ax[-1].plot(t, xd[:, :, d, POS].ravel(), **{**DESIRED_LINE, "alpha": 1.0 - 0.4 * d}, label="desired" + sfx)
         ax[-1].plot(t, tr[:, :, 2 * nd + d].ravel(), lw=0.8, label="actual" + sfx)
-    ax[-1].set_ylabel(f"({'abcd'[len(est)]}) position [{UNITS[summary['model']][1]}]")
+    ax[-1].set_ylabel(f"({'abcdefg'[len(traced)]}) position [{UNITS[summary['model']][1]}]")
     ax[-1].legend(loc="upper left", ncol=2)
     ax[-1].set_xlabel(f"test time [s] (holds of {summary['test_hold']:g} s, each entered by a switch; seed 0, "
                       "learning frozen; the first hold is the warm-up)")
@@ -324,9 +349,12 @@ def scheme2_figures(run: Path) -> list[Path]:
         written.append(run / "learning.png")
 
     t_c, err_c, _ = recognition_median_curve(run)
+    times = [float(k) for k in summary["per_seed"][0]["test"][0]["error_vs_time"] if k != "end"] \
+        if summary["per_seed"] and summary["per_seed"][0]["test"] else []
+    b = bound_median_curve(run, times)
     recognition_curves([(summary["estimator"], t_c, err_c)], est, run / "recognition.png",
                        f"Recognition after a switch: {summary['experiment']} (median over seeds, holds and "
-                       "objects inside the ranges)")
+                       "objects inside the ranges)", None if b is None else (times, b))
     written.append(run / "recognition.png")
 
     rows = [r for r in summary["per_seed"] if r["status"] == "ok" and r["test"]]
