@@ -4,19 +4,23 @@ the physics floor measured in the same minute: each
 seed's 1 + n_theta members stepped once per sample and nothing else. Best of ``--repeats`` passes
 over 0.5 s holds (the machine is shared: the best pass is the least disturbed), realistic noise.
 
-    .venv/bin/python scripts/bound_cost.py [--model arm|cart] [--seeds 8] [--repeats 5] [--seconds 0.5]
+With --rigid, the arm's payload with shape (estimate="rigid": six linear parameters, 11 members) on
+the shaped holds of scripts/bound_rigid_table.py.
+
+    .venv/bin/python scripts/bound_cost.py [--model arm|cart] [--seeds 8] [--repeats 5] [--seconds 0.5] [--rigid]
 """
 from __future__ import annotations
 
 import argparse
 import time
 
+import bound_efficiency as be
+import bound_rigid_table as brt
 import numpy as np
 
+from manip.estimators import bound
 from manip.estimators.output_error import OutputError
 from manip.physics import sensors
-
-import bound_efficiency as be
 
 
 def main() -> None:
@@ -25,12 +29,22 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=8)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--seconds", type=float, default=0.5)
+    ap.add_argument("--rigid", action="store_true", help="the arm's payload with shape (estimate='rigid')")
     args = ap.parse_args()
     spec = sensors.parse("realistic", args.model)
-    names, pay, q0, qd0, u, q = be.holds(args.model, [0, 1], args.seconds)
-    pay, q0, qd0, u, q = (a[:args.seeds] for a in (pay, q0, qd0, u, q))
-    oe = OutputError(model=args.model, n=len(pay), sigma=spec.q_error_std)
-    known = np.where(np.isin(np.arange(3), oe.cfg.est), 0.0, pay)
+    if args.rigid:
+        _, pay, q0, qd0, u = brt.shaped_holds(5, 2, [0], 31)
+        pay, q0, qd0, u = (a[:args.seeds, :int(round(args.seconds / 0.002))] if a.ndim == 3 else a[:args.seeds]
+                           for a in (pay, q0, qd0, u))
+        q = np.stack([bound.replay(bound.replay_plant("arm", 1), pay[i:i + 1], q0[i:i + 1], qd0[i:i + 1],
+                                   u[i:i + 1], np.zeros(1, np.int64))[0] for i in range(len(pay))])
+        oe = OutputError(model="arm", n=len(pay), sigma=spec.q_error_std, estimate="rigid")
+        known = np.zeros((len(pay), 6))
+    else:
+        names, pay, q0, qd0, u, q = be.holds(args.model, [0, 1], args.seconds)
+        pay, q0, qd0, u, q = (a[:args.seeds] for a in (pay, q0, qd0, u, q))
+        oe = OutputError(model=args.model, n=len(pay), sigma=spec.q_error_std)
+        known = np.where(np.isin(np.arange(3), oe.cfg.est), 0.0, pay)
     rng = np.random.default_rng(0)
     be.run(oe, be.measure(q, spec, rng), u, q[:, 0], qd0, known, [1])  # compiled, warm
     best, best_floor, steps = np.inf, np.inf, 0.0
@@ -44,7 +58,7 @@ def main() -> None:
         best_floor = min(best_floor, be.physics_floor(oe, u) * len(pay) * u.shape[1])
     per = 1e6 / (len(pay) * u.shape[1])
     R = oe.plants[0].n
-    print(f"{args.model}, {len(pay)} seeds, {u.shape[1]} samples, best of {args.repeats}: {best * per:.1f} us per "
+    print(f"{args.model}{' rigid' if args.rigid else ''}, {len(pay)} seeds, {u.shape[1]} samples, best of {args.repeats}: {best * per:.1f} us per "
           f"seed-sample of CPU time (OutputError.update_many: a compiled loop over the samples); floor ({R} members stepped once per sample) "
           f"{best_floor * per:.1f} us; ratio {best / best_floor:.2f}; replay member-steps per sample {steps:.1f}")
 

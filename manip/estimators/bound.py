@@ -210,6 +210,8 @@ def replay(plant: Plant, payloads: np.ndarray, q0: np.ndarray, qd0: np.ndarray, 
     (q0[i], qd0[i]) and gets the commands u[hold_of[i]] (H, T, nd) [N m or N]. Returns q
     (n, T + 1, nd) [rad or m], q[:, 0] the start. Raises ValueError if a replay diverges."""
     plant.set_payloads(payloads)
+    if np.shape(payloads)[-1] == 6:  # mj_setConst takes an ipos below ~1e-6 m for 0: a step of M cx would vanish
+        plant.model.body_sameframe[plant.payload_ids] = 0  # (0, the full transform, is always safe: MuJoCo's doc)
     plant.reset(q0, qd0)
     out = np.empty((plant.n, u.shape[1] + 1, plant.ndof))
     _replay_kernel(mujoco_step_function(), plant.model._address, plant.data._address, plant.qpos, plant.ctrl,

@@ -55,8 +55,10 @@ import numpy as np
 from numba import typed
 
 from ..errors import InputError
+from ..physics.payloads import COM_RANGE, GYRATION_RANGE
 from ..physics.plant import Plant, model_info
 from ..physics.stepping import STATE_BOUND, mujoco_step_function
+from .bound import estimate_spec
 
 PARAMS = ("M", "B", "K")
 REL_STEP = 1e-6    # forward-difference step of a payload parameter, relative to theta_ref's value
@@ -66,6 +68,12 @@ BUDGET = 4.0       # replay member-steps earned per sample, per member of the re
 CREDIT0 = 64.0     # replay member-steps per member available at a switch (the first iterations)
 MAX_ITER = 4       # Gauss-Newton iterations per sample at most
 SIGMA_FLOOR = 1e-9  # [rad or m] the noise std assumed when the sensing is exact
+# A shape's (rigid) exact sensing: six parameters are determined later (a hold's I std at 0.25 s can be 100x
+# its value at 3e-5 rad), so the floor is lower (the prior's pull on the estimate goes as the floor^2: ~4e-6
+# at 1e-9) and the re-linearisation test's std at most EXACT_STD [z units] (else the test, which compares
+# the linearisation error with the floor's std, stops the iterations short of exact); measured
+# (scripts/bound_rigid_efficiency.py --exact, 30 shaped holds): every parameter within 1e-7 by 0.2 s
+SIGMA_FLOOR_RIGID, EXACT_STD = 1e-11, 1e-7
 # Whether a changed payload needs mj_setConst before it acts. The arm's payload mass acts at once
 # (a jointless body's mass enters the composite inertia directly; tests/test_output_error.py
 # checks it); the cart's body mass acts only through dof_M0, which mj_setConst computes.
@@ -101,6 +109,9 @@ class Replica(NamedTuple):
     spring: np.ndarray      # (R,) spring actuator id (-1: the cart, B and K on the joint)
     dof: np.ndarray         # (R,) first dof id
     jnt: np.ndarray         # (R,) first joint id
+    body_ipos: np.ndarray   # (nbody, 3) the arm's payload centre of mass (a shape, Config.rigid)
+    body_inertia: np.ndarray  # (nbody, 3) ... its inertia (I_com / 2, I_com / 2, I_com)
+    body_sameframe: np.ndarray  # (nbody,) uint8: 0 for a shape's payload (mj_setConst sets 1 below |ipos| ~1e-6 m)
 
 
 class Config(NamedTuple):
@@ -114,10 +125,13 @@ class Config(NamedTuple):
     credit0: float        # replay member-steps per member at a switch
     max_iter: int
     set_const: bool       # call mj_setConst after a payload change
-    est: np.ndarray       # (P,) int64: indices into (M, B, K) of the estimated parameters
+    est: np.ndarray       # (P,) int64: indices into (M, B, K) (or RIGID_PARAMS) of the estimated parameters
     lo: np.ndarray        # (P,) training range of each estimated parameter
     hi: np.ndarray
     h: np.ndarray         # (n_theta,) each entry's step in z units (rel_step, then state_step)
+    rigid: bool           # payload entries are RIGID_PARAMS (M, M cx, M cy, I, B, K): a shape, the arm
+    com_scale: float      # [m] M cx's and M cy's scale is M times this (rigid)
+    std_cap: float        # z units: the re-linearisation test's std at most this (inf; rigid, sensing exact: EXACT_STD)
 
 
 class State(NamedTuple):
@@ -127,7 +141,7 @@ class State(NamedTuple):
 
     ref: np.ndarray       # (N, T) theta_ref: payload entries [model units], then q0, q0'
     scale: np.ndarray     # (N, T) s: theta = theta_ref + s z
-    known: np.ndarray     # (N, 3) the payload's (M, B, K) with the estimated ones overwritten from ref
+    known: np.ndarray     # (N, 3) the payload's (M, B, K) (rigid: (N, 6) of RIGID_PARAMS), estimated ones from ref
     A: np.ndarray         # (N, T, T) sum J^T J (z units)
     b: np.ndarray         # (N, T) sum J^T r
     mean: np.ndarray      # (N, T) prior mean [theta units]
@@ -159,23 +173,65 @@ def write_payload(rep, i, M, B, K):
 
 
 @numba.njit(cache=True)
+def write_rigid(rep, i, p):
+    """Member i's payload with shape from its linear parameters p (6) = (M [kg], M cx, M cy [kg m], I
+    [kg m^2] about the hand's axis, B, K): the physical payload (cx = M cx / M, I_com = I - M (cx^2 +
+    cy^2)) where manip.physics.plant.Plant puts it, body_ipos (cx, cy, 0), body_inertia (I_com / 2,
+    I_com / 2, I_com) (mj_setConst is the caller's; an I_com < 0 of an estimate is written as it is)."""
+    M = p[0]
+    cx, cy = p[1] / M, p[2] / M
+    write_payload(rep, i, M, p[4], p[5])
+    b = rep.body[i]
+    rep.body_ipos[b, 0], rep.body_ipos[b, 1], rep.body_ipos[b, 2] = cx, cy, 0.0
+    ic = p[3] - M * (cx * cx + cy * cy)
+    rep.body_inertia[b, 0], rep.body_inertia[b, 1], rep.body_inertia[b, 2] = ic / 2, ic / 2, ic
+
+
+@numba.njit(cache=True)
+def payload_scale(s, st, cfg, a):
+    """theta_ref's scale of seed s's payload entry a (State.scale: theta = theta_ref + scale z): its
+    value (z relative), but for a shape's (cfg.rigid) M cx and M cy M com_scale [kg m] (they may be 0)
+    and for I at least M com_scale^2 [kg m^2]; M from ref (or known, when not estimated)."""
+    v = st.ref[s, a]
+    if not cfg.rigid:
+        return v
+    j = cfg.est[a]
+    M = st.ref[s, 0] if cfg.est[0] == 0 else st.known[s, 0]
+    if j == 1 or j == 2:
+        return M * cfg.com_scale
+    if j == 3:
+        return max(v, M * cfg.com_scale**2)
+    return v
+
+
+@numba.njit(cache=True)
 def member_payloads(set_const, m_ptr, d_ptr, rep, s, st, cfg):
     """The payloads of seed s's members at theta_ref (State.ref, State.known): member 0 there,
-    member 1 + a (a payload entry) with that parameter times 1 + rel_step, the state members at
-    theta_ref; then mj_setConst where the model needs it (it resets qpos: the caller sets states)."""
+    member 1 + a (a payload entry) with that parameter times 1 + rel_step (rigid: plus rel_step times
+    its scale), the state members at theta_ref; then mj_setConst where the model needs it (it resets
+    qpos: the caller sets states)."""
     R = rep.qpos.shape[0]
-    P = cfg.est.shape[0]
-    p = np.empty(3)
+    P, W = cfg.est.shape[0], st.known.shape[1]
+    p = np.empty(W)
     for i in range(R):
-        for j in range(3):
+        for j in range(W):
             p[j] = st.known[s, j]
         for a in range(P):
             p[cfg.est[a]] = st.ref[s, a]
         if 1 <= i <= P:
-            p[cfg.est[i - 1]] *= 1.0 + cfg.rel_step
-        write_payload(rep, i, p[0], p[1], p[2])
+            if cfg.rigid:
+                p[cfg.est[i - 1]] += cfg.rel_step * st.scale[s, i - 1]
+            else:
+                p[cfg.est[i - 1]] *= 1.0 + cfg.rel_step
+        if cfg.rigid:
+            write_rigid(rep, i, p)
+        else:
+            write_payload(rep, i, p[0], p[1], p[2])
     if cfg.set_const:
         set_const(m_ptr, d_ptr)
+    if cfg.rigid:  # mj_setConst takes an ipos below ~1e-6 m for 0 (sameframe); 0 is always safe (MuJoCo's doc)
+        for i in range(R):
+            rep.body_sameframe[rep.body[i]] = 0
 
 
 @numba.njit(cache=True)
@@ -274,9 +330,25 @@ def cholesky_inverse(N, L, out):
 
 
 @numba.njit(cache=True)
+def physical(theta, known, cfg):
+    """A shape's payload entries theta (>= P; RIGID_PARAMS cfg.est, the rest from known (6)) made a
+    physical payload in the training ranges, in place: |M cx|, |M cy| <= M com_scale (the centre of mass
+    within COM_RANGE), then I >= (M cx^2 + M cy^2) / M (I_com >= 0), for the members to replay."""
+    P = cfg.est.shape[0]
+    v = known.copy()
+    for a in range(P):
+        v[cfg.est[a]] = theta[a]
+    c = v[0] * cfg.com_scale
+    v[1], v[2] = min(max(v[1], -c), c), min(max(v[2], -c), c)
+    v[3] = max(v[3], (v[1] * v[1] + v[2] * v[2]) / v[0])
+    for a in range(P):
+        theta[a] = v[cfg.est[a]]
+
+
+@numba.njit(cache=True)
 def solve(s, st, cfg):
     """Seed s's Gauss-Newton step z from theta_ref (module doc), its estimate (payload entries
-    clipped to the ranges) and covariance. Returns the re-linearisation measure max_a
+    clipped to the ranges; a shape's made physical too) and covariance. Returns the re-linearisation measure max_a
     dz_a^2 / std_a (z units), dz the clipped estimate's distance from theta_ref; -1 if the
     normal matrix is not positive definite (the estimate is then left as it was)."""
     T, P = st.z.shape[1], cfg.est.shape[0]
@@ -295,7 +367,6 @@ def solve(s, st, cfg):
             N[a, c] /= D[a] * D[c]
     if not cholesky_inverse(N, L, inv):
         return -1.0
-    crit = 0.0
     for a in range(T):
         acc = 0.0
         for c in range(T):
@@ -307,8 +378,12 @@ def solve(s, st, cfg):
         st.est[s, a] = v
         for c in range(T):
             st.cov[s, a, c] = inv[a, c] / (D[a] * D[c]) * st.scale[s, a] * st.scale[s, c]
-        dz = (v - st.ref[s, a]) / st.scale[s, a]
-        crit = max(crit, dz * dz / math.sqrt(inv[a, a] / D[a] ** 2))
+    if cfg.rigid:
+        physical(st.est[s], st.known[s], cfg)
+    crit = 0.0
+    for a in range(T):
+        dz = (st.est[s, a] - st.ref[s, a]) / st.scale[s, a]
+        crit = max(crit, dz * dz / min(math.sqrt(inv[a, a] / D[a] ** 2), cfg.std_cap))
     return crit
 
 
@@ -320,7 +395,7 @@ def relinearise(step, set_const, m_ptr, d_ptr, rep, s, st, cfg):
     T, P = st.z.shape[1], cfg.est.shape[0]
     for a in range(T):
         st.ref[s, a] = st.est[s, a]
-        st.scale[s, a] = st.ref[s, a] if a < P else 1.0
+        st.scale[s, a] = payload_scale(s, st, cfg, a) if a < P else 1.0
         st.b[s, a] = 0.0
         for c in range(T):
             st.A[s, a, c] = 0.0
@@ -409,7 +484,10 @@ def reset_seed(set_const, m_ptr, d_ptr, rep, s, st, cfg):
         if a < P:
             v = min(max(v, cfg.lo[a]), cfg.hi[a])
         st.ref[s, a] = v
-        st.scale[s, a] = v if a < P else 1.0
+    if cfg.rigid:
+        physical(st.ref[s], st.known[s], cfg)
+    for a in range(T):
+        st.scale[s, a] = payload_scale(s, st, cfg, a) if a < P else 1.0
         st.b[s, a] = 0.0
         for c in range(T):
             st.A[s, a, c] = 0.0
@@ -432,6 +510,11 @@ def reset_seeds(set_const, m_ptrs, d_ptrs, reps, st, cfg, which):
 # ---- the front door ---------------------------------------------------------------------------
 DEFAULT_RANGES = {"arm": ((1.0, 9.0), (1.0, 8.0), (1.0, 9.0)), "cart": ((1.0, 9.0),)}  # estimation-arm, -cart
 DEFAULT_ESTIMATE = {"arm": (0, 1, 2), "cart": (0,)}
+# A shape's linear parameters (estimate="rigid"): M as above, M cx and M cy within M's top times COM_RANGE, I
+# up to M's top times (the largest radius of gyration^2 + 2 COM_RANGE^2), B and K as above
+_I_TOP = 9.0 * (GYRATION_RANGE[1] ** 2 + 2 * COM_RANGE[1] ** 2)
+DEFAULT_RIGID_RANGES = ((1.0, 9.0), (9.0 * COM_RANGE[0], 9.0 * COM_RANGE[1]), (9.0 * COM_RANGE[0], 9.0 * COM_RANGE[1]),
+                        (0.0, _I_TOP), (1.0, 8.0), (1.0, 9.0))
 
 
 def _positive(name: str, v, upper: float = math.inf) -> float:
@@ -447,7 +530,22 @@ def _replica(plant: Plant) -> Replica:
     spring = plant.spring_ids if plant.spring_ids is not None else np.full(plant.n, -1)
     return Replica(plant.qpos, plant.qvel, plant.ctrl, m.body_mass, m.actuator_biasprm, m.dof_damping,
                    m.jnt_stiffness, plant.payload_ids.astype(np.int64), np.asarray(spring, dtype=np.int64),
-                   plant.dof_ids[:, 0].astype(np.int64), plant.joint_ids[:, 0].astype(np.int64))
+                   plant.dof_ids[:, 0].astype(np.int64), plant.joint_ids[:, 0].astype(np.int64), m.body_ipos,
+                   m.body_inertia, m.body_sameframe)
+
+
+def _ranges(ranges, rigid: bool, est: tuple, model: str) -> np.ndarray:
+    """(P, 2) the training ranges checked: lo <= hi, finite, lo > 0 (relative entries), but for a shape's
+    M cx, M cy any sign and for I lo >= 0."""
+    default = np.array(DEFAULT_RIGID_RANGES)[list(est)] if rigid else DEFAULT_RANGES[model]
+    rng = np.array(default if ranges is None else ranges, dtype=float).reshape(-1, 2)
+    j = np.array(est) if rigid else np.full(len(est), -1)
+    bad_lo = np.where((j == 1) | (j == 2), False, np.where(j == 3, rng[:, 0] < 0, rng[:, 0] <= 0)) \
+        if rng.shape == (len(est), 2) else True
+    if rng.shape != (len(est), 2) or not np.isfinite(rng).all() or np.any(bad_lo) or (rng[:, 1] < rng[:, 0]).any():
+        raise InputError(f"ranges={ranges!r}: expected ({len(est)}, 2) of lo, hi with 0 < lo <= hi"
+                         + (" (M cx, M cy: any lo <= hi; I: 0 <= lo)" if rigid else ""))
+    return rng
 
 
 class OutputError:
@@ -464,8 +562,11 @@ class OutputError:
     model "arm" or "cart"; sigma the q error std [rad or m] (`SensorSpec.q_error_std`; 0 means
     exact sensing: SIGMA_FLOOR is used); ranges (P, 2) the training range of each estimated
     parameter (default the experiments': arm M 1-9, B 1-8, K 1-9; cart M 1-9); estimate which of
-    (M, B, K) are estimated (default arm all, cart M); capacity the longest segment that can be
-    re-linearised [samples] (later samples still join the estimate)."""
+    (M, B, K) are estimated (default arm all, cart M), or on the arm "rigid" (or names of RIGID_PARAMS
+    with Mcx, Mcy or I: manip.estimators.bound.is_rigid): a payload with shape, its linear parameters
+    (M, M cx, M cy, I, B, K), the members written as the physical payload (write_rigid) with mj_setConst
+    (default ranges DEFAULT_RIGID_RANGES; M cx, M cy may be negative); capacity the longest segment that
+    can be re-linearised [samples] (later samples still join the estimate)."""
 
     def __init__(self, *, model: str, n: int, sigma: float, ranges=None, estimate=None, capacity: int = 1024,
                  rel_step: float = REL_STEP, state_step: float = STATE_STEP, tau: float = TAU,
@@ -479,27 +580,23 @@ class OutputError:
             raise InputError(f"max_iter={max_iter!r}: expected an integer >= 0")
         if isinstance(sigma, bool) or not isinstance(sigma, (int, float)) or not (math.isfinite(sigma) and sigma >= 0):
             raise InputError(f"sigma={sigma!r}: expected the q error std, finite and >= 0")
-        est = tuple(DEFAULT_ESTIMATE[model] if estimate is None else
-                    sorted({PARAMS.index(p) if isinstance(p, str) and p in PARAMS else p for p in estimate}))
-        if not est or not all(isinstance(j, (int, np.integer)) and 0 <= j < 3 for j in est):
-            raise InputError(f"estimate={estimate!r}: expected a non-empty subset of {PARAMS}")
-        rng = np.array(DEFAULT_RANGES[model] if ranges is None else ranges, dtype=float).reshape(-1, 2)
-        if rng.shape != (len(est), 2) or not np.isfinite(rng).all() or (rng[:, 0] <= 0).any() or \
-                (rng[:, 1] < rng[:, 0]).any():
-            raise InputError(f"ranges={ranges!r}: expected ({len(est)}, 2) of lo, hi with 0 < lo <= hi")
-        self.model, self.n, self.nd, self.P = model, int(n), len(info.joints), len(est)
-        T = self.P + 2 * self.nd
-        self.cfg = Config(max(float(sigma), SIGMA_FLOOR), _positive("rel_step", rel_step, 0.01),
+        rigid, est = estimate_spec(model, estimate)
+        rng = _ranges(ranges, rigid, est, model)
+        self.model, self.n, self.nd, self.P, self.rigid = model, int(n), len(info.joints), len(est), rigid
+        T, self.W = self.P + 2 * self.nd, 6 if rigid else 3
+        floor = SIGMA_FLOOR_RIGID if rigid else SIGMA_FLOOR
+        self.cfg = Config(max(float(sigma), floor), _positive("rel_step", rel_step, 0.01),
                           _positive("state_step", state_step, 0.01), _positive("tau", tau),
                           _positive("budget", budget), _positive("credit0", credit0), int(max_iter),
-                          NEEDS_SET_CONST[model], np.array(est, dtype=np.int64), rng[:, 0].copy(), rng[:, 1].copy(),
-                          np.array([rel_step] * self.P + [state_step] * 2 * self.nd, float))
+                          NEEDS_SET_CONST[model] or rigid, np.array(est, dtype=np.int64), rng[:, 0].copy(),
+                          rng[:, 1].copy(), np.array([rel_step] * self.P + [state_step] * 2 * self.nd, float), rigid,
+                          COM_RANGE[1], EXACT_STD if rigid and sigma == 0 else math.inf)
         self.plants = [Plant(model, T + 1) for _ in range(self.n)]
         self.reps = typed.List([_replica(p) for p in self.plants])
         self.m_ptrs = np.array([p.model._address for p in self.plants], dtype=np.int64)
         self.d_ptrs = np.array([p.data._address for p in self.plants], dtype=np.int64)
         z = lambda *shape: np.zeros((self.n, *shape))  # noqa: E731
-        self.st = State(z(T), np.ones((self.n, T)), z(3), z(T, T), z(T), z(T), np.ones((self.n, T)), z(T), z(T),
+        self.st = State(z(T), np.ones((self.n, T)), z(self.W), z(T, T), z(T), z(T), np.ones((self.n, T)), z(T), z(T),
                         z(T, T), np.zeros(self.n, np.int64), z(), np.zeros(self.n, np.int64),
                         z(int(capacity), self.nd), z(int(capacity), self.nd), np.zeros((self.n, 2), np.int64),
                         z(3 * T + 2, T))
@@ -515,7 +612,8 @@ class OutputError:
         state, q0 (N, nd) with std ``q0_std`` (default sigma: q0 the q measured at the switch) and
         qd0 (N, nd) with std ``qd0_std`` [rad/s or m/s]; of the estimated payload parameters,
         ``mean`` (N, P) with ``std`` (default the middle of the ranges, std range / sqrt 12);
-        ``known`` (N, 3) the (M, B, K) of the parameters not estimated (default 0)."""
+        ``known`` (N, 3) the (M, B, K) of the parameters not estimated (default 0; a shape's: (N, 6) of
+        RIGID_PARAMS, M > 0 where M is not estimated)."""
         which = np.zeros(self.n, bool)
         which[np.arange(self.n) if seeds is None else seeds] = True
         P, nd, cfg = self.P, self.nd, self.cfg
@@ -523,7 +621,7 @@ class OutputError:
         args = {"q0": (q0, nd), "qd0": (qd0, nd), "mean": ((lo + hi) / 2 if mean is None else mean, P),
                 "std": ((hi - lo) / math.sqrt(12) if std is None else std, P),
                 "q0_std": (cfg.sigma if q0_std is None else q0_std, nd), "qd0_std": (qd0_std, nd),
-                "known": (np.zeros(3) if known is None else known, 3)}
+                "known": (np.zeros(self.W) if known is None else known, self.W)}
         v = {}
         for name, (val, width) in args.items():
             a = np.broadcast_to(np.asarray(val, float), (self.n, width)) if np.ndim(val) < 2 else np.asarray(val, float)
