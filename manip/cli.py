@@ -231,7 +231,7 @@ def _cmd_render(args) -> int:
 
 
 def _cmd_bench(args) -> int:
-    from .study import speed
+    from .bench import speed
 
     r = speed.run(quick=args.quick)
     print(json.dumps(r, indent=2) if args.json else speed.format_table(r))

@@ -22,7 +22,7 @@ from manip.runs import folders
 from manip.scheme1.loop import Scheme1
 from manip.scheme2 import step
 from manip.scheme2.loop import Scheme2
-from manip.study import speed as bench
+from manip.bench import speed as bench
 
 N = 32
 

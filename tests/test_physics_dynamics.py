@@ -5,7 +5,7 @@ import pytest
 
 from manip.physics import twolink
 from manip.physics.dynamics import bare_torque_np, body_of, payload_regressor_np
-from manip.scheme2.config import _arm
+from manip.physics.feedforward import packaged_arm as _arm
 
 
 @pytest.fixture(scope="module")

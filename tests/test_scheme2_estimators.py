@@ -19,7 +19,8 @@ from manip.scheme2.step import est_step
 from manip.physics.measure import COMMAND, MEAS_Q, MEAS_V
 from manip.scheme2.loop import Scheme2, reference_update
 from manip.scheme2.networks import HistoryNetwork
-from manip.scheme2.config import EXPERIMENTS, known_and_psi, psi_features, psi_rms
+from manip.physics.feedforward import known_and_psi, psi_features
+from manip.scheme2.config import EXPERIMENTS, psi_rms
 
 ARM_TRUTH = np.array([[3.0, 2.0, 5.0], [6.0, 1.0, 2.0]])
 

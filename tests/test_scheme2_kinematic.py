@@ -1,4 +1,4 @@
-"""The structured Psi experts on a learned tip kinematics (manip.scheme2.kinematic) and how they learn."""
+"""The structured Psi experts on a learned tip kinematics (manip.learned_psi.kinematic) and how they learn."""
 import dataclasses
 import json
 
@@ -11,9 +11,9 @@ from manip.physics import twolink
 from manip.physics.plant import Plant
 from manip.runs import folders
 from manip.scheme2 import EXPERIMENTS
-from manip.scheme2.kinematic import Kinematics, kinematic_psi
-from manip.scheme2.networks import KinematicExperts
-from manip.scheme2.tip_learning import TipLearner, unit_equations
+from manip.learned_psi.kinematic import Kinematics, kinematic_psi
+from manip.learned_psi.experts import KinematicExperts
+from manip.learned_psi.tip_learning import TipLearner, unit_equations
 
 
 def _experts(n=3, hidden=12, seed=0, sine=False):
@@ -116,7 +116,7 @@ def test_calibration_needs_an_object_in_range():
 
 def test_the_calibration_object_recovers_each_experts_unit():
     """A payload torque that is sum_j p_j s_j Psi^_j of the experts themselves: the calibration's
-    least squares on the known p gives back s (manip.scheme2.tip_learning.unit_equations)."""
+    least squares on the known p gives back s (manip.learned_psi.tip_learning.unit_equations)."""
     arm = twolink.arm_params(Plant("arm", 1).model)
     k = _experts(n=2)
     rng = np.random.default_rng(4)

@@ -74,7 +74,7 @@ def test_window_statistics_from_moments_equal_direct_weighted_sums():
     F = weakform.n_terms(nd, P)
     for n in (9, 57, 400):
         f = rng.normal(0, 1, (n, F))
-        moments = np.zeros((weakform.DEGREE + 1, F))
+        moments = np.zeros((weakform.degree(weakform.N_FUNCTIONS) + 1, F))
         for i in range(n):
             weakform.add_moments(moments, f[i], i + 1)
         out = np.zeros(P * P + P + 1)

@@ -21,7 +21,7 @@ Two weights over the segment's samples i = 1 .. N (sigma = i / N; w = 0 at i = 0
 w_f = 16 sigma^2 (1 - sigma)^2 (1 - 2 sigma)^(f - 1) scaled to a maximum of 1: zero with their
 slopes at both ends, which keeps the noise of the segment's first and last samples out (weights
 with a slope at the ends, or a third weight, gave larger errors: README, "Recognition under
-sensor noise"). The segment's power moments sum_i i^m f_i (m <= DEGREE) give their sums at any N
+sensor noise"). The segment's power moments sum_i i^m f_i (m <= the degree) give their sums at any N
 (``window_stats``), so the segment grows until the next switch at a constant cost per sample.
 
 The detector (``block_end``) tests, once per block, the last DETECT_BLOCKS blocks, and the last
@@ -43,8 +43,8 @@ import numpy as np
 from ..physics.dynamics import bare_torque, regressor
 from . import evidence
 
-DEGREE = 5           # of the weight polynomials
-N_FUNCTIONS = 2      # weights over the segment
+N_FUNCTIONS = 2      # weights over the segment (a point payload's three parameters)
+N_FUNCTIONS_RIGID = 4  # a rigid payload's six need more than the 2 nd equations of two (nd = 2 joints)
 DETECT_BLOCKS = 4    # blocks of the detector's window
 DETECT_SHORT = 2     # blocks of its short window, which sees a large switch sooner
 REFRACTORY = 4       # blocks of a new segment before the detector tests again
@@ -53,12 +53,17 @@ MIN_BLOCKS = 2       # window-fit: blocks of a segment before its first estimate
 BACK_BLOCKS = 2      # a switch restarts the segment this many blocks before the end of the tested window
 
 
-def _weight_polynomials() -> np.ndarray:
-    """(N_FUNCTIONS, DEGREE + 1) monomial coefficients in sigma of the segment's weights."""
-    out = np.zeros((N_FUNCTIONS, DEGREE + 1))
+def degree(n_functions: int) -> int:
+    """The degree of the highest of n_functions weight polynomials (4 + n_functions - 1)."""
+    return 3 + n_functions
+
+
+def _weight_polynomials(n_functions: int = N_FUNCTIONS) -> np.ndarray:
+    """(n_functions, degree + 1) monomial coefficients in sigma of the segment's weights."""
+    out = np.zeros((n_functions, degree(n_functions) + 1))
     base = np.polynomial.polynomial.polymul([0, 0, 16.0], np.polynomial.polynomial.polypow([1.0, -1.0], 2))
     grid = np.linspace(0, 1, 2001)
-    for f in range(N_FUNCTIONS):
+    for f in range(n_functions):
         c = np.polynomial.polynomial.polymul(base, np.polynomial.polynomial.polypow([1.0, -2.0], f))
         c = c / np.abs(np.polynomial.polynomial.polyval(grid, c)).max()
         out[f, :len(c)] = c
@@ -79,8 +84,8 @@ def detector_weights(n: int, dt: float) -> tuple[np.ndarray, np.ndarray, float]:
 class WeakForm(NamedTuple):
     """Settings of the weak-form evidence (one run)."""
 
-    coef: np.ndarray     # (N_FUNCTIONS, DEGREE + 1) weight polynomials in sigma
-    binom: np.ndarray    # (DEGREE + 1, DEGREE + 1) binomial coefficients
+    coef: np.ndarray     # (n_functions, degree + 1) weight polynomials in sigma
+    binom: np.ndarray    # (degree + 1, degree + 1) binomial coefficients
     det_w: np.ndarray    # (n,) detector weights, samples of the window
     det_dw: np.ndarray   # (n,) their differences / dt [1/s]
     det_c: float         # the detector window's noise factor [1/s^4]
@@ -99,22 +104,26 @@ class WeakForm(NamedTuple):
 FIT_REF = 256  # samples at which the segment weights' noise factor is tabulated (it scales as (FIT_REF / n)^3)
 
 
-def _segment_noise_factor(dt: float) -> float:
+def _segment_noise_factor(dt: float, n_functions: int) -> float:
     """The largest of the segment weights' sum_i (Delta^2 w_i)^2 / dt^4 over FIT_REF samples."""
     s = np.arange(FIT_REF + 1) / FIT_REF
     out = 0.0
-    for c in _weight_polynomials():
+    for c in _weight_polynomials(n_functions):
         d2 = np.diff(np.concatenate([[0.0], np.diff(np.polynomial.polynomial.polyval(s, c)), [0.0]]))
         out = max(out, float(np.sum(d2**2)) / dt**4)
     return out
 
 
-def weak_form(sigma_q: float, tap: int, dt: float) -> WeakForm:
+def weak_form(sigma_q: float, tap: int, dt: float, n_functions: int = N_FUNCTIONS) -> WeakForm:
+    """The settings for q error std sigma_q [rad or m], blocks of tap samples of dt [s], n_functions
+    weights over the segment."""
     w, dw, c = detector_weights(DETECT_BLOCKS * tap, dt)
     w2, dw2, c2 = detector_weights(DETECT_SHORT * tap, dt)
-    binom = np.array([[math.comb(m, i) for i in range(DEGREE + 1)] for m in range(DEGREE + 1)], dtype=float)
-    return WeakForm(_weight_polynomials(), binom, w, dw, c, w2, dw2, c2, dt, float(sigma_q), KAPPA, MIN_BLOCKS * tap,
-                    (DETECT_BLOCKS + REFRACTORY) * tap, BACK_BLOCKS * tap, _segment_noise_factor(dt))
+    D = degree(n_functions) + 1
+    binom = np.array([[math.comb(m, i) for i in range(D)] for m in range(D)], dtype=float)
+    return WeakForm(_weight_polynomials(n_functions), binom, w, dw, c, w2, dw2, c2, dt, float(sigma_q), KAPPA,
+                    MIN_BLOCKS * tap, (DETECT_BLOCKS + REFRACTORY) * tap, BACK_BLOCKS * tap,
+                    _segment_noise_factor(dt, n_functions))
 
 
 def n_terms(nd: int, P: int) -> int:
@@ -220,7 +229,7 @@ def inner_products(H, G, out):
 
 @numba.njit(cache=True)
 def add_moments(moments, f, i):
-    """moments[m] += i^m f for m = 0 .. DEGREE (sample i = 1, 2, ... of the segment)."""
+    """moments[m] += i^m f for m = 0 .. degree (sample i = 1, 2, ... of the segment)."""
     pw = 1.0
     for m in range(moments.shape[0]):
         for q in range(f.shape[0]):
@@ -283,7 +292,7 @@ class Segment(NamedTuple):
     prev: np.ndarray        # (N, nd + (1 + n_in) nd^2) the last sample's measured q, H(q), G_j(q) (row-major)
     ring: np.ndarray        # (N, R, F + n_extra) the last R samples' terms f and inner products (inner_products);
                             # sample s in slot s % R
-    moments: np.ndarray     # (N, DEGREE + 1, F) sum_i i^m f_i over the segment, i = s - first + 1
+    moments: np.ndarray     # (N, degree + 1, F) sum_i i^m f_i over the segment, i = s - first + 1
     first: np.ndarray       # (N, 2) int: the segment's first sample, the previous segment's
     items: np.ndarray       # (N, N_ITEMS, Q) statistics of the segment (all weights), and those carried from the last
     snaps: np.ndarray       # (N, DETECT_BLOCKS + 1, N_ITEMS, Q) items at the last blocks' ends, block b in slot b % L
@@ -297,14 +306,15 @@ SEGMENT, CARRIED = 0, 1  # the history network's evidence: the segment, and the 
 N_ITEMS = 2
 
 
-def segment_arrays(n: int, nd: int, P: int, tap: int, start, n_in: int = 1) -> Segment:
+def segment_arrays(n: int, nd: int, P: int, tap: int, start, n_in: int = 1, n_functions: int = N_FUNCTIONS) -> Segment:
     """A Segment for n seeds of an nd-joint plant, P estimated parameters, blocks of tap samples,
-    the estimates starting at ``start``, n_in inertial parameters (sample_terms)."""
+    the estimates starting at ``start``, n_in inertial parameters (sample_terms), n_functions
+    weights over the segment."""
     F, Q, L = n_terms(nd, P), P * P + P + 1, DETECT_BLOCKS + 1
     first = np.zeros((n, 2), dtype=np.int64)
     first[:, 0], first[:, 1] = 1, -1
     return Segment(np.zeros((n, nd + (1 + n_in) * nd * nd)), np.zeros((n, DETECT_BLOCKS * tap, F + n_extra(n_in))),
-                   np.zeros((n, DEGREE + 1, F)), first, np.zeros((n, N_ITEMS, Q)), np.zeros((n, L, N_ITEMS, Q)),
+                   np.zeros((n, degree(n_functions) + 1, F)), first, np.zeros((n, N_ITEMS, Q)), np.zeros((n, L, N_ITEMS, Q)),
                    np.full((n, L), -1, dtype=np.int64), np.zeros((n, Q)), np.zeros(n, dtype=np.int64),
                    np.tile(np.asarray(start, float), (n, 1)))
 
@@ -456,7 +466,7 @@ def block_end(m, s, seg, c, est, ws):
     N = s - seg.first[m, 0] + 1
     for i in range(seg.items.shape[2]):
         seg.items[m, SEGMENT, i] = 0.0
-    for f in range(N_FUNCTIONS):
+    for f in range(wf.coef.shape[0]):
         window_stats(seg.moments[m], N, wf, f, nd, P, c.unit, ws.total)
         for i in range(seg.items.shape[2]):
             seg.items[m, SEGMENT, i] += ws.total[i]

@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-LABELS = ("0.05", "0.1", "0.25", "0.5", "end")
+LABELS = ("0.05", "0.1", "0.25", "0.5", "1", "end")  # "1": holds longer than 1 s (objects with shape)
 EFFICIENT = 0.674  # the median |error| of an efficient estimator, in units of its std (a Gaussian's 0.75 quantile)
 
 
@@ -28,14 +28,14 @@ def quartiles(values) -> dict:
 
 def row(summary: dict) -> dict:
     """The ladder row of one scheme-2 summary.json (module doc); None-valued where +inf."""
-    params = list(summary["estimate"])
+    params = summary.get("params") or list(summary["estimate"])  # what errors are reported of
     tests = [(s, t) for s in summary["per_seed"] for t in s["test"] if t["in_range"]]
 
     def err(t, lab, p, alive):
         return t["error_vs_time"][lab][p] if alive else None
 
     errors = {lab: {p: quartiles([err(t, lab, p, s["status"] == "ok") for s, t in tests]) for p in params}
-              for lab in LABELS}
+              for lab in labels_of(summary)}
     worst = {}
     for p in params:
         by_obj: dict[str, list] = {}
@@ -50,6 +50,12 @@ def row(summary: dict) -> dict:
             "objects": sorted({t["object"] for _, t in tests}), "error": errors, "worst_at_0.5": worst,
             "recognition_time": quartiles([t["recognition_time"] for _, t in tests]),
             "gain": quartiles(gains)}
+
+
+def labels_of(summary: dict) -> tuple[str, ...]:
+    """The probes of LABELS that a run's test holds have (the 1 s probe only where they are longer)."""
+    tests = [t for s in summary["per_seed"] for t in s["test"]]
+    return tuple(lab for lab in LABELS if not tests or lab in tests[0]["error_vs_time"])
 
 
 def _gain(seed_row: dict, t: dict) -> float:
@@ -82,9 +88,9 @@ def efficiency(summary: dict) -> dict:
     if not any("bound_vs_time" in t for s in summary["per_seed"] for t in s["test"]):
         return {}
     out: dict = {}
-    for lab in LABELS:
+    for lab in labels_of(summary):
         out[lab] = {}
-        for p in summary["estimate"]:
+        for p in summary.get("params") or summary["estimate"]:
             err = _by_object(summary, lambda s, t: t["error_vs_time"][lab][p] if s["status"] == "ok" else None)
             bnd = _by_object(summary, lambda s, t: (t.get("bound_vs_time") or {}).get(lab, {}).get(p)
                              if s["status"] == "ok" else None)

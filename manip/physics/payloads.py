@@ -97,6 +97,14 @@ class Payload:
         d = {"name": self.name, "M": self.M, "B": self.B, "K": self.K, "cue": self.cue}
         return {**d, "cx": self.cx, "cy": self.cy, "I_com": self.I_com} if self.has_shape else d
 
+    @classmethod
+    def of_row(cls, name: str, row, cue: int | None = None) -> "Payload":
+        """The Payload of a row (M, B, K) or, with shape, (M, B, K, cx, cy, I_com)."""
+        row = [float(v) for v in row]
+        if len(row) not in (3, 6):
+            raise InputError(f"object {name}: expected M, B, K or M, B, K, cx, cy, I_com, got {len(row)} numbers")
+        return cls(name, row[0], row[1], row[2], cue, **dict(zip(SHAPE, row[3:])))
+
     def as_dict(self) -> dict:
         """M, B, K, and cx, cy, I_com only for an object with shape (a point mass's dict is as before)."""
         d = {"M": self.M, "B": self.B, "K": self.K}
@@ -257,7 +265,7 @@ def parse_object(spec: str, cue: int | None = None) -> Payload:
     except ValueError:
         what = "M, B, K" if len(parts) == 3 else "M, B, K, cx, cy, I_com"
         raise InputError(f"object {spec[:80]!r}: {what} must be numbers") from None
-    return Payload(name.strip(), *v[:3], cue, *v[3:])
+    return Payload.of_row(name.strip(), v, cue)
 
 
 def parse_objects(specs: list[str]) -> tuple[Payload, ...]:

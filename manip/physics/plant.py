@@ -142,7 +142,7 @@ class Plant:
         """
         p = self._payload_rows(payloads)
         for row in p:
-            Payload("payload", *row[:3], None, *row[3:])  # validates: finite, M > 0, B >= 0, K >= 0, I_com >= 0
+            Payload.of_row("payload", row)  # validates: finite, M > 0, B >= 0, K >= 0, I_com >= 0
         if p.shape[1] == 6 and self.spring_ids is None and p[:, 3:].any():
             bad = p[np.any(p[:, 3:], 1)][0, 3:].tolist()
             raise InputError(f"payloads: a shape (cx, cy, I_com) on the cart, whose payload only slides (no "

@@ -4,7 +4,6 @@ configuration implies (eqns 10-17). The closed loop that runs them is manip.sche
 from __future__ import annotations
 
 import dataclasses
-import functools
 import typing
 from dataclasses import dataclass
 
@@ -12,7 +11,8 @@ import numpy as np
 
 from ..errors import InputError
 from ..paper import N_SOMATIC
-from ..physics import sensors, twolink
+from ..physics import sensors
+from ..physics.feedforward import known_and_psi, packaged_arm
 from ..physics.feedback import GAINS
 from ..physics.payloads import (
     COM_RANGE,
@@ -25,9 +25,8 @@ from ..physics.payloads import (
     object_set,
     rigid_params_of,
 )
-from ..physics.plant import Plant
 from ..physics.retina import CUES, UNKNOWN_CUE
-from ..physics.trajectory import DEFAULT_SPECS, POS, VEL, OUSpec, OUTrajectory
+from ..physics.trajectory import DEFAULT_SPECS, OUSpec, OUTrajectory
 from ..estimators.rungs import ESTIMATORS, LEARNING
 from .settings import (GROUPS, AdaptiveSettings, HistorySettings, LearnedPsiSettings, LookSettings, NetworkSettings,
                        RunSettings, SensingSettings, TrajectorySettings)
@@ -52,7 +51,7 @@ class EstimationConfig:
     estimate: str = "M"                         # which parameters are estimated: M, MBK, or rigid (the arm: a payload with
                                                 # shape, the six linear parameters M, M cx, M cy, I, B, K)
     psi: str = "analytic"                       # analytic | learned (arm: expert networks) | structured (arm: experts
-                                                # on a learned tip kinematics, manip.scheme2.kinematic)
+                                                # on a learned tip kinematics, manip.learned_psi.kinematic)
     estimator: str = "network"                  # a rung of manip.estimators.rungs.RUNGS
     M_range: tuple[float, ...] = (1.0, 9.0)     # training range [kg]; one value = known
     B_range: tuple[float, ...] = (0.0,)         # [N s/m]
@@ -293,34 +292,9 @@ def auto_somatic_scale(cfg: EstimationConfig) -> tuple[float, ...]:
     middle of the training range needs on a 20 s sample of the desired trajectory."""
     tr = OUTrajectory(OUSpec(cfg.traj_lam, cfg.traj_std, cfg.traj_center), 0.002, [np.random.default_rng(12345)])
     xd = tr.sample(10000)
-    u = known_and_psi(cfg.model, xd, cfg.ranges().mean(axis=1), [], _arm() if cfg.model == "arm" else None)[0][0]
+    u = known_and_psi(cfg.model, xd, cfg.ranges().mean(axis=1), [], packaged_arm() if cfg.model == "arm" else None)[0][0]
     u_rms, std = np.sqrt((u**2).mean(axis=0)), tr.stationary_std()
     return tuple(v for d in range(cfg.ndof) for v in (*std[d], u_rms[d]))
-
-
-@functools.lru_cache(maxsize=1)
-def _arm():
-    """ArmParams of the packaged two-link arm."""
-    return twolink.arm_params(Plant("arm", 1).model)
-
-
-def known_and_psi(model: str, xd: np.ndarray, known: np.ndarray, est: list[int], arm=None, rigid: bool = False):
-    """For desired trajectories xd (N, T, ndof, 3): (tau_known (N, T, ndof), Psi (N, T, P, ndof))
-    with P = len(est). tau_known holds the bare arm's tau_idm (arm) and the known parameters'
-    terms; ``known`` (3,) gives M, B, K where they are known (ignored where estimated). With
-    ``rigid`` (the arm) Psi has the rigid payload's six rows (twolink.psi_rigid) and known is (6,)."""
-    if rigid:
-        psi = twolink.psi_rigid(xd[..., POS], xd[..., VEL], xd[..., 0], arm.l1, arm.l2)  # (N, T, 6, 2)
-        base = twolink.arm_inverse_dynamics(xd[..., POS], xd[..., VEL], xd[..., 0], arm)
-    elif model == "cart":
-        psi = xd[:, :, 0, :, None]  # (N, T, 3, 1): Psi_M, Psi_B, Psi_K = x'', x', x
-        base = np.zeros(xd.shape[:2] + (1,))
-    else:
-        psi = twolink.psi(xd[..., POS], xd[..., VEL], xd[..., 0], arm.l1, arm.l2)  # (N, T, 3, 2)
-        base = twolink.arm_inverse_dynamics(xd[..., POS], xd[..., VEL], xd[..., 0], arm)
-    others = [j for j in range(psi.shape[2]) if j not in est]
-    tau_known = base + np.einsum("j,ntji->nti", np.asarray(known, float)[others], psi[:, :, others])
-    return tau_known, np.ascontiguousarray(psi[:, :, est])
 
 
 def psi_rms(cfg: "EstimationConfig", spec: OUSpec, known, arm) -> np.ndarray:
@@ -341,7 +315,7 @@ def regression_condition(cfg: "EstimationConfig", n_samples: int = N_SOMATIC, st
     spec = OUSpec(cfg.traj_lam, cfg.traj_std, cfg.traj_center)
     lag = (n_samples - 1) * stride
     xd = OUTrajectory(spec, 0.002, [np.random.default_rng(777)]).sample(n_steps + lag)
-    arm = _arm() if cfg.model == "arm" else None
+    arm = packaged_arm() if cfg.model == "arm" else None
     known = np.zeros(6) if cfg.rigid else cfg.ranges().mean(axis=1)
     psi = known_and_psi(cfg.model, xd, known, cfg.est_index, arm, cfg.rigid)[1][0]  # (T, P, nd)
     conds = []
@@ -349,13 +323,6 @@ def regression_condition(cfg: "EstimationConfig", n_samples: int = N_SOMATIC, st
         A = psi[t - lag:t + 1:stride].transpose(0, 2, 1).reshape(-1, psi.shape[1])
         conds.append(np.linalg.cond(A / np.linalg.norm(A, axis=0)))
     return float(np.median(conds))
-
-
-def psi_features(xd: np.ndarray, scale: np.ndarray, center: np.ndarray) -> np.ndarray:
-    """Inputs of the learned Psi experts: scaled desired (x'', x', x - center) per dof, (N, T, 3 ndof)."""
-    f = xd.copy()
-    f[..., POS] -= center
-    return np.ascontiguousarray((f / scale[:, :3]).reshape(xd.shape[0], xd.shape[1], -1))
 
 
 def config_to_json(cfg: EstimationConfig) -> dict:
@@ -410,7 +377,7 @@ EXPERIMENTS["estimation-arm-learned"] = dataclasses.replace(EXPERIMENTS["estimat
 for _name in ("estimation-cart", "estimation-arm", "estimation-arm-learned"):
     _new = _name.replace("-learned", "") + "-history" + ("-learned" if "learned" in _name else "")
     EXPERIMENTS[_new] = dataclasses.replace(EXPERIMENTS[_name], experiment=_new, estimator="history", sim_seconds=600.0)
-# Issue "learned Psi made to hold": experts whose form rules out a mix of the Psi_j (manip.scheme2.kinematic)
+# Issue "learned Psi made to hold": experts whose form rules out a mix of the Psi_j (manip.learned_psi.kinematic)
 EXPERIMENTS["estimation-arm-history-structured"] = dataclasses.replace(
     EXPERIMENTS["estimation-arm-history"], experiment="estimation-arm-history-structured", psi="structured",
     psi_hidden=8, psi_activation="sin", eta_psi=1e-2, sim_seconds=3000.0)

@@ -30,17 +30,19 @@ from ..physics.stepping import PlantIO
 from ..physics.trajectory import POS, VEL, OUSpec, OUTrajectory
 from ..runs.loop import BatchedPlants, load_rng_states, rng_states
 from ..estimators import weakform
-from .config import EstimationConfig, known_and_psi, psi_features, psi_rms
+from ..physics.feedforward import known_and_psi, psi_features
+from .config import EstimationConfig, psi_rms
 from ..estimators.rungs import ESTIMATORS
 from .state import Consts, Epoch, Experts, Memory, Net, StepState, new_scratch
 from . import output_error_rung
 from .step import run_samples
 from ..estimators.evidence import Evidence
 from ..physics.measure import COMMAND, MEAS_A, MEAS_Q, MEAS_V, RING_FIELDS, ring_slots, sensing_of
-from .kinematic import Kinematics
+from ..learned_psi.experts import KinematicExperts, PsiExperts, skip_init
+from ..learned_psi.kinematic import Kinematics
+from ..learned_psi.tip_learning import TipLearner
 from ..integrated.look import Look, VisualPrior, image, uniform_variance
-from .networks import EstimationNetwork, HistoryNetwork, KinematicExperts, PsiExperts, skip_init
-from .tip_learning import TipLearner
+from .networks import EstimationNetwork, HistoryNetwork
 
 HISTORY_INIT_LOG_WEIGHT = math.log(1e-3)  # initial block weight of the history network: the prior rules at first
 WEAK_INIT_LOG_WEIGHT = math.log(1e-6)     # the same on the weak-form evidence, whose statistics are larger
@@ -157,7 +159,7 @@ class Scheme2(BatchedPlants):
             total=np.zeros((n, Q)),
             blocks=np.zeros((n, B + cfg.history_horizon + 1 if B and not self.weak_on else 1, Q)))
         return mem, weakform.segment_arrays(n, nd, P, self._tap() if self.weak_on else 1, self.start,
-                                            inertial_rows(cfg.rigid))
+                                            inertial_rows(cfg.rigid), weak_functions(cfg))
 
     def _tap(self) -> int:
         """Samples per history block (and per weak-form block)."""
@@ -183,7 +185,8 @@ class Scheme2(BatchedPlants):
             learned_psi=cfg.psi == "learned", kinematic=cfg.psi == "structured", normalize=cfg.normalize_samples,
             exact_error=cfg.error_signal == "exact",
             rigid=cfg.rigid, n_inertial=inertial_rows(cfg.rigid), sensing=sensing_of(self.sensor, self.dt, delay),
-            weak=weakform.weak_form(max(self.sensor.q_error_std, SIGMA_FLOOR), tap, self.dt), weak_on=self.weak_on,
+            weak=weakform.weak_form(max(self.sensor.q_error_std, SIGMA_FLOOR), tap, self.dt, weak_functions(cfg)),
+            weak_on=self.weak_on,
             cue_on=cfg.cue == "on", prior_only=cfg.evidence == "off",
             prior_var=uniform_variance(self.lin_ranges))
 
@@ -372,6 +375,12 @@ class Scheme2(BatchedPlants):
             self.test_noise_rngs = [np.random.default_rng(0) for _ in range(self.n)]
             self.test_traj.state[:] = s["test_traj_state"].numpy()
             load_rng_states((*self.test_traj.rngs, *self.test_noise_rngs), s["test_rngs"])
+
+
+def weak_functions(cfg: EstimationConfig) -> int:
+    """Weights over a weak-form segment: two give 2 nd equations, enough for M, B, K; a rigid
+    payload's six parameters take four (manip.estimators.weakform)."""
+    return weakform.N_FUNCTIONS_RIGID if cfg.rigid else weakform.N_FUNCTIONS
 
 
 def controller_arm(cfg: EstimationConfig, model) -> twolink.ArmParams | None:

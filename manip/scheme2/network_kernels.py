@@ -1,6 +1,6 @@
-"""The estimation network of Fig. 14 and the learned Psi experts, compiled: the network's input
-(the last four somatic samples, eqn 7's), its forward pass and back-propagation, the experts'
-forward pass and their feedback-error-learning. The torch twins are manip.scheme2.networks."""
+"""The estimation network of Fig. 14, compiled: the network's input (the last four somatic
+samples, eqn 7's), its forward pass and back-propagation. The torch twin is
+manip.scheme2.networks.EstimationNetwork; the learned Psi experts' kernels are manip.learned_psi."""
 from __future__ import annotations
 
 import math
@@ -81,41 +81,3 @@ def network_backprop(m, net, x, h, gs, rate):
         net.c2[m, p] += rate * gs[p]
         for i in range(n_hid):
             net.V2[m, p, i] += rate * gs[p] * h[i]
-
-
-@numba.njit(cache=True)
-def experts_forward(m, xp, f, hh, ps):
-    """Learned Psi experts (Fig. 14): per parameter a tanh MLP of the trajectory features f."""
-    P, He, F, nd = xp.A1.shape[1], xp.A1.shape[2], xp.A1.shape[3], xp.A2.shape[2]
-    for p in range(P):
-        for i in range(He):
-            a = xp.a1[m, p, i]
-            for q in range(F):
-                a += xp.A1[m, p, i, q] * f[q]
-            hh[p, i] = math.tanh(a)
-        for d in range(nd):
-            a = xp.a2[m, p, d]
-            for i in range(He):
-                a += xp.A2[m, p, d, i] * hh[p, i]
-            ps[p, d] = a
-
-
-@numba.njit(cache=True)
-def experts_learn(m, xp, f, hh, est, u_fb, rate):
-    """Feedback-error-learning of the Psi experts: d u_ff / d Psi_p,d = p_hat_p."""
-    P, He, F, nd = xp.A1.shape[1], xp.A1.shape[2], xp.A1.shape[3], xp.A2.shape[2]
-    for p in range(P):
-        ph = est[p]
-        for i in range(He):
-            back = 0.0
-            for d in range(nd):
-                back += xp.A2[m, p, d, i] * u_fb[d] * ph
-            dh = rate * back * (1.0 - hh[p, i] * hh[p, i])
-            xp.a1[m, p, i] += dh
-            for q in range(F):
-                xp.A1[m, p, i, q] += dh * f[q]
-        for d in range(nd):
-            g = rate * u_fb[d] * ph
-            xp.a2[m, p, d] += g
-            for i in range(He):
-                xp.A2[m, p, d, i] += g * hh[p, i]

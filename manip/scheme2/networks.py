@@ -4,40 +4,12 @@ scheme 1 the compiled loop (manip.scheme2.step) updates their memory in place.
 """
 from __future__ import annotations
 
-import math
 
 import numpy as np
 import torch
 from torch import nn
 
-DTYPE = torch.float64
-
-
-def _param(*shape):
-    return nn.Parameter(torch.zeros(shape, dtype=DTYPE))
-
-
-def _init_layers(rngs: list[np.random.Generator], first, bias, out, out_std: float) -> None:
-    """Per seed m, with rngs[m] in this order: the first layer and its bias uniform in
-    +-1/sqrt(fan_in), the output weights N(0, out_std^2)."""
-    with torch.no_grad():
-        b = 1.0 / math.sqrt(first.shape[-1])
-        for m, rng in enumerate(rngs):
-            first[m] = torch.from_numpy(rng.uniform(-b, b, first.shape[1:]))
-            bias[m] = torch.from_numpy(rng.uniform(-b, b, bias.shape[1:]))
-            out[m] = torch.from_numpy(rng.normal(0.0, out_std, out.shape[1:]))
-
-
-def skip_init(rngs: list[np.random.Generator], shapes: tuple) -> None:
-    """Advance each seed's stream past the draws `_init_layers` makes for layers of ``shapes``
-    (first, bias, out; per seed): a network a run does not build leaves the streams of the
-    networks drawn after it where they always were."""
-    first, bias, out = shapes
-    for rng in rngs:
-        rng.uniform(-1.0, 1.0, first)
-        rng.uniform(-1.0, 1.0, bias)
-        rng.normal(0.0, 1.0, out)
-
+from ..learned_psi.experts import DTYPE, init_layers, param
 
 class EstimationNetwork(nn.Module):
     """Scheme 2's estimation network (Fig. 14): somatic input -> tanh hidden layer -> sigmoid
@@ -47,8 +19,8 @@ class EstimationNetwork(nn.Module):
     def __init__(self, n_seeds: int, n_in: int, n_hidden: int, top):
         super().__init__()
         P = len(top)
-        self.V1, self.c1 = _param(n_seeds, n_hidden, n_in), _param(n_seeds, n_hidden)
-        self.V2, self.c2 = _param(n_seeds, P, n_hidden), _param(n_seeds, P)
+        self.V1, self.c1 = param(n_seeds, n_hidden, n_in), param(n_seeds, n_hidden)
+        self.V2, self.c2 = param(n_seeds, P, n_hidden), param(n_seeds, P)
         self.register_buffer("top", torch.tensor(top, dtype=DTYPE))
 
     @staticmethod
@@ -59,7 +31,7 @@ class EstimationNetwork(nn.Module):
     def init_(self, rngs: list[np.random.Generator], start, out_std: float = 0.01) -> "EstimationNetwork":
         """Hidden layer uniform in +-1/sqrt(fan_in); output weights small; output bias such that
         every estimate starts at ``start`` (the middle of its training range)."""
-        _init_layers(rngs, self.V1, self.c1, self.V2, out_std)
+        init_layers(rngs, self.V1, self.c1, self.V2, out_std)
         with torch.no_grad():
             self.c2[:] = torch.logit(torch.tensor(start, dtype=DTYPE) / self.top)
         return self
@@ -70,34 +42,6 @@ class EstimationNetwork(nn.Module):
         return self.top * torch.sigmoid(torch.einsum("nph,nh->np", self.V2, h) + self.c2)
 
 
-class PsiExperts(nn.Module):
-    """Scheme 2's expert networks (Fig. 14), one small MLP per estimated parameter j:
-    features of the desired trajectory -> tanh hidden layer -> Psi_hat_j, one value per joint.
-    Trained by feedback-error-learning, they should come to equal the analytic Psi_j of
-    eqns 12-17 up to a scale per parameter (Section 5)."""
-
-    def __init__(self, n_seeds: int, n_params: int, n_features: int, n_hidden: int, n_dof: int):
-        super().__init__()
-        self.A1, self.a1 = _param(n_seeds, n_params, n_hidden, n_features), _param(n_seeds, n_params, n_hidden)
-        self.A2, self.a2 = _param(n_seeds, n_params, n_dof, n_hidden), _param(n_seeds, n_params, n_dof)
-
-    @staticmethod
-    def shapes(n_params: int, n_features: int, n_hidden: int, n_dof: int) -> tuple:
-        """Per seed, the shapes `_init_layers` draws: A1, a1, A2."""
-        return (n_params, n_hidden, n_features), (n_params, n_hidden), (n_params, n_dof, n_hidden)
-
-    def init_(self, rngs: list[np.random.Generator], out_std: float = 1e-3) -> "PsiExperts":
-        """Hidden layer uniform in +-1/sqrt(fan_in); output weights small, bias zero, so that
-        the experts start near Psi_hat = 0 (a random Psi would drive the arm hard at once)."""
-        _init_layers(rngs, self.A1, self.a1, self.A2, out_std)
-        return self
-
-    def forward(self, f: torch.Tensor) -> torch.Tensor:
-        """Psi_hat (..., N, P, n_dof) for trajectory features f (..., N, n_features)."""
-        h = torch.tanh(torch.einsum("npkf,...nf->...npk", self.A1, f) + self.a1)
-        return torch.einsum("npik,...npk->...npi", self.A2, h) + self.a2
-
-
 class HistoryNetwork(nn.Module):
     """The estimation network with memory (manip.estimators.evidence): a least-squares layer over the
     history of per-block statistics of the measured samples, whose learned weights are a
@@ -106,8 +50,8 @@ class HistoryNetwork(nn.Module):
 
     def __init__(self, n_seeds: int, n_blocks: int, n_params: int, prior):
         super().__init__()
-        self.theta = _param(n_seeds, n_blocks)
-        self.log_prec = _param(n_seeds, n_params)
+        self.theta = param(n_seeds, n_blocks)
+        self.log_prec = param(n_seeds, n_params)
         self.register_buffer("prior", torch.as_tensor(prior, dtype=DTYPE))
         # the compiled learning rule's state (manip.estimators.evidence.history_step)
         self.register_buffer("grad", torch.zeros(n_seeds, n_blocks + n_params, dtype=DTYPE))
@@ -127,46 +71,3 @@ class HistoryNetwork(nn.Module):
         A = torch.diag_embed(lam) + torch.einsum("nb,nbpq->npq", w, S)
         r = lam * self.prior + torch.einsum("nb,nbp->np", w, c)
         return torch.linalg.solve(A, r)
-
-
-class KinematicExperts(nn.Module):
-    """Psi experts built on a learned tip kinematics x^(q) = W2 f(W1 z + b1) + b2, f = tanh or sin,
-    z = (q - center) / std (manip.scheme2.kinematic has the structure and the compiled twin):
-    Psi^_M = J^T (J q'' + J' q'), Psi^_B = J^T e_x e_x^T J q', Psi^_K = J^T e_x x^, each times
-    its ``scale`` (set by the calibration object, not by gradients)."""
-
-    def __init__(self, n_seeds: int, n_hidden: int, center, std, sine: bool = False):
-        super().__init__()
-        nd = len(center)
-        self.sine = sine
-        self.W1, self.b1 = _param(n_seeds, n_hidden, nd), _param(n_seeds, n_hidden)
-        self.W2, self.b2 = _param(n_seeds, 2, n_hidden), _param(n_seeds, 2)
-        self.register_buffer("scale", torch.ones(n_seeds, 3, dtype=DTYPE))
-        self.register_buffer("center", torch.as_tensor(center, dtype=DTYPE))
-        self.register_buffer("std", torch.as_tensor(std, dtype=DTYPE))
-
-    def init_(self, rngs: list[np.random.Generator], out_std: float = 0.1) -> "KinematicExperts":
-        """Hidden layer uniform in +-1/sqrt(fan_in); output weights N(0, out_std^2) [m], bias zero."""
-        _init_layers(rngs, self.W1, self.b1, self.W2, out_std)
-        return self
-
-    def tip(self, q: torch.Tensor):
-        """x^ (..., N, 2) [m], J^ (..., N, 2, nd) and the hidden layer's (f, f') at q (..., N, nd)."""
-        z = (q - self.center) / self.std
-        s = torch.einsum("nhd,...nd->...nh", self.W1, z) + self.b1
-        t, g = (torch.sin(s), torch.cos(s)) if self.sine else (torch.tanh(s), 1.0 - torch.tanh(s) ** 2)
-        x = torch.einsum("nah,...nh->...na", self.W2, t) + self.b2
-        J = torch.einsum("nah,...nh,nhd->...nad", self.W2, g, self.W1 / self.std)
-        return x, J, t, g
-
-    def forward(self, q: torch.Tensor, qd: torch.Tensor, qdd: torch.Tensor) -> torch.Tensor:
-        """Psi^ (..., N, 3, nd) of M, B, K at (q, q', q'') (..., N, nd)."""
-        x, J, t, g = self.tip(q)
-        r = torch.einsum("nhd,...nd->...nh", self.W1 / self.std, qd)
-        f2 = -t if self.sine else -2.0 * t * g  # f''
-        jdv = torch.einsum("nah,...nh->...na", self.W2, f2 * r * r)
-        acc = torch.einsum("...nad,...nd->...na", J, qdd) + jdv
-        psi_m = torch.einsum("...nad,...na->...nd", J, acc)
-        psi_b = J[..., 0, :] * torch.einsum("...nd,...nd->...n", J[..., 0, :], qd)[..., None]
-        psi_k = J[..., 0, :] * x[..., 0:1]
-        return torch.stack([psi_m, psi_b, psi_k], dim=-2) * self.scale[..., None]

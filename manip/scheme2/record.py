@@ -124,10 +124,10 @@ class Recorder2(ArrayRecorder):
             a["hold_bound"][:, i] = self.hold_bound(sim, payloads)
 
     def hold_bound(self, sim: Scheme2, payloads: np.ndarray) -> np.ndarray:
-        """(N, probes + 1, P): the bound std of each estimated parameter relative to its value, at
-        each probe and the hold's end, from the measured q of the hold just run, conditioned on
+        """(N, probe times, P): the bound std of each reported parameter (relative; cx, cy in metres)
+        at each probe time (probe_times), from the measured q of the hold just run, conditioned on
         the commands it issued and unknown switch state (manip.estimators.bound)."""
-        nd, dt = self.cfg.ndof, self.cfg.test_hold / self.T_hold
+        nd = self.cfg.ndof
         u = sim.trace[:, :, :nd] + sim.trace[:, :, nd:2 * nd]  # u_ff + u_fb: the command applied at each step
         q0, qd0 = sim.epoch_start
         cfg = self.cfg
@@ -135,9 +135,11 @@ class Recorder2(ArrayRecorder):
         out = np.full((sim.n, len(times), len(cfg.reported)), np.nan)
         ok = (sim.status[:, 0] == 1) & np.isfinite(u).all(axis=(1, 2))  # a diverged seed's hold has no bound
         if ok.any():
-            kw = {"model": cfg.model, "payloads": payloads[ok], "q0": q0[ok], "qd0": qd0[ok], "u": u[ok],
-                  "sigma": self.sigma, "probes": times}
-            out[ok] = bound.hold_bounds_rigid(**kw) if cfg.rigid else bound.hold_bounds(estimate=cfg.est_index, **kw)
+            kw = {"payloads": payloads[ok], "q0": q0[ok], "qd0": qd0[ok], "u": u[ok], "sigma": self.sigma, "probes": times}
+            if cfg.rigid:  # its columns in the order of cfg.reported
+                out[ok] = bound.hold_bounds_rigid(**kw)[..., [bound.RIGID_REPORT.index(p) for p in cfg.reported]]
+            else:
+                out[ok] = bound.hold_bounds(model=cfg.model, estimate=cfg.est_index, **kw)
         return out
 
     def save(self, out: Path, traces: bool = True) -> None:

@@ -17,7 +17,7 @@ from ..physics.dynamics import Body
 from ..physics.measure import Sensing
 from ..physics.stepping import PlantIO
 from ..integrated.look import Look
-from .kinematic import Kinematics
+from ..learned_psi.kinematic import Kinematics
 
 
 class Epoch(NamedTuple):
@@ -94,7 +94,7 @@ class Consts(NamedTuple):
     learn: bool           # learn after the command (the learning phase)
     use_ff: bool          # command u_ff + u_fb (False: feedback alone)
     learned_psi: bool     # Psi from the learned experts (else analytic)
-    kinematic: bool       # Psi from the experts on a learned tip kinematics (manip.scheme2.kinematic)
+    kinematic: bool       # Psi from the experts on a learned tip kinematics (manip.learned_psi.kinematic)
     normalize: bool       # each somatic sample of the network's input to unit length
     exact_error: bool     # learn from the exact command error u - u_ff instead of u_fb (Section 6.2)
     rigid: bool           # the payload has shape: six regressor rows M, M cx, M cy, I, B, K (else M, B, K)

@@ -42,15 +42,8 @@ from ..physics import stepping
 from ..physics.dynamics import bare_torque, regressor
 from ..physics.measure import completed_sample, read_sensors, record_command
 from ..physics.stepping import COMMAND_BOUND, STATE_BOUND, hold_still
-from .kinematic import kinematic_psi
-from .network_kernels import (
-    experts_forward,
-    experts_learn,
-    network_backprop,
-    network_forward,
-    network_input,
-    store_somatic,
-)
+from ..learned_psi.kinematic import experts_forward, experts_learn, kinematic_psi
+from .network_kernels import network_backprop, network_forward, network_input, store_somatic
 from .state import StepState
 
 

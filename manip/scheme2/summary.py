@@ -11,7 +11,8 @@ from ..physics.stepping import CAUSES
 from ..physics.trajectory import OUTrajectory
 from ..runs import convergence, folders
 from ..estimators import recognition
-from .config import PARAMS, EstimationConfig, known_and_psi, psi_features
+from ..physics.feedforward import known_and_psi, psi_features
+from .config import PARAMS, EstimationConfig
 from .loop import Scheme2
 from .record import FIT_STEPS, Recorder2, in_range, probe_labels, reported_true, shown_cue
 

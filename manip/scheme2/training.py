@@ -15,7 +15,7 @@ from ..physics.payloads import Payload
 from ..runs import folders
 from ..runs.loop import Kind
 from ..runs.loop import train as loop_train
-from . import tip_learning
+from ..learned_psi import tip_learning
 from .config import EstimationConfig, config_from_json, config_to_json
 from ..integrated.look import image
 from .loop import Scheme2
@@ -57,7 +57,7 @@ def _epoch(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, e: int, n_learn:
         if sim.visual is not None:
             learn_look(cfg, sim, sim.class_cues(), decay)
         rec.learning_epoch(e, sim, payloads, xd)
-        if sim.tip_learner is not None:  # the structured experts' variable projection (manip.scheme2.tip_learning)
+        if sim.tip_learner is not None:  # the structured experts' variable projection (manip.learned_psi.tip_learning)
             sim.tip_learner.add(sim.log)
             sim.tip_learner.step(e / n_learn)
         if e % 10:

@@ -81,3 +81,41 @@ def kinematic_psi(m, kin, q, v, a, est_idx, out, h):
             else:
                 val = j0 * x0
             out[p, d] = kin.scale[m, k] * val
+
+
+@numba.njit(cache=True)
+def experts_forward(m, xp, f, hh, ps):
+    """Learned Psi experts (Fig. 14): per parameter a tanh MLP of the trajectory features f."""
+    P, He, F, nd = xp.A1.shape[1], xp.A1.shape[2], xp.A1.shape[3], xp.A2.shape[2]
+    for p in range(P):
+        for i in range(He):
+            a = xp.a1[m, p, i]
+            for q in range(F):
+                a += xp.A1[m, p, i, q] * f[q]
+            hh[p, i] = math.tanh(a)
+        for d in range(nd):
+            a = xp.a2[m, p, d]
+            for i in range(He):
+                a += xp.A2[m, p, d, i] * hh[p, i]
+            ps[p, d] = a
+
+
+@numba.njit(cache=True)
+def experts_learn(m, xp, f, hh, est, u_fb, rate):
+    """Feedback-error-learning of the Psi experts: d u_ff / d Psi_p,d = p_hat_p."""
+    P, He, F, nd = xp.A1.shape[1], xp.A1.shape[2], xp.A1.shape[3], xp.A2.shape[2]
+    for p in range(P):
+        ph = est[p]
+        for i in range(He):
+            back = 0.0
+            for d in range(nd):
+                back += xp.A2[m, p, d, i] * u_fb[d] * ph
+            dh = rate * back * (1.0 - hh[p, i] * hh[p, i])
+            xp.a1[m, p, i] += dh
+            for q in range(F):
+                xp.A1[m, p, i, q] += dh * f[q]
+        for d in range(nd):
+            g = rate * u_fb[d] * ph
+            xp.a2[m, p, d] += g
+            for i in range(He):
+                xp.A2[m, p, d, i] += g * hh[p, i]

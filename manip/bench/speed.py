@@ -15,6 +15,7 @@ import numpy as np
 import torch
 
 from .. import scheme1, scheme2
+from ..ladder import external
 from ..physics import stepping
 from ..physics.feedback import GAINS
 from ..physics.plant import Plant
@@ -25,6 +26,7 @@ from ..scheme1.loop import Scheme1
 from ..scheme1.networks import GatingNetwork, LinearExperts
 from ..scheme2.loop import Scheme2
 from ..show.video import render_benchmark
+from ..study.ladder import ladder_config
 
 
 def _per_step(fn, steps: int, repeats: int = 3) -> float:
@@ -282,9 +284,6 @@ def protocol_overhead(seeds: int, quick: bool = False, repeats: int = 3) -> floa
     seed-sample beyond the estimator's own work, physics and compiled loop included [us]: a
     trivial estimator on the default arm ladder's test holds with ``seeds`` seeds (``quick``: one
     hold per object); the fastest of ``repeats`` after a warm-up run."""
-    from ..ladder import external
-    from .ladder import ladder_config
-
     cfg = external.external_config(ladder_config("arm", [f"seeds={seeds}", *(["test_holds=1"] if quick else [])]))
     external.run_holds(dataclasses.replace(cfg, seeds=1, test_holds=1), _Null, "Null")
     return min(external.run_holds(cfg, _Null, "Null").timing.protocol_us_per_sample for _ in range(repeats))

@@ -1,4 +1,4 @@
-"""How the structured Psi experts (manip.scheme2.kinematic) learn, without labels: variable
+"""How the structured Psi experts (manip.learned_psi.kinematic) learn, without labels: variable
 projection on the measured payload torque of recent segments (one object held each).
 
 Each learning epoch's measured samples (q, q', q'', and the torque y = u - tau_idm(q, q', q'')
@@ -25,7 +25,7 @@ import numpy as np
 import torch
 
 from ..physics import twolink
-from .networks import KinematicExperts
+from .experts import KinematicExperts
 
 BUFFER = 256      # segments kept
 BATCH = 16        # segments per step

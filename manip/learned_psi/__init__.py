@@ -1,0 +1,5 @@
+"""Learned Psi (Section 5's expert preprocessing, learned): the experts as torch modules and the
+layers' initialisation every scheme-2 network shares (`experts`), their compiled forward pass and
+learning, and the structured experts on a learned tip kinematics (`kinematic`), whose tip network
+learns by variable projection (`tip_learning`). May import manip.physics, manip.errors; nothing
+above it."""
