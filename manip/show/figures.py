@@ -17,7 +17,7 @@ from ..physics.payloads import RIGID_PARAMS  # noqa: E402
 from ..physics.trajectory import POS  # noqa: E402
 from ..runs.simulate import Signals, load_signals  # noqa: E402
 from . import style  # noqa: E402
-from .style import DESIRED_LINE, UNUSED_COLOUR, expert_colours, object_colour  # noqa: E402
+from .style import DESIRED_LINE, PARAM_UNITS, UNUSED_COLOUR, expert_colours, object_colour  # noqa: E402
 
 style.use()
 
@@ -225,7 +225,6 @@ def scheme1_figures(run: Path) -> list[Path]:
     return written + [p]
 
 
-PARAM_UNITS = {"M": "kg", "B": "N s/m", "K": "N/m", "I": "kg m²", "cx": "m", "cy": "m", "Mcx": "kg m", "Mcy": "kg m"}
 ABSOLUTE = {"cx": 0.005, "cy": 0.005}  # errors reported in metres, with their recognition tolerance [m]
 EFFICIENT = 0.674  # an efficient estimator's median |error| in units of its std (manip.ladder.table.EFFICIENT)
 

@@ -7,18 +7,20 @@ the tracking error.
 """
 from __future__ import annotations
 
+import math
+
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError
+from ..physics.payloads import RIGID_PARAMS
 from ..runs import folders
 from ..runs.simulate import SimulateConfig, feedback_rollout
 from .chart import Line, Panel
-from .style import DESIRED_LINE, expert_colours
+from .style import DESIRED_LINE, PARAM_UNITS, expert_colours
 from .video import View, write_video, write_views
 
-PARAM_UNITS = {"M": "kg", "B": "N s/m", "K": "N/m"}
 POS_UNIT = {"cart": "m", "arm": "rad"}
 
 
@@ -71,13 +73,14 @@ def _scheme2_views(z: dict, summary: dict) -> tuple[dict, dict]:
     """Seed 0's test pass with the learned feedforward and (when recorded) the feedback-only
     pass of the same holds: trace (holds, T, [u_ff, u_fb, x, p_hat]), desired (holds, T, nd, 3)."""
     nd = z["desired"].shape[2]
-    est, model = summary["estimate"], summary["model"]
+    rigid, model = summary["estimate"] == "rigid", summary["model"]
+    est = RIGID_PARAMS if rigid else summary["estimate"]  # the trace's estimates
     T1 = z["trace"].shape[1]
     flat, qd = z["trace"].reshape(-1, z["trace"].shape[2]), z["desired"].reshape(-1, nd, 3)[:, :, 2]
     obj = np.repeat(z["hold_object"], T1)
-    true = z["true"][obj]  # (T, 3) M, B, K of the object held
+    true = z["true"][obj]  # (T, 3) M, B, K of the object held (rigid: its six linear parameters)
     panels = [Panel(f"{p} [{PARAM_UNITS[p]}]", [Line("estimate", flat[:, 3 * nd + i], {"color": "C0"}),
-                                                Line("true", true[:, "MBK".index(p)], DESIRED_LINE)])
+                                                Line("true", true[:, i if rigid else "MBK".index(p)], DESIRED_LINE)])
               for i, p in enumerate(est)]
     learned = {"qpos": flat[:, 2 * nd:3 * nd], "qpos_desired": qd, "obj": obj, "chart": panels,
                "label": "after learning"}
@@ -140,8 +143,16 @@ def render_run(run: Path, out: Path | None = None, seconds: float | None = None,
     model, views, names, dt = run_views(run, side_by_side)
     views = _trim(views, dt, seconds, Path(run))
     out = Path(out) if out else Path(run) / ("side_by_side.mp4" if side_by_side else "test.mp4")
+    shapes = object_shapes(folders.read_json(Path(run) / "summary.json")["objects"])
     return out, write_views(model, out, [View(**v) for v in views], names, fps=fps, size=size, sample_dt=dt,
-                            progress=progress)
+                            progress=progress, object_shapes=shapes)
+
+
+def object_shapes(objects: dict) -> list | None:
+    """Per object of a summary's "objects" (name -> M, B, K and, with shape, cx, cy, I_com), its
+    (cx [m], cy [m], radius of gyration [m]) or None; None when no object has shape."""
+    shapes = [(o["cx"], o["cy"], math.sqrt(o["I_com"] / o["M"])) if "cx" in o else None for o in objects.values()]
+    return shapes if any(s is not None for s in shapes) else None
 
 
 def render_feedback(model: str, objects, seconds: float, seed: int, out: Path, fps: int = 30, size=(640, 480),
@@ -149,6 +160,7 @@ def render_feedback(model: str, objects, seconds: float, seed: int, out: Path, f
     """Simulate feedback-only control (manip simulate) and write its MP4."""
     sig = feedback_rollout(SimulateConfig(model=model, objects=tuple(objects), seconds=seconds, seed=seed))
     q, qd = sig.actual[..., 2], sig.desired[..., 2]
+    shapes = [(o.cx, o.cy, o.gyration) if o.has_shape else None for o in objects]
     return Path(out), write_video(model, Path(out), q, qd, sig.obj, [o.name for o in objects], fps=fps, size=size,
                                   sample_dt=float(sig.t[1]), progress=progress, chart=tracking_chart(qd, q, model),
-                                  label="feedback only")
+                                  label="feedback only", object_shapes=shapes if any(shapes) else None)

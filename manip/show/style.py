@@ -53,3 +53,6 @@ def expert_colours(expert_of: dict, object_names, n_experts: int) -> list:
 def use() -> None:
     """Apply the style to matplotlib's global settings (figures use it for every plot)."""
     matplotlib.rcParams.update(RC)
+
+# the units of every estimated or reported parameter (a rigid payload's linear ones and cx, cy too)
+PARAM_UNITS = {"M": "kg", "B": "N s/m", "K": "N/m", "I": "kg m²", "cx": "m", "cy": "m", "Mcx": "kg m", "Mcy": "kg m"}

@@ -93,11 +93,11 @@ class View:
 
 def write_video(model: str, out: Path, qpos, qpos_desired, obj, object_names, captions=None,
                 fps: int = 30, size=(640, 480), sample_dt: float = 0.002, progress: bool = True,
-                chart=None, label: str = "") -> dict:
+                chart=None, label: str = "", object_shapes=None) -> dict:
     """Render one run of ``model`` ("cart" or "arm") to the H.264 MP4 file ``out``; the
     arguments are those of `View` and `write_views`."""
     return write_views(model, out, [View(qpos, qpos_desired, obj, captions, chart, label)], object_names, fps,
-                       size, sample_dt, progress)
+                       size, sample_dt, progress, object_shapes)
 
 
 def _check_view(v: View, model: str, ndof: int, n_names: int, T: int | None) -> View:
@@ -120,7 +120,7 @@ def _check_view(v: View, model: str, ndof: int, n_names: int, T: int | None) -> 
 
 
 def write_views(model: str, out: Path, views: list[View], object_names, fps: int = 30, size=(640, 480),
-                sample_dt: float = 0.002, progress: bool = True) -> dict:
+                sample_dt: float = 0.002, progress: bool = True, object_shapes=None) -> dict:
     """Render ``views`` of ``model`` ("cart" or "arm") side by side, each ``size`` (width,
     height) [pixels, even] with its strip chart under the scene, to the H.264 MP4 file ``out``
     (width len(views) x size's width). All views have the same number T of samples, taken
@@ -130,6 +130,8 @@ def write_views(model: str, out: Path, views: list[View], object_names, fps: int
     1 / (fps sample_dt) samples on average and the video lasts T sample_dt seconds to within
     one frame. The time ``t = ... s`` and the object name are drawn at the top left of each
     view. The file is written to a temporary file next to ``out`` and renamed into place.
+    ``object_shapes`` (arm): per object None or its (cx [m], cy [m], radius of gyration [m]), the
+    shape the payload is drawn with (manip.show.scene); None: point masses.
 
     Returns {"frames", "fps", "width", "height" (of the whole frame), "seconds" (video
     duration [s]), "render_fps" (frames rendered per wall-clock second: scenes and charts,
@@ -193,7 +195,8 @@ def write_views(model: str, out: Path, views: list[View], object_names, fps: int
                     frame[:h - h_chart, k * w:(k + 1) * w] = scene.render(
                         v.qpos[i], v.qpos_desired[i], object_colour(o),
                         _ascii(f"t = {i * sample_dt:.2f} s\nobject: {names[o]}"),
-                        _ascii((v.label + "\n" if v.label else "") + "ghost: desired"), _ascii(cap) if cap else "")
+                        _ascii((v.label + "\n" if v.label else "") + "ghost: desired"), _ascii(cap) if cap else "",
+                        shape=object_shapes[o] if object_shapes else None)
                     if chart is not None:
                         frame[h - h_chart:, k * w:(k + 1) * w] = chart.render_index(i, o)
                 render_time += time.perf_counter() - t0
