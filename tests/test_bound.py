@@ -162,3 +162,111 @@ def test_information_in_model_units():
     F, unit = bound.hold_information(**args)
     absolute = np.sqrt(np.diag(np.linalg.inv(F[0] / np.outer(unit, unit))))[:3]
     assert np.allclose(absolute, bound.hold_bounds(**args)[0] * np.array(p), rtol=1e-6)
+
+
+# ---- a payload with shape (issue 31) ---------------------------------------------------------------------
+SHAPED = (5.0, 7.0, 4.0, 0.05, -0.03, 5.0 * 0.07**2)  # (M, B, K, cx, cy, I_com)
+
+
+@pytest.fixture(scope="module")
+def shaped_hold():
+    q0, qd0, u = bound.proxy_hold("arm", SHAPED, 0.5)
+    return dict(model="arm", payloads=SHAPED, q0=q0, qd0=qd0, u=u, sigma=3e-5, probes=(0.25, 0.5))
+
+
+def test_shape_known_is_the_rigid_information_mapped(shaped_hold):
+    """Two independent sets of replays agree: the bound of M, B, K with the shape known (the point-mass
+    machinery's perturbations of M, B, K on a plant carrying the shape) equals the one from the six linear
+    parameters' information mapped by d(M, M cx, M cy, I, B, K) / d(M, B, K) = (1, cx, cy, cx^2 + cy^2, ...)
+    at fixed cx, cy, I_com (the chain rule), to 1e-6."""
+    Fp, up = bound.hold_information(**shaped_hold, estimate="MBK")
+    Fl, ul = bound.hold_information(**shaped_hold, estimate="rigid")
+    M, B, K, cx, cy, _ = SHAPED
+    J = np.zeros((10, 7))
+    J[:6, 0] = 1.0, cx, cy, cx * cx + cy * cy, 0.0, 0.0
+    J[4, 1] = J[5, 2] = 1.0
+    J[6:, 3:] = np.eye(4)
+    Gl = J.T @ (Fl / np.outer(ul, ul)) @ J  # model units
+    mapped = np.sqrt(np.einsum("pii->pi", np.linalg.inv(Gl)))[:, :3] / np.array([M, B, K])
+    known = bound.hold_bounds(**shaped_hold, estimate="MBK")
+    assert np.allclose(known, mapped, rtol=1e-6, atol=0), (known, mapped)
+    assert np.allclose(known, bound.marginal_std(Fp, 3), rtol=1e-12)
+    assert (bound.hold_bounds_rigid(**{k: v for k, v in shaped_hold.items() if k != "model"})[:, [0, 4, 5]]
+            > 3 * known).all()  # the shape unknown costs information
+
+
+def test_rigid_at_a_point_mass_is_the_point_machinery():
+    """A point mass with the six linear parameters: the rows and columns of M, B, K and the switch state
+    are bit for bit the point-mass machinery's (the same replays: M cx = M cy = I = 0 held)."""
+    q0, qd0, u = bound.proxy_hold("arm", (5, 7, 4), 0.3)
+    args = dict(model="arm", payloads=(5.0, 7.0, 4.0), q0=q0, qd0=qd0, u=u, sigma=3e-5, probes=(0.1, 0.3))
+    F3, _ = bound.hold_information(**args)
+    F6, unit = bound.hold_information(**args, estimate="rigid")
+    idx = [0, 4, 5, 6, 7, 8, 9]
+    assert np.array_equal(F6[:, idx][:, :, idx], F3)
+    assert np.allclose(unit[:6], [5.0, 0.4, 0.4, 5 * 0.08**2, 7.0, 4.0])  # M cx, M cy: M 0.08 m; I at 0: M 0.08^2
+    # a step of M cx below MuJoCo's sameframe tolerance (cx 8e-8 m, a centre of mass it would ignore) still acts
+    kw = {k: v for k, v in args.items() if k != "model"}
+    small = bound.hold_bounds_rigid(**kw, rel_step=1e-6)
+    assert np.allclose(small[:, 1:3], bound.hold_bounds_rigid(**kw)[:, 1:3], rtol=1e-3)
+
+
+def test_rigid_report_is_the_delta_method(shaped_hold):
+    """hold_bounds_rigid's columns from the joint covariance: M, I, B, K relative as hold_bounds gives
+    them, cx, cy [m] those of the information re-parametrised to (M, cx, cy, I_com, B, K) (the chain rule,
+    exact for the bound); a point mass off the grip (I_com = 0, the edge of the physical set) is finite."""
+    kw = {k: v for k, v in shaped_hold.items() if k != "model"}
+    rep = bound.hold_bounds_rigid(**kw)
+    rel = bound.hold_bounds(**shaped_hold, estimate="rigid")  # (M, Mcx, Mcy, I, B, K) relative
+    assert np.allclose(rep[:, [0, 3, 4, 5]], rel[:, [0, 3, 4, 5]], rtol=1e-9)
+    F, unit = bound.hold_information(**shaped_hold, estimate="rigid")
+    M, B, K, cx, cy, ic = SHAPED
+    J = np.eye(10)  # d (M, M cx, M cy, I, ...) / d (M, cx, cy, I_com, ...)
+    J[1, 0], J[2, 0], J[1, 1], J[2, 2] = cx, cy, M, M
+    J[3, :4] = cx * cx + cy * cy, 2 * M * cx, 2 * M * cy, 1.0
+    phys = np.sqrt(np.einsum("pii->pi", np.linalg.inv(J.T @ (F / np.outer(unit, unit)) @ J)))
+    assert np.allclose(rep[:, 1:3], phys[:, 1:3], rtol=1e-6), (rep[:, 1:3], phys[:, 1:3])
+    edge = bound.hold_bounds_rigid(**{**kw, "payloads": (5.0, 7.0, 4.0, 0.05, -0.03, 0.0)})
+    assert np.isfinite(edge).all() and (edge > 0).all()
+
+
+def test_rigid_proxy_bound_and_bad_input(shaped_hold):
+    """`manip bound`'s function with estimate="rigid": the report's keys; a shape on the cart, a negative
+    inertia and unknown names are refused."""
+    out = bound.proxy_bound(model="arm", payload=SHAPED, sigma=3e-5, seconds=0.25, estimate="rigid")
+    assert set(out) == {"seconds", *bound.RIGID_REPORT} and out["cx"][0] is None and 0 < out["cx"][-1] < 1
+    assert bound.theta_names("arm", "rigid")[:6] == ("M", "Mcx", "Mcy", "I", "B", "K")
+    cart = dict(model="cart", payloads=(5.0, 0.0, 0.0), q0=[0.1], qd0=[0.0], u=np.zeros((10, 1)), sigma=1e-4,
+                probes=(0.02,))
+    for kwargs, match in ((dict(cart, estimate="rigid"), "arm alone"),
+                          (dict(cart, payloads=(5.0, 0.0, 0.0, 0.01, 0.0, 0.0)), "arm alone"),
+                          (dict(shaped_hold, payloads=(5.0, 7.0, 4.0, 0.0, 0.0, -1e-3)), "I_com"),
+                          (dict(shaped_hold, estimate=("M", "I", "X")), "estimate")):
+        with pytest.raises(InputError, match=match):
+            bound.hold_bounds(**kwargs)
+
+
+def test_rigid_bound_matches_mujoco_sysid():
+    """A shaped 0.5 s hold: mujoco.sysid's fit of the physical parameters (M, B, K, the centre of mass,
+    I_com and the switch state) and its covariance with the delta method agree with hold_bounds_rigid's
+    report within 25 % (measured: 2 %), its estimate lies within four bound stds of the truth and the
+    output-error rung's within two of sysid's (scripts/bound_sysid.py). Skipped without mujoco[sysid]."""
+    pytest.importorskip("scipy")
+    pytest.importorskip("absl")
+    import importlib.util
+    from pathlib import Path
+    path = Path(__file__).resolve().parents[1] / "scripts" / "bound_sysid.py"
+    spec = importlib.util.spec_from_file_location("bound_sysid", path)
+    bs = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bs)
+    from manip.physics.payloads import physical_of
+    q0, qd0, u = bound.proxy_hold("arm", SHAPED, 0.5)
+    y = bs.measured("arm", SHAPED, q0, qd0, u, 3e-5, np.random.default_rng(0))
+    ours = bs.rigid_bound(SHAPED, q0, qd0, u, 3e-5)
+    est, theirs = bs.sysid_rigid(SHAPED, q0, qd0, u, y, 3e-5)
+    assert np.all(np.abs(ours / theirs - 1) < 0.25), (ours, theirs)
+    truth = bs.report_of(SHAPED)
+    one = np.where(np.isin(np.arange(6), [1, 2]), 1.0, truth) * ours  # one bound std [model units, m]
+    assert np.all(np.abs(bs.report_of(est) - truth) < 4 * one), (est, truth, one)
+    mine = bs.report_of(physical_of(bs.output_error_estimate("arm", q0, qd0, u, y, 3e-5, rigid=True)))
+    assert np.all(np.abs(mine - bs.report_of(est)) < 2 * one), (mine, est, one)

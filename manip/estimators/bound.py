@@ -29,6 +29,12 @@ replays). No dynamics are written here. The bound agrees with mujoco.sysid's int
 unknowns and samples, the noise std given) to 0.1 % (scripts/bound_sysid.py), and with the cart's
 exact sensitivities to 1e-6 (tests/test_bound.py).
 
+A payload with shape (issue 31, the arm: rows (M, B, K, cx, cy, I_com)): with estimate="rigid" theta's payload
+entries are its linear parameters (M, M cx, M cy, I, B, K) in rigid_units (M cx, M cy absolute, relative to M
+COM_SCALE), each replay given the physical payload (rigid_replays); hold_bounds_rigid reports M, I, B, K
+relative and cx, cy [m] by the delta method (scripts/bound_rigid_table.py: issue 31's table). Otherwise a
+shape is known. sysid's intervals of the physical parameters agree within 2 % (scripts/bound_sysid.py).
+
 Steps (`scripts/bound_steps.py` prints the relative error of the sensitivities against the
 Richardson extrapolation of two large steps): REL_STEP 1e-4 of each parameter's value, error
 <= 2e-9 on the arm and 1e-8 on the cart (truncation; rounding takes over below 1e-5), and

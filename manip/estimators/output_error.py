@@ -36,6 +36,17 @@ per seed-sample with 8 seeds (the 8 members stepped once alone: 7 us). TAU 0.3 l
 within 0.14 bound stds (median 0.001) of a fully converged one (TAU 0.01, 10x the replays); TAU 1
 within 1.3 (median 0.003). The steps: estimates move by < 1e-3 bound stds between 1e-5 and 1e-7.
 
+A payload with shape (issue 31, the arm, estimate="rigid"): theta's payload entries are its linear
+parameters (M, M cx, M cy, I, B, K) (RIGID_PARAMS), each member written as the physical payload
+(write_rigid: body_ipos (cx, cy, 0), body_inertia (I_com/2, I_com/2, I_com), then mj_setConst and body_sameframe
+0, which mj_setConst sets for an |ipos| below ~1e-6 m, so a step of M cx at 0 would vanish); M cx and M cy
+scaled by M COM_RANGE (payload_scale), I by at least M COM_RANGE^2; the estimate and theta_ref physical
+(|cx|, |cy| <= 0.08 m, I_com >= 0: physical). Measured (scripts/bound_rigid_efficiency.py, bound_cost.py
+--rigid; 30 shaped holds, realistic): ~14 re-linearisations per 0.5 s hold, 30-40 replay member-steps per
+sample beside the 11 of the extension, 43-50 us of CPU per seed-sample with 8 seeds; efficiency ratio ~1
+at 0.5 and 1 s, the estimate within 0.09 bound stds (90 %) of a fully converged one; noise-free every
+parameter within 1e-7 by 0.25 s (SIGMA_FLOOR_RIGID).
+
 Compiled (numba), with MuJoCo's own mj_step (and mj_setConst where a model needs it) called from
 compiled code. The front door is the class `OutputError`; `update_all` is the compiled kernel an
 integrator calls from its own compiled loop (its arguments: `OutputError.kernel_args`).
