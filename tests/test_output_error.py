@@ -216,3 +216,106 @@ def test_bad_samples():
         oe.update(np.zeros((2, 3)), np.zeros((2, 2)))
     with pytest.raises(InputError, match="y"):
         oe.update(np.zeros((2, 2)), np.full((2, 2), np.nan))
+
+
+# ---- a payload with shape (issue 31) ---------------------------------------------------------------------
+SHAPED = [(5, 7, 4, 0.05, -0.03, 5 * 0.07**2), (2, 3, 7, -0.06, 0.0, 2 * 0.09**2), (8, 3, 1.5, 0.0, 0.07, 8 * 0.05**2)]
+
+
+@pytest.fixture(scope="module")
+def shaped_holds():
+    """Three shaped holds of 0.5 s (one with M cx = 0, one with M cy = 0): rows (M, B, K, cx, cy, I_com),
+    their linear parameters (M, M cx, M cy, I, B, K), q0, qd0, u, the true q."""
+    from manip.physics.payloads import rigid_params_of
+    rows = np.array(SHAPED, float)
+    holds = [bound.proxy_hold("arm", p, 0.5, seed=i) for i, p in enumerate(SHAPED)]
+    q0, qd0, u = (np.array([h[i] for h in holds]) for i in range(3))
+    q = np.stack([true_q("arm", p, a, b, c) for p, a, b, c in zip(rows, q0, qd0, u)])
+    return rows, rigid_params_of(rows), q0, qd0, u, q
+
+
+def test_rigid_payload_written_as_the_plant_writes_it():
+    """write_rigid from the linear parameters puts the physical payload where Plant.set_payloads puts a
+    row of 6 (mass, centre of mass, inertia, B, K), and after mj_setConst both step alike."""
+    from manip.physics.payloads import rigid_params_of
+    rows = np.array(SHAPED, float)
+    a, b = Plant("arm", 3), Plant("arm", 3)
+    a.set_payloads(rows)
+    rep = oe_mod._replica(b)
+    for i, th in enumerate(rigid_params_of(rows)):
+        oe_mod.write_rigid(rep, i, th)
+    oe_mod.mujoco_set_const_function()(b.model._address, b.data._address)
+    for field in ("body_mass", "body_ipos", "body_inertia", "actuator_biasprm"):
+        assert np.allclose(getattr(a.model, field), getattr(b.model, field), rtol=1e-14, atol=1e-17), field
+    x0 = np.full((3, 2), 0.4)
+    for pl in (a, b):
+        pl.reset(x0, -x0)
+        for _ in range(100):
+            pl.step(np.full((3, 2), 2.0))
+    assert np.abs(a.qpos - b.qpos).max() < 1e-12
+
+
+def test_rigid_noise_free_exact_by_0_25_s(shaped_holds):
+    """Exact sensing, the six linear parameters from the middle of the ranges, the switch velocity off by
+    0.2 rad/s: by 0.25 s every parameter within 1e-6 (relative; M cx, M cy absolute, kg m; measured over 30
+    shaped holds: 7e-8), the estimate physical all along (|cx|, |cy| <= 0.08 m, I_com >= 0)."""
+    rows, theta, q0, qd0, u, q = shaped_holds
+    oe = OutputError(model="arm", n=3, sigma=0.0, estimate="rigid")
+    est = run(oe, u[:, :125], q, q[:, 0], qd0 + 0.2, qd0_std=1.0)
+    err = np.abs(est[:, -1] - theta) / np.where(np.isin(np.arange(6), [1, 2]), 1.0, theta)
+    assert err.max() < 1e-6, err
+    M = est[..., 0]
+    assert (np.abs(est[..., 1:3]) <= 0.08 * M[..., None] + 1e-15).all()
+    assert (est[..., 3] >= (est[..., 1] ** 2 + est[..., 2] ** 2) / M - 1e-15).all()
+    assert not oe.lost.any() and (oe.replays[:, 0] > 3).all()
+
+
+def test_rigid_spread_near_the_bound(shaped_holds):
+    """Under white q noise (3e-5 rad) the spread of the six linear parameters over 24 draws at 0.5 s is the
+    bound's (within the sampling error of 24 draws), and their own covariance says so too."""
+    rows, theta, q0, qd0, u, q = shaped_holds
+    h, sigma, draws = 0, 3e-5, 24
+    F, unit = bound.hold_information(model="arm", payloads=rows[h], q0=q0[h], qd0=qd0[h], u=u[h], sigma=sigma,
+                                     estimate="rigid", probes=(0.5,))
+    std = bound.marginal_std(F, 6)[0] * unit[:6]  # model units
+    rng = np.random.default_rng(7)
+    y = q[h][None] + sigma * rng.standard_normal((draws, *q[h].shape))
+    oe = OutputError(model="arm", n=draws, sigma=sigma, estimate="rigid")
+    est = run(oe, np.repeat(u[h][None], draws, 0), y, y[:, 0], np.repeat(qd0[h][None], draws, 0) + 0.1,
+              qd0_std=0.5)[:, -1]
+    spread = est.std(axis=0, ddof=1)
+    assert np.all((spread / std > 0.6) & (spread / std < 1.5)), spread / std
+    own = np.sqrt(np.median(np.einsum("nii->ni", oe.covariance)[:, :6], axis=0))
+    assert np.all(np.abs(own / std - 1) < 0.15), own / std
+
+
+def test_rigid_clipped_and_physical():
+    """A centre of mass beyond the range (cx 0.12 m) is estimated at its edge, 0.08 m, with I_com >= 0; the
+    moments' ranges may be negative, the others not."""
+    p = (3.0, 4.0, 5.0, 0.12, 0.0, 3 * 0.06**2)
+    q0, qd0, u = bound.proxy_hold("arm", p, 0.3)
+    q = true_q("arm", p, q0, qd0, u)
+    oe = OutputError(model="arm", n=1, sigma=0.0, estimate="rigid")
+    est = run(oe, u[None], q[None], q[None, 0], qd0[None])[0, -1]
+    assert abs(est[1] / est[0] - 0.08) < 1e-12 and est[3] >= (est[1] ** 2 + est[2] ** 2) / est[0]
+    assert np.array_equal(OutputError(model="arm", n=1, sigma=0.0, estimate="rigid").cfg.lo, oe_mod._ranges(
+        None, True, tuple(range(6)), "arm")[:, 0]) and oe.cfg.lo[1] < 0
+    for kwargs, match in ((dict(estimate="rigid", ranges=[(0.0, 9.0)] + [(-1.0, 1.0)] * 2 + [(0, 1.0)] + [(1, 8)] * 2),
+                           "ranges"),
+                          (dict(estimate="rigid", ranges=[(1, 9)] + [(-1.0, 1.0)] * 2 + [(-0.1, 1.0)] + [(1, 8)] * 2),
+                           "ranges"),
+                          (dict(model="cart", estimate="rigid"), "arm alone")):
+        with pytest.raises(InputError, match=match):
+            OutputError(**{"model": "arm", "n": 1, "sigma": 3e-5, **kwargs})
+
+
+def test_rigid_resumed_equals_uninterrupted(shaped_holds):
+    """state_dict / load_state_dict of a shaped estimator (its known (N, 6), the members' shaped payloads
+    rewritten): the same estimates bit for bit."""
+    rows, theta, q0, qd0, u, q = shaped_holds
+    y = q[:1, :101] + 3e-5 * np.random.default_rng(2).standard_normal((1, 101, 2))
+    a, b = (OutputError(model="arm", n=1, sigma=3e-5, estimate=oe_mod.RIGID_PARAMS) for _ in range(2))
+    a.reset(q0=y[:, 0], qd0=qd0[:1])
+    a.update_many(u[:1, :40], y[:, 1:41])
+    b.load_state_dict(a.state_dict())
+    assert np.array_equal(a.update_many(u[:1, 40:100], y[:, 41:]), b.update_many(u[:1, 40:100], y[:, 41:]))

@@ -66,7 +66,7 @@ import numpy as np
 from numba import typed
 
 from ..errors import InputError
-from ..physics.payloads import COM_RANGE, GYRATION_RANGE
+from ..physics.payloads import COM_RANGE, GYRATION_RANGE, RIGID_PARAMS
 from ..physics.plant import Plant, model_info
 from ..physics.stepping import STATE_BOUND, mujoco_step_function
 from .bound import estimate_spec
@@ -554,7 +554,8 @@ def _ranges(ranges, rigid: bool, est: tuple, model: str) -> np.ndarray:
     bad_lo = np.where((j == 1) | (j == 2), False, np.where(j == 3, rng[:, 0] < 0, rng[:, 0] <= 0)) \
         if rng.shape == (len(est), 2) else True
     if rng.shape != (len(est), 2) or not np.isfinite(rng).all() or np.any(bad_lo) or (rng[:, 1] < rng[:, 0]).any():
-        raise InputError(f"ranges={ranges!r}: expected ({len(est)}, 2) of lo, hi with 0 < lo <= hi"
+        names = " of " + ", ".join(RIGID_PARAMS[j] for j in est) if rigid else ""
+        raise InputError(f"ranges={ranges!r}: expected ({len(est)}, 2){names}, lo, hi with 0 < lo <= hi"
                          + (" (M cx, M cy: any lo <= hi; I: 0 <= lo)" if rigid else ""))
     return rng
 
