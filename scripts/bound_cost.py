@@ -1,7 +1,7 @@
 """The output-error estimator's cost per seed-sample with 8 seeds (issue 30's bench key
-output_error_arm_us_per_seed_step), in CPU time (process_time: the machine is shared, and wall time counts the other agents' load), beside
-the physics floor measured in the same minute: each
-seed's 1 + n_theta members stepped once per sample and nothing else. Best of ``--repeats`` passes
+output_error_arm_us_per_seed_step), in CPU time (process_time: the machine is shared, and wall time
+counts the other agents' load), beside the physics floor measured in the same minute: each seed's
+1 + n_theta members stepped once per sample and nothing else. Best of ``--repeats`` passes
 over 0.5 s holds (the machine is shared: the best pass is the least disturbed), realistic noise.
 
 With --rigid, the arm's payload with shape (estimate="rigid": six linear parameters, 11 members) on
@@ -58,9 +58,10 @@ def main() -> None:
         best_floor = min(best_floor, be.physics_floor(oe, u) * len(pay) * u.shape[1])
     per = 1e6 / (len(pay) * u.shape[1])
     R = oe.plants[0].n
-    print(f"{args.model}{' rigid' if args.rigid else ''}, {len(pay)} seeds, {u.shape[1]} samples, best of {args.repeats}: {best * per:.1f} us per "
-          f"seed-sample of CPU time (OutputError.update_many: a compiled loop over the samples); floor ({R} members stepped once per sample) "
-          f"{best_floor * per:.1f} us; ratio {best / best_floor:.2f}; replay member-steps per sample {steps:.1f}")
+    print(f"{args.model}{' rigid' if args.rigid else ''}, {len(pay)} seeds, {u.shape[1]} samples, best of "
+          f"{args.repeats}: {best * per:.1f} us per seed-sample of CPU time (OutputError.update_many: a compiled loop "
+          f"over the samples); floor ({R} members stepped once per sample) {best_floor * per:.1f} us; ratio "
+          f"{best / best_floor:.2f}; replay member-steps per sample {steps:.1f}")
 
 
 if __name__ == "__main__":

@@ -199,9 +199,9 @@ def main() -> None:
             med_b = np.median(std_d[sel, :, i].reshape(-1, len(est)), axis=0)
             per_hold = np.median((raws[sel, :, i] / std_d[sel, :, i]).reshape(-1, len(est)), axis=0) / 0.674
             ratios.append((med_e / (0.674 * med_b), med_r / (0.674 * med_b), per_hold))
-            print(f"    {o:7}" + "".join(f"  {pn} {ratios[-1][0][j]:5.2f} [{ratios[-1][1][j]:5.2f}; {per_hold[j]:4.2f}] "
-                                         f"(err {100 * med_e[j]:.3g} %, bound {100 * med_b[j]:.3g} %)"
-                                         for j, pn in enumerate(pnames)))
+            print(f"    {o:7}" + "".join(
+                f"  {pn} {ratios[-1][0][j]:5.2f} [{ratios[-1][1][j]:5.2f}; {per_hold[j]:4.2f}] "
+                f"(err {100 * med_e[j]:.3g} %, bound {100 * med_b[j]:.3g} %)" for j, pn in enumerate(pnames)))
         pooled = [np.median(np.array([r[c] for r in ratios]), axis=0) for c in range(3)]
         print("    pooled " + "  ".join(f"{pn} {pooled[0][j]:.2f} [{pooled[1][j]:.2f}; {pooled[2][j]:.2f}]"
                                         for j, pn in enumerate(pnames)))

@@ -19,7 +19,8 @@ SIGMA = {"arm": 3e-5, "cart": 1e-4}
 
 def column_error(S: np.ndarray, ref: np.ndarray) -> np.ndarray:
     """Relative error of each column of S (T+1, nd, n_theta) against ref: ||S - ref|| / ||ref||."""
-    return np.linalg.norm((S - ref).reshape(-1, S.shape[-1]), axis=0) / np.linalg.norm(ref.reshape(-1, S.shape[-1]), axis=0)
+    n = S.shape[-1]
+    return np.linalg.norm((S - ref).reshape(-1, n), axis=0) / np.linalg.norm(ref.reshape(-1, n), axis=0)
 
 
 def main() -> None:
@@ -34,7 +35,8 @@ def main() -> None:
         q0, qd0, u = bound.proxy_hold(model, p, 1.0)
         S = {h: bound.sensitivities(model, np.array([p], float), q0[None], qd0[None], u[None], est,
                                     rel_step=h, state_step=h)[0] for h in steps}
-        # central differences: error ~ h^2, so (4 S_{h/2} - S_h) / 3 ... with steps 10x apart: (100 S_small - S_big) / 99
+        # central differences: error ~ h^2, so (4 S_{h/2} - S_h) / 3 ... with steps 10x apart:
+        # (100 S_small - S_big) / 99
         ref = (100 * S[1e-3] - S[1e-2]) / 99
         print(f"{model} {obj} {p}: relative error of each column of S vs Richardson(1e-2, 1e-3)")
         print("  step   " + " ".join(f"{n:>9}" for n in names) + "   bound at 0.5 s (relative std)")
