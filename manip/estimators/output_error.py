@@ -37,15 +37,16 @@ within 0.14 bound stds (median 0.001) of a fully converged one (TAU 0.01, 10x th
 within 1.3 (median 0.003). The steps: estimates move by < 1e-3 bound stds between 1e-5 and 1e-7.
 
 A payload with shape (issue 31, the arm, estimate="rigid"): theta's payload entries are its linear
-parameters (M, M cx, M cy, I, B, K) (RIGID_PARAMS), each member written as the physical payload
-(write_rigid: body_ipos (cx, cy, 0), body_inertia (I_com/2, I_com/2, I_com), then mj_setConst and body_sameframe
-0, which mj_setConst sets for an |ipos| below ~1e-6 m, so a step of M cx at 0 would vanish); M cx and M cy
-scaled by M COM_RANGE (payload_scale), I by at least M COM_RANGE^2; the estimate and theta_ref physical
-(|cx|, |cy| <= 0.08 m, I_com >= 0: physical). Measured (scripts/bound_rigid_efficiency.py, bound_cost.py
---rigid; 30 shaped holds, realistic): ~14 re-linearisations per 0.5 s hold, 30-40 replay member-steps per
-sample beside the 11 of the extension, 43-50 us of CPU per seed-sample with 8 seeds; efficiency ratio ~1
-at 0.5 and 1 s, the estimate within 0.09 bound stds (90 %) of a fully converged one; noise-free every
-parameter within 1e-7 by 0.25 s (SIGMA_FLOOR_RIGID).
+parameters (M, M cx, M cy, I, B, K) (RIGID_PARAMS). Each member is written as the physical payload
+(write_rigid: body_ipos (cx, cy, 0), body_inertia (I_com/2, I_com/2, I_com)), then mj_setConst, then
+body_sameframe 0 (mj_setConst sets 1 for an |ipos| below ~1e-6 m, which would ignore a step of M cx at 0).
+M cx and M cy are scaled by M COM_RANGE (payload_scale, absolute: they may be 0), I by at least M COM_RANGE^2;
+theta_ref and the estimate are kept physical (physical: |cx|, |cy| <= 0.08 m, then I_com >= 0). Measured
+(scripts/bound_rigid_efficiency.py, bound_cost.py --rigid; 30 shaped holds, realistic): ~14
+re-linearisations per 0.5 s hold, 30-40 replay member-steps per sample beside the 11 of the extension,
+43-50 us of CPU per seed-sample with 8 seeds; efficiency ratio 0.9-1.1 at 0.5 and 1 s (each error over
+its hold's bound), the estimate within 0.09 bound stds (90 %) of a fully converged one at 0.5 s; noise-free
+every parameter within 1e-7 by 0.25 s (SIGMA_FLOOR_RIGID, EXACT_STD).
 
 Compiled (numba), with MuJoCo's own mj_step (and mj_setConst where a model needs it) called from
 compiled code. The front door is the class `OutputError`; `update_all` is the compiled kernel an
@@ -335,7 +336,7 @@ class OutputError:
     """The output-error estimator for N seeds (module doc), each with its own MjModel of
     1 + n_theta replaying members.
 
-        oe = OutputError(model="arm", n=8, sigma=3e-5)
+        oe = OutputError(model="arm", n=8, sigma=3e-5)   # estimate="rigid": a payload with shape
         oe.reset(q0=y0, qd0=v0, qd0_std=0.5)     # at a switch (all seeds, or seeds=mask)
         oe.update(u, y)                          # every sample: u (N, nd) applied, y (N, nd) measured after it
         oe.estimate, oe.covariance, oe.switch_state, oe.state_now
@@ -343,8 +344,8 @@ class OutputError:
         oe.reset([s], ...); oe.catch_up(s, u, y) # a switch found late: seed s from the segment's start
 
     model "arm" or "cart"; sigma the q error std [rad or m] (`SensorSpec.q_error_std`; 0 means
-    exact sensing: SIGMA_FLOOR is used); ranges (P, 2) the training range of each estimated
-    parameter (default the experiments': arm M 1-9, B 1-8, K 1-9; cart M 1-9); estimate which of
+    exact sensing: SIGMA_FLOOR, a shape's SIGMA_FLOOR_RIGID, is used); ranges (P, 2) the training
+    range of each estimated parameter (default the experiments': arm M 1-9, B 1-8, K 1-9; cart M 1-9); estimate which of
     (M, B, K) are estimated (default arm all, cart M), or on the arm "rigid" (or names of RIGID_PARAMS
     with Mcx, Mcy or I: manip.estimators.bound.is_rigid): a payload with shape, its linear parameters
     (M, M cx, M cy, I, B, K), the members written as the physical payload (write_rigid) with mj_setConst
@@ -480,7 +481,8 @@ class OutputError:
 
     @property
     def estimate(self) -> np.ndarray:
-        """(N, P) the estimated payload parameters, clipped to the ranges [model units]."""
+        """(N, P) the estimated payload parameters, clipped to the ranges [model units] (a shape's: the
+        linear parameters of RIGID_PARAMS, physical; manip.physics.payloads.physical_of gives cx, cy, I_com)."""
         return self.st.est[:, :self.P].copy()
 
     @property
