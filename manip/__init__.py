@@ -3,11 +3,13 @@ manipulated objects by feedback-error-learning, reproduced on MuJoCo physics.
 
 The subpackages, each importing only those before it: physics (plants, payloads, Psi,
 trajectories, sensors), runs (run folders and the training loop), scheme1 (gating network over
-experts) and scheme2 (estimation network and the ladder), show (figures and videos from run
-folders), study (experiments, sweeps, claims, report, reproduce, bench); the command line
-(cli) on top; envs (Gymnasium environments over the plants, registered here as
-manip/PayloadArm-v0 and manip/PayloadCart-v0) sits above scheme2. paper holds the paper's numbers
-and words, errors the input error."""
+experts); estimators (the ladder's rungs, their evidence, the bound), integrated (Section 7's
+look), learned_psi (learned Psi experts), scheme2 (Section 5's estimation network and loop),
+ladder (the ladder's rows, the external-estimator protocol), show (figures and videos from run
+folders), envs (Gymnasium environments over the plants, registered here as manip/PayloadArm-v0
+and manip/PayloadCart-v0; it sits above show, whose scene it renders), study (experiments,
+sweeps, claims, report, reproduce), bench (manip bench); the command line (cli) on top. paper
+holds the paper's numbers and words, errors the input error. docs/architecture.md has the map."""
 __version__ = "0.1.0"
 
 from .errors import InputError  # noqa: E402

@@ -1,10 +1,11 @@
 """Scheme 2 (Section 5): an estimation network whose outputs are M, B, K, with expert
-preprocessing Psi, and the ladder of estimators measured beside it. Its config and named
-experiments (`config`), torch networks (`networks`), the compiled step and its estimators
-(`estimators`, `evidence`, `weakform`), Section 7's visual prior (`look`), the closed loop
-(`loop`), the test holds and what they measure
-(`record`, `recognition`), summaries (`summary`), `train` / `evaluate` (`training`) and a
-ladder row (`ladder`). May import manip.runs, manip.physics, manip.paper, manip.errors."""
+preprocessing Psi, and the ladder of estimators (manip.estimators) measured beside it. Its config
+and named experiments (`config`, its groups `settings`), torch networks (`networks`), the
+estimation network's kernels (`network_kernels`), the compiled step (`step`, over the named tuples
+of `state`) that dispatches to the rungs, the output-error rung's epoch (`output_error_rung`), the
+closed loop (`loop`), the test holds (`record`), summaries (`summary`) and `train` / `evaluate`
+(`training`). May import manip.integrated, manip.learned_psi, manip.estimators, manip.runs,
+manip.physics, manip.paper, manip.errors."""
 from .config import EXPERIMENTS, PARAMS, EstimationConfig, config_from_json, config_to_json
 from .training import evaluate, train
 
