@@ -11,6 +11,12 @@ std = half-width / t_{n-p, 0.975} x (sigma / c) / s, with s its residual std est
 scale its residual is divided by (sysid divides each channel by ||measured|| / sqrt 2; per-sensor
 weights make that one scale c for every joint, so that its residual stays white and equal).
 
+Objects with shape (RIGID_HOLDS, issue 31): sysid fits the physical parameters (M, B, K, the centre of mass,
+I_com) and its covariance gives issue 31's report by the delta method (sysid_rigid); the bound's is
+hold_bounds_rigid's (the six linear parameters). Measured: within 2.2 %; the output-error estimate at 0.5 s
+within 0.4 bound stds of sysid's on beta-s and gamma-s, but up to 5 on alpha'-s (its centre of mass near the
+range's edge, the estimate clipped there until late): fully converged (tau 0.01, 13x the replays) 0.2.
+
 Needs the mujoco[sysid] extra (scipy, absl-py, ...). Prints both stds, their ratio, sysid's
 estimate's distance from the truth in bound stds, the output-error rung's estimate at the end of the
 hold against sysid's (in bound stds), and the wall times.
