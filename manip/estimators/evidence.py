@@ -1,28 +1,15 @@
 """Estimators that integrate evidence from the measured payload torque, compiled.
 
-Every completed sample k gives nd equations y_k = Phi_k^T p: y_k the measured payload torque
-u - tau_known(measured q, q', q'') and Phi_k (P, nd) the analytic Psi of the estimated
-parameters at the measured state (eqns 11-17). Parameters are solved for in units of
-``unit`` = 1 / RMS(Psi_j) (p = unit * p~, Phi~ = unit * Phi; p~ is a torque [N or N m]), so
-that the statistics of a sample, S_k = Phi~_k Phi~_k^T (P, P) and c_k = Phi~_k y_k (P), weigh
-the evidence on M, B and K alike: S_k has diagonal 1 on average (with yy_k = |y_k|^2 they make a
-sample's Q = P^2 + P + 1 numbers).
+Every completed sample k gives nd equations y_k = Phi_k^T p (the measured payload torque on the
+analytic Psi of the measured state), solved for in units of ``unit`` = 1 / RMS(Psi_j), so that a
+sample's statistics S_k = Phi~_k Phi~_k^T and c_k = Phi~_k y_k weigh M, B and K alike. Least
+squares over the last R samples (`window_solve`), and the history network
+(`history_forward`): a regularised, weighted least-squares solve over blocks of ``tap`` samples,
+p~ = (Lambda + sum_b w_b S_b)^-1 (Lambda p~0 + sum_b w_b c_b), whose memory kernel w_b = exp(theta_b)
+and prior precision Lambda learn by feedback-error-learning (`history_learn_fel`) and the
+payload-torque prediction error (`history_learn_prediction`).
 
-- least squares (`window_solve`): p~ = (sum S_k)^-1 sum c_k over the last R samples;
-- history (`history_forward`): an estimation network with memory. Its input is the history of
-  statistics summed over blocks of ``tap`` samples (b = 1 the newest complete block, ..., B the
-  oldest; the block being filled is not used), and its layer is a regularised, weighted
-  least-squares solve
-
-      p~ = (Lambda + sum_b w_b S_b)^-1 (Lambda p~0 + sum_b w_b c_b),   w_b = exp(theta_b),
-
-  whose learned weights are the memory kernel theta (how much each age of evidence counts) and
-  the prior precision Lambda = diag(exp(log_prec)) (how much evidence it takes to move the
-  estimate from the prior mean p~0, the middle of the training range). With w = 1 for all b
-  and Lambda = 0 it would be least squares over the window; it starts far from that (w = 1e-3:
-  the prior outweighs 2 s of evidence) and learns by gradient ascent on feedback-error-learning
-  (`history_learn_fel`) plus the payload-torque prediction error over the history it sees
-  (`history_learn_prediction`: the estimate of G blocks ago judged on the G blocks since).
+The design in full: docs/architecture.md, "The history network's evidence".
 """
 from __future__ import annotations
 

@@ -2,33 +2,17 @@
 movement, for the history network (manip.estimators.evidence, manip.estimators.weakform) to refine by
 somatic evidence.
 
-A gate over the retina (Section 4.2's 4x4 image of the object's cue, eqn 8), g = softmax(W v),
-weighs J modules; module j holds a mean mu_j and a spread var_j of each estimated parameter.
-The look's prior is the mixture's moment-matched Gaussian over the modules the gate gives at
-least GATE_FLOOR (a softmax never gives 0, and the others' small shares would let a module that
-holds the odd outlier target move every prior),
+A gate over the retina weighs modules, each a mean and a spread of every estimated parameter; the
+prior is the moment-matched Gaussian of the modules the gate gives at least GATE_FLOOR, widened
+by BOX (`VisualPrior.prior`). In the test (`look_solve`) a change of cue announces a switch and
+the prior enters the history network's layer as a Bayesian prior, until the evidence favours the
+training range's prior by LOOK_ODDS or the detector fires. Learning needs no labels
+(`VisualPrior.learn`): the segment's own least-squares estimate is the target of a mixture of
+experts in the manner of eqns 4-6; a target farther than VIGILANCE from every module recruits a
+free one.
 
-    mean = sum_j g_j mu_j,   var = BOX sum_j g_j (var_j + (mu_j - mean)^2),
-
-BOX = 3 making it as wide as the box of a class (a uniform box of half width a has variance
-a^2 / 3), so that a familiar cue gives its class's narrow prior and an unfamiliar one, which the
-gate spreads over modules, a wide one.
-
-In the test (`look_solve`) a change of cue announces a switch (the segment restarts at it:
-manip.scheme2.loop.Scheme2.see) and the look's prior enters the history network's layer as a
-Bayesian prior: its precision is set against the noise variance that the sensor's q error
-predicts for the segment's equations (weakform.prior_log_precision), so the solve is the
-posterior mean of the look and the evidence. The look ends when the evidence's marginal
-likelihood under the training range's prior exceeds that under the look's by LOOK_ODDS, or when
-the switch detector fires; the history network then goes on alone, as with cue=off.
-
-Learning needs no labels (`VisualPrior.learn`). The look is not shown while learning, so the
-history network learns exactly as with cue=off; at the end of each learning hold the somatic
-evidence's own estimate t (the least squares of the segment since the detected switch:
-window-fit's) is the target of a mixture of experts in the manner of eqns 4-6: each module's
-responsibility h_j is proportional to its likelihood N(t; mu_j, var_j), the modules move toward
-t in proportion to h_j, and the gate toward h; a target farther than VIGILANCE from every module
-recruits a free one.
+The design in full: docs/architecture.md, "The look: Section 7's visual prior"; what it reaches:
+docs/integrated.md.
 """
 from __future__ import annotations
 

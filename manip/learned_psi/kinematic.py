@@ -1,17 +1,11 @@
 """Psi experts with the structure of a point payload at the tip, built on a learned tip
-kinematics, compiled (manip.scheme2.networks.KinematicExperts is the torch twin).
+kinematics, compiled (manip.learned_psi.experts.KinematicExperts is the torch twin).
 
-Eqns 10-11 say the payload is a mass M, a viscosity B and a stiffness K at the tip, the last two
-along Cartesian x. Whatever the tip's kinematics x(q), its torque is then
-
-    M J^T (J q'' + J' q') + B J^T e_x e_x^T J q' + K J^T e_x x,   J = dx/dq,
-
-the mass term the only one with the acceleration, quadratic in q' through J' q', the viscous
-term linear in q', the spring term a function of q alone. So the experts learn only the tip's
-position, x^(q) = W2 tanh(W1 z + b1) + b2 with z = (q - center) / std, and take J^ and J'^ q' as
-its closed-form derivatives; they never see the analytic Psi nor the arm's kinematics. An
-invertible mix of the experts would change their form, so none is left; a scale per parameter
-is (``scale``, fixed by one calibration object).
+The experts learn only the tip's position x^(q) = W2 f(W1 z + b1) + b2, z = (q - center) / std,
+and take J^ and J'^ q' as its closed-form derivatives, so that M J^T (J q'' + J' q'),
+B J^T e_x e_x^T J q' and K J^T e_x x keep the form eqns 10-11 give them; a scale per parameter
+(``scale``) is fixed by one calibration object. Why this form: docs/architecture.md, "Learned tip
+kinematics"; what it reaches: docs/learned-psi.md.
 """
 from __future__ import annotations
 

@@ -1,16 +1,10 @@
 """What scheme 2's controller measures each 2 ms sample, compiled: the sensor reading and the
 completed sample (manip.physics.sensors names the settings).
 
-At step k the plant is at (q_k, q'_k) and MuJoCo holds the acceleration a_{k-1} that the command
-u_{k-1} produced. The sensors read the state of time t = k - delay (``sensor_delay``): with white
-noise q_t + n_q, q'_t + n_v, and later a_t + n_a; with an encoder the count of q_t and q', q''
-derived from it (manip.physics.sensors.derive). A sample is complete once its acceleration is
-read: the sample of time s = k - 1 - delay, with the command u_s that was applied at that time
-(the controller keeps its own commands), is what the estimators learn from.
-
-Everything passes through ``ring`` (Memory), one slot per step: true q, q', a, the command u,
-the measured q, q', and the acceleration's reading (white: its noise n_a; encoder: the derived
-q'' of the reading).
+The sensors read the state of time t = k - delay (``sensor_delay``); a sample is complete once its
+acceleration is read, the sample of time s = k - 1 - delay with the command u_s applied then, and
+that is what the estimators learn from. Everything passes through ``ring`` (Memory), one slot per
+step. The timing in full: docs/architecture.md, "The timing of a measurement".
 """
 from __future__ import annotations
 
