@@ -1,36 +1,17 @@
 """Evidence from the measured q alone, for sensing with noise: the weak form of the equation of
 motion over the segment since the last detected switch, and the switch detector.
 
-The plant's step is Euler's: v_{k+1} = v_k + dt a_k, q_{k+1} = q_k + dt v_{k+1}, so the backward
-difference v_k = (q_k - q_{k-1}) / dt of exact positions is the velocity and the equation of
-motion at step k, A(q_k) a_k + c(q_k, v_k) + B Psi_B + K Psi_K = u_k with A = H + M G (H the bare
-arm's mass matrix, G = J^T J the payload's), holds with a_k = (v_{k+1} - v_k) / dt. Multiplied by
-a weight w_k that vanishes at both ends of a window and summed (summation by parts), the
-acceleration leaves the equation:
+Each completed sample adds its terms (``sample_terms``: the weighted equation of motion summed by
+parts, so that the acceleration leaves it; a point payload's regressor M, B, K or a rigid
+payload's M, M cx, M cy, I, B, K) to the segment's power moments, from which ``window_stats``
+gives the equations y = sum_j p_j Phi_j of N_FUNCTIONS smooth weights (N_FUNCTIONS_RIGID for a
+rigid payload) at any segment length, at a constant cost per sample. The detector (``block_end``)
+tests the last DETECT_BLOCKS and DETECT_SHORT blocks once per block: the residual's square over
+the variance the sensor's q error predicts, z > KAPPA declaring a switch and restarting the
+segment BACK_BLOCKS blocks back (``announce_switch``: a switch told, ``switch=known``).
 
-    sum_k w_k A_k a_k = - sum_k [w_k (A_k - A_{k-1}) + (w_k - w_{k-1}) A_{k-1}] v_k / dt,
-
-so each window gives, per joint, y = sum_j p_j Phi_j with (``sample_terms``)
-    y   = sum_k w_k [u_k - c(q_k, v_k) + (H_k - H_{k-1}) v_k / dt] + sum_k (w_k - w_{k-1}) / dt H_{k-1} v_k
-    Phi_M = sum_k w_k [-(G_k - G_{k-1}) v_k / dt + J_k^T J'_k v_k] - sum_k (w_k - w_{k-1}) / dt G_{k-1} v_k
-    Phi_B = sum_k w_k J_k^T e_x e_x^T J_k v_k,   Phi_K = sum_k w_k J_k^T e_x x_k,
-exact to rounding for exact q (tested), and with noisy q its noise enters through differences
-of q, which the smooth weights sum away (README, "Sensing"). Cart: A = M, c = 0, G = 1.
-
-Two weights over the segment's samples i = 1 .. N (sigma = i / N; w = 0 at i = 0 and i = N),
-w_f = 16 sigma^2 (1 - sigma)^2 (1 - 2 sigma)^(f - 1) scaled to a maximum of 1: zero with their
-slopes at both ends, which keeps the noise of the segment's first and last samples out (weights
-with a slope at the ends, or a third weight, gave larger errors: README, "Recognition under
-sensor noise"). The segment's power moments sum_i i^m f_i (m <= the degree) give their sums at any N
-(``window_stats``), so the segment grows until the next switch at a constant cost per sample.
-
-The detector (``block_end``) tests, once per block, the last DETECT_BLOCKS blocks, and the last
-DETECT_SHORT, under the current estimate: the window's residual r (one weight, w_1) over the
-variance predicted from the sensor's q error sigma_q, that of the window's own noise,
-sigma_q^2 |A|_F^2 sum_i (Delta^2 w_i)^2 / dt^4 (the noise of the differenced q dominates), plus
-that of the estimate fitted on the segment, z = |r|^2 / var. z > KAPPA declares a switch and
-starts a new segment BACK_BLOCKS blocks before the window's end; the old segment's statistics from
-before the window are kept as the history network's carried evidence.
+The derivation, the weights and the detector's variance: docs/architecture.md, "The weak form:
+evidence from the measured q alone"; what it reaches: docs/noise.md.
 """
 from __future__ import annotations
 
