@@ -307,6 +307,8 @@ def test_rigid_clipped_and_physical():
                           (dict(model="cart", estimate="rigid"), "arm alone")):
         with pytest.raises(InputError, match=match):
             OutputError(**{"model": "arm", "n": 1, "sigma": 3e-5, **kwargs})
+    with pytest.raises(InputError, match="M > 0"):  # M known (not estimated) must be given
+        OutputError(model="arm", n=1, sigma=3e-5, estimate=("Mcx", "Mcy", "I")).reset(q0=q0, qd0=qd0)
 
 
 def test_rigid_resumed_equals_uninterrupted(shaped_holds):

@@ -415,6 +415,8 @@ class OutputError:
         for name in ("std", "q0_std", "qd0_std"):
             if (v[name] <= 0).any():
                 raise InputError(f"{name}: expected stds > 0")
+        if self.rigid and cfg.est[0] != 0 and (v["known"][which, 0] <= 0).any():
+            raise InputError("known: a shape's M, not estimated, is known: expected M > 0")
         st = self.st
         st.mean[which] = np.concatenate([v["mean"], v["q0"], v["qd0"]], axis=1)[which]
         st.prec[which] = 1.0 / np.concatenate([v["std"], v["q0_std"], v["qd0_std"]], axis=1)[which] ** 2
