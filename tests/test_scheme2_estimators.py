@@ -61,7 +61,7 @@ def _perturbed(name, estimator="network", **kw):
     for f in (MEAS_Q, MEAS_V, COMMAND):  # step 0's reading and command, the sample that completes at k = 1
         sim.mem.ring[:, 0, :, f] = rng.normal(0, 1, (2, nd))
     with torch.no_grad():  # move away from the initial weights so every term matters
-        for p in (*sim.est.parameters(), *sim.experts.parameters()):
+        for p in (p for module in (sim.est, sim.experts) if module is not None for p in module.parameters()):
             p += torch.from_numpy(rng.normal(0, 0.3, p.shape))
     return cfg, sim, xd, payloads, rng
 
@@ -84,8 +84,9 @@ def _network_input(sim, cfg):
 
 
 def _weights(sim):
+    experts = sim.experts.state_dict() if sim.experts else {}  # built only for learned Psi
     return {**{k: v.clone() for k, v in sim.est.state_dict().items() if k != "top"},
-            **{"x" + k: v.clone() for k, v in sim.experts.state_dict().items()}}
+            **{"x" + k: v.clone() for k, v in experts.items()}}
 
 
 @pytest.mark.parametrize("name", ["estimation-cart", "estimation-arm", "estimation-arm-learned"])
@@ -101,26 +102,25 @@ def test_network_update_equals_autograd(name, hold, normalize, stride, error_sig
     x = _network_input(sim, cfg)
     err = torch.from_numpy(sim.consts.kp * (xd[:, j, :, 2] - plant.qpos) + sim.consts.kd * (xd[:, j, :, 1] - plant.qvel))
     held = (torch.from_numpy(sim.mem.est.copy()), torch.from_numpy(sim.consts.hold2)) if hold else ()
-    ref_est = type(sim.est)(2, x.shape[1], cfg.hidden, sim.consts.top.tolist())
-    ref_exp = type(sim.experts)(2, len(cfg.estimate), sim.experts.A1.shape[3], sim.experts.A1.shape[2], cfg.ndof)
-    ref_est.load_state_dict(sim.est.state_dict())
-    ref_exp.load_state_dict(sim.experts.state_dict())
-    before = _weights(sim)
     learned = cfg.psi == "learned"
+    ref_est = type(sim.est)(2, x.shape[1], cfg.hidden, sim.consts.top.tolist())
+    ref_est.load_state_dict(sim.est.state_dict())
+    ref_exp = None
+    if learned:
+        ref_exp = type(sim.experts)(2, len(cfg.estimate), sim.experts.A1.shape[3], sim.experts.A1.shape[2], cfg.ndof)
+        ref_exp.load_state_dict(sim.experts.state_dict())
+    before = _weights(sim)
     _step(sim, ep, j, 1)
     if error_signal == "exact":
         u_exact = plant.inverse_dynamics(xd[:, j, :, 2], xd[:, j, :, 1], xd[:, j, :, 0])
         err = torch.from_numpy(u_exact - sim.trace[:, j, :cfg.ndof])
-    reference_update(ref_est, ref_exp if learned else None, x,
+    reference_update(ref_est, ref_exp, x,
                      torch.from_numpy(ep.feat[:, j]) if learned else torch.from_numpy(ep.psi[:, j]),
                      torch.from_numpy(ep.tau_known[:, j]), err, cfg.eta_est, cfg.eta_psi, *held)
     mine = _weights(sim)
-    ref = {**ref_est.state_dict(), **{"x" + k: v for k, v in ref_exp.state_dict().items()}}
+    ref = {**ref_est.state_dict(), **({"x" + k: v for k, v in ref_exp.state_dict().items()} if ref_exp else {})}
     for k in before:
         d_mine, d_ref = (mine[k] - before[k]).numpy(), (ref[k] - before[k]).numpy()
-        if k.startswith("x") and not learned:
-            assert not d_mine.any()
-            continue
         assert np.abs(d_ref).max() > 0, k
         np.testing.assert_allclose(d_mine, d_ref, rtol=1e-9, atol=1e-12 * np.abs(d_ref).max(), err_msg=k)
 
@@ -405,7 +405,8 @@ def test_resume_equals_uninterrupted(tmp_path, estimator):
                               metric_every=2, trace_seconds=2, checkpoint_every=3, estimator=estimator,
                               sensor_noise="realistic", test_objects=EXPERIMENTS["estimation-arm"].test_objects[:2])
     full = train(cfg, tmp_path / "full", quiet=True)
-    part = train(cfg, tmp_path / "part", stop_after_epochs=8, quiet=True)  # inside the test phase
+    stop = 8 if cfg.learns else 3  # inside the test phase (output-error has no learning phase)
+    part = train(cfg, tmp_path / "part", stop_after_epochs=stop, quiet=True)
     assert json.loads((part / "summary.json").read_text())["status"] == "interrupted"
     train(resume=part, quiet=True)
     a, b = (json.loads((r / "summary.json").read_text()) for r in (full, part))

@@ -168,7 +168,23 @@ class EstimationConfig:
         if self.estimator != "history":
             return False
         noisy = not sensors.parse(self.sensor_noise, self.model).exact
-        return self.evidence == "weak" or (self.evidence in ("auto", "off") and noisy)
+        return self.evidence in ("weak", "output-error") or (self.evidence in ("auto", "off") and noisy)
+
+    @property
+    def history_evidence(self) -> str:
+        """The history network's evidence: sample, weak or output-error; ``auto`` is sample without
+        sensor noise, and under noise the weak form for a point payload, the output-error evidence
+        for a rigid one (the weak form's segments pin six parameters far from the bound: docs/shape.md)."""
+        if self.evidence in ("sample", "weak", "output-error"):
+            return self.evidence
+        if not self.weak_evidence:
+            return "sample"
+        return "output-error" if self.rigid and self.evidence == "auto" else "weak"
+
+    @property
+    def output_error(self) -> bool:
+        """The run keeps the output-error estimator: the rung itself, or the history network on its evidence."""
+        return self.estimator == "output-error" or (self.estimator == "history" and self.history_evidence == "output-error")
 
     def calibration_object(self) -> Payload | None:
         """The calibration object of psi=structured (None: none, or another Psi)."""
@@ -198,7 +214,7 @@ class EstimationConfig:
         if self.cue_shown != "own" and any(o.cue is None for o in self.test_objects):
             raise InputError(f"cue_shown={self.cue_shown}: every test object needs a cue")
         if self.cue == "on":
-            if self.estimator != "history" or not self.weak_evidence:
+            if self.estimator != "history" or not self.weak_evidence or self.evidence == "output-error":
                 raise InputError("cue=on: the history network on weak-form evidence (estimator=history, "
                                  "sensor noise on or evidence=weak)")
             if any(o.cue is None or o.cue >= len(CUES) for o in self.test_objects):
@@ -231,7 +247,10 @@ class EstimationConfig:
             raise InputError(f"estimator {self.estimator!r}: expected one of {', '.join(ESTIMATORS)}")
         if self.psi == "structured" and self.estimator not in ("history", "least-squares"):
             raise InputError(f"psi=structured: estimator=history or least-squares, not {self.estimator}")
-        if self.estimator == "output-error" and self.psi != "analytic":
+        if self.evidence == "output-error" and self.estimator != "history":
+            raise InputError("evidence=output-error is the history network's (estimator=history); the rung itself is "
+                             "estimator=output-error")
+        if self.output_error and self.psi != "analytic":
             raise InputError("estimator=output-error replays the plant with the true payload model: use psi=analytic")
         if self.psi == "learned" and self.estimator not in ("network", "supervised", "history"):
             raise InputError(f"estimator {self.estimator} works with the analytic Psi: use psi=analytic")

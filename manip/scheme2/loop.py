@@ -46,6 +46,7 @@ from .networks import EstimationNetwork, HistoryNetwork
 
 HISTORY_INIT_LOG_WEIGHT = math.log(1e-3)  # initial block weight of the history network: the prior rules at first
 WEAK_INIT_LOG_WEIGHT = math.log(1e-6)     # the same on the weak-form evidence, whose statistics are larger
+OE_INIT_LOG_WEIGHT = 0.0                  # on the output-error evidence: the Fisher information itself
 SIGMA_FLOOR = 1e-9  # [rad or m] the q error the switch detector assumes of exact sensing (the weak form's rounding)
 
 
@@ -104,7 +105,8 @@ class Scheme2(BatchedPlants):
         self.oe_rungs = {g.start: output_error_rung.Rung(
             model=cfg.model, n=g.stop - g.start, nd=cfg.ndof, sigma=self.sensor.q_error_std,
             ranges=self.lin_ranges, estimate=cfg.params) for g in self.groups} \
-            if cfg.estimator == "output-error" else {}  # per group of seeds, the output-error rung's estimator
+            if cfg.output_error else {}  # per group of seeds, the output-error estimator
+        self.oe_items = np.zeros((n, weakform.N_ITEMS, self.mem.total.shape[1]))  # the history layer's on it
         self.trace = np.zeros((n, self.T, 3 * cfg.ndof + len(cfg.est_index)))
         self.k_reset = 0
         self.test_traj: OUTrajectory | None = None
@@ -135,8 +137,9 @@ class Scheme2(BatchedPlants):
             self.kinematics = KinematicExperts(n, cfg.psi_hidden, cfg.traj_center, cfg.traj_std,
                                                cfg.psi_activation == "sin").init_(init)
         B = (weakform.N_ITEMS if self.weak_on else cfg.history_blocks) if cfg.estimator == "history" else 0
-        self.history = HistoryNetwork(n, B, P, self.start * rms).init_(
-            WEAK_INIT_LOG_WEIGHT if self.weak_on else HISTORY_INIT_LOG_WEIGHT) if B else None
+        init = OE_INIT_LOG_WEIGHT if cfg.history_evidence == "output-error" else \
+            WEAK_INIT_LOG_WEIGHT if self.weak_on else HISTORY_INIT_LOG_WEIGHT
+        self.history = HistoryNetwork(n, B, P, self.start * rms).init_(init) if B else None
         self.net = net_arrays(self.est, n, P)
         self.xp = expert_arrays(self.experts, n, P, nd)
         self.kin = kinematics_arrays(self.kinematics, n, nd)
@@ -184,6 +187,7 @@ class Scheme2(BatchedPlants):
             eta_est=cfg.eta_est, eta_psi=cfg.eta_psi, eta_hist=cfg.eta_hist, learn=True, use_ff=True,
             learned_psi=cfg.psi == "learned", kinematic=cfg.psi == "structured", normalize=cfg.normalize_samples,
             exact_error=cfg.error_signal == "exact",
+            oe_items=cfg.estimator == "history" and cfg.history_evidence == "output-error",
             rigid=cfg.rigid, n_inertial=inertial_rows(cfg.rigid), sensing=sensing_of(self.sensor, self.dt, delay),
             weak=weakform.weak_form(max(self.sensor.q_error_std, SIGMA_FLOOR), tap, self.dt, weak_functions(cfg)),
             weak_on=self.weak_on,
@@ -229,6 +233,7 @@ class Scheme2(BatchedPlants):
         weakform.clear(self.seg, self.start)
         for rung in self.oe_rungs.values():
             rung.clear()
+        self.oe_items[:] = 0.0
         self.look.on[:] = 0
         self.last_cue[:] = -1
         self.k_reset = self.step_count
@@ -295,7 +300,7 @@ class Scheme2(BatchedPlants):
             self.kin._replace(**{f: getattr(self.kin, f)[g] for f in ("W1", "b1", "W2", "b2", "scale")}),
             Evidence(*(a[g] for a in self.ev)), self.consts, self.status[g], self.trace[g],
             new_scratch(n_in, n_hid, P, nd, self.xp.A1.shape[2], self.kin.W1.shape[1], self.ev.theta.shape[1],
-                        self.consts.rigid))
+                        self.consts.rigid), self.oe_items[g])
 
     def run_epoch(self, payloads: np.ndarray, xd: np.ndarray, learn: bool, use_ff: bool = True,
                   noise_rngs: list | None = None, cues: np.ndarray | None = None) -> None:
@@ -339,7 +344,8 @@ class Scheme2(BatchedPlants):
              "look": {k: torch.from_numpy(v.copy()) for k, v in self.look._asdict().items()},
              "classes_seen": {"prev_class": torch.from_numpy(self.prev_class.copy()),
                               "last_cue": torch.from_numpy(self.last_cue.copy())},
-             **({"output_error": {str(k): r.state_dict() for k, r in self.oe_rungs.items()}} if self.oe_rungs else {}),
+             **({"output_error": {str(k): r.state_dict() for k, r in self.oe_rungs.items()},
+                 "oe_items": torch.from_numpy(self.oe_items.copy())} if self.oe_rungs else {}),
              "k_reset": self.k_reset, "traj_state": torch.from_numpy(self.traj.state.copy()),
              "rngs": rng_states((*self.traj.rngs, *self.task_rngs, *self.noise_rngs))}
         if self.test_traj is not None:
@@ -367,6 +373,8 @@ class Scheme2(BatchedPlants):
             self.prev_class[:], self.last_cue[:] = (s["classes_seen"][k].numpy() for k in ("prev_class", "last_cue"))
         for k, rung in self.oe_rungs.items():
             rung.load_state_dict(s["output_error"][str(k)])
+        if "oe_items" in s:
+            self.oe_items[:] = s["oe_items"].numpy()
         self.k_reset = s["k_reset"]
         self.traj.state[:] = s["traj_state"].numpy()
         load_rng_states((*self.traj.rngs, *self.task_rngs, *self.noise_rngs), s["rngs"])

@@ -21,6 +21,7 @@ import torch
 from ..errors import InputError
 from ..estimators import output_error
 from ..estimators.output_error import OutputError
+from ..estimators.weakform import CARRIED, SEGMENT
 from ..physics import stepping
 from .state import StepState
 from .step import check_state, completed_samples, est_step
@@ -74,10 +75,63 @@ def restart(step, set_const, m, f, c, e, ring, dt):
 
 
 @numba.njit(cache=True)
+def _sym(A, a, c) -> float:
+    """Entry (a, c) of a symmetric matrix kept as its lower triangle."""
+    return A[a, c] if c <= a else A[c, a]
+
+
+@numba.njit(cache=True)
+def oe_evidence(m, st, cfg, unit, out):
+    """out (Q): seed m's output-error evidence over its segment as an item of the history network's
+    layer (manip.estimators.evidence's form, in p~ = p / unit): the payload's Fisher information
+    with the switch state marginalised under its prior, S = F_pp - F_ps F_ss^-1 F_sp and
+    c = g_p - F_ps F_ss^-1 g_s (F = A / sigma^2, g = b / sigma^2 in z units about theta_ref, the state
+    block with its prior), then S~ = D S D and c~ = D (S z0 + c) with D = unit / scale, z0 = ref / scale
+    (p = ref + scale z). Its last entry (yy) is 0: the layer's solve and learning do not read it."""
+    T, P = st.z.shape[1], cfg.est.shape[0]
+    n = T - P
+    isig2 = 1.0 / cfg.sigma**2
+    Fss, L, inv = np.empty((n, n)), np.empty((n, n)), np.empty((n, n))
+    gs = np.empty(n)
+    for a in range(n):
+        lam = st.prec[m, P + a] * st.scale[m, P + a] ** 2
+        gs[a] = st.b[m, P + a] * isig2 + lam * (st.mean[m, P + a] - st.ref[m, P + a]) / st.scale[m, P + a]
+        for c in range(n):
+            Fss[a, c] = _sym(st.A[m], P + a, P + c) * isig2 + (lam if a == c else 0.0)
+    for i in range(out.shape[0]):
+        out[i] = 0.0
+    if not output_error.cholesky_inverse(Fss, L, inv):
+        return
+    S, cz = np.empty((P, P)), np.empty(P)
+    for a in range(P):
+        x = st.b[m, a] * isig2
+        for k in range(n):
+            for j in range(n):
+                x -= _sym(st.A[m], a, P + k) * isig2 * inv[k, j] * gs[j]
+        cz[a] = x
+        for c in range(P):
+            v = _sym(st.A[m], a, c) * isig2
+            for k in range(n):
+                for j in range(n):
+                    v -= _sym(st.A[m], a, P + k) * isig2 * inv[k, j] * _sym(st.A[m], P + j, c) * isig2
+            S[a, c] = v
+    for a in range(P):
+        Da = unit[a] / st.scale[m, a]
+        ca = cz[a]
+        for c in range(P):
+            ca += S[a, c] * st.ref[m, c] / st.scale[m, c]
+            out[a * P + c] = Da * S[a, c] * unit[c] / st.scale[m, c]
+        out[P * P + a] = Da * ca
+
+
+@numba.njit(cache=True)
 def feed(step, set_const, s, e, ring, meas, u, count, dt):
     """Every live seed's completed sample c into the ring and the estimator (restarted where the
-    detector's segment moved), and the estimator's estimate into Memory.est."""
+    detector's segment moved), and the estimator's estimate into Memory.est (the rung) or its
+    evidence into StepState.oe_items (the history network on it: the old segment's carried at a
+    restart)."""
     L, P = ring.u.shape[1], e.cfg.est.shape[0]
+    history = s.c.oe_items
     for m in range(count.shape[0]):
         c = count[m]
         if c < 0:
@@ -86,12 +140,18 @@ def feed(step, set_const, s, e, ring, meas, u, count, dt):
             ring.u[m, c % L, d], ring.y[m, c % L, d] = u[m, d], meas[m, 2, d]
         f = s.seg.first[m, 0]
         if f != ring.first[m] and 1 <= f <= c:  # a new segment (at most L - 1 samples back are kept)
+            if history:
+                s.oe_items[m, CARRIED] = s.oe_items[m, SEGMENT]
             restart(step, set_const, m, max(f, c - L + 2), c, e, ring, dt)
             ring.first[m] = f
         elif ring.first[m] >= 0 and c > ring.first[m]:
             output_error.update_seed(step, set_const, e.m_ptrs[m], e.d_ptrs[m], e.reps[m], m, e.st, e.cfg,
                                      ring.u[m, (c - 1) % L], ring.y[m, c % L])
-        if ring.first[m] >= 0:
+        if ring.first[m] < 0:
+            continue
+        if history:
+            oe_evidence(m, e.st, e.cfg, s.c.unit, s.oe_items[m, SEGMENT])
+        else:
             for a in range(P):
                 s.mem.est[m, a] = e.st.est[m, a]
 

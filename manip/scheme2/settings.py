@@ -91,12 +91,14 @@ class HistorySettings:
     history_tap: float = 0.016    # block length [s]
     history_horizon: int = 8      # blocks over which its prediction error is measured
     evidence: str = "auto"        # sample (each sample's Psi of the measured q, q', q'') | weak (the weak form of
-                                  # the measured q, manip.estimators.weakform) | auto: weak under sensor noise,
-                                  # sample without | off (cue=on: learn as auto, test on the visual prior alone)
+                                  # the measured q, manip.estimators.weakform) | auto: sample without sensor noise,
+                                  # under noise weak (output-error for a rigid payload) | off (cue=on: learn as auto, test on the visual prior alone)
+                                  # | output-error (the output-error estimator's evidence over the segment, its
+                                  # switches the weak form's detector's: manip.scheme2.output_error_rung)
 
     def check(self) -> None:
-        if self.evidence not in ("auto", "sample", "weak", "off"):
-            raise InputError(f"evidence {self.evidence!r}: expected auto, sample, weak or off")
+        if self.evidence not in ("auto", "sample", "weak", "off", "output-error"):
+            raise InputError(f"evidence {self.evidence!r}: expected auto, sample, weak, off or output-error")
         _at_least(self, ("history_tap",), 0.0, True)
         _at_least(self, ("eta_hist",), 0.0, False)
         _at_least(self, ("history_blocks", "history_horizon"), 1, False)

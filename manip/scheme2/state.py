@@ -97,6 +97,7 @@ class Consts(NamedTuple):
     kinematic: bool       # Psi from the experts on a learned tip kinematics (manip.learned_psi.kinematic)
     normalize: bool       # each somatic sample of the network's input to unit length
     exact_error: bool     # learn from the exact command error u - u_ff instead of u_fb (Section 6.2)
+    oe_items: bool        # history: the layer's items are the output-error estimator's evidence (StepState.oe_items)
     rigid: bool           # the payload has shape: six regressor rows M, M cx, M cy, I, B, K (else M, B, K)
     n_inertial: int       # the regressor's rows with an acceleration (1, or 4 for a rigid payload)
     sensing: Sensing      # what the sensors give (manip.physics.measure)
@@ -176,3 +177,5 @@ class StepState(NamedTuple):
     status: np.ndarray  # (N, 3) int: [alive, step of divergence, cause] (manip.physics.stepping.CAUSES)
     trace: np.ndarray   # (N, T, 3 nd + P) u_ff, u_fb, x (true) and the estimate used, per sample
     sc: Scratch
+    oe_items: np.ndarray  # (N, N_ITEMS, Q) the history network's items on the output-error evidence
+                          # (evidence=output-error: manip.scheme2.output_error_rung), else unused

@@ -179,9 +179,10 @@ def weak_history_estimate(m, count, s, sp) -> None:
     prior the look's while the look holds (manip.integrated.look), else its own; evidence=off:
     the look's mean alone in the test."""
     mem, seg, look, ev, c, sc = s.mem, s.seg, s.look, s.ev, s.c, s.sc
+    items = s.oe_items[m] if c.oe_items else seg.items[m]  # the output-error evidence, or the weak form's
     if not (c.cue_on and look.on[m] == 1 and look_solve(m, count, seg, look, ev, c, sp, mem.est[m], sc.lp, sc.lp0,
                                                         sc.sol)):
-        evidence.weighted_solve(seg.items[m], sc.sol.idx, ev.theta[m], ev.log_prec[m], sp, sc.sol)
+        evidence.weighted_solve(items, sc.sol.idx, ev.theta[m], ev.log_prec[m], sp, sc.sol)
     for p in range(sc.est.shape[0]):
         a = look.mean[m, p] if c.prior_only and not c.learn else sc.sol.pt[p]
         sc.est[p] = min(max(c.unit[p] * a, c.bottom[p]), c.top[p])
@@ -276,7 +277,8 @@ def history_learn(m, k, k_reset, count, s, sp) -> None:
             gp += sc.err[d] * sc.ps[p, d]
         sc.g[p] = gp
     if c.weak_on:
-        weakform.learn_history(m, count, s.seg, ev, c, sc.sol, sc.g)
+        items = s.oe_items[m] if c.oe_items else s.seg.items[m]
+        weakform.learn_history(m, count, s.seg, items, ev, c, sc.sol, sc.g, not c.oe_items)
         return
     n = k - k_reset
     evidence.history_learn_fel(mem.blocks[m], ev.theta[m], ev.log_prec[m], n, sp, sc.sol, sc.g, ev.grad[m])
