@@ -3,6 +3,7 @@ import json
 import re
 
 import imageio.v2 as iio
+import pytest
 
 from manip import scheme1, scheme2
 from manip.ladder import table
@@ -117,3 +118,87 @@ def test_summary_links_to_headings_and_counts_repeats():
                                                        "|---|---|---|---|"]
     assert "| a claim | 3/4 seeds | held (3/4 seeds) | [Learned Ψ (Section 5)](#learned-ψ-section-5) |" in lines
     assert "| no section | 1 / 2 | measured | nowhere |" in lines  # no heading: no link; a cell keeps the table
+
+
+# ---------------------------------------------- the information limit and objects with shape in the report
+
+def _tiny(root, name, experiment, *sets):
+    """A tiny scheme-2 run (1 seed, 2 s of learning, one hold per object, realistic sensing) into root/name."""
+    from manip.study.experiments import configure
+
+    cfg, scheme = configure(experiment, ["test_holds=1", "sensor_noise=realistic", *sets], 1, 0, 2.0)
+    return scheme.train(cfg, root / name, quiet=True)
+
+
+@pytest.fixture(scope="module")
+def tiny_runs(tmp_path_factory):
+    root = tmp_path_factory.mktemp("tiny")
+    return {"oe": _tiny(root, "oe", "estimation-arm", "estimator=output-error"),
+            "rigid-ls": _tiny(root, "rigid-ls", "estimation-arm-rigid"),
+            "rigid": _tiny(root, "rigid", "estimation-arm-rigid-history"),
+            "point": _tiny(root, "point", "estimation-arm-history")}
+
+
+def _section(md, title):
+    return md.split(f"## {title}\n")[1].split("\n## ")[0]
+
+
+def _summary_row(md, start):
+    return next(line for line in md.split("## Summary\n")[1].split("\n## ")[0].splitlines() if line.startswith(start))
+
+
+def test_the_ladder_gives_each_noisy_run_its_efficiency_against_the_bound(tiny_runs, tmp_path):
+    md = report.build([tiny_runs["oe"], tiny_runs["rigid-ls"]], tmp_path / "rep", verify_states=20)[0].read_text()
+    ladder = _section(md, report.LADDER_TITLE)
+    s = json.loads((tiny_runs["oe"] / "summary.json").read_text())
+    r = table.row(s)
+    assert "efficiency" in r
+    cell = ", ".join(f"{p} {table.fmt(r['efficiency']['0.25'][p]['pooled'])} / "
+                     f"{table.fmt(r['efficiency']['0.5'][p]['pooled'])}" for p in "MBK")
+    row = next(line for line in ladder.splitlines() if line.startswith("| output-error |"))
+    assert "efficiency at 0.25 / 0.5 s |" in ladder and row.endswith(f"| {cell} |")
+    # per object, one column per run with a bound; objects with shape in their own table, cx, cy in mm
+    o = next(iter(r["per_object"]))
+    per = " / ".join(table.fmt(r["efficiency"]["0.5"][p]["objects"][o]) for p in "MBK")
+    assert f"\n| {o} | {per} |" in ladder
+    shaped = ladder.split("### arm, objects with shape, sensor noise realistic")[1].split("\n### ")[0]
+    assert "| I at 0.1 / 0.25 / 0.5 s | cx at 0.1 / 0.25 / 0.5 s | cy at 0.1 / 0.25 / 0.5 s |" in shaped
+    assert " mm / " in shaped and "\n| alpha-a | " in shaped
+    # the summary: the output-error rung's efficiency at 0.5 s, judged against issue 30's target
+    row = _summary_row(md, "| Information limit: output-error's efficiency ratio at 0.5 s")
+    eff = {p: r["efficiency"]["0.5"][p]["pooled"] for p in "MBK"}
+    assert "arm, realistic: " + " / ".join(f"{p} {table.fmt(v)}" for p, v in eff.items()) in row
+    met = all(v is not None and v <= 2 for v in eff.values())
+    assert f"| {int(met)} of 1 of issue 30's targets met" in row
+    assert "## Section 6.3: objects with shape" not in md  # no history run: no section
+
+
+def test_section_6_3_sets_objects_with_shape_beside_point_masses(tiny_runs, tmp_path):
+    md = report.build([tiny_runs["rigid"], tiny_runs["point"]], tmp_path / "rep", verify_states=20)[0].read_text()
+    sec = _section(md, report.SHAPE_TITLE)
+    assert f'"{report.SHAPE_SENTENCE}"' in sec and "### Sensing realistic" in sec
+    shape, point = (json.loads((tiny_runs[k] / "summary.json").read_text()) for k in ("rigid", "point"))
+    # the errors and bounds at 0.5 and 1 s are the pooled per-object medians; the point masses' on the same M, B, K
+    err, bnd = report._pooled(shape, "error_vs_time", "0.5"), report._pooled(shape, "bound_vs_time", "1")
+    rows = {line.split(" | ")[0][2:]: line.split(" | ")[1:] for line in sec.splitlines() if line.startswith("| ")}
+    assert rows["cx"][0] == f"{1e3 * err['cx']:.2g} mm" and rows["M"][0] == table.fmt(err["M"], True)
+    assert rows["M"][6] == table.fmt(bnd["M"], True)
+    assert rows["I"][1] == rows["I"][3] == "—"  # a point mass has no inertia of its own
+    same = {n for n, o in point["objects"].items() if (o["M"], o["B"], o["K"]) in
+            {(x["M"], x["B"], x["K"]) for x in shape["objects"].values()}}
+    assert same and "light" not in same
+    assert rows["K"][1] == table.fmt(report._pooled(point, "error_vs_time", "0.5", same)["K"], True)
+    # the verdict follows the numbers: recognised later (or never) with shape than as point masses: holds
+    rec = [table.quartiles([v["recognition_time"] for o, v in table.per_object(s).items() if objs is None or o in objs])
+           ["median"] for s, objs in ((shape, None), (point, same))]
+    verdict = ("not judged" if rec == [None, None] else "holds" if rec[0] is None or (rec[1] is not None and
+               rec[0] > rec[1]) else "does not hold")
+    assert f"Verdict: {verdict} under sensing realistic: recognition " in sec
+    row = _summary_row(md, f"| {report.SHAPE_TITLE}, sensing realistic: ")
+    assert f"| {verdict} | [{report.SHAPE_TITLE}](#{report.anchor(report.SHAPE_TITLE)}) |" in row
+    # a run missing: the section says which one to make
+    alone = report.build([tiny_runs["rigid"]], tmp_path / "alone", verify_states=20)[0].read_text()
+    want = "make `manip train estimation-arm-history --set sensor_noise=realistic`"
+    assert want in _section(alone, report.SHAPE_TITLE)
+    alone = report.build([tiny_runs["point"]], tmp_path / "alone2", verify_states=20)[0].read_text()
+    assert "make `manip train estimation-arm-rigid-history`" in _section(alone, report.SHAPE_TITLE)

@@ -16,9 +16,10 @@ from ..errors import InputError
 from ..ladder import table
 from ..paper import PAPER, SECTION5_LEARNED_PSI, SECTION6
 from ..physics import verify
+from ..physics.payloads import RIGID_PARAMS
 from ..runs import folders
 from ..scheme2.config import config_from_json, regression_condition
-from ..show.figures import condition_curves, recognition_curves, recognition_median_curve
+from ..show.figures import bound_median_curve, condition_curves, recognition_curves, recognition_median_curve
 from ..show.sweep_figure import headline
 from . import claims, integrated, sweep
 
@@ -72,16 +73,33 @@ def _variant(cfg: dict) -> str:
 
 
 LADDER_FIELDS = ("estimator", "window", "adapt_rate", "composite_weight", "eta_est", "sensor_noise", "evidence",
-                 "sensor_delay", "model_error")
+                 "sensor_delay", "model_error", "switch")
 VARIANT_FIELDS = LADDER_FIELDS + ("error_signal", "quasi_target")
-LADDER_ORDER = ("true", "least-squares", "window-fit", "adaptive", "composite", "supervised", "network", "history",
-                "external")
+LADDER_ORDER = ("true", "least-squares", "window-fit", "output-error", "adaptive", "composite", "supervised", "network",
+                "history", "external")
 # the headings of the report's sections that its summary links to
 LADDER_TITLE = "Scheme 2: the ladder of estimators"
 LEARNED_PSI_TITLE = "Learned Ψ (Section 5)"
 NOISE_TITLE = "Recognition against sensor noise"
 INTEGRATED_TITLE = "Integrated scheme (Section 7)"  # manip.study.integrated's section
 CLAIMS_TITLE = "Discussion claims (Section 6)"  # manip.study.claims's section
+SHAPE_TITLE = "Section 6.3: objects with shape"
+SHAPE_SENTENCE = "it may be difficult to estimate many physical parameters for complicated objects"  # Section 6.3
+MM = ("cx", "cy")  # reported in metres (a centre of mass's error), shown in mm; the rest relative
+# Issue 30's targets for the efficiency ratio at 0.5 s, pooled, per (rung, model, sensing)
+EFFICIENCY_TARGETS = {("output-error", "arm", "realistic"): 2.0, ("output-error", "arm", "encoder"): 2.5,
+                      ("output-error", "cart", "realistic"): 2.0, ("history", "arm", "realistic"): 3.0,
+                      ("history", "cart", "realistic"): 2.0}
+
+
+def _params(s: dict) -> list[str]:
+    """What a run reports errors of: its estimated parameters, or a rigid payload's M, B, K, I, cx, cy."""
+    return list(s.get("params") or s["estimate"])
+
+
+def _err(p: str, x) -> str:
+    """An error for a table: relative in percent, a centre of mass's in mm (∞ for None)."""
+    return table.fmt(x, True) if p not in MM else "∞" if x is None else f"{1e3 * x:.2g} mm"
 
 
 def _rung(cfg: dict) -> str:
@@ -97,6 +115,8 @@ def _rung(cfg: dict) -> str:
     c = config_from_json(cfg)
     if e == "history" and c.sensor_noise != "off":
         e += ", weak-form evidence" if c.weak_evidence else ", per-sample evidence"
+    if cfg.get("switch") == "known":
+        e += ", switch known (oracle)"
     if c.sensor_delay:
         e += f", sensor delay {1e3 * c.sensor_delay:g} ms"
     if c.model_error:
@@ -112,9 +132,9 @@ def _ladder(members: list[tuple[Path, dict, dict]], out: Path) -> tuple[list[str
     """The scheme-2 ladder (manip.ladder.table): a section per model and sensor noise with one table
     row per run and recognition-<model>[-<noise>].png; then the condition number against the
     window length. Returns the Markdown lines and the figures written."""
-    groups: dict[tuple[str, str], list] = {}
+    groups: dict[tuple, list] = {}
     for run, s, cfg in members:
-        groups.setdefault((s["model"], s["sensor_noise"]), []).append((run, s, cfg))
+        groups.setdefault((s["model"], s["sensor_noise"], tuple(_params(s))), []).append((run, s, cfg))
     md, pngs = ["## " + LADDER_TITLE, "",
                 "What the same signals allow, measured the same way: after each switch to a test object (the "
                 "plant running, no reset), the median over seeds and in-range test objects of each estimate's "
@@ -122,38 +142,41 @@ def _ladder(members: list[tuple[Path, dict, dict]], out: Path) -> tuple[list[str
                 "within 10 % until the end of the hold; ∞ if never, counted as +∞ in the median) and the tracking "
                 "gain RMSE(feedback alone) / RMSE(with the estimate); spreads are the 25–75 % range. Each row's "
                 "command is in its run's section below.", ""], []
-    for (model, noise), rows in sorted(groups.items()):
+    for (model, noise, est), rows in sorted(groups.items()):
         rows.sort(key=lambda r: (LADDER_ORDER.index(r[1]["estimator"]), r[2]["psi"], r[2]["window"],
                                  r[2]["composite_weight"], r[2]["adapt_rate"], r[1].get("sensor_delay", 0.0),
-                                 r[1].get("model_error", 0.0), str(r[0])))
-        est = rows[0][1]["estimate"]
-        std = rows[0][1]["noise_std"]
-        md += [f"### {model}, sensor noise {noise}" + (f" (std of q, q', q'': {', '.join(f'{v:g}' for v in std)})"
-                                                      if noise != "off" else ""), "",
+                                 r[1].get("model_error", 0.0), r[2].get("switch", ""), str(r[0])))
+        std, shaped = rows[0][1]["noise_std"], rows[0][1]["estimate"] == "rigid"
+        ladder = [(run, s, cfg, table.row(s), _rung(cfg)) for run, s, cfg in rows]
+        bounded = [x for x in ladder if x[3].get("efficiency")]
+        md += [f"### {model}{', objects with shape' if shaped else ''}, sensor noise {noise}" +
+               (f" (std of q, q', q'': {', '.join(f'{v:g}' for v in std)})" if noise != "off" else ""), "",
                "| estimator | run | seeds, learning | " + " | ".join(f"{p} at 0.1 / 0.25 / 0.5 s" for p in est) +
-               " | recognition time [s] | tracking gain [×] |", "|---" * (5 + len(est)) + "|"]
-        curves = []
-        names = [_rung(cfg) for _, _, cfg in rows]
-        for (run, s, cfg), label in zip(rows, names):
-            r = table.row(s)
+               " | recognition time [s] | tracking gain [×] |" + (" efficiency at 0.25 / 0.5 s |" if bounded else ""),
+               "|---" * (5 + len(est) + bool(bounded)) + "|"]
+        curves, bound = [], None
+        names = [x[4] for x in ladder]
+        for run, s, cfg, r, label in ladder:
             e = r["error"]
-            errs = " | ".join(" / ".join(table.fmt(e[lab][p]["median"], True) for lab in ("0.1", "0.25", "0.5"))
-                              for p in est)
+            errs = " | ".join(" / ".join(_err(p, e[lab][p]["median"]) for lab in ("0.1", "0.25", "0.5")) for p in est)
             rt, g = r["recognition_time"], r["gain"]
             md.append(f"| {label} | `{folders.relative(run, out)}` | {r['seeds']}, {r['sim_seconds']:g} s | {errs} | "
                       f"{table.fmt(rt['median'])} ({table.fmt(rt['q25'])}–{table.fmt(rt['q75'])}) | "
-                      f"{table.fmt(g['median'])} ({table.fmt(g['q25'])}–{table.fmt(g['q75'])}) |")
+                      f"{table.fmt(g['median'])} ({table.fmt(g['q25'])}–{table.fmt(g['q75'])}) |" +
+                      (f" {_efficiency_cell(r, est)} |" if bounded else ""))
             t, err, _ = recognition_median_curve(run)
             curves.append((label + (f" ({run.name})" if names.count(label) > 1 else ""), t, err))
-        png = out / (f"recognition-{model}" + ("" if noise == "off" else f"-{noise}") + ".png")
-        recognition_curves(curves, est, png, f"{model}, sensor noise {noise}: median relative error "
-                                                     "after a switch")
-        md += ["", f"![{png.name}]({png.name})", ""]
+            times = [float(k) for k in table.labels_of(s) if k != "end"]
+            bound = bound or (lambda b: None if b is None else (times, b))(bound_median_curve(run, times))
+        png = out / (f"recognition-{model}" + ("-rigid" if shaped else "") + ("" if noise == "off" else f"-{noise}")
+                     + ".png")
+        recognition_curves(curves, est, png, f"{model}, sensor noise {noise}: median error after a switch", bound)
+        md += ["", f"![{png.name}]({png.name})", ""] + _efficiency_objects(bounded, est)
         pngs.append(png)
     md += _learned_weights(members, out)
     cond = []
-    for model in sorted({s["model"] for _, s, _ in members}):
-        c = config_from_json(next(cfg for _, s, cfg in members if s["model"] == model))
+    for model, estimate in sorted({(s["model"], s["estimate"]) for _, s, _ in members}):
+        c = config_from_json(next(cfg for _, s, cfg in members if (s["model"], s["estimate"]) == (model, estimate)))
         n = np.unique(np.geomspace(4, 250, 9).astype(int))
         cond.append((f"{model}, {c.estimate}", (n - 1) * 0.002, np.array([regression_condition(c, k, 1) for k in n])))
     png = out / "condition.png"
@@ -165,6 +188,109 @@ def _ladder(members: list[tuple[Path, dict, dict]], out: Path) -> tuple[list[str
     md += [f"| {w:.3f} | " + " | ".join(f"{c[i]:.0f}" for _, _, c in cond) + " |" for i, w in enumerate(cond[0][1])]
     md += ["", f"![{png.name}]({png.name})", ""]
     return md, pngs + [png]
+
+
+def _efficiency_cell(r: dict, est) -> str:
+    """A ladder row's pooled efficiency ratio at 0.25 and 0.5 s per parameter (manip.ladder.table.efficiency)."""
+    return ", ".join(f"{p} {' / '.join(table.fmt(r['efficiency'][lab][p]['pooled']) for lab in ('0.25', '0.5'))}"
+                     for p in est)
+
+
+def _efficiency_objects(bounded: list, est) -> list[str]:
+    """The efficiency ratio at 0.5 s of each in-range object, one column per run with a bound."""
+    if not bounded:
+        return []
+    objs = list(dict.fromkeys(o for x in bounded for o in x[3]["per_object"]))
+    return ["The efficiency ratio r = median |error| / (0.674 × median Cramér–Rao bound std), per object over its "
+            "seeds (the bound from each hold's own commands, `manip.estimators.bound`), pooled as the median over "
+            "objects: 1 reaches the bound. At 0.5 s per in-range object (" + " / ".join(est) + "):", "",
+            "| object | " + " | ".join(x[4] for x in bounded) + " |", "|---" * (1 + len(bounded)) + "|",
+            *(f"| {o} | " + " | ".join(" / ".join(table.fmt(x[3]["efficiency"]["0.5"][p]["objects"].get(o))
+                                                  for p in est) for x in bounded) + " |" for o in objs), ""]
+
+
+def _pooled(s: dict, what: str, lab: str, objects=None) -> dict:
+    """Per reported parameter, the median over in-range objects (those of ``objects`` when given) of each
+    object's median over seeds of ``what`` (error_vs_time, bound_vs_time) at probe ``lab``; None: +inf, or absent."""
+    out = {}
+    for p in _params(s):
+        by = table._by_object(s, lambda r, t: (t.get(what) or {}).get(lab, {}).get(p) if r["status"] == "ok" else None)
+        out[p] = table.quartiles([table.quartiles(v)["median"] for o, v in by.items()
+                                  if objects is None or o in objects])["median"]
+    return out
+
+
+def _shape_section(scheme2_runs, out: Path) -> tuple[list[str], list[Row]]:
+    """Section 6.3 measured with objects with shape: per sensing, estimation-arm-rigid-history's errors and bounds
+    at 0.5 and 1 s beside estimation-arm-history's on the same M, B, K objects (pooled per-object medians), the
+    paper's sentence and a verdict from the numbers; a run that is missing is named by its command. Returns the
+    lines (none when neither experiment ran) and the summary's rows."""
+    runs = {e: {s["sensor_noise"]: (run, s) for run, s, cfg in sorted(scheme2_runs, key=_first)[::-1]
+                if s["experiment"] == e and cfg.get("command") != "eval" and not _changed(cfg, ("sensor_noise",))}
+            for e in ("estimation-arm-rigid-history", "estimation-arm-history")}
+    shaped, point = runs.values()
+    head = ["## " + SHAPE_TITLE, "", f'The paper (Section 6.3): "{SHAPE_SENTENCE}".']
+    if not shaped:
+        return ([*head[:2], head[2] + " Measured with objects with shape beside this report's point masses: make "
+                 "`manip train estimation-arm-rigid-history` (`--set sensor_noise=realistic` for the bound) and report "
+                 "it with them.", ""], []) if point else ([], [])
+    md, rows = [*head[:2], head[2] + " The same M, B, K objects held as point masses (`estimation-arm-history`) and "
+                "with shape (`estimation-arm-rigid-history`, two shapes each): per object the median over seeds, "
+                "pooled as the median over in-range objects; M, B, K, I relative, cx, cy in mm; the bound is the "
+                "Cramér–Rao std of the same holds (noisy sensing).", ""], []
+    for noise, (run, s) in sorted(shaped.items()):
+        flag = "" if noise == "off" else f" --set sensor_noise={noise}"
+        mbk = {(o["M"], o["B"], o["K"]) for o in s["objects"].values()}
+        pm = point.get(noise)
+        same = pm and {n for n, o in pm[1]["objects"].items() if (o["M"], o["B"], o["K"]) in mbk}
+        sides = [("with shape", run, s, None)] + ([("point masses", pm[0], pm[1], same)] if pm else [])
+        md += [f"### Sensing {noise}", "", " · ".join(f"{k}: `{folders.relative(r, out)}`" for k, r, _, _ in sides), "",
+               "| | " + " | ".join(f"{k}: {w} at {lab} s" for lab in ("0.5", "1") for w in ("error", "bound")
+                                   for k, _, _, _ in sides) + " |", "|---" * (1 + 4 * len(sides)) + "|"]
+        cells = {(k, w, lab): _pooled(x, f"{w}_vs_time", lab, objs) for k, _, x, objs in sides
+                 for w in ("error", "bound") for lab in ("0.5", "1")}
+        for p in _params(s):
+            md.append(f"| {p} | " + " | ".join(
+                "—" if p not in cells[k, w, lab] or (w == "bound" and noise == "off") or
+                lab not in table.labels_of(x) else _err(p, cells[k, w, lab][p])
+                for lab in ("0.5", "1") for w in ("error", "bound") for k, _, x, _ in sides) + " |")
+        po = {k: table.per_object(x) for k, _, x, _ in sides}
+        pooled = {k: {m: table.quartiles([v[m] for o, v in po[k].items() if objs is None or o in objs])["median"]
+                      for m in ("recognition_time", "gain")} for k, _, _, objs in sides}
+        md += ["", "Recognition (every parameter within its tolerance to the end of the hold) and tracking gain, "
+               "pooled the same way: " + "; ".join(f"{k} {_seconds(pooled[k]['recognition_time'])}, "
+                                                  f"{table.fmt(pooled[k]['gain'])}×" for k, *_ in sides) + ".", ""]
+        if not pm:
+            md += [f"Verdict: not judged without the point masses: make `manip train estimation-arm-history{flag}` "
+                   "and report it beside this run.", ""]
+            continue
+        rs, rp = pooled["with shape"]["recognition_time"], pooled["point masses"]["recognition_time"]
+        verdict = "not judged: neither recognises its objects" if rs is None and rp is None else \
+            "holds" if rs is None or (rp is not None and rs > rp) else "does not hold"
+        ratio = {w: " / ".join(f"{p} {_ratio(cells['with shape', w, '0.5'][p], cells['point masses', w, '0.5'][p])}"
+                               for p in ("M", "B", "K")) for w in ("error", "bound")}
+        why = (f"recognition {_seconds(rs)} with shape, {_seconds(rp)} as point masses; the errors at 0.5 s with "
+               f"shape are {ratio['error']} the point masses'" +
+               (f"; the bound's std is {ratio['bound']} theirs, what the signals allow" if noise != "off" else ""))
+        md += [f"Verdict: {verdict} under sensing {noise}: {why}.", ""]
+        rows.append((f"{SHAPE_TITLE}, sensing {noise}: \"{SHAPE_SENTENCE}\"", f"recognition {_seconds(rs)} with shape, "
+                     f"{_seconds(rp)} as point masses; errors at 0.5 s {ratio['error']}", verdict, SHAPE_TITLE))
+    return md, rows
+
+
+def _first(member) -> tuple:
+    """The order in which a section takes the first of several runs: most seeds, longest learning, then path."""
+    run, s, _ = member
+    return -len(s["per_seed"]), -s["sim_seconds"], str(run)
+
+
+def _seconds(x) -> str:
+    return "never" if x is None else f"in {table.fmt(x)} s"
+
+
+def _ratio(a, b) -> str:
+    """a / b as 'N×' (∞ where a is +inf or b is 0; — where either is absent)."""
+    return "∞" if a is None or not b else f"{table.fmt(a / b)}×"
 
 
 def _learned_weights(members: list[tuple[Path, dict, dict]], out: Path) -> list[str]:
@@ -185,9 +311,10 @@ def _learned_weights(members: list[tuple[Path, dict, dict]], out: Path) -> list[
         w = np.median([r["history_weights"]["log_weight"] for r in s["per_seed"]], axis=0)
         lp = np.median([r["history_weights"]["log_prior_precision"] for r in s["per_seed"]], axis=0)
         shown = w if s.get("evidence") == "weak" else w[:3]
+        names = RIGID_PARAMS if s["estimate"] == "rigid" else s["estimate"]
         md.append(f"| `{folders.relative(run, out)}` | {s['sensor_noise']} | {s.get('evidence', 'sample')} | "
                   f"{', '.join(f'{v:.1f}' for v in shown)} | "
-                  f"{', '.join(f'{p} {v:.1f}' for p, v in zip(s['estimate'], lp))} |")
+                  f"{', '.join(f'{p} {v:.1f}' for p, v in zip(names, lp))} |")
     return md + [""]
 
 
@@ -313,14 +440,17 @@ def _scheme1_section(run: Path, s: dict, cfg: dict) -> list[str]:
 
 def _scheme2_section(run: Path, s: dict, cfg: dict) -> list[str]:
     rows = [r for r in s["per_seed"] if r["status"] == "ok" and r["test"]]
-    est = s["estimate"]
+    est, shaped = _params(s), s["estimate"] == "rigid"
     key = "estimated"  # the network's own outputs; with learned Psi, summary.json also has estimated_rescaled
     c = config_from_json(cfg)
+    unit = {p: 1e3 if p in MM else 1.0 for p in est}  # a centre of mass in mm, its error absolute
     cond = "" if len(est) == 1 else (
-        f" The four somatic samples ({c.somatic_stride} step(s) apart) determine {est} with a median condition "
-        f"number of {regression_condition(c):.0f} (`manip.scheme2.config.regression_condition`; 1 would be ideal).")
+        f" The four somatic samples ({c.somatic_stride} step(s) apart) determine {s['estimate']} with a median "
+        f"condition number of {regression_condition(c):.0f} (`manip.scheme2.config.regression_condition`; 1 would "
+        "be ideal).")
     out = [f"Seeds: {len(s['per_seed'])} (root seed {s['root_seed']}), learning {s['sim_seconds']:g} s, "
-           f"estimating {est} with {s['psi']} Psi; training ranges {s['train_ranges']}; diverged: "
+           f"estimating {s['estimate']} with {s['psi']} Psi; training ranges {s['train_ranges']}"
+           f"{'; cx, cy in mm, their errors absolute' if shaped else ''}; diverged: "
            f"{sum(r['status'] != 'ok' for r in s['per_seed'])}.{cond}", "",
            f"| object | trained | in range | true {' '.join(est)} | {key} (mean ± sd over seeds) | "
            "rel. error (median) | tracking RMSE learned | feedback only | ratio |", "|---" * 9 + "|"]
@@ -328,10 +458,10 @@ def _scheme2_section(run: Path, s: dict, cfg: dict) -> list[str]:
         return out + ["", "No seed finished its test phase."]
     for i, t in enumerate(rows[0]["test"]):
         tests = [r["test"][i] for r in rows]
-        true = " ".join(f"{t['true'][p]:g}" for p in est)
-        e = " / ".join(_mean_sd([x[key][p] for x in tests]) for p in est)
-        rel = " / ".join(f"{np.median([abs(x[key][p] - x['true'][p]) / x['true'][p] for x in tests]):.3f}"
-                         if t["true"][p] else "—" for p in est)
+        true = " ".join(f"{unit[p] * t['true'][p]:g}" for p in est)
+        e = " / ".join(_mean_sd([unit[p] * x[key][p] for x in tests]) for p in est)
+        rel = " / ".join(f"{np.median([_off(x, key, p) * unit[p] for x in tests]):.3f}"
+                         if t["true"][p] or p in MM else "—" for p in est)
         rl, rf = np.mean([x["rmse_learned"] for x in tests]), np.mean([x["rmse_feedback_only"] for x in tests])
         out.append(f"| {t['object']} | {'yes' if t['trained'] else 'no'} | {'yes' if t['in_range'] else 'no'} | "
                    f"{true} | {e} | {rel} | {rl:.4f} | {rf:.4f} | {rf / rl:.1f} |")
@@ -353,12 +483,14 @@ def _scheme2_section(run: Path, s: dict, cfg: dict) -> list[str]:
         return _rate(all(pred(x) for x in r["test"]) for r in rows)
     tol = {True: 0.05, False: 0.10}
     out += ["", "| claim | held in |", "|---|---|",
-            "| every estimate within 5 % (trained objects) / 10 % (unseen, inside the range) | " + held(
-                lambda x: not x["in_range"] or all(abs(x[key][p] - x["true"][p]) <= tol[x["trained"]] * x["true"][p]
+            "| every estimate within 5 % (trained objects) / 10 % (unseen, inside the range)"
+            f"{'; cx, cy within 5 mm' if shaped else ''} | " + held(
+                lambda x: not x["in_range"] or all(_off(x, key, p) <= (RECOGNISED[p] if p in MM else tol[x["trained"]])
                                                   for p in est)) + " |",
             "| tracking RMSE with the learned feedforward ≥ 5× smaller than feedback alone (inside the range) | "
             + held(lambda x: not x["in_range"] or x["rmse_feedback_only"] >= 5 * x["rmse_learned"]) + " |",
-            "| recognition: 0.5 s after a switch M within 5 %, B and K within 10 %, recognised within 0.5 s, "
+            "| recognition: 0.5 s after a switch M within 5 %, B and K within 10 %"
+            f"{', I within 10 %, cx, cy within 5 mm' if shaped else ''}, recognised within 0.5 s, "
             "tracking ≥ 10× (inside the range, median over holds) | "
             + held(lambda x: not x["in_range"] or _recognises(x)) + " |"]
     return out
@@ -408,11 +540,20 @@ def _sweep_value(m: dict, key: str) -> str:
     return f"{f(m.get(key))}" + (f" ({f(m.get(lo))}–{f(m.get(hi))})" if lo in m else "")
 
 
+RECOGNISED = {"M": 0.05, "B": 0.10, "K": 0.10, "I": 0.10, "cx": 0.005, "cy": 0.005}  # at 0.5 s; cx, cy [m]
+
+
+def _off(x: dict, key: str, p: str) -> float:
+    """A test row's error of ``p``: relative, a centre of mass's absolute [m] (a true 0: 0 if exact, else inf)."""
+    d = abs(x[key][p] - x["true"][p])
+    return d if p in MM else d / x["true"][p] if x["true"][p] else (0.0 if d == 0 else math.inf)
+
+
 def _recognises(t: dict) -> bool:
-    """Issue 10's targets for one seed's test object (its median over holds)."""
-    tol = {"M": 0.05, "B": 0.10, "K": 0.10}
+    """Issue 10's targets for one seed's test object (its median over holds); with shape, I within 10 %
+    and the centre of mass within 5 mm too."""
     e = t["error_vs_time"]["0.5"]
-    return (all(e[p] is not None and e[p] <= tol[p] for p in e) and t["recognition_time"] is not None
+    return (all(e[p] is not None and e[p] <= RECOGNISED[p] for p in e) and t["recognition_time"] is not None
             and t["recognition_time"] <= 0.5 and t["rmse_feedback_only"] >= 10 * t["rmse_learned"])
 
 
@@ -468,6 +609,8 @@ def build(run_dirs: list[Path], out: Path, verify_states: int = 1000) -> tuple[P
                                                              for t in re.split(r"(\d+)", p.name)]):
             md += [f"![{run.name}/{png.name}]({folders.relative(png, out)})", ""]
             figures.append(png)
+    shape_lines, shape_rows = _shape_section(scheme2_runs, out)
+    md[4:4] = shape_lines
     if scheme2_runs:
         lines, pngs = _ladder(scheme2_runs, out)
         md[4:4] = lines  # before the per-run sections
@@ -482,15 +625,16 @@ def build(run_dirs: list[Path], out: Path, verify_states: int = 1000) -> tuple[P
     r = verify.run(verify_states, 0)
     md += ["## " + VERIFY_TITLE, "", "    manip verify", "",
            f"The verified terms agree with `mj_inverse` to a relative error of {r['cart_max_rel_err']:.1e} (cart), "
-           f"{r['arm_payload_max_rel_err']:.1e} (arm payload, Psi) and {r['arm_full_max_rel_err']:.1e} (arm, eqn 10), "
-           f"over {r['n_states']} random states.", "",
+           f"{r['arm_payload_max_rel_err']:.1e} (arm payload, Psi), {r['arm_full_max_rel_err']:.1e} (arm, eqn 10)"
+           + (f" and {r['arm_rigid_max_rel_err']:.1e} (arm, an object with shape: the six parameters' Psi)"
+              if "arm_rigid_max_rel_err" in r else "") + f", over {r['n_states']} random states.", "",
            "| Psi | eqn | printed form vs verified: max abs difference | verdict (ERRATA.md) |", "|---|---|---|---|"]
     for k in verify.PSI_KEYS:
         d = r["printed_max_abs_diff"][k]
         md.append(f"| {k} | {verify.PSI_EQNS[k]} | {d:.3g} | {'correct' if d <= 1e-9 else 'wrong as printed'} |")
     md += _time_section(out, run_dirs)
     rows = _summary_runs(members, out) + _summary_studies(scheme2_runs, folds, claim_lines, psi_row,
-                                                          integrated_lines, verified=r)
+                                                          integrated_lines, verified=r, shape_rows=shape_rows)
     md[4:4] = _summary(rows, md)
     md_path, html_path = out / "report.md", out / "report.html"
     text = "\n".join(md) + "\n"
@@ -541,14 +685,18 @@ def _summary_scheme1(s: dict, cfg: dict, title: str) -> Row | None:  # the claim
             f"{100 * np.median(worst):.1f} % from its M, B, K (median over seeds)", _held(k, len(rows)), title)
 
 
+def _changed(cfg: dict, sensing=("sensor_noise", "evidence")) -> set[str]:
+    """The --set fields a run changed from its experiment, those of ``sensing`` aside."""
+    return set(re.findall(r"--set (\w+)=", _variant(cfg))) - set(sensing)
+
+
 def _summary_scheme2(s: dict, cfg: dict, title: str) -> Row | None:  # ladder.table's row; `_recognises` per seed
-    changed = set(re.findall(r"--set (\w+)=", _variant(cfg))) - {"sensor_noise", "evidence"}
     if cfg.get("command") == "eval" or s.get("psi", "analytic") != "analytic" or \
-            str(s["experiment"]).startswith("integrated-") or (changed and cfg.get("command") != "ladder"):
+            str(s["experiment"]).startswith("integrated-") or (_changed(cfg) and cfg.get("command") != "ladder"):
         return None
-    r, est = table.row(s), s["estimate"]
+    r, est = table.row(s), _params(s)
     rt = r["recognition_time"]["median"]
-    head = (f"{' / '.join(est)} {' / '.join(table.fmt(r['error']['0.5'][p]['median'], True) for p in est)} off at "
+    head = (f"{' / '.join(est)} {' / '.join(_err(p, r['error']['0.5'][p]['median']) for p in est)} off at "
             f"0.5 s; recognition {'never' if rt is None else table.fmt(rt) + ' s'}; "
             f"gain {table.fmt(r['gain']['median'])}×")
     live = [x for x in s["per_seed"] if x["status"] == "ok" and x["test"]]
@@ -557,9 +705,10 @@ def _summary_scheme2(s: dict, cfg: dict, title: str) -> Row | None:  # ladder.ta
 
 
 def _summary_studies(scheme2_runs, folds: list[Path], claim_lines: list[str], psi_row: tuple[str, str] | None,
-                     integrated_lines: list[str], verified: dict) -> list[Row]:
+                     integrated_lines: list[str], verified: dict, shape_rows: list[Row]) -> list[Row]:
     """Rows of the sections over many runs, in the paper's order: the ladder's fastest rung per model (noise-free,
-    the true parameters aside), the noise study's best gain at the preset, learned Psi, Sections 6, 7, verify."""
+    the true parameters aside), the rungs' efficiency against the bound, the noise study's best gain at the preset,
+    learned Psi, Section 6 (``shape_rows`` after its claims), Section 7, verify."""
     rows, times = [], ((table.row(s), cfg) for _, s, cfg in scheme2_runs
                        if s["sensor_noise"] == "off" and s["estimator"] != "true" and cfg.get("command") != "eval")
     best = {x[1]: (x[0], *x[2:]) for x in sorted(((r["recognition_time"]["median"], r["model"], _rung(cfg),
@@ -567,6 +716,7 @@ def _summary_studies(scheme2_runs, folds: list[Path], claim_lines: list[str], ps
     rows += [("Scheme 2's ladder, noise-free: the fastest recognition per model (the true parameters aside)", "; ".join(
         f"{m}: {n}, {table.fmt(t)} s, gain {table.fmt(g)}×" for m, (t, n, g) in sorted(best.items())) or "none",
         "measured", LADDER_TITLE)] if scheme2_runs else []
+    rows += _summary_efficiency(scheme2_runs)
     for rec in [folders.read_json(f / "noise.json") for f in folds if (f / "noise.json").exists()]:
         for model in dict.fromkeys(r["model"] for r in rec["rows"]):
             at = [r for r in rec["rows"] if (r["model"], r["scale"], r["status"]) == (model, 1, "complete")]
@@ -581,11 +731,41 @@ def _summary_studies(scheme2_runs, folds: list[Path], claim_lines: list[str], ps
         head = f"{cells[2].split(':')[0]}: {cells[2].split('; ')[-1]}" if cells[0] == "6.2" else cells[2].split("; ")[0]
         rows.append((f"Section {cells[0]}: {SECTION6.get(cells[0], '')}", head, cells[3].split(":")[0], CLAIMS_TITLE))
     wrong = [k for k in verify.PSI_KEYS if verified["printed_max_abs_diff"][k] > 1e-9]
-    worst = max(verified[k] for k in ("cart_max_rel_err", "arm_payload_max_rel_err", "arm_full_max_rel_err"))
-    return rows + _summary_integrated(integrated_lines) + [(
+    worst = max(verified.get(k, 0.0) for k in ("cart_max_rel_err", "arm_payload_max_rel_err", "arm_full_max_rel_err",
+                                               "arm_rigid_max_rel_err"))
+    return rows + shape_rows + _summary_integrated(integrated_lines) + [(
         "Ψ (eqns 12–17) and eqn 10 against mj_inverse", f"verified terms within {worst:.1e} relative; printed "
         f"{', '.join(wrong) or 'none'} wrong", f"{len(wrong)} of {len(verify.PSI_KEYS)} printed forms wrong "
         "(ERRATA.md)", VERIFY_TITLE)]
+
+
+def _summary_efficiency(scheme2_runs) -> list[Row]:
+    """Per rung (output-error, the history network), its efficiency ratio at 0.5 s pooled for each model and
+    sensing it ran under (the first run of each, no oracle, no other change), against EFFICIENCY_TARGETS."""
+    rows = []
+    for rung in ("output-error", "history"):
+        seen, parts, met, over = set(), [], 0, []
+        for run, s, cfg in sorted(scheme2_runs, key=_first):
+            r, key = table.row(s), (s["model"], s["sensor_noise"], s["estimate"], "evidence" in _changed(cfg, ()))
+            if s["estimator"] != rung or not r.get("efficiency") or key in seen or cfg.get("command") == "eval" \
+                    or s.get("psi", "analytic") != "analytic" or _changed(cfg) - {"estimator"}:
+                continue
+            seen.add(key)
+            eff = {p: r["efficiency"]["0.5"][p]["pooled"] for p in _params(s)}
+            where = f"{s['model']}{' with shape' if s['estimate'] == 'rigid' else ''}, {s['sensor_noise']}" + (
+                f", evidence={cfg['evidence']}" if key[3] else "")
+            parts.append(f"{where}: " + " / ".join(f"{p} {table.fmt(v)}" for p, v in eff.items()))
+            target = EFFICIENCY_TARGETS.get((rung, *key[:2])) if s["estimate"] != "rigid" else None
+            if target:
+                bad = [f"{where} {p} {'∞' if v is None else f'{v:.3g}'} > {target:g}" for p, v in eff.items()
+                       if v is None or v > target]
+                met, over = met + (not bad), over + bad
+        n = sum(1 for x in seen if x[2] != "rigid" and (rung, *x[:2]) in EFFICIENCY_TARGETS)
+        verdict = (f"{met} of {n} of issue 30's targets met" + (f" ({'; '.join(over)})" if over else "")) if n else \
+            "measured (1 = the bound)"
+        rows += [(f"Information limit: {rung}'s efficiency ratio at 0.5 s (1 = the Cramér–Rao bound)",
+                  "; ".join(parts), verdict, LADDER_TITLE)] if parts else []
+    return rows
 
 
 def _summary_integrated(lines: list[str]) -> list[Row]:
