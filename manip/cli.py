@@ -69,18 +69,22 @@ def _cmd_bound(args) -> int:
     obj = parse_objects([args.object])[0]
     if args.model == "cart" and (obj.B or obj.K):
         raise InputError(f"object {obj.name}: the cart's experiments know B = K = 0; give NAME=M,0,0")
-    result = bound.proxy_bound(model=args.model, payload=obj, sigma=spec.q_error_std, seconds=args.seconds)
+    # an object with shape: its six linear parameters unknown (cx, cy in metres), else M, B, K (the cart: M)
+    result = bound.proxy_bound(model=args.model, payload=obj, sigma=spec.q_error_std, seconds=args.seconds,
+                               estimate="rigid" if obj.has_shape else None)
     if args.json:
         print(json.dumps(result))
         return 0
-    print(f"Cramer-Rao bound std (relative) of {obj.name} ({obj.M:g} kg, {obj.B:g} N s/m, {obj.K:g} N/m) on the "
+    shape = f", cx {obj.cx:g} m, cy {obj.cy:g} m, I_com {obj.I_com:g} kg m^2" if obj.has_shape else ""
+    print(f"Cramer-Rao bound std of {obj.name} ({obj.M:g} kg, {obj.B:g} N s/m, {obj.K:g} N/m{shape}) on the "
           f"{args.model}, q error std {spec.q_error_std:.3g} ({noise}), the switch at the start of root seed 0's "
           "desired trajectory;\ncommand: PD feedback plus the bare plant's feedforward on the exact state (in a run, "
-          "each hold's bound comes from that rung's own command)")
+          "each hold's bound comes from that rung's own command); relative, cx and cy in mm")
     params = [k for k in result if k != "seconds"]
     print("  t [s]  " + "  ".join(f"{p:>9s}" for p in params))
     for i, t in enumerate(result["seconds"]):
-        cells = ["inf" if result[p][i] is None else f"{100 * result[p][i]:.3g} %" for p in params]
+        cells = ["inf" if result[p][i] is None else f"{1000 * result[p][i]:.3g} mm" if p in ("cx", "cy") else
+                 f"{100 * result[p][i]:.3g} %" for p in params]
         print(f"  {t:5.2f}  " + "  ".join(f"{c:>9s}" for c in cells))
     return 0
 

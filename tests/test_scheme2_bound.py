@@ -57,6 +57,9 @@ def test_manip_bound_prints_the_bound_against_time(cli):
     np.testing.assert_allclose(coarse["M"][1:], 3 * np.array(out["M"][1:]), rtol=1e-9)  # the std scales with sigma
     cart = json.loads(cli("bound", "--model", "cart", "--object", "m5=5,0,0", "--json").stdout)
     assert set(cart) == {"seconds", "M"} and cart["seconds"][-1] == 1.0
+    shaped = json.loads(cli("bound", "--object", "hammer=3,2.5,6,0.07,0.02,0.02", "--json").stdout)
+    assert set(shaped) == {"seconds", "M", "cx", "cy", "I", "B", "K"}  # an object with shape: all six unknown
+    assert shaped["cx"][-1] < shaped["cx"][-2] and shaped["M"][-1] > out["M"][-1] / 10  # a shape costs information
     text = cli("bound", "--object", "beta=5,7,4", "--seconds", "0.25")
     assert text.returncode == 0 and "PD feedback plus the bare plant's feedforward" in text.stdout
 

@@ -492,7 +492,7 @@ def proxy_bound(*, model: str, payload, sigma: float, seconds: float = 1.0, seed
     are RIGID_REPORT (hold_bounds_rigid: cx, cy [m])."""
     if not (isinstance(seconds, (int, float)) and math.isfinite(seconds) and 0 < seconds <= 60):
         raise InputError(f"seconds={seconds!r}: expected a hold length in (0, 60] s")
-    pay = payload if isinstance(payload, Payload) else Payload("object", *payload[:3], None, *payload[3:])
+    pay = payload if isinstance(payload, Payload) else Payload.of_row("object", payload)
     rigid, est = estimate_spec(model, estimate)
     times = [float(t) for t in probes if t <= seconds + 1e-12]
     q0, qd0, u = proxy_hold(model, pay, max(times[-1], 0.002) if times else seconds, seed)
