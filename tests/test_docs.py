@@ -187,3 +187,12 @@ def test_the_checkers_catch_what_they_are_for(tmp_path):
     assert link_failures(page) == ["page.md -> missing.md (no such file)",
                                    "page.md -> other.md#nowhere (no heading with that anchor)",
                                    "page.md -> pic.png (no such file)"]
+
+
+def test_every_page_is_in_the_index_and_the_readme_links_the_index():
+    # a page no index links is a page no reader finds
+    index = (ROOT / "docs" / "README.md").read_text()
+    linked = {t.split("#")[0] for t in LINK.findall(SPAN.sub("", split_code(index)[0]))}
+    pages = {p.name for p in PAGES if p.parent.name == "docs" and p.name != "README.md"}
+    assert pages - linked == set()
+    assert "docs/README.md" in LINK.findall((ROOT / "README.md").read_text())
