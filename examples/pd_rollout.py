@@ -55,7 +55,8 @@ def main(argv=None):
     p.add_argument("--model", default="arm")
     p.add_argument("--sensor-noise", default="off")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--gain", type=float, default=1.0, help="the policy's gains as a multiple of the built-in feedback's")
+    p.add_argument("--gain", type=float, default=1.0,
+                   help="the policy's gains as a multiple of the built-in feedback's")
     a = p.parse_args(argv)
     rewards, holds = rollout(a.model, a.sensor_noise, a.seed, gain=a.gain)
     names = [o.name for o in gym.make(f"manip/Payload{a.model.title()}-v0").unwrapped.objects]

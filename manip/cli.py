@@ -184,7 +184,8 @@ def _cmd_eval(args) -> int:
         name = "unknown" if name == "fig12" else name
     if scheme is scheme2:
         if args.test_seconds:
-            raise InputError("--test-seconds is for gating runs; an estimation run tests test_holds holds of test_hold s")
+            raise InputError("--test-seconds is for gating runs; "
+                             "an estimation run tests test_holds holds of test_hold s")
         out = scheme2.evaluate(args.run, objs, name, args.out, quiet=args.quiet)
         run_figures(out)
         summary = json.loads((out / "summary.json").read_text())
@@ -293,7 +294,8 @@ def _cmd_sweep(args) -> int:
         m = c["metrics"] or {}
         shown = ", ".join(f"{k} {m[k]:.3g}" for k in ("success_rate", "ufb_ratio_median", "gain_median")
                           if m.get(k) is not None)
-        print(f"  {c['run']}: {c['status']}" + (f" ({shown})" if shown else "") + (f": {c['error']}" if c["error"] else ""))
+        print(f"  {c['run']}: {c['status']}" + (f" ({shown})" if shown else "")
+              + (f": {c['error']}" if c["error"] else ""))
         if "job" in c:
             print(f"    SLURM job {c['job']['id']}")
     print(f"wrote {args.out}/sweep.json, sweep.csv, sweep.png: " + ", ".join(f"{v} {k}" for k, v in counts.items()))
@@ -370,7 +372,8 @@ def _add_train(sub) -> None:
     p.add_argument("--seeds", type=_pos_int, help="independent seeds batched in one process (default: 16 or 8)")
     p.add_argument("--seed", type=_nonneg_int, help="root seed (default 0)")
     p.add_argument("--sim-seconds", type=_pos_float, help="learning phase length [s]")
-    p.add_argument("--object", action="append", metavar="NAME[=M,B,K]", help="replaces the default object set (repeatable)")
+    p.add_argument("--object", action="append", metavar="NAME[=M,B,K]",
+                   help="replaces the default object set (repeatable)")
     p.add_argument("--set", action="append", metavar="FIELD=VALUE", help="set any config field (repeatable)")
     p.add_argument("--out", help="run folder to create (default runs/<experiment>-<time>)")
     p.add_argument("--resume", metavar="RUN", help="continue an interrupted run exactly where it stopped")
@@ -435,7 +438,8 @@ def _add_reproduce(sub) -> None:
     p = sub.add_parser("reproduce", help="every experiment at its default budget, then the report and videos")
     p.add_argument("--out", help="folder to create (default runs/reproduce-<time>)")
     p.add_argument("--quick", action="store_true", help="tiny budgets: checks the pipeline, reproduces nothing")
-    p.add_argument("--full", action="store_true", help="also the learned-Psi experiments and the scheme-2 ladder with the sensor-noise preset")
+    p.add_argument("--full", action="store_true",
+                   help="also the learned-Psi experiments and the scheme-2 ladder with the sensor-noise preset")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=_cmd_reproduce)
 
@@ -488,7 +492,8 @@ def _add_plot(sub) -> None:
     p.set_defaults(func=_cmd_plot)
 
 
-COMMANDS = (_add_verify, _add_bound, _add_simulate, _add_train, _add_eval, _add_render, _add_bench, _add_report, _add_reproduce, _add_sweep, _add_ladder, _add_plot)
+COMMANDS = (_add_verify, _add_bound, _add_simulate, _add_train, _add_eval, _add_render, _add_bench, _add_report,
+            _add_reproduce, _add_sweep, _add_ladder, _add_plot)
 
 
 def build_parser() -> argparse.ArgumentParser:

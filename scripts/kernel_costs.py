@@ -18,11 +18,11 @@ import numba
 import numpy as np
 
 from manip import scheme1, scheme2
+from manip.bench import speed as bench
 from manip.runs import folders
 from manip.scheme1.loop import Scheme1
 from manip.scheme2 import step
 from manip.scheme2.loop import Scheme2
-from manip.bench import speed as bench
 
 N = 32
 
@@ -109,7 +109,8 @@ def gate_pieces() -> dict:
     def ns(f, *a):
         f(*a)
         return bench._per_step(lambda: [f(*a) for _ in range(reps)], reps * N, repeats=5) * 1e3
-    return {"30 sigmoids": ns(_sigmoids, rng.random((30, N))), "480 multiply-adds (forward)": ns(_forward, W1, b1, X, H),
+    return {"30 sigmoids": ns(_sigmoids, rng.random((30, N))),
+            "480 multiply-adds (forward)": ns(_forward, W1, b1, X, H),
             "480 multiply-adds (update)": ns(_update, W1, X, D)}
 
 

@@ -5,7 +5,8 @@ Trains the same short run of every experiment of the registry and every kernel (
 modular and single network, every scheme-2 estimator on both models, learned and structured Psi,
 the integrated look, realistic and encoder sensing) with each checkout's code and compares every
 array of the older run's folders exactly: metrics.npz, recognition.npz, trace_*.npz, and the
-numbers in summary.json (wall times aside); keys only the newer run has are not compared. OLD and NEW are folders holding a checkout (`git worktree add /tmp/old HEAD~1`).
+numbers in summary.json (wall times aside); keys only the newer run has are not compared. OLD and
+NEW are folders holding a checkout (`git worktree add /tmp/old HEAD~1`).
 Prints one line per run and exits 1 if any differs."""
 from __future__ import annotations
 
@@ -86,7 +87,8 @@ def differences(a: Path, b: Path) -> list[str]:
         for k in x.files:
             if k not in y.files or not np.array_equal(x[k], y[k], equal_nan=x[k].dtype.kind == "f"):
                 out.append(f"{f.name}:{k}")
-    if not same(strip(json.loads((a / "summary.json").read_text())), strip(json.loads((b / "summary.json").read_text()))):
+    if not same(strip(json.loads((a / "summary.json").read_text())),
+                strip(json.loads((b / "summary.json").read_text()))):
         out.append("summary.json")
     return out
 

@@ -4,7 +4,8 @@ Imports manip once, trains FOLDER/reference uninterrupted, then per SPEC (a MANI
 runs `manip train ARGS --out FOLDER/<i>` with MANIP_TEST_KILL_AT=SPEC (the child SIGKILLs
 itself there), then a second child that runs `manip train --resume FOLDER/<i>`. Forking saves
 the import and the compile cache load per trial (seconds each). Prints one JSON line per trial:
-the spec, the first child's exit status (the reference's line gives its count of atomic writes), the resume's exit code and its stderr."""
+the spec, the first child's exit status (the reference's line gives its count of atomic writes), the
+resume's exit code and its stderr."""
 from __future__ import annotations
 
 import json

@@ -92,7 +92,8 @@ def test_bench_json_has_every_figure(cli):
     for name, loop in out["loops_against_floor"].items():  # the breakdown adds up to the ratio's numerator
         floor = loop["floor_us_per_seed_step"]
         assert floor == out[f"floor_{loop['model']}_us_per_seed_step"].get(str(loop["floor_seeds"]), floor)
-        np.testing.assert_allclose(sum(loop["breakdown_us_per_core"].values()), out["threads"] * loop["us_per_seed_step"])
+        np.testing.assert_allclose(sum(loop["breakdown_us_per_core"].values()),
+                                   out["threads"] * loop["us_per_seed_step"])
         np.testing.assert_allclose(loop["ratio_per_core"], out["threads"] * loop["us_per_seed_step"] / floor)
         assert loop["ratio_one_thread"] > 0
     np.testing.assert_allclose(out["ratio_train_to_physics"], out["train_us_per_step"] / out["physics_us_per_step"])

@@ -55,7 +55,8 @@ def test_ladder_runs_the_rls_example_beside_the_reference_rungs(cli, tmp_path):
 def test_bad_input_one_line_exit_2_nothing_written(cli, tmp_path, source, extra, needle):
     (tmp_path / "bad.py").write_text(
         "import numpy as np\n"
-        "class Raises:\n    def reset(self, spec): pass\n    def update(self, q, qd, qdd, u): raise RuntimeError('broken')\n"
+        "class Raises:\n    def reset(self, spec): pass\n"
+        "    def update(self, q, qd, qdd, u): raise RuntimeError('broken')\n"
         "class Shape:\n    def reset(self, spec): pass\n    def update(self, q, qd, qdd, u): return np.zeros(4)\n"
         "class NoUpdate:\n    def reset(self, spec): pass\n")
     (tmp_path / "syntax.py").write_text("class X(:\n")

@@ -14,11 +14,11 @@ from hypothesis import strategies as st
 
 from manip import cli, scheme1, scheme2
 from manip.errors import InputError
+from manip.physics.payloads import OBJECTS, Payload, parse_object, parse_objects
 from manip.runs import folders, loop
 from manip.scheme1.training import KIND as GATING_KIND
 from manip.study import report, sweep
 from manip.study.experiments import apply_overrides, read_config
-from manip.physics.payloads import OBJECTS, Payload, parse_object, parse_objects
 
 SETTINGS = dict(derandomize=True, deadline=None, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
@@ -55,7 +55,8 @@ def valid_payload(p: Payload) -> None:
 
 @settings(max_examples=400, **SETTINGS)
 @given(st.one_of(any_text, st.sampled_from(list(OBJECTS)),
-                 st.tuples(any_text, number_text, number_text, number_text).map(lambda t: f"{t[0]}={t[1]},{t[2]},{t[3]}")))
+                 st.tuples(any_text, number_text, number_text, number_text)
+                 .map(lambda t: f"{t[0]}={t[1]},{t[2]},{t[3]}")))
 def test_object_option(spec):
     count("object")
     p = rejects_in_one_line(parse_object, spec)
@@ -64,7 +65,8 @@ def test_object_option(spec):
 
 
 @settings(max_examples=200, **SETTINGS)
-@given(st.lists(st.one_of(st.sampled_from(list(OBJECTS)), st.text(max_size=12).map(lambda n: n + "=1,2,3")), max_size=5))
+@given(st.lists(st.one_of(st.sampled_from(list(OBJECTS)), st.text(max_size=12).map(lambda n: n + "=1,2,3")),
+                max_size=5))
 def test_object_options(specs):
     count("objects")
     objs = rejects_in_one_line(parse_objects, specs)
@@ -129,7 +131,8 @@ OPTIONS = [["verify", "--states"], ["verify", "--seed"], ["simulate", "--object"
 
 
 @settings(max_examples=400, **SETTINGS)
-@given(st.sampled_from(OPTIONS), st.one_of(number_text, any_text, st.tuples(st.integers(-5, 5000), st.integers(-5, 5000))
+@given(st.sampled_from(OPTIONS), st.one_of(number_text, any_text,
+                                           st.tuples(st.integers(-5, 5000), st.integers(-5, 5000))
                                            .map(lambda wh: f"{wh[0]}x{wh[1]}")))
 def test_numeric_options_and_size(option, value):
     count("options")

@@ -185,7 +185,8 @@ def test_learning_frozen_in_test_phase():
 
 def test_compiled_epoch_and_threads_equal_the_plain_loop_bit_for_bit():
     cfg = _small_cfg(seeds=3, gate_input="both", hidden=8)
-    runs_ = [Scheme1(cfg, folders.seed_sequences(2, 3)[0], threads=t, compiled=c) for t, c in ((1, False), (1, True), (2, True))]
+    runs_ = [Scheme1(cfg, folders.seed_sequences(2, 3)[0], threads=t, compiled=c)
+             for t, c in ((1, False), (1, True), (2, True))]
     assert len(runs_[2].plants) == 2 and runs_[1].step_fn is not None
     for e in range(3):
         for sim in runs_:

@@ -23,7 +23,8 @@ def test_update_equals_autograd_of_the_normalised_square_error(reading):
     settings = fel.Settings(kp=kp, kd=kd, sigma=0.8, eta_gate=eta, eta_expert=0.0, scale=SCALE, u_scale=SCALE[3],
                             learn=True, reading=READINGS[reading], gate_input=fel.GATE_SOMATIC, bias=False)
     # reference: the same forward in torch, the update by autograd
-    pushed = np.concatenate([np.column_stack([qacc[:, 0], last[:, 1], last[:, 0], last[:, 2]])[:, None], soma[:, :-1]], 1)
+    pushed = np.concatenate([np.column_stack([qacc[:, 0], last[:, 1], last[:, 0], last[:, 2]])[:, None],
+                             soma[:, :-1]], 1)
     x = torch.from_numpy(np.hstack([(pushed / SCALE).reshape(n, 16), xd[:, j] / SCALE[:3]]))
     ref = GatingNetwork(n, 19, H, 1)
     ref.load_state_dict(net.state_dict())

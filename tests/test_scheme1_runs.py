@@ -65,7 +65,8 @@ def test_sigint_writes_valid_partial_run_and_resume_completes(tmp_path, cli):
     assert proc.returncode == 130, err
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "interrupted" and 0 < summary["sim_seconds"] < 3000
-    assert {"config.json", "seeds.json", "checkpoint.pt", "metrics.npz", "summary.json"} <= {p.name for p in out.iterdir()}
+    assert {"config.json", "seeds.json", "checkpoint.pt", "metrics.npz",
+            "summary.json"} <= {p.name for p in out.iterdir()}
     r = cli("train", "--resume", out, "--quiet")
     assert r.returncode == 0, r.stderr
     assert json.loads((out / "summary.json").read_text())["status"] == "complete"

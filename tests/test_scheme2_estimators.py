@@ -9,18 +9,18 @@ import numpy as np
 import pytest
 import torch
 
+from manip.estimators import evidence
 from manip.physics import twolink
 from manip.physics.dynamics import payload_regressor_np
+from manip.physics.feedforward import known_and_psi, psi_features
+from manip.physics.measure import COMMAND, MEAS_Q, MEAS_V
 from manip.physics.plant import Plant
 from manip.runs import folders
-from manip.estimators import evidence
-from manip.scheme2.state import Epoch
-from manip.scheme2.step import est_step
-from manip.physics.measure import COMMAND, MEAS_Q, MEAS_V
+from manip.scheme2.config import EXPERIMENTS, psi_rms
 from manip.scheme2.loop import Scheme2, reference_update
 from manip.scheme2.networks import HistoryNetwork
-from manip.physics.feedforward import known_and_psi, psi_features
-from manip.scheme2.config import EXPERIMENTS, psi_rms
+from manip.scheme2.state import Epoch
+from manip.scheme2.step import est_step
 
 ARM_TRUTH = np.array([[3.0, 2.0, 5.0], [6.0, 1.0, 2.0]])
 
@@ -36,7 +36,8 @@ def _sim(cfg, n=2, **kw):
 def _epoch(sim, xd, payloads, noise=None):
     cfg = sim.cfg
     tau_known, psi = known_and_psi(cfg.model, xd, sim.known, cfg.est_index, sim.arm)
-    feat = psi_features(xd, sim.consts.scale, sim.consts.center) if cfg.psi == "learned" else np.zeros(xd.shape[:2] + (1,))
+    feat = psi_features(xd, sim.consts.scale,
+                        sim.consts.center) if cfg.psi == "learned" else np.zeros(xd.shape[:2] + (1,))
     return Epoch(xd, psi, tau_known, feat, np.zeros(xd.shape) if noise is None else noise,
                  np.ascontiguousarray(payloads[:, cfg.est_index]), np.zeros(xd.shape[:3] + (4,)))
 
@@ -100,7 +101,8 @@ def test_network_update_equals_autograd(name, hold, normalize, stride, error_sig
     ep = _epoch(sim, xd, payloads)
     j, plant = 1, sim.plants[0]
     x = _network_input(sim, cfg)
-    err = torch.from_numpy(sim.consts.kp * (xd[:, j, :, 2] - plant.qpos) + sim.consts.kd * (xd[:, j, :, 1] - plant.qvel))
+    err = torch.from_numpy(sim.consts.kp * (xd[:, j, :, 2] - plant.qpos)
+                           + sim.consts.kd * (xd[:, j, :, 1] - plant.qvel))
     held = (torch.from_numpy(sim.mem.est.copy()), torch.from_numpy(sim.consts.hold2)) if hold else ()
     learned = cfg.psi == "learned"
     ref_est = type(sim.est)(2, x.shape[1], cfg.hidden, sim.consts.top.tolist())

@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 from manip.errors import InputError
-from manip.physics.dynamics import bare_torque_np, payload_regressor_np
-from manip.ladder import table as ladder
 from manip.estimators import recognition
-from manip.scheme2 import EXPERIMENTS
+from manip.ladder import table as ladder
 from manip.ladder.external import external_config, run_holds
+from manip.physics.dynamics import bare_torque_np, payload_regressor_np
+from manip.scheme2 import EXPERIMENTS
 from manip.scheme2.summary import summarise
 
 
@@ -32,7 +32,8 @@ def test_least_squares_class_gives_the_built_in_rung(model, sensor_noise, exampl
     built_in = run_holds(cfg)
     ours = run_holds(external_config(cfg), example("least_squares").LeastSquares, "LeastSquares")
     a, b = built_in.probe_estimates, ours.probe_estimates
-    assert a.shape == (2, len(cfg.test_objects), len(recognition.PROBES) + 1, len(cfg.estimate)) and np.isfinite(a).all()
+    assert a.shape == (2, len(cfg.test_objects), len(recognition.PROBES) + 1,
+                       len(cfg.estimate)) and np.isfinite(a).all()
     np.testing.assert_allclose(b, a, rtol=1e-9, atol=0)
     np.testing.assert_array_equal(b, a)
     # the same holds: the feedback-alone pass, which no estimate touches, is the same too
@@ -54,7 +55,8 @@ def test_spec_regressors_are_the_kernels():
     run_holds(external_config(dataclasses.replace(cfg, seeds=1, test_holds=1, test_objects=cfg.test_objects[:2])),
               Probe, "Probe")
     spec = seen["spec"]
-    assert spec.params == ("M", "B", "K") and spec.ndof == 2 and spec.dt == 0.002 and spec.measured == ("q", "qd", "qdd")
+    assert (spec.params == ("M", "B", "K") and spec.ndof == 2 and spec.dt == 0.002
+            and spec.measured == ("q", "qd", "qdd"))
     rng = np.random.default_rng(0)
     q, qd, qdd = rng.normal(0, 1, (3, 5, 2))
     psi, tau = spec.payload_regressor(q, qd, qdd), spec.known_torque(q, qd, qdd)

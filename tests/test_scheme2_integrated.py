@@ -8,13 +8,12 @@ import numpy as np
 import pytest
 
 from manip.errors import InputError
+from manip.estimators import recognition, weakform
+from manip.integrated.look import VisualPrior, image
 from manip.physics.payloads import CLASS_SETS, class_set, class_test_objects
 from manip.physics.retina import CUES, UNKNOWN_CUE
 from manip.runs import folders
-from manip.estimators import weakform
-from manip.estimators import recognition
 from manip.scheme2.config import EXPERIMENTS, PARAMS
-from manip.integrated.look import VisualPrior, image
 from manip.scheme2.loop import Scheme2
 from manip.scheme2.record import shown_cue
 from manip.study import integrated
@@ -50,7 +49,8 @@ def test_the_test_schedule_changes_class_at_every_switch():
         cls = np.array(groups)[seq]
         assert (cls[1:] != cls[:-1]).all()
         assert sorted(np.bincount(seq[1:])) == [4] * 6
-    np.testing.assert_array_equal(recognition.hold_sequence(6, 4, 3, groups), recognition.hold_sequence(6, 4, 3, groups))
+    np.testing.assert_array_equal(recognition.hold_sequence(6, 4, 3, groups),
+                                  recognition.hold_sequence(6, 4, 3, groups))
     with pytest.raises(ValueError, match="classes"):
         recognition.hold_sequence(4, 2, 0, [0, 0, 0, 1])
 

@@ -7,17 +7,18 @@ import pytest
 import torch
 
 from manip.errors import InputError
+from manip.learned_psi.experts import KinematicExperts
+from manip.learned_psi.kinematic import Kinematics, kinematic_psi
+from manip.learned_psi.tip_learning import TipLearner, unit_equations
 from manip.physics import twolink
 from manip.physics.plant import Plant
 from manip.runs import folders
 from manip.scheme2 import EXPERIMENTS
-from manip.learned_psi.kinematic import Kinematics, kinematic_psi
-from manip.learned_psi.experts import KinematicExperts
-from manip.learned_psi.tip_learning import TipLearner, unit_equations
 
 
 def _experts(n=3, hidden=12, seed=0, sine=False):
-    k = KinematicExperts(n, hidden, [0.3, 1.2], [0.3, 0.3], sine).init_([np.random.default_rng(seed + i) for i in range(n)])
+    k = KinematicExperts(n, hidden, [0.3, 1.2], [0.3, 0.3], sine).init_([np.random.default_rng(seed + i)
+                                                                         for i in range(n)])
     with torch.no_grad():
         k.scale[:] = torch.from_numpy(np.random.default_rng(9).uniform(0.5, 2.0, (n, 3)))
     return k

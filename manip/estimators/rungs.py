@@ -32,8 +32,8 @@ RUNGS: dict[str, Rung] = {
                                    "evidence whose memory kernel and prior are learned (manip.estimators.evidence)"),
     "window-fit": Rung(WINDOW_FIT, False, "least squares of the weak form of the equation of motion, from the "
                                           "measured q alone, over the segment since the last detected switch"),
-    "output-error": Rung(OUTPUT_ERROR, False, "the maximum-likelihood payload from the measured q over the segment since "
-                                              "the detected switch, the plant replayed by MuJoCo "
+    "output-error": Rung(OUTPUT_ERROR, False, "the maximum-likelihood payload from the measured q over the segment "
+                                              "since the detected switch, the plant replayed by MuJoCo "
                                               "(manip.estimators.output_error)"),
     "external": Rung(EXTERNAL, False, "a user's estimator in Python (manip.ladder.external), its estimate written "
                                       "before each sample"),

@@ -240,9 +240,9 @@ def window_stats(moments, n, wf, fn, nd, P, unit, out):
     for m in range(D):
         A[m] = wf.coef[fn, m] * scale
         scale /= n
-    for m in range(D):  # (i - 1)^m = sum_l C(m, l) i^l (-1)^(m - l)
-        for l in range(m + 1):
-            b[l] -= A[m] * wf.binom[m, l] * (-1.0) ** (m - l)
+    for m in range(D):  # (i - 1)^m = sum_j C(m, j) i^j (-1)^(m - j)
+        for j in range(m + 1):
+            b[j] -= A[m] * wf.binom[m, j] * (-1.0) ** (m - j)
         b[m] += A[m]
     for m in range(D):
         b[m] /= wf.dt
@@ -295,7 +295,8 @@ def segment_arrays(n: int, nd: int, P: int, tap: int, start, n_in: int = 1, n_fu
     first = np.zeros((n, 2), dtype=np.int64)
     first[:, 0], first[:, 1] = 1, -1
     return Segment(np.zeros((n, nd + (1 + n_in) * nd * nd)), np.zeros((n, DETECT_BLOCKS * tap, F + n_extra(n_in))),
-                   np.zeros((n, degree(n_functions) + 1, F)), first, np.zeros((n, N_ITEMS, Q)), np.zeros((n, L, N_ITEMS, Q)),
+                   np.zeros((n, degree(n_functions) + 1, F)), first, np.zeros((n, N_ITEMS, Q)),
+                   np.zeros((n, L, N_ITEMS, Q)),
                    np.full((n, L), -1, dtype=np.int64), np.zeros((n, Q)), np.zeros(n, dtype=np.int64),
                    np.tile(np.asarray(start, float), (n, 1)))
 

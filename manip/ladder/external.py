@@ -61,7 +61,8 @@ class EstimatorSpec:
 
     model: str                            # cart | arm
     dt: float                             # sample period [s]
-    params: tuple[str, ...]               # the estimated parameters, in the order of an estimate: ("M", "B", "K") or ("M",)
+    params: tuple[str, ...]               # the estimated parameters, in the order of an estimate:
+                                          # ("M", "B", "K") or ("M",)
     ndof: int                             # joints (arm 2, cart 1)
     seed: int                             # this instance's seed (0 .. seeds - 1); -1 for a batched estimator
     seeds: int                            # seeds in the run
@@ -72,8 +73,8 @@ class EstimatorSpec:
     bounds: np.ndarray                    # (P, 2) each estimate is clipped to [0, 2 x the top of its training range]
     start: np.ndarray                     # (P,) the estimate before the first update (the middle of each range)
     known: dict                           # the parameters not estimated, with their values [kg, N s/m, N/m]
-    unit: np.ndarray                      # (P,) 1 / RMS of each Psi_j over the desired trajectory: the scale the built-in
-                                          # evidence estimators solve in (manip.estimators.evidence)
+    unit: np.ndarray                      # (P,) 1 / RMS of each Psi_j over the desired trajectory: the scale the
+                                          # built-in evidence estimators solve in (manip.estimators.evidence)
     config: EstimationConfig              # the run's configuration (manip.scheme2.config), e.g. config.window
     body: Body                            # the controller's model of the bare plant (manip.physics.dynamics)
     est_idx: np.ndarray                   # (P,) int: which of M, B, K each estimate is

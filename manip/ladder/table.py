@@ -44,7 +44,8 @@ def row(summary: dict) -> dict:
         med = [quartiles(v)["median"] for v in by_obj.values()]
         worst[p] = None if any(m is None for m in med) else max(med, default=None)
     gains = [_gain(s, t) for s, t in tests]
-    return {**efficiency(summary), "per_object": per_object(summary), "estimator": summary["estimator"], "model": summary["model"], "psi": summary["psi"],
+    return {**efficiency(summary), "per_object": per_object(summary), "estimator": summary["estimator"],
+            "model": summary["model"], "psi": summary["psi"],
             "sensor_noise": summary["sensor_noise"], "experiment": summary["experiment"],
             "sim_seconds": summary["sim_seconds"], "seeds": len(summary["per_seed"]),
             "objects": sorted({t["object"] for _, t in tests}), "error": errors, "worst_at_0.5": worst,

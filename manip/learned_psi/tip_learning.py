@@ -88,7 +88,8 @@ class TipLearner:
             seg = torch.nan_to_num(seg)
             phi = self.experts(seg[..., 0], seg[..., 1], seg[..., 2])  # (B, T, N, 3, nd)
             J = self.experts.tip(seg[..., 0])[1]
-            anchor = -J[..., 0, :] * self.experts.scale[:, 2, None]  # d Psi^_K / d(x^_x): a shift of the spring's anchor
+            # d Psi^_K / d(x^_x): a shift of the spring's anchor
+            anchor = -J[..., 0, :] * self.experts.scale[:, 2, None]
             phi = torch.cat([phi, anchor[..., None, :]], -2) * ok[..., None, None]  # (B, T, N, 4, nd)
             y = seg[..., 3] * ok[..., None]
             A = torch.einsum("btnjd,btnkd->bnjk", phi, phi)

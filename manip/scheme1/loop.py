@@ -9,11 +9,11 @@ import mujoco
 import numpy as np
 import torch
 
+from ..errors import InputError
 from ..paper import N_SOMATIC
+from ..physics import stepping
 from ..physics.payloads import Payload
 from ..physics.retina import POSITIONS, retina_image
-from ..errors import InputError
-from ..physics import stepping
 from ..physics.stepping import PlantIO
 from ..physics.trajectory import OUSpec, OUTrajectory
 from ..runs import folders
@@ -139,9 +139,10 @@ class Recorder(ArrayRecorder):
             "expert_weights": np.full((W, n, E, 3), np.nan), "gate_by_object": np.full((W, n, n_obj, E), np.nan),
             "acc_ufb": np.zeros(n), "acc_uff": np.zeros(n), "acc_g": np.zeros((n, n_obj, E)),
             "acc_gn": np.zeros((n, n_obj)), "acc_n": np.zeros(1),
-            "start_ufb": np.zeros(n), "test_ufb": np.zeros(n), "test_sq": np.zeros(n), "test_g": np.zeros((n, n_obj, E)),
-            "test_gn": np.zeros((n, n_obj)), "test_n": np.zeros(1),
-            "learn_trace": np.full((n, self.n_trace * T, C), np.nan), "learn_desired": np.full((n, self.n_trace * T, 3), np.nan),
+            "start_ufb": np.zeros(n), "test_ufb": np.zeros(n), "test_sq": np.zeros(n),
+            "test_g": np.zeros((n, n_obj, E)), "test_gn": np.zeros((n, n_obj)), "test_n": np.zeros(1),
+            "learn_trace": np.full((n, self.n_trace * T, C), np.nan),
+            "learn_desired": np.full((n, self.n_trace * T, 3), np.nan),
             "learn_obj": np.full((n, self.n_trace), -1), "test_trace": np.full((n, self.n_trace * T, C), np.nan),
             "test_desired": np.full((n, self.n_trace * T, 3), np.nan), "test_obj": np.full((n, self.n_trace), -1),
         }
@@ -184,8 +185,8 @@ class Recorder(ArrayRecorder):
     def save(self, out: Path, traces: bool = True) -> None:
         """metrics.npz, and with ``traces`` the full-rate trace files."""
         a = self.a
-        folders.write_npz(out / "metrics.npz", **{k: a[k] for k in ("window_end_s", "ufb_ms", "uff_ms", "expert_weights",
-                                                                 "gate_by_object")})
+        folders.write_npz(out / "metrics.npz", **{k: a[k] for k in ("window_end_s", "ufb_ms", "uff_ms",
+                                                                 "expert_weights", "gate_by_object")})
         for key in ("learn", "test") if traces else ():
             self.save_trace(out, key)
 
@@ -194,4 +195,5 @@ class Recorder(ArrayRecorder):
         a = self.a
         folders.write_npz(out / f"trace_{key}.npz", trace=a[f"{key}_trace"], desired=a[f"{key}_desired"],
                        obj=a[f"{key}_obj"], dt=np.array(self.cfg.epoch / self.T),
-                       channels=np.array(["u_ff", "u_fb", "x", "x'"] + [f"g{i + 1}" for i in range(self.cfg.n_experts)]))
+                       channels=np.array(["u_ff", "u_fb", "x", "x'"]
+                                         + [f"g{i + 1}" for i in range(self.cfg.n_experts)]))

@@ -89,7 +89,8 @@ def summarise(cfg: GatingConfig, sim: Scheme1, rec: Recorder, wall: float, statu
         per_seed.append(row)
     done = [r for r in per_seed if "assessment" in r]
     return {
-        "experiment": cfg.experiment, "network": cfg.network, "status": status, "root_seed": cfg.seed, "seeds": list(range(sim.n)),
+        "experiment": cfg.experiment, "network": cfg.network, "status": status, "root_seed": cfg.seed,
+        "seeds": list(range(sim.n)),
         "sim_seconds": sim_seconds, "test_seconds": cfg.test_seconds, "wall_seconds": wall,
         "objects": {o.name: o.as_dict() for o in objects},
         "success_rate": (sum(r["assessment"]["success"] for r in done) / sim.n) if done else None,

@@ -71,19 +71,22 @@ def evaluate(run: Path, objects: tuple[Payload, ...], set_name: str, out: Path |
     rec = Recorder(cfg, sim.n, sim.T, len(objects), 0, n_test)
     rec.a["start_ufb"][:] = [r["ufb_ms_start"] for r in trained["per_seed"]]
     t0 = time.perf_counter()
-    with folders.lock(run), folders.staged_dir(out) as tmp, folders.progress(n_test * cfg.epoch, 0, f"eval {set_name}", quiet) as bar:
+    with folders.lock(run), folders.staged_dir(out) as tmp, folders.progress(n_test * cfg.epoch, 0,
+                                                                              f"eval {set_name}", quiet) as bar:
         for e in range(n_test):
             obj, xd = sim.run_epoch(cfg.objects, learn=False)
             rec.epoch(e, obj, xd, sim)
             bar.update(cfg.epoch)
         summary = summarise(cfg, sim, rec, time.perf_counter() - t0, "complete", 0.0)
-        summary.update({"evaluated_on": set_name, "trained_run": folders.relative(run, out), "sim_seconds": trained["sim_seconds"],
+        summary.update({"evaluated_on": set_name, "trained_run": folders.relative(run, out),
+                        "sim_seconds": trained["sim_seconds"],
                         "success_rate": None})  # for objects not trained on, nearest_rate is the measure
         for row, rmse in zip(summary["per_seed"], feedback_alone(cfg, seqs, n_test)[1]):
             row["tracking_rmse_feedback_alone"] = float(rmse)  # the same trajectories and objects
-        folders.write_json(tmp / "config.json", {"command": "eval", "trained_run": folders.relative(run, out), "set": set_name,
-                                                 **config_to_json(cfg), **folders.metadata()})
-        folders.write_json(tmp / "seeds.json", {"root_seed": cfg.seed, "eval_spawn_keys": [list(s.spawn_key) for s in seqs]})
+        folders.write_json(tmp / "config.json", {"command": "eval", "trained_run": folders.relative(run, out),
+                                                 "set": set_name, **config_to_json(cfg), **folders.metadata()})
+        folders.write_json(tmp / "seeds.json", {"root_seed": cfg.seed,
+                                                "eval_spawn_keys": [list(s.spawn_key) for s in seqs]})
         folders.write_json(tmp / "summary.json", summary)
         rec.save_trace(tmp, "test")  # no learning phase here: no metrics, no learning trace
     return out

@@ -10,10 +10,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
+from ..estimators.rungs import ESTIMATORS, LEARNING
 from ..paper import N_SOMATIC
 from ..physics import sensors
-from ..physics.feedforward import known_and_psi, packaged_arm
 from ..physics.feedback import GAINS
+from ..physics.feedforward import known_and_psi, packaged_arm
 from ..physics.payloads import (
     COM_RANGE,
     GYRATION_RANGE,
@@ -27,9 +28,17 @@ from ..physics.payloads import (
 )
 from ..physics.retina import CUES, UNKNOWN_CUE
 from ..physics.trajectory import DEFAULT_SPECS, OUSpec, OUTrajectory
-from ..estimators.rungs import ESTIMATORS, LEARNING
-from .settings import (GROUPS, AdaptiveSettings, HistorySettings, LearnedPsiSettings, LookSettings, NetworkSettings,
-                       RunSettings, SensingSettings, TrajectorySettings)
+from .settings import (
+    GROUPS,
+    AdaptiveSettings,
+    HistorySettings,
+    LearnedPsiSettings,
+    LookSettings,
+    NetworkSettings,
+    RunSettings,
+    SensingSettings,
+    TrajectorySettings,
+)
 
 PARAMS = ("M", "B", "K")
 REPORTED_RIGID = ("M", "B", "K", "I", "cx", "cy")  # a rigid run reports M, B, K, I relative, cx, cy in metres
@@ -48,8 +57,8 @@ class EstimationConfig:
 
     experiment: str = "estimation-cart"
     model: str = "cart"                         # cart | arm
-    estimate: str = "M"                         # which parameters are estimated: M, MBK, or rigid (the arm: a payload with
-                                                # shape, the six linear parameters M, M cx, M cy, I, B, K)
+    estimate: str = "M"                         # which parameters are estimated: M, MBK, or rigid (the arm: a payload
+                                                # with shape, the six linear parameters M, M cx, M cy, I, B, K)
     psi: str = "analytic"                       # analytic | learned (arm: expert networks) | structured (arm: experts
                                                 # on a learned tip kinematics, manip.learned_psi.kinematic)
     estimator: str = "network"                  # a rung of manip.estimators.rungs.RUNGS
@@ -184,7 +193,8 @@ class EstimationConfig:
     @property
     def output_error(self) -> bool:
         """The run keeps the output-error estimator: the rung itself, or the history network on its evidence."""
-        return self.estimator == "output-error" or (self.estimator == "history" and self.history_evidence == "output-error")
+        return self.estimator == "output-error" or (self.estimator == "history"
+                                                    and self.history_evidence == "output-error")
 
     def calibration_object(self) -> Payload | None:
         """The calibration object of psi=structured (None: none, or another Psi)."""
@@ -258,7 +268,8 @@ class EstimationConfig:
     def _check_objects(self) -> None:
         """The ranges, and the objects against them."""
         if any(len(getattr(self, f"{p}_range")) not in (1, 2) for p in PARAMS):
-            raise InputError(f"M_range, B_range, K_range = {self.M_range}, {self.B_range}, {self.K_range}: expected one value or lo,hi each")
+            raise InputError(f"M_range, B_range, K_range = {self.M_range}, {self.B_range}, {self.K_range}: "
+                             "expected one value or lo,hi each")
         r = self.ranges()
         for j, p in enumerate(PARAMS):
             rng = getattr(self, f"{p}_range")
@@ -311,7 +322,8 @@ def auto_somatic_scale(cfg: EstimationConfig) -> tuple[float, ...]:
     middle of the training range needs on a 20 s sample of the desired trajectory."""
     tr = OUTrajectory(OUSpec(cfg.traj_lam, cfg.traj_std, cfg.traj_center), 0.002, [np.random.default_rng(12345)])
     xd = tr.sample(10000)
-    u = known_and_psi(cfg.model, xd, cfg.ranges().mean(axis=1), [], packaged_arm() if cfg.model == "arm" else None)[0][0]
+    u = known_and_psi(cfg.model, xd, cfg.ranges().mean(axis=1), [],
+                      packaged_arm() if cfg.model == "arm" else None)[0][0]
     u_rms, std = np.sqrt((u**2).mean(axis=0)), tr.stationary_std()
     return tuple(v for d in range(cfg.ndof) for v in (*std[d], u_rms[d]))
 
@@ -418,7 +430,8 @@ for _model, _base in (("arm", "estimation-arm-history"), ("cart", "estimation-ca
 # parameters estimated; estimation-arm-rigid picks its rung by --set estimator (least squares by default)
 RIGID_SHAPES = {"a": (0.05, -0.03, 0.06), "b": (-0.04, 0.06, 0.09)}
 _RIGID_OBJECTS = tuple(Payload(f"{o.name}-{k}", *o.params, cx=cx, cy=cy, I_com=o.M * g * g)
-                       for o in EXPERIMENTS["estimation-arm"].test_objects[:5] for k, (cx, cy, g) in RIGID_SHAPES.items())
+                       for o in EXPERIMENTS["estimation-arm"].test_objects[:5]
+                       for k, (cx, cy, g) in RIGID_SHAPES.items())
 EXPERIMENTS["estimation-arm-rigid"] = dataclasses.replace(
     EXPERIMENTS["estimation-arm"], experiment="estimation-arm-rigid", estimate="rigid", estimator="least-squares",
     window=0.05, test_objects=_RIGID_OBJECTS)

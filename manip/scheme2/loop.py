@@ -22,27 +22,27 @@ import math
 import numpy as np
 import torch
 
+from ..estimators import weakform
+from ..estimators.evidence import Evidence
+from ..estimators.rungs import ESTIMATORS
+from ..integrated.look import Look, VisualPrior, image, uniform_variance
+from ..learned_psi.experts import KinematicExperts, PsiExperts, skip_init
+from ..learned_psi.kinematic import Kinematics
+from ..learned_psi.tip_learning import TipLearner
 from ..paper import N_SOMATIC
 from ..physics import sensors, twolink
 from ..physics.dynamics import body_of, inertial_rows
+from ..physics.feedforward import known_and_psi, psi_features
+from ..physics.measure import COMMAND, MEAS_A, MEAS_Q, MEAS_V, RING_FIELDS, ring_slots, sensing_of
 from ..physics.payloads import RIGID_PARAMS, class_set, draw_shapes
 from ..physics.stepping import PlantIO
 from ..physics.trajectory import POS, VEL, OUSpec, OUTrajectory
 from ..runs.loop import BatchedPlants, load_rng_states, rng_states
-from ..estimators import weakform
-from ..physics.feedforward import known_and_psi, psi_features
-from .config import EstimationConfig, psi_rms
-from ..estimators.rungs import ESTIMATORS
-from .state import Consts, Epoch, Experts, Memory, Net, StepState, new_scratch
 from . import output_error_rung
-from .step import run_samples
-from ..estimators.evidence import Evidence
-from ..physics.measure import COMMAND, MEAS_A, MEAS_Q, MEAS_V, RING_FIELDS, ring_slots, sensing_of
-from ..learned_psi.experts import KinematicExperts, PsiExperts, skip_init
-from ..learned_psi.kinematic import Kinematics
-from ..learned_psi.tip_learning import TipLearner
-from ..integrated.look import Look, VisualPrior, image, uniform_variance
+from .config import EstimationConfig, psi_rms
 from .networks import EstimationNetwork, HistoryNetwork
+from .state import Consts, Epoch, Experts, Memory, Net, StepState, new_scratch
+from .step import run_samples
 
 HISTORY_INIT_LOG_WEIGHT = math.log(1e-3)  # initial block weight of the history network: the prior rules at first
 WEAK_INIT_LOG_WEIGHT = math.log(1e-6)     # the same on the weak-form evidence, whose statistics are larger
@@ -203,7 +203,8 @@ class Scheme2(BatchedPlants):
         self.last_cue = np.full(n, -1)    # the cue shown in the last epoch (-1: none since the reset)
         self.look = Look(np.zeros((n, P)), np.ones((n, P)), np.zeros(n, dtype=np.int64))
         self.visual = VisualPrior(n, cfg.modules, self.ranges[cfg.est_index],
-                                  [np.random.default_rng(s.spawn(1)[0]) for s in seed_seqs]) if cfg.cue == "on" else None
+                                  [np.random.default_rng(s.spawn(1)[0])
+                                   for s in seed_seqs]) if cfg.cue == "on" else None
 
     def draw_training_payloads(self) -> np.ndarray:
         """(N, 3): per seed a class other than its last one (self.prev_class) and M, B, K uniform in

@@ -6,12 +6,12 @@ from pathlib import Path
 
 import numpy as np
 
+from ..estimators import bound, recognition
+from ..physics import sensors
 from ..physics.payloads import Payload, class_set, in_shape_range
 from ..physics.retina import UNKNOWN_CUE
 from ..runs import folders
 from ..runs.loop import ArrayRecorder
-from ..estimators import bound, recognition
-from ..physics import sensors
 from .config import EstimationConfig
 from .loop import Scheme2
 
@@ -135,7 +135,8 @@ class Recorder2(ArrayRecorder):
         out = np.full((sim.n, len(times), len(cfg.reported)), np.nan)
         ok = (sim.status[:, 0] == 1) & np.isfinite(u).all(axis=(1, 2))  # a diverged seed's hold has no bound
         if ok.any():
-            kw = {"payloads": payloads[ok], "q0": q0[ok], "qd0": qd0[ok], "u": u[ok], "sigma": self.sigma, "probes": times}
+            kw = {"payloads": payloads[ok], "q0": q0[ok], "qd0": qd0[ok], "u": u[ok], "sigma": self.sigma,
+                  "probes": times}
             if cfg.rigid:  # its columns in the order of cfg.reported
                 out[ok] = bound.hold_bounds_rigid(**kw)[..., [bound.RIGID_REPORT.index(p) for p in cfg.reported]]
             else:

@@ -8,11 +8,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..errors import InputError
+from ..estimators import recognition
 from ..physics import sensors
 from ..physics.feedback import GAINS
 from ..physics.payloads import class_set
 from ..physics.trajectory import DEFAULT_SPECS
-from ..estimators import recognition
 
 
 def _at_least(group, names, bound: float, strict: bool) -> None:
@@ -46,7 +46,8 @@ class TrajectorySettings:
 class SensingSettings:
     """What is measured and how well the controller knows the bare plant."""
 
-    sensor_noise: str = "off"     # off | realistic[:S] | encoder[:S] | "sq,sv,sa": what is measured (manip.physics.sensors)
+    sensor_noise: str = "off"     # off | realistic[:S] | encoder[:S] | "sq,sv,sa": what is measured
+                                  # (manip.physics.sensors)
     sensor_delay: float = 0.0     # sensor latency [s], a whole number of 2 ms steps
     model_error: float = 0.0      # the controller's bare-arm model: link masses, inertias x (1 + model_error)
 
@@ -92,7 +93,8 @@ class HistorySettings:
     history_horizon: int = 8      # blocks over which its prediction error is measured
     evidence: str = "auto"        # sample (each sample's Psi of the measured q, q', q'') | weak (the weak form of
                                   # the measured q, manip.estimators.weakform) | auto: sample without sensor noise,
-                                  # under noise weak (output-error for a rigid payload) | off (cue=on: learn as auto, test on the visual prior alone)
+                                  # under noise weak (output-error for a rigid payload) | off (cue=on: learn as auto,
+                                  # test on the visual prior alone)
                                   # | output-error (the output-error estimator's evidence over the segment, its
                                   # switches the weak form's detector's: manip.scheme2.output_error_rung)
 
@@ -109,9 +111,12 @@ class AdaptiveSettings:
     """The rungs that regress or adapt without a learning phase: least squares' window, the
     adaptive laws' gain, and the weight of the payload-torque prediction error."""
 
-    window: float = 0.0             # least-squares window [s]; 0 = 3 somatic_stride dt, the span of the network's four samples
-    adapt_rate: float = 10.0        # adaptive, composite: gamma [1/s]; Gamma_j = gamma / E|Psi_j|^2 (manip.estimators.adaptive)
-    composite_weight: float = 1.0   # weight of the payload-torque prediction error beside the feedback error (composite, history)
+    window: float = 0.0             # least-squares window [s]; 0 = 3 somatic_stride dt, the span of the
+                                    # network's four samples
+    adapt_rate: float = 10.0        # adaptive, composite: gamma [1/s]; Gamma_j = gamma / E|Psi_j|^2
+                                    # (manip.estimators.adaptive)
+    composite_weight: float = 1.0   # weight of the payload-torque prediction error beside the feedback error
+                                    # (composite, history)
 
     def check(self) -> None:
         _at_least(self, ("window", "adapt_rate", "composite_weight"), 0.0, False)
@@ -164,7 +169,8 @@ class LookSettings:
         if self.cue == "on" and not self.classes:
             raise InputError("cue=on: the visual prior learns on object classes (classes=arm or cart)")
         if self.cue == "on" and self.modules < len(class_set(self.classes)):
-            raise InputError(f"modules={self.modules}: expected at least one per class ({len(class_set(self.classes))})")
+            raise InputError(f"modules={self.modules}: expected at least one per class "
+                             f"({len(class_set(self.classes))})")
         _at_least(self, ("eta_module", "eta_gate"), 0.0, False)
 
 

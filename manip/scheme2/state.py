@@ -13,11 +13,11 @@ import numpy as np
 
 from ..estimators import evidence, weakform
 from ..estimators.weakform import WeakForm
+from ..integrated.look import Look
+from ..learned_psi.kinematic import Kinematics
 from ..physics.dynamics import Body
 from ..physics.measure import Sensing
 from ..physics.stepping import PlantIO
-from ..integrated.look import Look
-from ..learned_psi.kinematic import Kinematics
 
 
 class Epoch(NamedTuple):
@@ -35,10 +35,12 @@ class Epoch(NamedTuple):
 class Memory(NamedTuple):
     """Buffers carried from sample to sample (checkpointed; cleared at a reset, kept at a switch)."""
 
-    soma: np.ndarray    # (N, L, nd, 4) measured (x'', x', x, u) of the last L = 3 stride + 1 samples, time t in slot t % L
+    soma: np.ndarray    # (N, L, nd, 4) measured (x'', x', x, u) of the last L = 3 stride + 1 samples,
+                        # time t in slot t % L
     ring: np.ndarray    # (N, delay + 2, nd, 7) true and measured state, command, per step (manip.physics.measure)
     est: np.ndarray     # (N, P) the estimate used at the previous sample (adaptive: the next one)
-    phi: np.ndarray     # (N, P, nd) newest completed sample: Psi (analytic or learned) of the estimated parameters at the measured state
+    phi: np.ndarray     # (N, P, nd) newest completed sample: Psi (analytic or learned) of the estimated parameters
+                        # at the measured state
     y: np.ndarray       # (N, nd) ... and its measured payload torque u - tau_known(measured) [N or N m]
     window: np.ndarray  # (N, R, Q) least squares: statistics of the last R samples (evidence.sample_stats)
     total: np.ndarray   # (N, Q) their sum
@@ -156,8 +158,8 @@ def new_scratch(n_in: int, n_hid: int, P: int, nd: int, He: int, Hk: int, B: int
                    e(nd), e(nd), e(nd), e(nd), e(nd), e(nd), e(nd), e(nd), e((R, nd)), e(nd), e(nd), e(nd), e(nd),
                    e(nd), e(Q), e((3, nd)), e(nd), e(P), e(P),
                    evidence.Solve(e((P, P)), e(P), e((P, P)), e(P), e(P), e(B), np.arange(B)),
-                   weakform.Scratch(e((nd, nd)), e((n_inertial, nd, nd)), e(nd), e((R, nd)), e(nd), e(nd), e(nd), e((P, nd)),
-                                    e(Q), e(P), e(P),
+                   weakform.Scratch(e((nd, nd)), e((n_inertial, nd, nd)), e(nd), e((R, nd)), e(nd), e(nd), e(nd),
+                                    e((P, nd)), e(Q), e(P), e(P),
                                     evidence.Solve(e((P, P)), e(P), e((P, P)), e(P), e(P), e(1), np.arange(1))))
 
 

@@ -38,11 +38,11 @@ from ..estimators.rungs import (
     WINDOW_FIT,
 )
 from ..integrated.look import look_solve
+from ..learned_psi.kinematic import experts_forward, experts_learn, kinematic_psi
 from ..physics import stepping
 from ..physics.dynamics import bare_torque, regressor
 from ..physics.measure import completed_sample, read_sensors, record_command
 from ..physics.stepping import COMMAND_BOUND, STATE_BOUND, hold_still
-from ..learned_psi.kinematic import experts_forward, experts_learn, kinematic_psi
 from .network_kernels import network_backprop, network_forward, network_input, store_somatic
 from .state import StepState
 
@@ -127,7 +127,8 @@ def sense(m, j, k, k_reset, s) -> int:
 def state_in_bounds(m, io) -> bool:
     """Seed m's true state is finite and within STATE_BOUND."""
     for d in range(io.qpos.shape[1]):
-        if not (abs(io.qpos[m, d]) < STATE_BOUND and abs(io.qvel[m, d]) < STATE_BOUND and abs(io.qacc[m, d]) < math.inf):
+        if not (abs(io.qpos[m, d]) < STATE_BOUND and abs(io.qvel[m, d]) < STATE_BOUND
+                and abs(io.qacc[m, d]) < math.inf):
             return False
     return True
 

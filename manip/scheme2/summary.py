@@ -6,12 +6,12 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from ..estimators import recognition
+from ..physics.feedforward import known_and_psi, psi_features
 from ..physics.payloads import COM_RANGE, GYRATION_RANGE
 from ..physics.stepping import CAUSES
 from ..physics.trajectory import OUTrajectory
 from ..runs import convergence, folders
-from ..estimators import recognition
-from ..physics.feedforward import known_and_psi, psi_features
 from .config import PARAMS, EstimationConfig
 from .loop import Scheme2
 from .record import FIT_STEPS, Recorder2, in_range, probe_labels, reported_true, shown_cue
@@ -78,7 +78,8 @@ def bound_vs_time(bounds: np.ndarray, labels: list[str], estimate: str) -> dict:
         return {}
     with np.errstate(invalid="ignore"):
         med = np.median(bounds, axis=0)  # inf where the samples do not determine a parameter
-    return {"bound_vs_time": {lab: {p: _num(med[r, j]) for j, p in enumerate(estimate)} for r, lab in enumerate(labels)}}
+    return {"bound_vs_time": {lab: {p: _num(med[r, j]) for j, p in enumerate(estimate)}
+                              for r, lab in enumerate(labels)}}
 
 
 def feedback_alone_ms(cfg: EstimationConfig) -> np.ndarray:
@@ -95,7 +96,8 @@ def feedback_alone_ms(cfg: EstimationConfig) -> np.ndarray:
     return acc / n
 
 
-def summarise(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, wall: float, status: str, sim_seconds: float) -> dict:
+def summarise(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, wall: float, status: str,
+              sim_seconds: float) -> dict:
     """summary.json: per seed and test object the mean estimate over the second halves of its
     holds, error_vs_time and recognition_time (medians over its holds), tracking RMSE."""
     a = rec.a
@@ -134,7 +136,8 @@ def summarise(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, wall: float, 
                  "rmse_learned": _num(np.sqrt(a["hold_sq_learned"][m, hs].sum() / n)),
                  "rmse_feedback_only": _num(np.sqrt(a["hold_sq_fb"][m, hs].sum() / n))}
             if fits is not None:
-                t["estimated_rescaled"] = {p: v / fits[m][p]["scale"] if v is not None else None for p, v in est.items()}
+                t["estimated_rescaled"] = {p: v / fits[m][p]["scale"] if v is not None else None
+                                           for p, v in est.items()}
             tests.append(t)
         row["test"] = tests
         if fits is not None:
@@ -146,12 +149,14 @@ def summarise(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, wall: float, 
     cal = cfg.calibration_object()
     extra = {} if cal is None else {"calibration": {
         "object": cal.as_dict(), "seconds": cfg.calibration_seconds,
-        "unit_factor": [[_num(v) for v in row] for row in a["cal_scale"]]}}  # what each expert's scale was multiplied by
+        # what each expert's scale was multiplied by
+        "unit_factor": [[_num(v) for v in row] for row in a["cal_scale"]]}}
     shape = {"params": list(cfg.reported), "shape_ranges": {"cx": list(COM_RANGE), "cy": list(COM_RANGE),
                                                            "gyration": list(GYRATION_RANGE)}} if cfg.rigid else {}
     return {**extra, **shape, "experiment": cfg.experiment, "status": status, "model": cfg.model,
             "estimate": cfg.estimate,
-            "psi": cfg.psi, "estimator": cfg.estimator, "error_signal": cfg.error_signal, "sensor_noise": cfg.sensor_noise,
+            "psi": cfg.psi, "estimator": cfg.estimator, "error_signal": cfg.error_signal,
+            "sensor_noise": cfg.sensor_noise,
             "evidence": "weak" if sim.weak_on else "sample", "sensor_delay": cfg.sensor_delay,
             "model_error": cfg.model_error,
             "noise_std": list(sim.noise_std), "root_seed": cfg.seed, "seeds": list(range(sim.n)),

@@ -11,13 +11,13 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..integrated.look import image
+from ..learned_psi import tip_learning
 from ..physics.payloads import Payload
 from ..runs import folders
 from ..runs.loop import Kind
 from ..runs.loop import train as loop_train
-from ..learned_psi import tip_learning
 from .config import EstimationConfig, config_from_json, config_to_json
-from ..integrated.look import image
 from .loop import Scheme2
 from .record import Recorder2, n_test_epochs, reported_error, shown_cue
 from .summary import psi_along_trajectory, summarise
@@ -116,7 +116,8 @@ def _calibration_epoch(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, i: i
     rec.a["cal_A"] += A
     rec.a["cal_b"] += b
     if i + 1 == sim.n_calibration:
-        factor = np.array([np.linalg.lstsq(A_m, b_m, rcond=None)[0] for A_m, b_m in zip(rec.a["cal_A"], rec.a["cal_b"])])
+        factor = np.array([np.linalg.lstsq(A_m, b_m, rcond=None)[0]
+                           for A_m, b_m in zip(rec.a["cal_A"], rec.a["cal_b"])])
         factor = np.where(np.isfinite(factor) & (factor > 0), factor, 1.0)
         sim.kinematics.scale.numpy()[:, cfg.est_index] *= factor
         sim.ev.log_prec[:] += 2.0 * np.log(factor)  # the prior's weight against the evidence, kept in the new units
@@ -156,7 +157,8 @@ def evaluate(run: Path, objects: tuple[Payload, ...], set_name: str = "custom", 
     rec = Recorder2(cfg, sim.n, sim.T, sim.T_hold, 0)
     n_test = n_test_epochs(cfg)
     t0 = time.perf_counter()
-    with folders.lock(run), folders.staged_dir(out) as tmp, folders.progress(n_test * cfg.test_hold, 0, f"eval {set_name}", quiet) as bar:
+    with folders.lock(run), folders.staged_dir(out) as tmp, folders.progress(n_test * cfg.test_hold, 0,
+                                                                              f"eval {set_name}", quiet) as bar:
         for e in range(n_test):
             _epoch(cfg, sim, rec, e, 0)
             bar.update(cfg.test_hold)
@@ -164,8 +166,8 @@ def evaluate(run: Path, objects: tuple[Payload, ...], set_name: str = "custom", 
         summary.update({"evaluated_on": set_name, "trained_run": folders.relative(run, out)})
         if "calibration" in trained:  # the units the trained run's calibration set, which the checkpoint holds
             summary["calibration"] = trained["calibration"]
-        folders.write_json(tmp / "config.json", {"command": "eval", "trained_run": folders.relative(run, out), "set": set_name,
-                                              **config_to_json(cfg), **folders.metadata()})
+        folders.write_json(tmp / "config.json", {"command": "eval", "trained_run": folders.relative(run, out),
+                                                 "set": set_name, **config_to_json(cfg), **folders.metadata()})
         folders.write_json(tmp / "summary.json", summary)
         rec.save(tmp)
     return out

@@ -21,14 +21,14 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from ..ladder.table import quartiles
 from ..paper import SECTION6, SECTION6_RATIO
 from ..runs import convergence, folders
-from ..ladder.table import quartiles
-
 
 
 def _spread(q: dict, unit: str = "") -> str:
-    f = (lambda x: "∞" if x is None else f"{x:.3g}{unit}")
+    def f(x):
+        return "∞" if x is None else f"{x:.3g}{unit}"
     return f"{f(q['median'])} ({f(q['q25'])}–{f(q['q75'])})"
 
 
@@ -56,10 +56,11 @@ def compare_64(mono: dict, modular: dict, mono_eval: dict | None, modular_eval: 
                 and x.get("tracking_rmse_test") and y.get("tracking_rmse_test") else None
                 for x, y in zip(a["per_seed"], b["per_seed"])]
 
-    out = {"mono_ufb_met": sum(_ufb_met(mono)), "modular_ufb_met": sum(_ufb_met(modular)), "seeds": len(mono["per_seed"]),
-           "rmse_ratio": quartiles(rmse_ratio(mono, modular))}
+    out = {"mono_ufb_met": sum(_ufb_met(mono)), "modular_ufb_met": sum(_ufb_met(modular)),
+           "seeds": len(mono["per_seed"]), "rmse_ratio": quartiles(rmse_ratio(mono, modular))}
     if mono_eval and modular_eval:
-        out |= {"unknown_mono_ufb_met": sum(_ufb_met(mono_eval)), "unknown_modular_ufb_met": sum(_ufb_met(modular_eval)),
+        out |= {"unknown_mono_ufb_met": sum(_ufb_met(mono_eval)),
+                "unknown_modular_ufb_met": sum(_ufb_met(modular_eval)),
                 "unknown_rmse_ratio": quartiles(rmse_ratio(mono_eval, modular_eval))}
     return out
 
@@ -88,7 +89,8 @@ def row_63(record: dict) -> tuple[str, str]:
         return text, "held"
     if better and (recog_falls or gain_falls):
         return text, ("partly held: the gating network recognises fewer objects as they grow, but its tracking gain "
-                      "does not fall" if recog_falls else "partly held: its tracking gain falls, its recognition does not")
+                      "does not fall" if recog_falls
+                      else "partly held: its tracking gain falls, its recognition does not")
     return text, "did not hold"
 
 
@@ -107,10 +109,12 @@ def section(members: list[tuple[Path, dict, dict]], command, studies: list[Path]
             if c_ex.get(field) != exact_value:
                 continue
             for r_f, s_f, c_f in trained:
-                if c_f.get(field) not in (None, exact_value) and not folders.differing_settings(c_f, c_ex, also=(field,)):
+                if c_f.get(field) not in (None, exact_value) and not folders.differing_settings(
+                        c_f, c_ex, also=(field,)):
                     m = ratio_62(s_f, s_ex)
                     med, first = m["ratio"]["median"], m["exact"]["median"]
-                    held = "held" if med is not None and SECTION6_RATIO / 2 <= med <= 2 * SECTION6_RATIO else "did not hold"
+                    held = ("held" if med is not None and SECTION6_RATIO / 2 <= med <= 2 * SECTION6_RATIO
+                            else "did not hold")
                     if held != "held" and first is not None and first <= convergence.SPAN_SECONDS:
                         held = ("undecided: the exact target reaches the criterion within the first span "
                                 f"({convergence.SPAN_SECONDS:g} s), so the ratio is only a lower bound")
@@ -119,13 +123,15 @@ def section(members: list[tuple[Path, dict, dict]], command, studies: list[Path]
                                 f"{_spread(m['ratio'], '×')} over {m['seeds']} seeds | {held} | "
                                 f"`{command(r_f, c_f)}` and `{command(r_ex, c_ex)}` |")
                     break  # one row per exact-target run
-    evals = {Path(r).resolve().parent: s for r, s, c in members if c.get("command") == "eval" and c.get("set") == "unknown"}
+    evals = {Path(r).resolve().parent: s for r, s, c in members
+             if c.get("command") == "eval" and c.get("set") == "unknown"}
     for r_m, s_m, c_m in trained:
         if c_m.get("network") != "monolithic":
             continue
         for r_g, s_g, c_g in trained:
             if c_g.get("network", "modular") == "modular" and all(c_g.get(k) == c_m.get(k) for k in (
-                    "gate_input", "seed", "seeds", "sim_seconds", "quasi_target")) and c_g.get("objects") == c_m.get("objects"):
+                    "gate_input", "seed", "seeds", "sim_seconds",
+                    "quasi_target")) and c_g.get("objects") == c_m.get("objects"):
                 m = compare_64(s_m, s_g, evals.get(Path(r_m).resolve()), evals.get(Path(r_g).resolve()))
                 held = "held" if m["mono_ufb_met"] < m["seeds"] / 2 else "did not hold"
                 text = (f"{c_m['experiment']} against {c_g['experiment']}: u_fb criterion met in {m['mono_ufb_met']} "

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..runs import folders
 from ..ladder import table
+from ..runs import folders
 from ..show.figures import recognition_curves, recognition_median_curve
 
 PAPER = ("\"In the future, we will attempt to integrate the two proposed network architectures and to advance "
@@ -85,8 +85,8 @@ def _targets(est: str, r: dict) -> list[str]:
             _pct(worst), worst <= 0.10)
     if integ and soma and vis:
         for lab in LABELS:
-            bad = [p for p in est if not integ["error"][lab][p] <= 1.1 * min(soma["error"][lab][p], vis["error"][lab][p])
-                   + 0.01]
+            bad = [p for p in est
+                   if not integ["error"][lab][p] <= 1.1 * min(soma["error"][lab][p], vis["error"][lab][p]) + 0.01]
             row(f"at {lab} s ≤ 1.1 × the better rung + 1 pp, each of {est}",
                 " / ".join(f"{_pct(integ['error'][lab][p])} vs {_pct(min(soma['error'][lab][p], vis['error'][lab][p]))}"
                            for p in est), not bad)

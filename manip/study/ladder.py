@@ -16,8 +16,8 @@ from pathlib import Path
 
 from .. import scheme2
 from ..errors import InputError
-from ..runs import folders
 from ..ladder import external, table
+from ..runs import folders
 from ..scheme2.config import EstimationConfig
 from ..show.figures import run_figures
 from .experiments import apply_overrides
@@ -59,7 +59,8 @@ def run(cls: type, target: str, model: str = "arm", assignments=(), out: Path | 
             run_figures(folder)
         rows = {k: table.row(folders.read_summary(v)) for k, v in runs.items()}
         t = holds.timing
-        record = {"estimator": f"{name}/{external.ESTIMATOR_FILE}:{cls.__name__}", "model": model, "settings": list(assignments or ()), "seeds": cfg.seeds,
+        record = {"estimator": f"{name}/{external.ESTIMATOR_FILE}:{cls.__name__}", "model": model,
+                  "settings": list(assignments or ()), "seeds": cfg.seeds,
                   "runs": {k: k for k in runs}, "rows": rows, "wall_seconds": time.perf_counter() - t0,
                   "timing": {"samples": t.samples, "loop_seconds": t.loop_seconds,
                              "estimator_seconds": t.estimator_seconds,

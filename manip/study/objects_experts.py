@@ -25,9 +25,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from .. import scheme1  # noqa: E402
+from ..ladder.table import quartiles, row  # noqa: E402
 from ..physics.payloads import object_set  # noqa: E402
 from ..runs import folders  # noqa: E402
-from ..ladder.table import quartiles, row  # noqa: E402
 from ..show.figures import run_figures  # noqa: E402
 from . import sweep  # noqa: E402
 
@@ -79,7 +79,8 @@ def study(out: Path, quick: bool = False, quiet: bool = False) -> Path:
             scheme1.evaluate(cell, object_set(TEST_SET), TEST_SET, ev, test_seconds=3.0 if quick else None, quiet=quiet)
             run_figures(ev)
         rows.append({"scheme": 1, "objects": _trained_count(c["fields"]), "run": folders.relative(ev, out),
-                     "success_rate": c["metrics"]["success_rate"], **scheme1_row(folders.read_json(ev / "summary.json"))})
+                     "success_rate": c["metrics"]["success_rate"],
+                     **scheme1_row(folders.read_json(ev / "summary.json"))})
     for c in rec2["cells"]:
         if c["status"] == "complete":
             cell = out / "scheme2" / c["run"]
@@ -103,7 +104,8 @@ def figure(record: dict, path: Path) -> Path:
     for scheme in (1, 2):
         rows = sorted((r for r in record["rows"] if r["scheme"] == scheme), key=lambda r: r["objects"] or far)
         x = np.array([r["objects"] or far for r in rows], dtype=float)
-        q = {k: np.array([np.nan if r["gain"][k] is None else r["gain"][k] for r in rows]) for k in ("median", "q25", "q75")}
+        q = {k: np.array([np.nan if r["gain"][k] is None else r["gain"][k] for r in rows])
+             for k in ("median", "q25", "q75")}
         ax.errorbar(x, q["median"], yerr=[q["median"] - q["q25"], q["q75"] - q["median"]], fmt="o-", capsize=3,
                     label=labels[scheme])
     ax.set_xticks([*COUNTS, far], [*map(str, COUNTS), "ranges"])

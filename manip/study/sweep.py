@@ -22,9 +22,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import InputError
+from ..ladder.table import quartiles, row
 from ..physics.payloads import Payload, object_set
 from ..runs import folders
-from ..ladder.table import quartiles, row
 from ..show.figures import run_figures
 from ..show.sweep_figure import sweep_figure
 from .experiments import apply_overrides, configure, settable
@@ -77,7 +77,8 @@ def parse_grid(specs: list[str], cfg, fixed: list[str] = ()) -> dict[str, list]:
                              ('\'["fig6","fig8"]\'' if kind == "objects" else "'[[0.3,0.3],[0.5,0.5]]'"))
         if not values or any(v == "" for v in values):
             raise InputError(f"--grid {name}: an empty value")
-        if len({json.dumps(float(v) if isinstance(v, int) and not isinstance(v, bool) else v) for v in values}) < len(values):
+        if len({json.dumps(float(v) if isinstance(v, int) and not isinstance(v, bool) else v)
+                for v in values}) < len(values):
             raise InputError(f"--grid {name}: a value appears twice")
         grid[name] = values
     if not grid:
@@ -100,7 +101,8 @@ def cells(grid: dict[str, list], zipped: bool = False) -> list[dict]:
     if zipped:
         lengths = {len(v) for v in grid.values()}
         if len(lengths) > 1:
-            raise InputError(f"--zip pairs grids of equal length; got {', '.join(f'{k}: {len(v)}' for k, v in grid.items())}")
+            raise InputError("--zip pairs grids of equal length; "
+                             f"got {', '.join(f'{k}: {len(v)}' for k, v in grid.items())}")
         combos = zip(*grid.values())
     else:
         combos = itertools.product(*grid.values())
@@ -335,7 +337,8 @@ def sweep(spec: SweepSpec, out: Path, quiet: bool = False) -> dict:
                 cell["job"] = job  # still queued or running: leave it
                 continue
             cell["error"] = result["error"]  # the last attempt's, while it is retried
-        todo.append((cell, CellJob(scheme.__name__, to_json(cfg), str((out / cell["run"]).resolve()), state == "resume")))
+        todo.append((cell, CellJob(scheme.__name__, to_json(cfg), str((out / cell["run"]).resolve()),
+                                   state == "resume")))
     (out / "cells").mkdir(parents=True, exist_ok=True)
     _finish(record, out)
     if spec.executor == "slurm":
@@ -384,8 +387,9 @@ def table(record: dict) -> tuple[list[str], list[list]]:
     """sweep.csv's header and rows: the cell, its fields, status, error, metrics, wall time, run."""
     keys = list(dict.fromkeys(k for c in record["cells"] for k in (c["metrics"] or {})))
     head = ["cell", *record["grid"], "status", "error", *keys, "wall_seconds", "run"]
-    rows = [[c["run"].split("/")[-1], *(json.dumps(c["fields"][f]) if isinstance(c["fields"][f], list) else c["fields"][f]
-                                        for f in record["grid"]),
+    rows = [[c["run"].split("/")[-1],
+             *(json.dumps(c["fields"][f]) if isinstance(c["fields"][f], list) else c["fields"][f]
+               for f in record["grid"]),
              c["status"], c["error"] or "", *((c["metrics"] or {}).get(k) for k in keys), c["wall_seconds"], c["run"]]
             for c in record["cells"]]
     return head, rows
