@@ -12,11 +12,11 @@ sweeps, claims, report, reproduce), bench (manip bench); the command line (cli) 
 holds the paper's numbers and words, errors the input error. docs/architecture.md has the map."""
 __version__ = "0.1.0"
 
+from .envs.registration import register_envs  # noqa: E402
 from .errors import InputError  # noqa: E402
 from .physics.payloads import OBJECT_SETS, OBJECTS, Payload, named_object, object_set, parse_object  # noqa: E402
 from .physics.plant import Plant  # noqa: E402
 from .physics.twolink import psi, psi_printed  # noqa: E402
-from .envs.registration import register_envs  # noqa: E402
 
 register_envs()  # gymnasium.make("manip/PayloadArm-v0"): the entry points load only when made
 

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from manip.ladder import table as ladder
 from manip.estimators import recognition
+from manip.ladder import table as ladder
 
 DT = 0.002
 

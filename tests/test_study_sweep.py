@@ -7,8 +7,8 @@ import sys
 import pytest
 
 from manip import scheme1
-from manip.study import experiments, sweep
 from manip.errors import InputError
+from manip.study import experiments, sweep
 
 BASE = ("test_seconds=2", "trace_seconds=2")
 GRID = ("sigma=0.4,0.8", "traj_std=0.6,1.0")

@@ -522,21 +522,21 @@ def add_sample(m, s, q, u, est, seg, c, ws):
 
 
 @numba.njit(cache=True)
-def learn_history(m, count, seg, ev, c, sol, g):
-    """The history network's learning on the weak-form evidence (seg): feedback-error-learning
-    through the solve just made (g: u_fb . Psi_j(desired)), and at a block's end, when the
-    detector's window lies in the segment, the payload-torque prediction error of the estimate
-    made before that window on the window (manip.estimators.evidence.predict_gradient); then the
-    normalised step."""
+def learn_history(m, count, seg, items, ev, c, sol, g, predict):
+    """The history network's learning on its evidence items (N_ITEMS, Q): feedback-error-learning
+    through the solve just made (g: u_fb . Psi_j(desired)), and at a block's end, with
+    ``predict`` (the items are the weak form's, seg.items[m]) and when the detector's window lies
+    in the segment, the payload-torque prediction error of the estimate made before that window
+    on the window (manip.estimators.evidence.predict_gradient); then the normalised step."""
     P = g.shape[0]
     gt = np.empty(P)
     for p in range(P):
         gt[p] = c.unit[p] * g[p]
     sp = evidence.space_of(c)
-    evidence.weighted_gradient(seg.items[m], sol.idx, ev.theta[m], ev.log_prec[m], sp, sol, gt, 1.0, ev.grad[m])
+    evidence.weighted_gradient(items, sol.idx, ev.theta[m], ev.log_prec[m], sp, sol, gt, 1.0, ev.grad[m])
     if count < 1 or (count + 1) % c.tap:
         return
-    if seg.learn_ok[m]:
+    if predict and seg.learn_ok[m]:
         L = seg.snaps.shape[1]
         old = seg.snaps[m, ((count + 1) // c.tap - 1 - DETECT_BLOCKS) % L]
         evidence.weighted_solve(old, sol.idx, ev.theta[m], ev.log_prec[m], sp, sol)

@@ -23,9 +23,9 @@ import numba
 import numpy as np
 import torch
 
-from ..physics.retina import POSITIONS, retina_image
 from ..estimators import weakform
 from ..estimators.evidence import Space, log_marginal, weighted_solve
+from ..physics.retina import POSITIONS, retina_image
 
 VAR_FLOOR = 1e-6  # a module's spread never drops below this fraction of var_broad
 BOX = 3.0  # the prior's variance over the mixture's: a Gaussian as wide as a box of that variance (its half width^2)
@@ -61,7 +61,6 @@ class VisualPrior:
         """ranges (P, 2): low and high of each estimated parameter. Every module starts free (not
         yet recruited: the gate gives it nothing) with the spread of the whole range; the gate's
         weights near 0 (rngs: one per seed)."""
-        P = ranges.shape[0]
         lo, hi = ranges[:, 0], ranges[:, 1]
         self.width = hi - lo
         self.var_broad = uniform_variance(ranges)

@@ -4,12 +4,12 @@ scheme 1 the compiled loop (manip.scheme2.step) updates their memory in place.
 """
 from __future__ import annotations
 
-
 import numpy as np
 import torch
 from torch import nn
 
 from ..learned_psi.experts import DTYPE, init_layers, param
+
 
 class EstimationNetwork(nn.Module):
     """Scheme 2's estimation network (Fig. 14): somatic input -> tanh hidden layer -> sigmoid
