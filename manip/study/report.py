@@ -114,7 +114,8 @@ def _rung(cfg: dict) -> str:
         e += f", γ {cfg['adapt_rate']:g}/s" + (f", κ {cfg['composite_weight']:g}" if e == "composite" else "")
     c = config_from_json(cfg)
     if e == "history" and c.sensor_noise != "off":
-        e += ", weak-form evidence" if c.weak_evidence else ", per-sample evidence"
+        e += {"weak": ", weak-form evidence", "output-error": ", output-error evidence"}.get(c.history_evidence,
+                                                                                          ", per-sample evidence")
     if cfg.get("switch") == "known":
         e += ", switch known (oracle)"
     if c.sensor_delay:
