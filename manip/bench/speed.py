@@ -139,11 +139,12 @@ def naive_scheme1_step(steps: int = 2000) -> float:
 
 
 def arm_step(n_seeds: int, epochs: int = 4, experiment: str = "estimation-arm", sensor_noise: str = "off",
-             learn: bool = True, threads: int = 0, repeats: int = 3) -> float:
+             learn: bool = True, threads: int = 0, repeats: int = 3, evidence: str = "auto") -> float:
     """(e) An estimation-arm training step (analytic Psi): microseconds per step of all seeds on
-    ``threads`` threads (0: one per core); ``learn`` False: the same without learning."""
+    ``threads`` threads (0: one per core); ``learn`` False: the same without learning; ``evidence``
+    the history network's (the noisy loop times the weak form: the output-error rung is (j))."""
     cfg = dataclasses.replace(scheme2.EXPERIMENTS[experiment], seeds=n_seeds, sensor_noise=sensor_noise,
-                              threads=threads).resolved()
+                              threads=threads, evidence=evidence).resolved()
     sim = Scheme2(cfg, folders.seed_sequences(0, n_seeds)[0])
 
     def run():
@@ -202,7 +203,8 @@ LOOPS = {
     "monolithic-somatic": ("cart", _loop(scheme1_step, "monolithic-somatic")),
     "estimation-arm": ("arm", _loop(arm_step, "estimation-arm")),
     "estimation-arm-history": ("arm", _loop(arm_step, "estimation-arm-history")),
-    "estimation-arm-history-realistic": ("arm", _loop(arm_step, "estimation-arm-history", sensor_noise="realistic")),
+    "estimation-arm-history-realistic": ("arm", _loop(arm_step, "estimation-arm-history", sensor_noise="realistic",
+                                                      evidence="weak")),
 }
 
 

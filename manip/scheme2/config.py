@@ -181,14 +181,15 @@ class EstimationConfig:
 
     @property
     def history_evidence(self) -> str:
-        """The history network's evidence: sample, weak or output-error; ``auto`` is sample without
-        sensor noise, and under noise the weak form for a point payload, the output-error evidence
-        for a rigid one (the weak form's segments pin six parameters far from the bound: docs/shape.md)."""
+        """The history network's evidence: sample, weak or output-error. ``auto`` is sample without
+        sensor noise, and under noise the output-error evidence, the nearest the bound
+        (docs/information-limit.md), except where the weak form is what is read: the look (cue=on,
+        evidence=off) and learned Psi (no model of the payload to replay)."""
         if self.evidence in ("sample", "weak", "output-error"):
             return self.evidence
         if not self.weak_evidence:
             return "sample"
-        return "output-error" if self.rigid and self.evidence == "auto" else "weak"
+        return "weak" if self.evidence == "off" or self.cue == "on" or self.psi != "analytic" else "output-error"
 
     @property
     def output_error(self) -> bool:
@@ -369,6 +370,9 @@ def config_from_json(d: dict) -> EstimationConfig:
     names = set(EstimationConfig.flat_types())
     if "sensor_delay" not in d:  # a run made before the weak-form evidence: its history network regressed on samples
         d = {**d, "evidence": "sample"}
+    elif "switch" not in d and d.get("evidence") == "auto" and not sensors.parse(d.get("sensor_noise", "off"),
+                                                                                   d.get("model", "cart")).exact:
+        d = {**d, "evidence": "weak"}  # made before the output-error evidence: auto under noise was the weak form
     d = {k: v for k, v in d.items() if k in names}
     try:
         for k in ("objects", "test_objects"):
@@ -423,7 +427,8 @@ EXPERIMENTS["estimation-cart-mbk-history"] = dataclasses.replace(
 for _model, _base in (("arm", "estimation-arm-history"), ("cart", "estimation-cart-history")):
     EXPERIMENTS[f"integrated-{_model}"] = dataclasses.replace(
         EXPERIMENTS[_base], experiment=f"integrated-{_model}", cue="on", classes=_model, objects=(),
-        test_objects=class_test_objects(_model), sensor_noise="realistic", sim_seconds=1200.0)
+        test_objects=class_test_objects(_model), sensor_noise="realistic", sim_seconds=1200.0,
+        evidence="weak")  # the look refines the weak form's evidence; cue=off is the same history network without it
 
 # Issue 31, objects with shape: the arm holding the first five of estimation-arm's objects, each with two
 # shapes (centre of mass in the hand's frame [m], radius of gyration [m]: I_com = M k^2), all six linear

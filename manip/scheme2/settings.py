@@ -93,7 +93,7 @@ class HistorySettings:
     history_horizon: int = 8      # blocks over which its prediction error is measured
     evidence: str = "auto"        # sample (each sample's Psi of the measured q, q', q'') | weak (the weak form of
                                   # the measured q, manip.estimators.weakform) | auto: sample without sensor noise,
-                                  # under noise weak (output-error for a rigid payload) | off (cue=on: learn as auto,
+                                  # under noise output-error (weak with the look or learned Psi) | off (cue=on: learn as auto,
                                   # test on the visual prior alone)
                                   # | output-error (the output-error estimator's evidence over the segment, its
                                   # switches the weak form's detector's: manip.scheme2.output_error_rung)
