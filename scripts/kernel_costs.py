@@ -19,9 +19,9 @@ import numpy as np
 
 from manip import scheme1, scheme2
 from manip.bench import speed as bench
+from manip.kernels import step
 from manip.runs import folders
 from manip.scheme1.loop import Scheme1
-from manip.scheme2 import step
 from manip.scheme2.loop import Scheme2
 
 N = 32

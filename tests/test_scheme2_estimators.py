@@ -10,6 +10,8 @@ import pytest
 import torch
 
 from manip.estimators import evidence
+from manip.kernels.state import Epoch
+from manip.kernels.step import est_step
 from manip.physics import twolink
 from manip.physics.dynamics import payload_regressor_np
 from manip.physics.feedforward import known_and_psi, psi_features
@@ -19,8 +21,6 @@ from manip.runs import folders
 from manip.scheme2.config import EXPERIMENTS, psi_rms
 from manip.scheme2.loop import Scheme2, reference_update
 from manip.scheme2.networks import HistoryNetwork
-from manip.scheme2.state import Epoch
-from manip.scheme2.step import est_step
 
 ARM_TRUTH = np.array([[3.0, 2.0, 5.0], [6.0, 1.0, 2.0]])
 

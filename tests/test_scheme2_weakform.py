@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 
 from manip.estimators import weakform
+from manip.kernels.state import Epoch, Memory
 from manip.physics import twolink
 from manip.physics.measure import MEAS_Q, MEAS_V, RING_FIELDS, Sensing, read_sensors, ring_slots
 from manip.physics.stepping import PlantIO
 from manip.runs import folders
 from manip.scheme2 import EXPERIMENTS, train
 from manip.scheme2.loop import Scheme2
-from manip.scheme2.state import Epoch, Memory
 
 
 def _sim(name="estimation-arm", n=2, **kw):

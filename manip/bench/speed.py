@@ -154,7 +154,7 @@ def arm_step(n_seeds: int, epochs: int = 4, experiment: str = "estimation-arm", 
 
 
 def output_error_step(n_seeds: int = 8, holds: int = 2, repeats: int = 3) -> float:
-    """(j) The output-error rung (manip.scheme2.output_error_rung) on the arm under realistic
+    """(j) The output-error rung (manip.kernels.output_error_rung) on the arm under realistic
     sensing: microseconds per seed-sample of test holds (one thread, physics and its replays
     included), each hold entered by a switch."""
     cfg = dataclasses.replace(scheme2.EXPERIMENTS["estimation-arm"], estimator="output-error", seeds=n_seeds,

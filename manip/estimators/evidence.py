@@ -34,7 +34,7 @@ class Evidence(NamedTuple):
 
 
 class Space(NamedTuple):
-    """What the solvers read of a run's settings (manip.scheme2.state.Consts), passed on
+    """What the solvers read of a run's settings (manip.kernels.state.Consts), passed on
     its own: every array of a tuple passed to a compiled call is reference-counted on the way in
     and out, and Consts holds twenty."""
 

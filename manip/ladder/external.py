@@ -16,7 +16,7 @@ that is NaN keeps the previous one (per parameter; the first is the middle of th
 rungs do. An
 update that raises, or returns the wrong shape, is one line of InputError.
 
-How it runs. The compiled loop (manip.scheme2.step, estimator ``external``) measures,
+How it runs. The compiled loop (manip.kernels.step, estimator ``external``) measures,
 stores the completed sample and commands exactly as for the built-in rungs; its estimate is
 Memory.est, written here before each sample. A hold runs compiled (`external_hold`) and calls
 the user's updates back from compiled code (a ctypes callback) once per sample, after the sample
@@ -43,13 +43,13 @@ import numpy as np
 
 from ..errors import InputError
 from ..estimators import recognition
+from ..kernels.step import check_state, completed_samples, est_step
 from ..physics import stepping
 from ..physics.dynamics import Body, bare_torque, payload_regressor
 from ..runs import folders
 from ..scheme2.config import PARAMS, EstimationConfig, config_to_json
 from ..scheme2.loop import Scheme2
 from ..scheme2.record import Recorder2, n_test_epochs
-from ..scheme2.step import check_state, completed_samples, est_step
 from ..scheme2.summary import summarise
 from ..scheme2.training import run_test_hold
 

@@ -11,7 +11,7 @@ eqns 12-17 or small expert networks learned jointly. Parameters not estimated ar
 their training range is a single value, used in tau_known.
 
 ``estimator`` replaces the paper's network by the rungs of a ladder measured the same way
-(manip.estimators.rungs, manip.scheme2.step); the test phase measures recognition after switches
+(manip.estimators.rungs, manip.kernels.step); the test phase measures recognition after switches
 (manip.scheme2.record, manip.estimators.recognition). This module holds the closed loop.
 """
 from __future__ import annotations
@@ -26,6 +26,9 @@ from ..estimators import weakform
 from ..estimators.evidence import Evidence
 from ..estimators.rungs import ESTIMATORS
 from ..integrated.look import Look, VisualPrior, image, uniform_variance
+from ..kernels import output_error_rung
+from ..kernels.state import Consts, Epoch, Experts, Memory, Net, StepState, new_scratch
+from ..kernels.step import run_samples
 from ..learned_psi.experts import KinematicExperts, PsiExperts, skip_init
 from ..learned_psi.kinematic import Kinematics
 from ..learned_psi.tip_learning import TipLearner
@@ -38,11 +41,8 @@ from ..physics.payloads import RIGID_PARAMS, class_set, draw_shapes
 from ..physics.stepping import PlantIO
 from ..physics.trajectory import POS, VEL, OUSpec, OUTrajectory
 from ..runs.loop import BatchedPlants, load_rng_states, rng_states
-from . import output_error_rung
 from .config import EstimationConfig, psi_rms
 from .networks import EstimationNetwork, HistoryNetwork
-from .state import Consts, Epoch, Experts, Memory, Net, StepState, new_scratch
-from .step import run_samples
 
 HISTORY_INIT_LOG_WEIGHT = math.log(1e-3)  # initial block weight of the history network: the prior rules at first
 WEAK_INIT_LOG_WEIGHT = math.log(1e-6)     # the same on the weak-form evidence, whose statistics are larger
@@ -57,7 +57,7 @@ def reference_update(est: EstimationNetwork, experts: PsiExperts | None, x, psi,
     """The network's update by autograd: gradient descent on 1/2 |u_target - u_ff|^2 with the
     fixed target u_target = u_ff + u_fb (feedback-error-learning), i.e. d w = eta u_fb . d u_ff/d w.
     ``psi`` is the analytic Psi (N, P, ndof), or the Psi experts' features (N, F) when learned.
-    With ``held``/``hold2`` the estimate used is held + beta (p_hat - held) (manip.scheme2.step.network_estimate)."""
+    With ``held``/``hold2`` the estimate used is held + beta (p_hat - held) (manip.kernels.step.network_estimate)."""
     p_hat = est(x)
     ps = experts(psi) if experts is not None else psi
     if held is not None:
@@ -148,7 +148,7 @@ class Scheme2(BatchedPlants):
             if self.kinematics is not None else None
 
     def _buffers(self) -> tuple[Memory, weakform.Segment]:
-        """The buffers carried from sample to sample (manip.scheme2.state.Memory) and the weak-form
+        """The buffers carried from sample to sample (manip.kernels.state.Memory) and the weak-form
         segment (manip.estimators.weakform), each sized for what the rung stores."""
         cfg, n, nd = self.cfg, self.n, self.cfg.ndof
         P, B = len(cfg.est_index), self.ev.theta.shape[1]
@@ -169,7 +169,7 @@ class Scheme2(BatchedPlants):
         return max(1, int(round(self.cfg.history_tap / self.dt)))
 
     def _consts(self, rms: np.ndarray) -> Consts:
-        """The run's settings as the compiled step reads them (manip.scheme2.state.Consts)."""
+        """The run's settings as the compiled step reads them (manip.kernels.state.Consts)."""
         cfg, nd, est = self.cfg, self.cfg.ndof, self.cfg.est_index
         kp, kd = np.array(cfg.kp, float), np.array(cfg.kd, float)
         known = self.known.copy()

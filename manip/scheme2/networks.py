@@ -1,6 +1,6 @@
 """Torch modules of scheme 2 (Fig. 14), batched over N independent seeds, float64: the
 estimation network, the learned Psi experts and the estimation network with memory. As in
-scheme 1 the compiled loop (manip.scheme2.step) updates their memory in place.
+scheme 1 the compiled loop (manip.kernels.step) updates their memory in place.
 """
 from __future__ import annotations
 

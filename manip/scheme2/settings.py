@@ -93,10 +93,10 @@ class HistorySettings:
     history_horizon: int = 8      # blocks over which its prediction error is measured
     evidence: str = "auto"        # sample (each sample's Psi of the measured q, q', q'') | weak (the weak form of
                                   # the measured q, manip.estimators.weakform) | auto: sample without sensor noise,
-                                  # under noise output-error (weak with the look or learned Psi) | off (cue=on: learn as auto,
-                                  # test on the visual prior alone)
+                                  # under noise output-error (weak with the look or learned Psi)
+                                  # | off (cue=on: learn as auto, test on the visual prior alone)
                                   # | output-error (the output-error estimator's evidence over the segment, its
-                                  # switches the weak form's detector's: manip.scheme2.output_error_rung)
+                                  # switches the weak form's detector's: manip.kernels.output_error_rung)
 
     def check(self) -> None:
         if self.evidence not in ("auto", "sample", "weak", "off", "output-error"):

@@ -14,7 +14,7 @@ manip.estimators.rungs). A sample is a short pipeline, each stage its own kernel
 
 The stages are inlined into `est_step` (a compiled call reference-counts every array it is
 given, and StepState holds about eighty). `run_samples` is the front door: keyword arguments,
-checked, one compiled call. The state travels in manip.scheme2.state.StepState."""
+checked, one compiled call. The state travels in manip.kernels.state.StepState."""
 from __future__ import annotations
 
 import math

@@ -197,7 +197,7 @@ class Rung:
 
 
 def run_samples(*, plant, k0: int, k_reset: int, state: StepState, rung: Rung, compiled: bool = True) -> None:
-    """The front door of the rung's epoch (manip.scheme2.step.run_samples' contract, with the
+    """The front door of the rung's epoch (manip.kernels.step.run_samples' contract, with the
     group's Rung): compiled, or (``compiled=False``) the same samples from Python."""
     check_state(state, k0, k_reset)
     if rung.count.shape[0] != state.ep.xd.shape[0]:

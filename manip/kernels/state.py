@@ -1,7 +1,7 @@
 """What scheme 2's compiled step works on, in named tuples a reader can follow by name: `Epoch`
 (what one epoch feeds in), `Memory` (buffers carried across samples), `Net` and `Experts`
 (learned weights), `Consts` (settings and learning rates), `Scratch` (work arrays, made once per
-epoch and group) and `StepState`, all of them together: the one argument of manip.scheme2.step's
+epoch and group) and `StepState`, all of them together: the one argument of manip.kernels.step's
 kernels besides the sample's indices. The live MuJoCo arrays are manip.physics.stepping.PlantIO,
 the weak-form evidence manip.estimators.weakform.Segment, the history network's weights
 manip.estimators.evidence.Evidence, the visual prior in force manip.integrated.look.Look."""
@@ -180,4 +180,4 @@ class StepState(NamedTuple):
     trace: np.ndarray   # (N, T, 3 nd + P) u_ff, u_fb, x (true) and the estimate used, per sample
     sc: Scratch
     oe_items: np.ndarray  # (N, N_ITEMS, Q) the history network's items on the output-error evidence
-                          # (evidence=output-error: manip.scheme2.output_error_rung), else unused
+                          # (evidence=output-error: manip.kernels.output_error_rung), else unused
