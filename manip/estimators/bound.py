@@ -345,7 +345,7 @@ def _hold_inputs(model, payloads, q0, qd0, u, sigma, rel_step, state_step, rigid
         if not np.isfinite(arr).all():
             raise InputError(f"{name}: non-finite values")
     for row in p:
-        Payload("payload", *row[:3], None, *row[3:])  # M > 0, B >= 0, K >= 0, I_com >= 0
+        Payload.of_row("payload", row)  # M > 0, B >= 0, K >= 0, I_com >= 0
     if model != "arm" and p.shape[1] == 6 and p[:, 3:].any():
         raise InputError("payloads: a shape (cx, cy, I_com) acts on the arm alone (the cart slides)")
     if isinstance(sigma, bool) or not (isinstance(sigma, (int, float)) and math.isfinite(sigma) and sigma > 0):
