@@ -1,8 +1,9 @@
 """`manip reproduce`: every experiment at its default budget and the scheme-2 ladder beside it,
 the arm's history network under realistic sensor noise, then the report and one video per
 experiment, into one folder; ``--full`` adds the learned-Psi experiments, the ladder under each
-noisy sensing setting, what model error and sensor delay cost, the noise curve, and Section 7's
-integrated scheme with its rungs and hard cases."""
+noisy sensing setting (the output-error rung with it), what model error and sensor delay cost,
+the noise curve, Section 7's integrated scheme with its rungs and hard cases, objects with shape
+(Section 6.3) and the noisy history network on the weak form's evidence (its default before)."""
 from __future__ import annotations
 
 import dataclasses
@@ -36,7 +37,8 @@ LADDER = (("true", dict(estimator="true"), None),
           ("supervised", dict(estimator="supervised", sim_seconds=2000.0), 2))
 FULL_ONLY = ("estimation-arm-learned", "estimation-arm-history-learned",  # learned Psi: behind --full
              "estimation-arm-history-structured", "monolithic-both",
-             "integrated-arm", "integrated-cart")  # Section 7, with its rungs and hard cases (INTEGRATED)
+             "integrated-arm", "integrated-cart",  # Section 7, with its rungs and hard cases (INTEGRATED)
+             "estimation-arm-rigid", "estimation-arm-rigid-history")  # objects with shape (Section 6.3)
 # Section 7's rungs beside each integrated experiment, and its hard cases evaluated on it (manip.study.integrated)
 INTEGRATED = (("cue-off", dict(cue="off")), ("evidence-off", dict(evidence="off")))
 HARD_CASES = (("mislead", "next"), ("unknown-cue", "unknown"))
@@ -88,6 +90,8 @@ def plan(quick: bool = False, full: bool = False) -> list[tuple[str, object, obj
         noisy += [(f"estimation-{model}-least-squares-{w:g}", dataclasses.replace(
             scheme2.EXPERIMENTS[f"estimation-{model}"], estimator="least-squares", window=w))
             for model in ("cart", "arm") for w in (0.1, 0.5, 1.4)]
+        noisy += [(f"estimation-{model}-output-error", dataclasses.replace(  # the rung at the bound: under noise
+            scheme2.EXPERIMENTS[f"estimation-{model}"], estimator="output-error")) for model in ("cart", "arm")]
         out += [(f"{k}-{setting}", dataclasses.replace(c, sensor_noise=setting), scheme2) for setting in SENSING
                 for k, c in noisy if (k, setting) != NOISY_DEFAULT]
         arm = {"estimation-arm-history": scheme2.EXPERIMENTS["estimation-arm-history"],
@@ -95,6 +99,8 @@ def plan(quick: bool = False, full: bool = False) -> list[tuple[str, object, obj
                                                                 estimator="window-fit")}
         out += [(f"{k}-realistic-{suffix}", dataclasses.replace(c, sensor_noise="realistic", **changes), scheme2)
                 for suffix, changes in IMPERFECT for k, c in arm.items()]
+        out.append(("estimation-arm-history-realistic-weak", dataclasses.replace(  # the history network's evidence before
+            scheme2.EXPERIMENTS["estimation-arm-history"], sensor_noise="realistic", evidence="weak"), scheme2))
     if quick:
         small1 = dict(seeds=2, sim_seconds=4.0, test_seconds=3.0, trace_seconds=2.0)
         small2 = dict(seeds=2, sim_seconds=4.0, test_holds=1, test_hold=0.6, trace_seconds=2.0)
