@@ -33,7 +33,7 @@ def test_every_noisy_hold_records_the_bound_of_its_own_commands(noisy_run):
             assert t["bound_vs_time"]["0"]["M"] is None  # inf: not determined
             assert t["bound_vs_time"]["0.5"]["B"] == pytest.approx(np.median(bound[m, hs, 4, 1]), rel=1e-12)
     eff = table.row(s)["efficiency"]
-    assert set(eff) == set(table.LABELS)
+    assert set(eff) == set(table.labels_of(s))  # 0.6 s holds: no 1 s probe
     pooled = [eff[lab][p]["pooled"] for lab in ("0.25", "0.5") for p in "MBK"]
     assert all(v is not None and 0.05 < v < 10 for v in pooled), pooled  # output-error: near the bound
 
