@@ -115,8 +115,9 @@ def test_sigkill_at_a_random_moment(tmp_path, killed):
                        capture_output=True, text=True, timeout=300)
     if r.returncode == 0:
         same_run(Path(killed[0]["run"]), run)
-    else:
-        assert r.returncode == 2 and one_line_error(r.stderr) and "no checkpoint.pt" in r.stderr
+    else:  # killed before the first checkpoint, or before the run folder was made (the imports take seconds)
+        assert r.returncode == 2 and one_line_error(r.stderr) and \
+            ("no checkpoint.pt" in r.stderr or ("not a folder" in r.stderr and not run.exists())), r.stderr
 
 
 def test_one_writer_per_run_folder(killed, tmp_path, cli):

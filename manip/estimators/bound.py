@@ -50,11 +50,10 @@ import numba
 import numpy as np
 
 from ..errors import InputError
-from ..physics import twolink
+from ..physics import stepping, twolink
 from ..physics.feedback import GAINS
 from ..physics.payloads import COM_RANGE, RIGID_PARAMS, Payload, physical_of, rigid_params_of
 from ..physics.plant import Plant, model_info
-from ..physics.stepping import mujoco_step_function
 from ..physics.trajectory import DEFAULT_SPECS, POS, VEL, OUTrajectory
 
 PARAMS = ("M", "B", "K")  # the payload's parameters, in Payload.params order
@@ -220,7 +219,7 @@ def replay(plant: Plant, payloads: np.ndarray, q0: np.ndarray, qd0: np.ndarray, 
         plant.model.body_sameframe[plant.payload_ids] = 0  # (0, the full transform, is always safe: MuJoCo's doc)
     plant.reset(q0, qd0)
     out = np.empty((plant.n, u.shape[1] + 1, plant.ndof))
-    _replay_kernel(mujoco_step_function(), plant.model._address, plant.data._address, plant.qpos, plant.ctrl,
+    _replay_kernel(*stepping.pointers(plant.model, plant.data), plant.qpos, plant.ctrl,
                    np.ascontiguousarray(u, dtype=float), np.ascontiguousarray(hold_of, dtype=np.int64), out)
     warn = plant.warnings()
     for w in plant.data.warning:

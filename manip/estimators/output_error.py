@@ -63,9 +63,10 @@ import numpy as np
 from numba import typed
 
 from ..errors import InputError
+from ..physics import stepping
 from ..physics.payloads import COM_RANGE, GYRATION_RANGE, RIGID_PARAMS
 from ..physics.plant import Plant, model_info
-from ..physics.stepping import mujoco_step_function
+from ..physics.stepping import mujoco_set_const_function, mujoco_step_function
 from .bound import estimate_spec
 from .output_error_members import (  # noqa: F401
     NEEDS_SET_CONST,
@@ -75,7 +76,6 @@ from .output_error_members import (  # noqa: F401
     add_sample,
     member_payloads,
     members_ok,
-    mujoco_set_const_function,
     payload_scale,
     physical,
     start_members,
@@ -377,8 +377,7 @@ class OutputError:
                           COM_RANGE[1], EXACT_STD if rigid and sigma == 0 else math.inf)
         self.plants = [Plant(model, T + 1) for _ in range(self.n)]
         self.reps = typed.List([_replica(p) for p in self.plants])
-        self.m_ptrs = np.array([p.model._address for p in self.plants], dtype=np.int64)
-        self.d_ptrs = np.array([p.data._address for p in self.plants], dtype=np.int64)
+        self.m_ptrs, self.d_ptrs = stepping.addresses(self.plants)
         z = lambda *shape: np.zeros((self.n, *shape))  # noqa: E731
         self.st = State(z(T), np.ones((self.n, T)), z(self.W), z(T, T), z(T), z(T), np.ones((self.n, T)), z(T), z(T),
                         z(T, T), np.zeros(self.n, np.int64), z(), np.zeros(self.n, np.int64),

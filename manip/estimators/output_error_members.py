@@ -4,13 +4,8 @@ its linear parameters), their steps and the normal equations' samples; the conta
 """
 from __future__ import annotations
 
-import ctypes
-import functools
-import glob
-import os
 from typing import NamedTuple
 
-import mujoco
 import numba
 import numpy as np
 
@@ -21,19 +16,6 @@ from ..physics.stepping import STATE_BOUND
 # (a jointless body's mass enters the composite inertia directly; tests/test_output_error.py
 # checks it); the cart's body mass acts only through dof_M0, which mj_setConst computes.
 NEEDS_SET_CONST = {"arm": False, "cart": True}
-
-
-@functools.lru_cache(maxsize=1)
-def mujoco_set_const_function():
-    """MuJoCo's C ``mj_setConst(mjModel*, mjData*)`` as a ctypes function, from the library the
-    bindings load (as manip.physics.stepping.mujoco_step_function finds mj_step)."""
-    here = os.path.dirname(mujoco.__file__)
-    libs = sorted(glob.glob(os.path.join(here, "libmujoco*.so*")) + glob.glob(os.path.join(here, "libmujoco*.dylib")))
-    if not libs:
-        return None
-    fn = ctypes.CDLL(libs[0]).mj_setConst
-    fn.argtypes, fn.restype = [ctypes.c_void_p, ctypes.c_void_p], None
-    return fn
 
 
 # ---- containers -----------------------------------------------------------------------------

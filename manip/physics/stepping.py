@@ -38,23 +38,40 @@ def hold_still(m, ctrl, qpos, qvel):
         qvel[m, d] = 0.0
 
 
-@functools.lru_cache(maxsize=1)
-def mujoco_step_function():
-    """MuJoCo's C ``mj_step(const mjModel*, mjData*)`` as a ctypes function, so compiled code can
-    step the plant without returning to Python. It comes from the shared library that the
-    ``mujoco`` bindings themselves load, so it acts on the same MjModel/MjData (their
-    ``_address``)."""
+def _mujoco_function(name: str):
+    """MuJoCo's C function ``name(const mjModel*, mjData*)`` as a ctypes function, from the shared
+    library that the ``mujoco`` bindings themselves load, so that it acts on the same MjModel/MjData
+    (their ``_address``); None where no library is found."""
     libs = sorted(glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco*.so*")) +
                   glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco*.dylib")))
     if not libs:
         return None
-    step = ctypes.CDLL(libs[0]).mj_step
-    step.argtypes, step.restype = [ctypes.c_void_p, ctypes.c_void_p], None
-    return step
+    fn = getattr(ctypes.CDLL(libs[0]), name)
+    fn.argtypes, fn.restype = [ctypes.c_void_p, ctypes.c_void_p], None
+    return fn
+
+
+@functools.lru_cache(maxsize=1)
+def mujoco_step_function():
+    """MuJoCo's ``mj_step``, so compiled code can step the plant without returning to Python."""
+    return _mujoco_function("mj_step")
+
+
+@functools.lru_cache(maxsize=1)
+def mujoco_set_const_function():
+    """MuJoCo's ``mj_setConst``, so compiled code can make a changed body mass or shape act."""
+    return _mujoco_function("mj_setConst")
+
+
+def addresses(plants) -> tuple[np.ndarray, np.ndarray]:
+    """(model addresses, data addresses) (n,) int64 of plants' MjModel/MjData, for a compiled loop
+    over several models (manip.estimators.output_error's replicas)."""
+    return (np.array([p.model._address for p in plants], dtype=np.int64),
+            np.array([p.data._address for p in plants], dtype=np.int64))
 
 
 def pointers(model: mujoco.MjModel, data: mujoco.MjData) -> tuple:
     """(mj_step, the MjModel's address, the MjData's address): what a compiled loop needs to step
-    ``data`` of ``model`` itself (mujoco_step_function). The one place that reads MuJoCo's raw
-    pointers; the kernels' front doors call it."""
+    ``data`` of ``model`` itself (mujoco_step_function). With `addresses`, the one place that reads
+    MuJoCo's raw pointers; the kernels' front doors call them."""
     return mujoco_step_function(), model._address, data._address

@@ -99,7 +99,8 @@ def plan(quick: bool = False, full: bool = False) -> list[tuple[str, object, obj
                                                                 estimator="window-fit")}
         out += [(f"{k}-realistic-{suffix}", dataclasses.replace(c, sensor_noise="realistic", **changes), scheme2)
                 for suffix, changes in IMPERFECT for k, c in arm.items()]
-        out.append(("estimation-arm-history-realistic-weak", dataclasses.replace(  # the history network's evidence before
+        # the noisy history network on its evidence before issue 30, the weak form
+        out.append(("estimation-arm-history-realistic-weak", dataclasses.replace(
             scheme2.EXPERIMENTS["estimation-arm-history"], sensor_noise="realistic", evidence="weak"), scheme2))
     if quick:
         small1 = dict(seeds=2, sim_seconds=4.0, test_seconds=3.0, trace_seconds=2.0)
