@@ -47,3 +47,12 @@ def example():
         spec.loader.exec_module(mod)
         return mod
     return load
+
+
+# The longest files first: under `-n auto --dist loadfile` a worker takes a file whole, so the
+# reproduction's end-to-end test (about 4 min here) starts at once instead of running alone at the end.
+FIRST = ("test_study_report.py", "test_study_sweep.py", "test_runs_hardening.py", "test_scheme1_runs.py")
+
+
+def pytest_collection_modifyitems(items):
+    items.sort(key=lambda item: FIRST.index(item.path.name) if item.path.name in FIRST else len(FIRST))

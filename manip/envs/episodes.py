@@ -216,7 +216,7 @@ class Episodes:
         self.flags = np.zeros(n, dtype=np.int64)
         self._any_switched = False
         p = self.plant
-        self.io = PlantIO(p.qpos, p.qvel, p.qacc, p.ctrl)
+        self.io = PlantIO(p.qpos, p.qvel, p.qacc, p.ctrl_rows)
         self.step_fn, self._model_ptr, self._data_ptr = stepping.pointers(p.model, p.data)
         self.trajs: list[OUTrajectory | None] = [None] * n
         self.task_rngs: list = [None] * n

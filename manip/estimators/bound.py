@@ -219,7 +219,7 @@ def replay(plant: Plant, payloads: np.ndarray, q0: np.ndarray, qd0: np.ndarray, 
         plant.model.body_sameframe[plant.payload_ids] = 0  # (0, the full transform, is always safe: MuJoCo's doc)
     plant.reset(q0, qd0)
     out = np.empty((plant.n, u.shape[1] + 1, plant.ndof))
-    _replay_kernel(*stepping.pointers(plant.model, plant.data), plant.qpos, plant.ctrl,
+    _replay_kernel(*stepping.pointers(plant.model, plant.data), plant.qpos, plant.ctrl_rows,
                    np.ascontiguousarray(u, dtype=float), np.ascontiguousarray(hold_of, dtype=np.int64), out)
     warn = plant.warnings()
     for w in plant.data.warning:

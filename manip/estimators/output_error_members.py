@@ -20,8 +20,9 @@ NEEDS_SET_CONST = {"arm": False, "cart": True}
 
 # ---- containers -----------------------------------------------------------------------------
 class Replica(NamedTuple):
-    """One seed's MjModel of R = 1 + n_theta members: live views of its state and command (R, nd)
-    and of the model fields that hold a payload, and each member's element ids."""
+    """One seed's MjModel of R = 1 + n_theta members: live views of its state (R, nd), its
+    actuators' commands (R, nu per member, the motors' first) and the model fields that hold a
+    payload, and each member's element ids."""
 
     qpos: np.ndarray
     qvel: np.ndarray
@@ -180,7 +181,7 @@ def start_members(set_const, m_ptr, d_ptr, rep, s, st, cfg):
 @numba.njit(cache=True)
 def step_members(step, m_ptr, d_ptr, rep, u):
     """Every member of one replica one 2 ms step under the command u (nd) [N m or N]."""
-    R, nd = rep.ctrl.shape
+    R, nd = rep.qpos.shape
     for i in range(R):
         for d in range(nd):
             rep.ctrl[i, d] = u[d]
@@ -235,7 +236,7 @@ def replica(plant: Plant) -> Replica:
     """The live views of one seed's Plant that the kernels read and write."""
     m = plant.model
     spring = plant.spring_ids if plant.spring_ids is not None else np.full(plant.n, -1)
-    return Replica(plant.qpos, plant.qvel, plant.ctrl, m.body_mass, m.actuator_biasprm, m.dof_damping,
+    return Replica(plant.qpos, plant.qvel, plant.ctrl_rows, m.body_mass, m.actuator_biasprm, m.dof_damping,
                    m.jnt_stiffness, plant.payload_ids.astype(np.int64), np.asarray(spring, dtype=np.int64),
                    plant.dof_ids[:, 0].astype(np.int64), plant.joint_ids[:, 0].astype(np.int64), m.body_ipos,
                    m.body_inertia, m.body_sameframe)

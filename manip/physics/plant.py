@@ -123,7 +123,10 @@ class Plant:
         self.qpos = self.data.qpos.reshape(n, self.ndof)
         self.qvel = self.data.qvel.reshape(n, self.ndof)
         self.qacc = self.data.qacc.reshape(n, self.ndof)
-        self.ctrl = self.data.ctrl.reshape(n, nu1)[:, : self.ndof]
+        # every actuator's command, a row per member (C-contiguous: the type compiled kernels see for
+        # any n, so a one-seed plant compiles no kernel twice); they write the motors' first ndof columns
+        self.ctrl_rows = self.data.ctrl.reshape(n, nu1)
+        self.ctrl = self.ctrl_rows[:, : self.ndof]  # the motors' commands (n, ndof) [N m or N]
         self.dt = float(m.opt.timestep)  # [s]
         ids = self.payload_ids  # the model file's centre of mass, orientation and inertia of the payload
         self._shape0 = (m.body_ipos[ids].copy(), m.body_iquat[ids].copy(), m.body_inertia[ids].copy())

@@ -20,8 +20,9 @@ COMMAND_BOUND = 1e6  # |u| [N or N m]
 
 
 class PlantIO(NamedTuple):
-    """Live MuJoCo arrays (N, ndof) of one group of seeds: the true state, the last step's
-    acceleration, the command. A compiled step reads and writes them in place."""
+    """Live MuJoCo arrays of one group of seeds: the true state, the last step's acceleration (N,
+    ndof), and every actuator's command (N, nu per member; `Plant.ctrl_rows`), whose first ndof
+    columns are the motors'. A compiled step reads and writes them in place."""
 
     qpos: np.ndarray
     qvel: np.ndarray

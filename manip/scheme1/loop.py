@@ -102,7 +102,7 @@ class Scheme1(BatchedPlants):
         k0 = self.step_count
         self.run(lambda g, p: run_samples(
             network=self.cfg.network, plant=p, k0=k0, ep=fel.Epoch(*(a[g] for a in ep)),
-            io=PlantIO(p.qpos, p.qvel, p.qacc, p.ctrl), mem=fel.Memory(*(a[g] for a in self.mem)),
+            io=PlantIO(p.qpos, p.qvel, p.qacc, p.ctrl_rows), mem=fel.Memory(*(a[g] for a in self.mem)),
             w=fel.Weights(*(a[g] for a in self.weights)), c=self.settings, status=self.status[g], trace=self.trace[g],
             compiled=self.compiled), self.T)
         self.epochs_done += 1

@@ -178,7 +178,7 @@ class Scheme2(BatchedPlants):
         return Consts(
             estimator=ESTIMATORS[cfg.estimator], body=body_of(cfg.model, self.arm), dt=self.dt,
             top=2 * self.lin_ranges[:, 1], bottom=2 * np.minimum(self.lin_ranges[:, 0], 0.0),
-            pscale=self.lin_ranges[:, 1], unit=1.0 / rms, prior=self.start * rms,
+            pscale=np.ascontiguousarray(self.lin_ranges[:, 1]), unit=1.0 / rms, prior=self.start * rms,
             hold2=(cfg.hold * rms) ** 2,
             gamma=cfg.adapt_rate / rms**2, est_idx=np.array(est, dtype=np.int64), known=known, kp=kp, kd=kd,
             lam=kp / kd, kd_mean=float(kd.mean()), composite=cfg.composite_weight,
@@ -295,7 +295,7 @@ class Scheme2(BatchedPlants):
         n_hid, n_in = self.net.V1.shape[1], self.net.V1.shape[2]
         P, nd = self.consts.top.shape[0], ep.xd.shape[2]
         return StepState(
-            Epoch(*(a[g] for a in ep)), PlantIO(p.qpos, p.qvel, p.qacc, p.ctrl), Memory(*(a[g] for a in self.mem)),
+            Epoch(*(a[g] for a in ep)), PlantIO(p.qpos, p.qvel, p.qacc, p.ctrl_rows), Memory(*(a[g] for a in self.mem)),
             weakform.Segment(*(a[g] for a in self.seg)), Look(*(a[g] for a in self.look)),
             Net(*(a[g] for a in self.net)), Experts(*(a[g] for a in self.xp)),
             self.kin._replace(**{f: getattr(self.kin, f)[g] for f in ("W1", "b1", "W2", "b2", "scale")}),
