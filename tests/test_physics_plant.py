@@ -1,9 +1,11 @@
 """Plant: run-time payloads equal compiled ones, batch members are independent, inverse dynamics."""
+import numba
 import numpy as np
 import pytest
 
 from manip import InputError, Payload
 from manip.physics.plant import Plant, models_dir
+from manip.physics.stepping import PlantIO
 
 
 def _rollout(plant, steps=500, seed=0):
@@ -138,3 +140,15 @@ def test_bad_shapes_and_names_rejected(tmp_path):
                      '<geom size=".1"/></body></worldbody></mujoco>')
     with pytest.raises(InputError, match="lacks a named element|expected joints"):
         Plant("cart", 1, other)
+
+
+@pytest.mark.parametrize("model", ["cart", "arm"])
+def test_kernels_see_one_array_type_for_any_number_of_members(model):
+    # A compiled kernel is compiled once per argument type: a one-member plant must give the
+    # kernels the same array layouts as a batch, or each epoch kernel is compiled twice.
+    types = {numba.typeof(PlantIO(p.qpos, p.qvel, p.qacc, p.ctrl_rows)) for p in (Plant(model, n) for n in (1, 2, 5))}
+    assert len(types) == 1
+    p = Plant(model, 3)
+    p.ctrl_rows[:] = 0.0
+    p.ctrl[:] = 7.0  # the motors' commands are the first ndof columns of every row
+    assert (p.ctrl_rows[:, : p.ndof] == 7.0).all() and (p.ctrl_rows[:, p.ndof:] == 0.0).all()

@@ -477,3 +477,12 @@ def test_every_estimator_completes_with_finite_recognition_and_tracking(tmp_path
             if estimator == "true":
                 assert all(v == 0 for e in t["error_vs_time"].values() for v in e.values())
                 assert t["recognition_time"] == 0.0 and t["rmse_learned"] < t["rmse_feedback_only"] / 20
+
+
+@pytest.mark.parametrize("name", ["estimation-cart", "estimation-arm", "estimation-arm-rigid"])
+def test_the_kernels_constants_are_c_contiguous(name):
+    # a strided field would be a second argument type, and a second compilation of every epoch kernel
+    consts = _sim(_cfg(name, seeds=2)).consts
+    arrays = {f: v for f, v in consts._asdict().items() if isinstance(v, np.ndarray)}
+    assert arrays and all(v.flags.c_contiguous for v in arrays.values()), \
+        [f for f, v in arrays.items() if not v.flags.c_contiguous]
