@@ -43,11 +43,12 @@ def test_sb3_check_env_reports_no_error(model):
 
 
 @pytest.mark.parametrize("model", ["arm", "cart"])
-def test_make_vec_env_and_ppo_train(model, one_thread):
+def test_make_vec_env_and_ppo_train(model, one_thread, tmp_path, monkeypatch):
     """make_vec_env(ID, n_envs=4) makes rgb_array environments without a GL context, and PPO trains
     on them without one: 2048 steps, 20 episodes of 100 steps (2 s at frame_skip=10) recorded by
     SB3's Monitor, the policy's weights moved. The VecEnv's render() then tiles the 4 frames of
     640x480, the default size."""
+    monkeypatch.setenv("SB3_LOGDIR", str(tmp_path))  # SB3's logger makes a folder; not in /tmp for each run
     venv = make_vec_env(IDS[model], n_envs=4, seed=0, env_kwargs=dict(frame_skip=10, episode_seconds=2.0, hold=0.5))
     assert venv.render_mode == "rgb_array"
     ppo = PPO("MlpPolicy", venv, n_steps=128, batch_size=128, n_epochs=2, seed=0, device="cpu")
