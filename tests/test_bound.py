@@ -1,12 +1,29 @@
 """The Cramer-Rao bound (manip.estimators.bound) against what can be computed without it: the cart's
 sensitivities from its own linear recursion, and the bound's behaviour that could fail."""
+import importlib.util
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from manip.errors import InputError
 from manip.estimators import bound
+from manip.physics.payloads import physical_of
 
 DT = 0.002
+
+
+@pytest.fixture(scope="module")
+def bound_sysid():
+    """scripts/bound_sysid.py as a module: the comparison with mujoco.sysid. Skipped without the
+    mujoco[sysid] extra."""
+    pytest.importorskip("scipy")
+    pytest.importorskip("absl")
+    spec = importlib.util.spec_from_file_location(
+        "bound_sysid", Path(__file__).resolve().parents[1] / "scripts" / "bound_sysid.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
 
 
 def cart_recursion(M, B, K, x0, v0, u):
@@ -123,21 +140,14 @@ def test_bad_input(kwargs, match):
         bound.hold_bounds(**args)
 
 
-def test_bound_matches_mujoco_sysid():
+def test_bound_matches_mujoco_sysid(bound_sysid):
     """mujoco.sysid's intervals (output-error least squares, the same unknowns and data, its
     half-width as a std with the noise std given) agree with the bound within 25 % (measured: 0.1 %),
     its estimate lies within four bound stds of the truth and the output-error rung's within two
     bound stds of sysid's; one 0.3 s hold per model
     (scripts/bound_sysid.py runs three each and prints the wall times). Skipped without the
     mujoco[sysid] extra."""
-    pytest.importorskip("scipy")
-    pytest.importorskip("absl")
-    import importlib.util
-    from pathlib import Path
-    path = Path(__file__).resolve().parents[1] / "scripts" / "bound_sysid.py"
-    spec = importlib.util.spec_from_file_location("bound_sysid", path)
-    bs = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bs)
+    bs = bound_sysid
     rng = np.random.default_rng(0)
     for model, p in (("arm", (8, 3, 1)), ("cart", (5, 0, 0))):
         sigma = bs.SIGMA[model]
@@ -246,20 +256,12 @@ def test_rigid_proxy_bound_and_bad_input(shaped_hold):
             bound.hold_bounds(**kwargs)
 
 
-def test_rigid_bound_matches_mujoco_sysid():
+def test_rigid_bound_matches_mujoco_sysid(bound_sysid):
     """A shaped 0.5 s hold: mujoco.sysid's fit of the physical parameters (M, B, K, the centre of mass,
     I_com and the switch state) and its covariance with the delta method agree with hold_bounds_rigid's
     report within 25 % (measured: 2 %), its estimate lies within four bound stds of the truth and the
     output-error rung's within two of sysid's (scripts/bound_sysid.py). Skipped without mujoco[sysid]."""
-    pytest.importorskip("scipy")
-    pytest.importorskip("absl")
-    import importlib.util
-    from pathlib import Path
-    path = Path(__file__).resolve().parents[1] / "scripts" / "bound_sysid.py"
-    spec = importlib.util.spec_from_file_location("bound_sysid", path)
-    bs = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bs)
-    from manip.physics.payloads import physical_of
+    bs = bound_sysid
     q0, qd0, u = bound.proxy_hold("arm", SHAPED, 0.5)
     y = bs.measured("arm", SHAPED, q0, qd0, u, 3e-5, np.random.default_rng(0))
     ours = bs.rigid_bound(SHAPED, q0, qd0, u, 3e-5)

@@ -62,6 +62,16 @@ def _flat(d, pre=""):
     return out
 
 
+def _assert_same_returns(a, b, k):
+    """Two vector environments' reset or step returns equal bit for bit, info and dtypes included."""
+    for x, y in zip(a[:-1], b[:-1]):
+        np.testing.assert_array_equal(x, y)
+    fa, fb = _flat(a[-1]), _flat(b[-1])
+    assert fa.keys() == fb.keys()
+    for key in fa:
+        assert fa[key].dtype == fb[key].dtype and np.array_equal(fa[key], fb[key]), (k, key)
+
+
 def test_vector_env_is_sync_vector_env_bit_for_bit():
     """Native vector (N copies in one MjModel) against gymnasium's SyncVectorEnv over N single
     environments: observations, rewards, ends and infos equal, through switches, autoresets (which
@@ -86,12 +96,7 @@ def test_vector_env_is_sync_vector_env_bit_for_bit():
             act = rng.normal(0, 2, (3, 2))
             a, b = native.step(act), sync.step(act)
             ends += int(a[3].sum())
-        for x, y in zip(a[:-1], b[:-1]):
-            np.testing.assert_array_equal(x, y)
-        fa, fb = _flat(a[-1]), _flat(b[-1])
-        assert fa.keys() == fb.keys()
-        for key in fa:
-            assert fa[key].dtype == fb[key].dtype and np.array_equal(fa[key], fb[key]), (k, key)
+        _assert_same_returns(a, b, k)
     assert ends >= 6  # every member was truncated and reset at least twice
 
 
@@ -355,10 +360,7 @@ def test_vector_env_frame_skip_and_frames_are_sync_vector_env():
             act = rng.normal(0, 2, (3, 2))
             a, b = native.step(act), sync.step(act)
             ends += int(a[3].sum())
-        for x, y in zip(a[:-1], b[:-1]):
-            np.testing.assert_array_equal(x, y)
-        fa, fb = _flat(a[-1]), _flat(b[-1])
-        assert fa.keys() == fb.keys() and all(np.array_equal(fa[key], fb[key]) for key in fa), k
+        _assert_same_returns(a, b, k)
         if k % 9 == 0 or (k != 10 and a[3].any()):
             ra, rb = native.render(), sync.render()
             assert len(ra) == 3 and all(np.array_equal(x, y) for x, y in zip(ra, rb)), k
