@@ -313,8 +313,7 @@ def _payload_rows(payloads, rigid: bool) -> np.ndarray:
     zeros)."""
     items = [payloads] if isinstance(payloads, Payload) else payloads
     if not isinstance(items, np.ndarray) and any(isinstance(x, Payload) for x in items):
-        rows = [(x.params + x.shape if x.has_shape else x.params) if isinstance(x, Payload) else tuple(x)
-                for x in items]
+        rows = [x.row if isinstance(x, Payload) else tuple(x) for x in items]
         w = max(len(r) for r in rows)
         p = np.array([tuple(r) + (0.0,) * (w - len(r)) for r in rows], dtype=float)
     else:
@@ -499,7 +498,7 @@ def proxy_bound(*, model: str, payload, sigma: float, seconds: float = 1.0, seed
         std = hold_bounds_rigid(payloads=pay, q0=q0, qd0=qd0, u=u, sigma=sigma, estimate=estimate, probes=times)
         names = RIGID_REPORT
     else:
-        rows = np.array(pay.params + pay.shape) if pay.has_shape else np.array(pay.params)
+        rows = np.array(pay.row)
         std = hold_bounds(model=model, payloads=rows, q0=q0, qd0=qd0, u=u, sigma=sigma, estimate=est, probes=times)
         names = tuple(PARAMS[j] for j in est)
     out: dict = {"seconds": times}

@@ -76,6 +76,11 @@ class Payload:
         return self.shape != (0.0, 0.0, 0.0)
 
     @property
+    def row(self) -> tuple[float, ...]:
+        """(M, B, K), or (M, B, K, cx, cy, I_com) for an object with shape: the row `of_row` reads."""
+        return self.params + self.shape if self.has_shape else self.params
+
+    @property
     def I(self) -> float:  # noqa: E743 (the paper's and the issue's symbol)
         """Inertia about the hand's axis (the tip), parallel-axis theorem: I_com + M (cx^2 + cy^2) [kg m^2]."""
         return self.I_com + self.M * (self.cx**2 + self.cy**2)

@@ -158,9 +158,8 @@ class Plant:
         if isinstance(payloads, np.ndarray):
             p = np.asarray(payloads, dtype=float)
         else:
-            rows = [(x.params + x.shape if x.has_shape else x.params) if isinstance(x, Payload) else x
-                    for x in np.atleast_1d(np.asarray(payloads, dtype=object))] if not isinstance(payloads, Payload) \
-                else [payloads.params + payloads.shape if payloads.has_shape else payloads.params]
+            items = [payloads] if isinstance(payloads, Payload) else np.atleast_1d(np.asarray(payloads, dtype=object))
+            rows = [x.row if isinstance(x, Payload) else x for x in items]
             if len({np.size(r) for r in rows}) > 1:
                 rows = [np.concatenate([np.ravel(r), np.zeros(6 - np.size(r))]) if np.size(r) == 3 else r for r in rows]
             try:
