@@ -64,7 +64,7 @@ def _gain(seed_row: dict, t: dict) -> float:
     return t["rmse_feedback_only"] / t["rmse_learned"] if seed_row["status"] == "ok" and t["rmse_learned"] else 0.0
 
 
-def _by_object(summary: dict, value) -> dict[str, list]:
+def by_object(summary: dict, value) -> dict[str, list]:
     """value(seed row, test row) of every seed, per in-range test object."""
     out: dict[str, list] = {}
     for s in summary["per_seed"]:
@@ -76,8 +76,8 @@ def _by_object(summary: dict, value) -> dict[str, list]:
 
 def per_object(summary: dict) -> dict:
     """Per in-range test object, the median over seeds of its recognition time and tracking gain."""
-    rec = _by_object(summary, lambda s, t: t["recognition_time"] if s["status"] == "ok" else None)
-    gain = _by_object(summary, _gain)
+    rec = by_object(summary, lambda s, t: t["recognition_time"] if s["status"] == "ok" else None)
+    gain = by_object(summary, _gain)
     return {o: {"recognition_time": quartiles(rec[o])["median"], "gain": quartiles(gain[o])["median"]} for o in rec}
 
 
@@ -92,8 +92,8 @@ def efficiency(summary: dict) -> dict:
     for lab in labels_of(summary):
         out[lab] = {}
         for p in summary.get("params") or summary["estimate"]:
-            err = _by_object(summary, lambda s, t: t["error_vs_time"][lab][p] if s["status"] == "ok" else None)
-            bnd = _by_object(summary, lambda s, t: (t.get("bound_vs_time") or {}).get(lab, {}).get(p)
+            err = by_object(summary, lambda s, t: t["error_vs_time"][lab][p] if s["status"] == "ok" else None)
+            bnd = by_object(summary, lambda s, t: (t.get("bound_vs_time") or {}).get(lab, {}).get(p)
                              if s["status"] == "ok" else None)
             ratio = {}
             for o in err:

@@ -215,7 +215,7 @@ def _pooled(s: dict, what: str, lab: str, objects=None) -> dict:
     object's median over seeds of ``what`` (error_vs_time, bound_vs_time) at probe ``lab``; None: +inf, or absent."""
     out = {}
     for p in _params(s):
-        by = table._by_object(s, lambda r, t: (t.get(what) or {}).get(lab, {}).get(p) if r["status"] == "ok" else None)
+        by = table.by_object(s, lambda r, t: (t.get(what) or {}).get(lab, {}).get(p) if r["status"] == "ok" else None)
         out[p] = table.quartiles([table.quartiles(v)["median"] for o, v in by.items()
                                   if objects is None or o in objects])["median"]
     return out
