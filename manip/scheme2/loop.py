@@ -137,9 +137,9 @@ class Scheme2(BatchedPlants):
             self.kinematics = KinematicExperts(n, cfg.psi_hidden, cfg.traj_center, cfg.traj_std,
                                                cfg.psi_activation == "sin").init_(init)
         B = (weakform.N_ITEMS if self.weak_on else cfg.history_blocks) if cfg.estimator == "history" else 0
-        init = OE_INIT_LOG_WEIGHT if cfg.history_evidence == "output-error" else \
+        log_weight = OE_INIT_LOG_WEIGHT if cfg.history_evidence == "output-error" else \
             WEAK_INIT_LOG_WEIGHT if self.weak_on else HISTORY_INIT_LOG_WEIGHT
-        self.history = HistoryNetwork(n, B, P, self.start * rms).init_(init) if B else None
+        self.history = HistoryNetwork(n, B, P, self.start * rms).init_(log_weight) if B else None
         self.net = net_arrays(self.est, n, P)
         self.xp = expert_arrays(self.experts, n, P, nd)
         self.kin = kinematics_arrays(self.kinematics, n, nd)
