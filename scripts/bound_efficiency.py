@@ -27,7 +27,8 @@ import numba
 import numpy as np
 
 from manip.estimators import bound
-from manip.estimators.output_error import OutputError, step_members
+from manip.estimators.output_error import OutputError
+from manip.estimators.output_error_members import step_members
 from manip.physics import sensors, twolink
 from manip.physics.feedback import GAINS
 from manip.physics.plant import Plant

@@ -8,7 +8,10 @@ import pytest
 from manip.errors import InputError
 from manip.estimators import bound
 from manip.estimators import output_error as oe_mod
+from manip.estimators import output_error_members as members
 from manip.estimators.output_error import OutputError
+from manip.physics import stepping
+from manip.physics.payloads import RIGID_PARAMS
 from manip.physics.plant import Plant
 
 
@@ -43,9 +46,9 @@ def test_payload_written_as_the_plant_writes_it(model, p):
     mj_setConst (NEEDS_SET_CONST), on the cart only with it."""
     a, b = Plant(model, 3), Plant(model, 3)
     a.set_payloads(np.array(p))
-    rep = oe_mod._replica(b)
+    rep = members.replica(b)
     for i in range(3):
-        oe_mod.write_payload(rep, i, *p)
+        members.write_payload(rep, i, *p)
     for field in ("body_mass", "actuator_biasprm", "dof_damping", "jnt_stiffness"):
         assert np.array_equal(getattr(a.model, field), getattr(b.model, field)), field
     x0 = np.full((3, a.ndof), 0.4)
@@ -53,7 +56,7 @@ def test_payload_written_as_the_plant_writes_it(model, p):
         pl.reset(x0, -x0)
         for _ in range(50):
             pl.step(np.full((3, a.ndof), 2.0))
-    assert np.array_equal(a.qpos, b.qpos) == (not oe_mod.NEEDS_SET_CONST[model])
+    assert np.array_equal(a.qpos, b.qpos) == (not members.NEEDS_SET_CONST[model])
 
 
 def test_noise_free_exact_within_0_1_s(arm_holds):
@@ -241,10 +244,10 @@ def test_rigid_payload_written_as_the_plant_writes_it():
     rows = np.array(SHAPED, float)
     a, b = Plant("arm", 3), Plant("arm", 3)
     a.set_payloads(rows)
-    rep = oe_mod._replica(b)
+    rep = members.replica(b)
     for i, th in enumerate(rigid_params_of(rows)):
-        oe_mod.write_rigid(rep, i, th)
-    oe_mod.mujoco_set_const_function()(b.model._address, b.data._address)
+        members.write_rigid(rep, i, th)
+    stepping.mujoco_set_const_function()(b.model._address, b.data._address)
     for field in ("body_mass", "body_ipos", "body_inertia", "actuator_biasprm"):
         assert np.allclose(getattr(a.model, field), getattr(b.model, field), rtol=1e-14, atol=1e-17), field
     x0 = np.full((3, 2), 0.4)
@@ -316,7 +319,7 @@ def test_rigid_resumed_equals_uninterrupted(shaped_holds):
     rewritten): the same estimates bit for bit."""
     rows, theta, q0, qd0, u, q = shaped_holds
     y = q[:1, :101] + 3e-5 * np.random.default_rng(2).standard_normal((1, 101, 2))
-    a, b = (OutputError(model="arm", n=1, sigma=3e-5, estimate=oe_mod.RIGID_PARAMS) for _ in range(2))
+    a, b = (OutputError(model="arm", n=1, sigma=3e-5, estimate=RIGID_PARAMS) for _ in range(2))
     a.reset(q0=y[:, 0], qd0=qd0[:1])
     a.update_many(u[:1, :40], y[:, 1:41])
     b.load_state_dict(a.state_dict())

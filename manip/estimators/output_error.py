@@ -51,8 +51,7 @@ every parameter within 1e-7 by 0.25 s (SIGMA_FLOOR_RIGID, EXACT_STD).
 Compiled (numba), with MuJoCo's own mj_step (and mj_setConst where a model needs it) called from
 compiled code. The front door is the class `OutputError`; `update_all` is the compiled kernel an
 integrator calls from its own compiled loop (its arguments: `OutputError.kernel_args`). The members
-(their payloads, steps and samples) and the containers live in manip.estimators.output_error_members,
-their names importable from here.
+(their payloads, steps and samples) and the containers live in manip.estimators.output_error_members.
 """
 from __future__ import annotations
 
@@ -68,22 +67,19 @@ from ..physics.payloads import COM_RANGE, GYRATION_RANGE, RIGID_PARAMS
 from ..physics.plant import Plant, model_info
 from ..physics.stepping import mujoco_set_const_function, mujoco_step_function
 from .bound import estimate_spec
-from .output_error_members import (  # noqa: F401
+from .output_error_members import (
     NEEDS_SET_CONST,
     Config,
-    Replica,
     State,
     add_sample,
     member_payloads,
     members_ok,
     payload_scale,
     physical,
+    replica,
     start_members,
     step_members,
-    write_payload,
-    write_rigid,
 )
-from .output_error_members import replica as _replica
 
 PARAMS = ("M", "B", "K")
 REL_STEP = 1e-6    # forward-difference step of a payload parameter, relative to theta_ref's value
@@ -376,7 +372,7 @@ class OutputError:
                           rng[:, 1].copy(), np.array([rel_step] * self.P + [state_step] * 2 * self.nd, float), rigid,
                           COM_RANGE[1], EXACT_STD if rigid and sigma == 0 else math.inf)
         self.plants = [Plant(model, T + 1) for _ in range(self.n)]
-        self.reps = typed.List([_replica(p) for p in self.plants])
+        self.reps = typed.List([replica(p) for p in self.plants])
         self.m_ptrs, self.d_ptrs = stepping.addresses(self.plants)
         z = lambda *shape: np.zeros((self.n, *shape))  # noqa: E731
         self.st = State(z(T), np.ones((self.n, T)), z(self.W), z(T, T), z(T), z(T), np.ones((self.n, T)), z(T), z(T),

@@ -19,7 +19,7 @@ import numpy as np
 import torch
 
 from ..errors import InputError
-from ..estimators import output_error
+from ..estimators import output_error, output_error_members
 from ..estimators.output_error import OutputError
 from ..estimators.weakform import CARRIED, SEGMENT
 from ..physics import stepping
@@ -50,9 +50,9 @@ class Estimator(NamedTuple):
 
     m_ptrs: np.ndarray
     d_ptrs: np.ndarray
-    reps: object        # numba typed List of output_error.Replica
-    st: output_error.State
-    cfg: output_error.Config
+    reps: object        # numba typed List of output_error_members.Replica
+    st: output_error_members.State
+    cfg: output_error_members.Config
 
 
 @numba.njit(cache=True)
