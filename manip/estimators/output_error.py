@@ -177,18 +177,26 @@ def solve(s, st, cfg):
 
 
 @numba.njit(cache=True)
-def relinearise(step, set_const, m_ptr, d_ptr, rep, s, st, cfg):
-    """theta_ref of seed s moves to its estimate and the segment is replayed from the switch with
-    the recorded commands and measurements (one Gauss-Newton iteration); paid from the credit."""
-    R = rep.qpos.shape[0]
+def linearise_at_ref(set_const, m_ptr, d_ptr, rep, s, st, cfg):
+    """Seed s linearised about its theta_ref (State.ref): each entry's scale (payload_scale), the
+    normal equations emptied, the members started there (start_members)."""
     T, P = st.z.shape[1], cfg.est.shape[0]
     for a in range(T):
-        st.ref[s, a] = st.est[s, a]
         st.scale[s, a] = payload_scale(s, st, cfg, a) if a < P else 1.0
         st.b[s, a] = 0.0
         for c in range(T):
             st.A[s, a, c] = 0.0
     start_members(set_const, m_ptr, d_ptr, rep, s, st, cfg)
+
+
+@numba.njit(cache=True)
+def relinearise(step, set_const, m_ptr, d_ptr, rep, s, st, cfg):
+    """theta_ref of seed s moves to its estimate and the segment is replayed from the switch with
+    the recorded commands and measurements (one Gauss-Newton iteration); paid from the credit."""
+    R, T = rep.qpos.shape[0], st.z.shape[1]
+    for a in range(T):
+        st.ref[s, a] = st.est[s, a]
+    linearise_at_ref(set_const, m_ptr, d_ptr, rep, s, st, cfg)
     jcol = st.work[s, 3 * T]  # scratch (the solve's D, rewritten by it)
     for k in range(st.n[s]):
         step_members(step, m_ptr, d_ptr, rep, st.hist_u[s, k])
@@ -275,16 +283,11 @@ def reset_seed(set_const, m_ptr, d_ptr, rep, s, st, cfg):
         st.ref[s, a] = v
     if cfg.rigid:
         physical(st.ref[s], st.known[s], cfg)
-    for a in range(T):
-        st.scale[s, a] = payload_scale(s, st, cfg, a) if a < P else 1.0
-        st.b[s, a] = 0.0
-        for c in range(T):
-            st.A[s, a, c] = 0.0
     st.n[s] = 0
     st.credit[s] = cfg.credit0 * R
     st.active[s] = 1
     st.stats[s, 0], st.stats[s, 1] = 0, 0
-    start_members(set_const, m_ptr, d_ptr, rep, s, st, cfg)
+    linearise_at_ref(set_const, m_ptr, d_ptr, rep, s, st, cfg)
     solve(s, st, cfg)
 
 
