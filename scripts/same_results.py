@@ -6,7 +6,9 @@ modular and single network, every scheme-2 estimator on both models, learned and
 the integrated look, realistic and encoder sensing) with each checkout's code and compares every
 array of the older run's folders exactly: metrics.npz, recognition.npz, trace_*.npz, and the
 numbers in summary.json (wall times aside); keys only the newer run has are not compared. OLD and
-NEW are folders holding a checkout (`git worktree add /tmp/old HEAD~1`).
+NEW are folders holding a checkout (`git worktree add /tmp/old HEAD~1`). ``--rtol R``: equal
+within a relative tolerance R (|new - old| <= R |old|, elementwise) instead of exactly, for changes
+that are expected to move the last bits; every line then also gives the largest relative difference.
 Prints one line per run and exits 1 if any differs."""
 from __future__ import annotations
 
@@ -65,32 +67,64 @@ def strip(x):
     return x
 
 
-def same(old, new) -> bool:
-    """``new`` holds everything ``old`` holds, equal (keys that only ``new`` has are not compared:
-    a later change may add keys without breaking the comparison)."""
+def relative_difference(old, new) -> float:
+    """The largest |new - old| / |old| over two equal-shaped arrays (0 where both are equal or both
+    NaN; infinity where only one is NaN or the shapes differ)."""
+    x, y = np.asarray(old), np.asarray(new)
+    if x.shape != y.shape:
+        return np.inf
+    if x.dtype.kind not in "fiub" or y.dtype.kind not in "fiub":
+        return 0.0 if np.array_equal(x, y) else np.inf
+    x, y = x.astype(float), y.astype(float)
+    both_nan = np.isnan(x) & np.isnan(y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        d = np.where(both_nan | (x == y), 0.0, np.abs(y - x) / np.abs(x))
+    return float(np.nan_to_num(d, nan=np.inf).max(initial=0.0))
+
+
+def _leaves(old, new, out: list) -> bool:
+    """(old, new) number pairs of two summaries into ``out``; False if ``new`` lacks a key or a
+    non-number differs (keys that only ``new`` has are not compared: a later change may add keys
+    without breaking the comparison)."""
     if isinstance(old, dict):
-        return isinstance(new, dict) and all(k in new and same(v, new[k]) for k, v in old.items())
+        return isinstance(new, dict) and all(k in new and _leaves(v, new[k], out) for k, v in old.items())
     if isinstance(old, list):
-        return isinstance(new, list) and len(old) == len(new) and all(same(a, b) for a, b in zip(old, new))
-    return old == new or (old != old and new != new)  # NaN equals NaN
+        return isinstance(new, list) and len(old) == len(new) and all(_leaves(a, b, out) for a, b in zip(old, new))
+    if isinstance(old, (int, float)) and not isinstance(old, bool) and isinstance(new, (int, float)):
+        out.append((old, new))
+        return True
+    return old == new
 
 
-def differences(a: Path, b: Path) -> list[str]:
-    """What of run folder ``a`` (the older) differs in ``b``: every array of a's .npz files, and
-    every number of a's summary.json (wall times aside)."""
-    out = []
+def same(old, new, rtol: float = 0.0) -> bool:
+    """``new`` holds everything ``old`` holds, equal (within ``rtol``, relative; NaN equals NaN)."""
+    pairs = []
+    return _leaves(old, new, pairs) and all(relative_difference(a, b) <= rtol for a, b in pairs)
+
+
+def differences(a: Path, b: Path, rtol: float = 0.0) -> tuple[list[str], float]:
+    """What of run folder ``a`` (the older) differs in ``b`` beyond ``rtol``: every array of a's .npz
+    files, and every number of a's summary.json (wall times aside); and the largest relative
+    difference found."""
+    out, worst = [], 0.0
     for f in sorted(a.glob("*.npz")):
         if not (b / f.name).exists():
             out.append(f.name)
             continue
         x, y = np.load(f), np.load(b / f.name)
         for k in x.files:
-            if k not in y.files or not np.array_equal(x[k], y[k], equal_nan=x[k].dtype.kind == "f"):
+            d = relative_difference(x[k], y[k]) if k in y.files else np.inf
+            worst = max(worst, d)
+            if d > rtol:
                 out.append(f"{f.name}:{k}")
-    if not same(strip(json.loads((a / "summary.json").read_text())),
-                strip(json.loads((b / "summary.json").read_text()))):
+    pairs = []
+    complete = _leaves(strip(json.loads((a / "summary.json").read_text())),
+                       strip(json.loads((b / "summary.json").read_text())), pairs)
+    d = max((relative_difference(x, y) for x, y in pairs), default=0.0) if complete else np.inf
+    worst = max(worst, d)
+    if d > rtol:
         out.append("summary.json")
-    return out
+    return out, worst
 
 
 def main() -> int:
@@ -99,6 +133,7 @@ def main() -> int:
     p.add_argument("new", type=Path)
     p.add_argument("--out", type=Path, help="keep the run folders here (default: a temporary folder)")
     p.add_argument("--only", nargs="*", help="these runs of the list (default: all)")
+    p.add_argument("--rtol", type=float, default=0.0, help="equal within this relative tolerance (default 0: exact)")
     a = p.parse_args()
     root = a.out or Path(tempfile.mkdtemp(prefix="same-results-"))
     bad = 0
@@ -108,9 +143,11 @@ def main() -> int:
         for side, checkout in (("old", a.old), ("new", a.new)):
             if not (root / side / name / "summary.json").exists():
                 train(checkout.resolve(), args, root / side / name)
-        diff = differences(root / "old" / name, root / "new" / name)
+        diff, worst = differences(root / "old" / name, root / "new" / name, a.rtol)
         bad += bool(diff)
-        print(f"{name}: {'identical' if not diff else 'DIFFERS in ' + ', '.join(diff)}")
+        verdict = ("identical" if worst == 0 else f"within rtol {a.rtol:g}") if not diff else \
+            "DIFFERS in " + ", ".join(diff)
+        print(f"{name}: {verdict}" + (f" (largest relative difference {worst:.2g})" if a.rtol else ""))
     return 1 if bad else 0
 
 

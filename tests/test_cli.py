@@ -89,6 +89,10 @@ def test_bench_json_has_every_figure(cli):
     for model in ("cart", "arm"):
         assert set(out[f"floor_{model}_us_per_seed_step"]) == {"16", "32", "64", "256"}
         assert all(v > 0 for v in out[f"floor_{model}_us_per_seed_step"].values())
+        sp = out["floor_spread_us_per_seed_step"][model]  # the floor's spread alone, and on every core at once
+        assert 0 < sp["best"] <= sp["median"] <= sp["worst"] and len(sp["all_cores_best"]) == out["threads"]
+        np.testing.assert_allclose(out["floor_two_core_slowdown"][model],
+                                   np.median(sp["all_cores_best"]) / sp["best"])
     for name, loop in out["loops_against_floor"].items():  # the breakdown adds up to the ratio's numerator
         floor = loop["floor_us_per_seed_step"]
         assert floor == out[f"floor_{loop['model']}_us_per_seed_step"].get(str(loop["floor_seeds"]), floor)

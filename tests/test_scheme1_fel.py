@@ -32,8 +32,7 @@ def _kernel_inputs(n, gate_input, rng):
 
 
 def _call(inp, settings, j=2):
-    w = fel.Weights(*(p.detach().numpy() for p in (inp["gate"].W1, inp["gate"].b1, inp["gate"].W2, inp["gate"].b2,
-                                                   inp["experts"].W, inp["experts"].c)))
+    w = fel.weights_of(inp["gate"], inp["experts"])
     fel.fel_step(j, 1, fel.Epoch(inp["xd"], inp["u_exact"], inp["retina"]),
                  PlantIO(inp["qpos"], inp["qvel"], inp["qacc"], inp["ctrl"]), fel.Memory(inp["soma"], inp["last"]), w,
                  settings, inp["status"], inp["trace"])

@@ -34,8 +34,7 @@ def test_update_equals_autograd_of_the_normalised_square_error(reading):
     (0.5 * ((target.detach() - u_ff) / SCALE[3]) ** 2).sum().backward()
     ctrl, trace, status = np.zeros((n, 1)), np.zeros((n, T, 5)), np.tile([1, 0, 0], (n, 1))
     before = {k: v.clone() for k, v in net.state_dict().items()}
-    w = fel.Weights(*(p.detach().numpy() for p in (net.W1, net.b1, net.W2, net.b2)), np.zeros((n, 1, 3)),
-                    np.zeros((n, 1)))
+    w = fel.weights_of(net)
     monolithic.mono_step(j, 1, fel.Epoch(xd, u_exact, np.zeros((n, 16))), PlantIO(qpos, qvel, qacc, ctrl),
                          fel.Memory(soma, last), w, settings, status, trace)
     np.testing.assert_allclose(ctrl[:, 0], (u_ff + u_fb).detach().numpy(), rtol=1e-13)

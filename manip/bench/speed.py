@@ -3,6 +3,7 @@ against the physics, measured side by side."""
 from __future__ import annotations
 
 import dataclasses
+import multiprocessing
 import os
 import tempfile
 import time
@@ -170,9 +171,15 @@ def output_error_step(n_seeds: int = 8, holds: int = 2, repeats: int = 3) -> flo
     return _per_step(run, holds * sim.T_hold, repeats) / n_seeds
 
 
-def physics_floor(model: str, n: int, steps: int = 2000) -> float:
+def physics_floor(model: str, n: int, steps: int = 2000, repeats: int = 3) -> float:
     """The batched physics floor: n copies of the model in one MjModel stepped by one mj_step
-    every 2 ms with the fixed PD feedback in numpy, a plain loop on one core; us per seed-step."""
+    every 2 ms with the fixed PD feedback in numpy, a plain loop on one core; us per seed-step,
+    the fastest of ``repeats``."""
+    return min(floor_repeats(model, n, steps, repeats))
+
+
+def floor_repeats(model: str, n: int, steps: int = 2000, repeats: int = 3) -> list[float]:
+    """physics_floor's loop timed ``repeats`` times after one warm-up: us per seed-step of each."""
     plant = Plant(model, n)
     plant.set_payloads(np.tile([5.0, 4.5, 5.0], (n, 1)))
     xd = OUTrajectory(DEFAULT_SPECS[model], plant.dt, [np.random.default_rng(i) for i in range(n)]).sample(steps)
@@ -184,7 +191,47 @@ def physics_floor(model: str, n: int, steps: int = 2000) -> float:
         for j in range(steps):
             ctrl[:] = kp * (xd[:, j, :, 2] - qpos) + kd * (xd[:, j, :, 1] - qvel)
             mujoco.mj_step(m, d)
-    return _per_step(loop, steps) / n
+    loop()
+    out = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        loop()
+        out.append((time.perf_counter() - t) / steps / n * 1e6)
+    return out
+
+
+def _floor_process(model, n, steps, repeats, barrier, results):
+    """One process's floor_repeats, started with the others at ``barrier``, into ``results``."""
+    torch.set_num_threads(1)
+    barrier.wait()
+    results.put(floor_repeats(model, n, steps, repeats))
+
+
+def floor_in_processes(model: str, n: int, steps: int, repeats: int, processes: int) -> list[list[float]]:
+    """floor_repeats in ``processes`` fresh processes at once (spawned: nothing else of this
+    process runs in them, no thread pool, no compiled kernel), one list per process."""
+    ctx = multiprocessing.get_context("spawn")
+    barrier, results = ctx.Barrier(processes), ctx.Queue()
+    procs = [ctx.Process(target=_floor_process, args=(model, n, steps, repeats, barrier, results))
+             for _ in range(processes)]
+    for p in procs:
+        p.start()
+    out = [results.get() for _ in procs]
+    for p in procs:
+        p.join()
+    return out
+
+
+def floor_spread(model: str, n: int, steps: int, repeats: int = 7) -> dict:
+    """The floor of ``model`` at n copies measured alone in a fresh process, ``repeats`` times, and
+    on every core at once (one such process per core): us per seed-step, the best, median and
+    worst of the repeats alone, the best per core at once, and floor_two_core_slowdown, the median
+    over cores of their best against the best alone (on this VM two busy cores each run slower
+    than one alone: a kernel's ratio to the floor is only as good as this)."""
+    alone = floor_in_processes(model, n, steps, repeats, 1)[0]
+    both = [min(r) for r in floor_in_processes(model, n, steps, repeats, os.cpu_count() or 1)]
+    return {"best": min(alone), "median": float(np.median(alone)), "worst": max(alone), "repeats": repeats,
+            "all_cores_best": both, "floor_two_core_slowdown": float(np.median(both)) / min(alone)}
 
 
 FLOOR_SEEDS = (16, 32, 64, 256)  # the batched floor's sizes
@@ -208,9 +255,11 @@ LOOPS = {
 }
 
 
-def floors(steps: int) -> dict:
-    """The batched physics floor (physics_floor) of the cart and the arm at FLOOR_SEEDS copies."""
-    return {model: {str(n): physics_floor(model, n, steps) for n in FLOOR_SEEDS} for model in ("cart", "arm")}
+def floors(steps: int, repeats: int = 5) -> dict:
+    """The batched physics floor (physics_floor) of the cart and the arm at FLOOR_SEEDS copies, each
+    the fastest of ``repeats`` in a fresh process on one core, the other idle."""
+    return {model: {str(n): min(floor_in_processes(model, n, steps, repeats, 1)[0]) for n in FLOOR_SEEDS}
+            for model in ("cart", "arm")}
 
 
 def against_floor(floor: dict, threads: int, epochs: int, repeats: int = 5) -> dict:
@@ -298,13 +347,17 @@ def run(quick: bool = False) -> dict:
     warmup = time.perf_counter() - t0
     phys = physics_loops(5000 if quick else 50000)
     ep = 1 if quick else 10
-    floor = floors(200 if quick else 2000)
+    floor = floors(200 if quick else 2000, 2 if quick else 5)
+    spread = {model: floor_spread(model, LOOP_SEEDS // 2, 200 if quick else 2000, 3 if quick else 7)
+              for model in ("cart", "arm")}
     threads = os.cpu_count() or 1
     loops = against_floor(floor, threads, 1 if quick else 4, 1 if quick else 5)
     at_64 = {name: v["us_per_seed_step"] for name, v in loops.items()}  # LOOP_SEEDS seeds on every core
     out = {
         "floor_cart_us_per_seed_step": floor["cart"],
         "floor_arm_us_per_seed_step": floor["arm"],
+        "floor_spread_us_per_seed_step": spread,
+        "floor_two_core_slowdown": {model: v["floor_two_core_slowdown"] for model, v in spread.items()},
         "loops_against_floor": loops,
         "warmup_seconds": warmup,
         "mj_step_us": phys["mj_step_us"],
@@ -365,6 +418,11 @@ def format_table(r: dict) -> str:
     lines += ["", f"the batched physics floor, one core, us per seed-step at {' / '.join(map(str, FLOOR_SEEDS))} "
               "copies: cart " + " / ".join(f"{v:.3f}" for v in r["floor_cart_us_per_seed_step"].values()) +
               ", arm " + " / ".join(f"{v:.3f}" for v in r["floor_arm_us_per_seed_step"].values()),
+              *(f"  {model} at {LOOP_SEEDS // 2} copies alone, {v['repeats']} repeats: best {v['best']:.3f}, median "
+                f"{v['median']:.3f}, worst {v['worst']:.3f}; on every core at once, each core's best "
+                + " / ".join(f"{b:.3f}" for b in v["all_cores_best"])
+                + f": floor_two_core_slowdown {v['floor_two_core_slowdown']:.2f}"
+                for model, v in r["floor_spread_us_per_seed_step"].items()),
               f"training at {LOOP_SEEDS} seeds on {r['threads']} threads, per core against the floor at the seeds "
               "one core steps (us per seed-step of one core):",
               f"  {'loop':34s} {'x floor':>7s} {'1 thread':>8s} {'physics':>8s} {'fwd+book':>8s} {'learning':>8s}"]

@@ -16,6 +16,7 @@ import numba
 import numpy as np
 import torch
 
+from ..errors import InputError
 from ..paper import N_SOMATIC
 from ..physics.stepping import COMMAND_BOUND, STATE_BOUND, hold_still
 
@@ -80,12 +81,24 @@ class Weights(NamedTuple):
     """The gate's and the experts' weights, per seed, updated in place (manip.scheme1.networks);
     the single network of Section 6.4 keeps its layers in the gate's arrays."""
 
-    W1: np.ndarray  # (N, H, n_in)
+    W1T: np.ndarray  # (N, n_in, H): W1T[m, q, i] = W1[m, i, q], the gate's W1 in its memory order (networks)
     b1: np.ndarray  # (N, H)
     W2: np.ndarray  # (N, E, H)
     b2: np.ndarray  # (N, E)
     We: np.ndarray  # (N, E, 3) expert weights on (x_d'', x_d', x_d)
     be: np.ndarray  # (N, E) expert biases (zero unless expert_bias)
+
+
+def weights_of(gate, experts=None) -> Weights:
+    """The kernels' views of a GatingNetwork's (or the single network's) and LinearExperts' weights,
+    sharing their memory (the kernels update the modules in place); no experts: (N, 1) empty ones."""
+    W1T = gate.W1.detach().numpy().transpose(0, 2, 1)
+    if not W1T.flags.c_contiguous:
+        raise InputError("gate.W1: expected the input-major memory of manip.scheme1.networks.GatingNetwork")
+    n = W1T.shape[0]
+    We, be = ((experts.W.detach().numpy(), experts.c.detach().numpy()) if experts is not None
+              else (np.zeros((n, 1, 3)), np.zeros((n, 1))))
+    return Weights(W1T, gate.b1.detach().numpy(), gate.W2.detach().numpy(), gate.b2.detach().numpy(), We, be)
 
 
 class Settings(NamedTuple):
@@ -165,13 +178,30 @@ def learning_target(reading, u_exact, u, u_ff, u_fb):
 
 
 @numba.njit(inline="always")
-def sigmoid_layer(m, W1, b1, x, h):
-    """h = sigmoid(W1 x + b1) of seed m: the gate's hidden units (eqn 3), or the single network's."""
-    for i in range(W1.shape[1]):
-        a = b1[m, i]
-        for q in range(W1.shape[2]):
-            a += W1[m, i, q] * x[q]
-        h[i] = 1.0 / (1.0 + math.exp(-a))
+def sigmoid_layer(m, W1T, b1, x, h):
+    """h = sigmoid(W1 x + b1) of seed m: the gate's hidden units (eqn 3), or the single network's.
+    Each unit's sum runs over the inputs in order; an input's column is added to every unit at once
+    (W1T input-major: contiguous across units, so in SIMD with no reassociation)."""
+    n_hid = W1T.shape[2]
+    for i in range(n_hid):
+        h[i] = b1[m, i]
+    for q in range(W1T.shape[1]):
+        xq = x[q]
+        for i in range(n_hid):
+            h[i] += W1T[m, q, i] * xq
+    for i in range(n_hid):
+        h[i] = 1.0 / (1.0 + math.exp(-h[i]))
+
+
+@numba.njit(inline="always")
+def descend_layer(m, W1T, b1, x, d1, n_hid):
+    """b1 += d1 and W1 += d1 x^T for seed m (W1T input-major), each weight's own update."""
+    for i in range(n_hid):
+        b1[m, i] += d1[i]
+    for q in range(W1T.shape[1]):
+        xq = x[q]
+        for i in range(n_hid):
+            W1T[m, q, i] += d1[i] * xq
 
 
 @numba.njit(inline="always")
@@ -201,9 +231,9 @@ def fel_step(j, k, ep, io, mem, w, c, status, trace):
     w `Weights` (updated in place), c `Settings`; status (N, 3) int: [alive, step of divergence,
     cause]; trace (N, T, 4 + E) receives u_ff, u_fb, x, x', g_1..g_E.
     """
-    n_seeds, n_exp, n_hid, n_in = ep.xd.shape[0], w.W2.shape[1], w.W2.shape[2], w.W1.shape[2]
+    n_seeds, n_exp, n_hid, n_in = ep.xd.shape[0], w.W2.shape[1], w.W2.shape[2], w.W1T.shape[1]
     sigma2 = c.sigma * c.sigma
-    W1, b1, W2, b2, We, be = w.W1, w.b1, w.W2, w.b2, w.We, w.be
+    W1T, b1, W2, b2, We, be = w.W1T, w.b1, w.W2, w.b2, w.We, w.be
     x = np.empty(n_in)
     h = np.empty(n_hid)
     d1 = np.empty(n_hid)
@@ -217,7 +247,7 @@ def fel_step(j, k, ep, io, mem, w, c, status, trace):
         pos, vel = io.qpos[m, 0], io.qvel[m, 0]
         gate_input_of(m, mem, ep.retina, c, x)
         # gate forward, eqn 3, with log g kept for eqn 6
-        sigmoid_layer(m, W1, b1, x, h)
+        sigmoid_layer(m, W1T, b1, x, h)
         smax = -math.inf
         for e in range(n_exp):
             a = b2[m, e]
@@ -262,17 +292,13 @@ def fel_step(j, k, ep, io, mem, w, c, status, trace):
             back = 0.0
             for e in range(n_exp):
                 back += W2[m, e, i] * (post[e] - g[e])
-            d1[i] = back * h[i] * (1.0 - h[i])
+            d1[i] = c.eta_gate * (back * h[i] * (1.0 - h[i]))
         for e in range(n_exp):
             de = c.eta_gate * (post[e] - g[e])
             b2[m, e] += de
             for i in range(n_hid):
                 W2[m, e, i] += de * h[i]
-        for i in range(n_hid):
-            di = c.eta_gate * d1[i]
-            b1[m, i] += di
-            for q in range(n_in):
-                W1[m, i, q] += di * x[q]
+        descend_layer(m, W1T, b1, x, d1, n_hid)
         # eqn 5, experts: eta g(i|X,u') (u' - u_i) / sigma^2 times d u_i / d w_i = (x_d'', x_d', x_d)
         for e in range(n_exp):
             r = c.eta_expert * post[e] * (target - ui[e]) / sigma2

@@ -81,8 +81,7 @@ class Scheme1(BatchedPlants):
         self.mem = fel.Memory(soma=np.zeros((n, N_SOMATIC, 4)), last=np.zeros((n, 3)))
         self.retina = np.zeros((n, 16))
         self.trace = np.zeros((n, self.T, 4 + cfg.n_experts))
-        self.weights = fel.Weights(*(p.detach().numpy() for p in (self.gate.W1, self.gate.b1, self.gate.W2,
-                                                                  self.gate.b2, self.experts.W, self.experts.c)))
+        self.weights = fel.weights_of(self.gate, self.experts)
 
     def run_epoch(self, objects: tuple[Payload, ...], learn: bool):
         """Hold one object per seed (drawn at random) for one epoch; returns (objects drawn (N,),

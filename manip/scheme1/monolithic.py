@@ -20,7 +20,7 @@ import math
 import numba
 import numpy as np
 
-from .fel import apply_command, gate_input_of, learning_target, sample_begins, sigmoid_layer
+from .fel import apply_command, descend_layer, gate_input_of, learning_target, sample_begins, sigmoid_layer
 
 
 def hidden_for(n_in_modular: int, hidden_modular: int, n_experts: int) -> int:
@@ -40,10 +40,11 @@ def weight_count(n_in: int, hidden: int) -> int:
 def mono_step(j, k, ep, io, mem, w, c, status, trace):
     """One 2 ms sample of the single network for every seed (module doc); the arguments are
     `fel_step`'s, c.eta_gate is the network's learning rate and c.u_scale the command scale s_u."""
-    n_seeds, n_hid, n_in = ep.xd.shape[0], w.W1.shape[1], w.W1.shape[2]
-    W1, b1, W2, b2, su = w.W1, w.b1, w.W2, w.b2, c.u_scale
+    n_seeds, n_in, n_hid = ep.xd.shape[0], w.W1T.shape[1], w.W1T.shape[2]
+    W1T, b1, W2, b2, su = w.W1T, w.b1, w.W2, w.b2, c.u_scale
     x = np.empty(n_in)
     h = np.empty(n_hid)
+    d1 = np.empty(n_hid)
     for m in range(n_seeds):
         if not sample_begins(m, k, io, mem, status):
             continue
@@ -51,7 +52,7 @@ def mono_step(j, k, ep, io, mem, w, c, status, trace):
         n = gate_input_of(m, mem, ep.retina, c, x)
         for i in range(3):  # the desired (x_d'', x_d', x_d), scaled like the somatic samples
             x[n + i] = ep.xd[m, j, i] / c.scale[i]
-        sigmoid_layer(m, W1, b1, x, h)
+        sigmoid_layer(m, W1T, b1, x, h)
         y = b2[m, 0]
         for i in range(n_hid):
             y += W2[m, 0, i] * h[i]
@@ -65,11 +66,9 @@ def mono_step(j, k, ep, io, mem, w, c, status, trace):
             continue
         e = c.eta_gate * (learning_target(c.reading, ep.u_exact[m, j], u, u_ff, u_fb) - u_ff) / su
         for i in range(n_hid):
-            di = e * W2[m, 0, i] * h[i] * (1.0 - h[i])  # W2 before its update
+            d1[i] = e * W2[m, 0, i] * h[i] * (1.0 - h[i])  # W2 before its update
             W2[m, 0, i] += e * h[i]
-            b1[m, i] += di
-            for q in range(n_in):
-                W1[m, i, q] += di * x[q]
+        descend_layer(m, W1T, b1, x, d1, n_hid)
         b2[m, 0] += e
 
 

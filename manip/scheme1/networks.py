@@ -21,13 +21,19 @@ def _param(*shape):
     return nn.Parameter(torch.zeros(shape, dtype=DTYPE))
 
 
+def _param_input_major(n_seeds: int, n_out: int, n_in: int):
+    """A (n_seeds, n_out, n_in) weight held in memory as (n_seeds, n_in, n_out): the compiled layer
+    (manip.scheme1.fel.sigmoid_layer) then adds each input's column to all units at once, in SIMD."""
+    return nn.Parameter(torch.zeros((n_seeds, n_in, n_out), dtype=DTYPE).transpose(1, 2))
+
+
 class GatingNetwork(nn.Module):
     """Three-layer gate: sigmoid hidden units, softmax output g_i = e^{s_i} / sum_j e^{s_j} (eqn 3).
     Sizes are the paper's 16-30-3 (somatic or visual input) and 32-50-3 (both)."""
 
     def __init__(self, n_seeds: int, n_in: int, n_hidden: int, n_experts: int):
         super().__init__()
-        self.W1, self.b1 = _param(n_seeds, n_hidden, n_in), _param(n_seeds, n_hidden)
+        self.W1, self.b1 = _param_input_major(n_seeds, n_hidden, n_in), _param(n_seeds, n_hidden)
         self.W2, self.b2 = _param(n_seeds, n_experts, n_hidden), _param(n_seeds, n_experts)
 
     def init_(self, rngs: list[np.random.Generator]) -> "GatingNetwork":
