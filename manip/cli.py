@@ -439,7 +439,8 @@ def _add_reproduce(sub) -> None:
     p.add_argument("--out", help="folder to create (default runs/reproduce-<time>)")
     p.add_argument("--quick", action="store_true", help="tiny budgets: checks the pipeline, reproduces nothing")
     p.add_argument("--full", action="store_true",
-                   help="also the learned-Psi experiments and the scheme-2 ladder with the sensor-noise preset")
+                   help="also the learned-Psi experiments, objects with shape, the integrated cart, the ladder under "
+                        "sensor noise and the studies (the report's last section lists them)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=_cmd_reproduce)
 

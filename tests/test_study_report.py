@@ -52,7 +52,9 @@ def test_reproduce_quick_writes_report_with_every_table_and_videos(cli, tmp_path
     assert set(record["wall_seconds_per_run"]) == {*names, *(f"{e}/eval-unknown" for e in reproduce.EVALUATED),
                                                    *hard, "objects-experts", "noise", "report", "videos"}
     assert all(v > 0 for v in record["wall_seconds_per_run"].values())
-    assert sum(record["wall_seconds_per_run"].values()) <= record["wall_seconds"]
+    # side by side, one run per core: each run within the whole, and the cores' time at most all of it
+    assert max(record["wall_seconds_per_run"].values()) <= record["wall_seconds"]
+    assert sum(record["wall_seconds_per_run"].values()) <= record["cores"] * record["wall_seconds"]
     timing = md.split("## Where `manip reproduce` spent its time")[1].split("\n## ")[0]
     assert all(f"| {name} |" in timing for name in names)
     # every experiment (--quick runs them all) and the evals; the ladder's rungs have none

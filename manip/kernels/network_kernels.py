@@ -50,13 +50,18 @@ def network_input(m, k, soma, scale, center, stride, normalize, x):
 
 @numba.njit(cache=True)
 def network_forward(m, net, top, x, h, o):
-    """Fig. 14's estimation network: tanh hidden layer, sigmoid outputs bounded to (0, top)."""
-    n_hid, n_in, P = net.V1.shape[1], net.V1.shape[2], net.V2.shape[1]
+    """Fig. 14's estimation network: tanh hidden layer, sigmoid outputs bounded to (0, top). Each
+    hidden unit's sum runs over the inputs in order, an input's column added to every unit at once
+    (net.V1T input-major: in SIMD with no reassociation)."""
+    n_in, n_hid, P = net.V1T.shape[1], net.V1T.shape[2], net.V2.shape[1]
     for i in range(n_hid):
-        a = net.c1[m, i]
-        for q in range(n_in):
-            a += net.V1[m, i, q] * x[q]
-        h[i] = math.tanh(a)
+        h[i] = net.c1[m, i]
+    for q in range(n_in):
+        xq = x[q]
+        for i in range(n_hid):
+            h[i] += net.V1T[m, q, i] * xq
+    for i in range(n_hid):
+        h[i] = math.tanh(h[i])
     for p in range(P):
         a = net.c2[m, p]
         for i in range(n_hid):
@@ -65,18 +70,21 @@ def network_forward(m, net, top, x, h, o):
 
 
 @numba.njit(cache=True)
-def network_backprop(m, net, x, h, gs, rate):
+def network_backprop(m, net, x, h, gs, rate, dh):
     """Gradient step on the network's weights given gs, the ascent direction on each output
-    unit's weighted input (back-propagation through the tanh layer, V2 before its update)."""
-    n_hid, n_in, P = net.V1.shape[1], net.V1.shape[2], net.V2.shape[1]
+    unit's weighted input (back-propagation through the tanh layer, V2 before its update); dh
+    (n_hid) scratch."""
+    n_in, n_hid, P = net.V1T.shape[1], net.V1T.shape[2], net.V2.shape[1]
     for i in range(n_hid):
         back = 0.0
         for p in range(P):
             back += net.V2[m, p, i] * gs[p]
-        dh = rate * back * (1.0 - h[i] * h[i])
-        net.c1[m, i] += dh
-        for q in range(n_in):
-            net.V1[m, i, q] += dh * x[q]
+        dh[i] = rate * back * (1.0 - h[i] * h[i])
+        net.c1[m, i] += dh[i]
+    for q in range(n_in):
+        xq = x[q]
+        for i in range(n_hid):
+            net.V1T[m, q, i] += dh[i] * xq
     for p in range(P):
         net.c2[m, p] += rate * gs[p]
         for i in range(n_hid):

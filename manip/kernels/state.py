@@ -50,10 +50,10 @@ class Memory(NamedTuple):
 class Net(NamedTuple):
     """The estimation network's weights (manip.scheme2.networks.EstimationNetwork), per seed."""
 
-    V1: np.ndarray
-    c1: np.ndarray
-    V2: np.ndarray
-    c2: np.ndarray
+    V1T: np.ndarray  # (N, n_in, H): V1T[m, q, i] = V1[m, i, q], V1 in its memory order
+    c1: np.ndarray   # (N, H)
+    V2: np.ndarray   # (N, P, H)
+    c2: np.ndarray   # (N, P)
 
 
 class Experts(NamedTuple):
@@ -116,6 +116,7 @@ class Scratch(NamedTuple):
 
     x: np.ndarray      # (n_in,) the network's input
     h: np.ndarray      # (n_hid,) its hidden layer
+    dh: np.ndarray     # (n_hid,) back-propagated to it
     o: np.ndarray      # (P,) its outputs
     est: np.ndarray    # (P,) the estimate of this sample
     beta: np.ndarray   # (P,) the network's hold factor
@@ -154,7 +155,7 @@ def new_scratch(n_in: int, n_hid: int, P: int, nd: int, He: int, Hk: int, B: int
     Q = P * P + P + 1
     R, n_inertial = (6, 4) if rigid else (3, 1)
     e = np.empty
-    return Scratch(e(n_in), e(n_hid), e(P), e(P), e(P), e(P), e(P), e((P, nd)), e((P, He)), e((3, Hk)),
+    return Scratch(e(n_in), e(n_hid), e(n_hid), e(P), e(P), e(P), e(P), e(P), e((P, nd)), e((P, He)), e((3, Hk)),
                    e(nd), e(nd), e(nd), e(nd), e(nd), e(nd), e(nd), e(nd), e((R, nd)), e(nd), e(nd), e(nd), e(nd),
                    e(nd), e(Q), e((3, nd)), e(nd), e(P), e(P),
                    evidence.Solve(e((P, P)), e(P), e((P, P)), e(P), e(P), e(B), np.arange(B)),

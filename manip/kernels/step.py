@@ -308,11 +308,11 @@ def learn(m, j, k, k_reset, count, s, sp) -> None:
             for d in range(nd):
                 gp += sc.err[d] * sc.ps[p, d]
             sc.gs[p] = gp * sc.beta[p] * sc.o[p] * (1.0 - sc.o[p] / c.top[p])
-        network_backprop(m, s.net, sc.x, sc.h, sc.gs, c.eta_est)
+        network_backprop(m, s.net, sc.x, sc.h, sc.gs, c.eta_est, sc.dh)
     elif e == SUPERVISED:  # descent on 1/2 sum_p ((o_p - p_p) / pscale_p)^2
         for p in range(sc.o.shape[0]):
             sc.gs[p] = -(sc.o[p] - s.ep.true[m, p]) / c.pscale[p] ** 2 * sc.o[p] * (1.0 - sc.o[p] / c.top[p])
-        network_backprop(m, s.net, sc.x, sc.h, sc.gs, c.eta_est)
+        network_backprop(m, s.net, sc.x, sc.h, sc.gs, c.eta_est, sc.dh)
     elif e == HISTORY:
         history_learn(m, k, k_reset, count, s, sp)
     if c.learned_psi:

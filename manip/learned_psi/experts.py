@@ -18,6 +18,12 @@ def param(*shape):
     return nn.Parameter(torch.zeros(shape, dtype=DTYPE))
 
 
+def param_input_major(n_seeds: int, n_out: int, n_in: int):
+    """A (n_seeds, n_out, n_in) weight held in memory as (n_seeds, n_in, n_out): a compiled layer
+    then adds each input's column to all units at once, in SIMD (manip.kernels.network_kernels)."""
+    return nn.Parameter(torch.zeros((n_seeds, n_in, n_out), dtype=DTYPE).transpose(1, 2))
+
+
 def init_layers(rngs: list[np.random.Generator], first, bias, out, out_std: float) -> None:
     """Per seed m, with rngs[m] in this order: the first layer and its bias uniform in
     +-1/sqrt(fan_in), the output weights N(0, out_std^2)."""

@@ -22,6 +22,7 @@ import math
 import numpy as np
 import torch
 
+from ..errors import InputError
 from ..estimators import weakform
 from ..estimators.evidence import Evidence
 from ..estimators.rungs import ESTIMATORS
@@ -292,7 +293,7 @@ class Scheme2(BatchedPlants):
 
     def step_args(self, ep: Epoch, g: slice, p) -> StepState:
         """The StepState of the seeds of group g, stepped in plant p, for epoch ep (a fresh Scratch)."""
-        n_hid, n_in = self.net.V1.shape[1], self.net.V1.shape[2]
+        n_in, n_hid = self.net.V1T.shape[1], self.net.V1T.shape[2]
         P, nd = self.consts.top.shape[0], ep.xd.shape[2]
         return StepState(
             Epoch(*(a[g] for a in ep)), PlantIO(p.qpos, p.qvel, p.qacc, p.ctrl_rows), Memory(*(a[g] for a in self.mem)),
@@ -412,7 +413,10 @@ def net_arrays(est: EstimationNetwork | None, n: int, P: int) -> Net:
     """The estimation network's weights as the kernel reads them (views), or empty placeholders."""
     if est is None:
         return Net(np.zeros((n, 1, 1)), np.zeros((n, 1)), np.zeros((n, P, 1)), np.zeros((n, P)))
-    return Net(*_numpy(est, ("V1", "c1", "V2", "c2")))
+    V1T = est.V1.detach().numpy().transpose(0, 2, 1)
+    if not V1T.flags.c_contiguous:
+        raise InputError("EstimationNetwork.V1: expected its input-major memory (manip.learned_psi.experts)")
+    return Net(V1T, *_numpy(est, ("c1", "V2", "c2")))
 
 
 def expert_arrays(experts: PsiExperts | None, n: int, P: int, nd: int) -> Experts:

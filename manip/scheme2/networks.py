@@ -8,7 +8,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from ..learned_psi.experts import DTYPE, init_layers, param
+from ..learned_psi.experts import DTYPE, init_layers, param, param_input_major
 
 
 class EstimationNetwork(nn.Module):
@@ -19,7 +19,7 @@ class EstimationNetwork(nn.Module):
     def __init__(self, n_seeds: int, n_in: int, n_hidden: int, top):
         super().__init__()
         P = len(top)
-        self.V1, self.c1 = param(n_seeds, n_hidden, n_in), param(n_seeds, n_hidden)
+        self.V1, self.c1 = param_input_major(n_seeds, n_hidden, n_in), param(n_seeds, n_hidden)
         self.V2, self.c2 = param(n_seeds, P, n_hidden), param(n_seeds, P)
         self.register_buffer("top", torch.tensor(top, dtype=DTYPE))
 

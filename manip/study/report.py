@@ -827,12 +827,17 @@ def _time_section(out: Path, run_dirs: list[Path]) -> list[str]:
     if not per_run:
         return []
     total = sum(per_run.values())
+    cores = r.get("cores", 1)
+    side = (f" The runs went side by side, one per core on {cores} cores, so the rows add up to more than "
+            "the whole." if cores > 1 else "")
     md = ["## Where `manip reproduce` spent its time", "",
           f"Wall seconds per run ({r.get('wall_seconds', total):.0f} s in all): training, evaluation and the "
-          f"run's figures; `report` and `videos` are the report and the videos.", "",
+          f"run's figures; `report` and `videos` are the report and the videos.{side}", "",
           "| run | wall s | share |", "|---|---|---|"]
     md += [f"| {name} | {sec:.1f} | {sec / total:.0%} |" for name, sec in sorted(per_run.items(), key=lambda x: -x[1])]
     md += [f"| total | {total:.1f} | |", ""]
+    if r.get("full_adds"):
+        md += ["`manip reproduce --full` adds: " + "; ".join(r["full_adds"]) + ".", ""]
     return md
 
 

@@ -1,9 +1,10 @@
 """`manip reproduce`: every experiment at its default budget and the scheme-2 ladder beside it,
-the arm's history network under realistic sensor noise, then the report and one video per
-experiment, into one folder; ``--full`` adds the learned-Psi experiments, the ladder under each
-noisy sensing setting (the output-error rung with it), what model error and sensor delay cost,
-the noise curve, Section 7's integrated scheme with its rungs and hard cases, objects with shape
-(Section 6.3) and the noisy history network on the weak form's evidence (its default before)."""
+the arm's history network under realistic sensor noise, Section 7's integrated scheme on the arm
+with its two rungs and hard cases, then the report and one video per experiment, into one folder;
+``--full`` adds the learned-Psi experiments, the ladder under each noisy sensing setting (the
+output-error rung with it), what model error and sensor delay cost, the noise curve, the
+integrated scheme on the cart, objects with shape (Section 6.3) and the noisy history network on
+the weak form's evidence (its default before)."""
 from __future__ import annotations
 
 import dataclasses
@@ -37,8 +38,13 @@ LADDER = (("true", dict(estimator="true"), None),
           ("supervised", dict(estimator="supervised", sim_seconds=2000.0), 2))
 FULL_ONLY = ("estimation-arm-learned", "estimation-arm-history-learned",  # learned Psi: behind --full
              "estimation-arm-history-structured", "monolithic-both",
-             "integrated-arm", "integrated-cart",  # Section 7, with its rungs and hard cases (INTEGRATED)
+             "integrated-cart",  # Section 7 on the cart, with its rungs and hard cases (INTEGRATED)
              "estimation-arm-rigid", "estimation-arm-rigid-history")  # objects with shape (Section 6.3)
+# what --full adds beyond FULL_ONLY's experiments (plan, reproduce)
+FULL_STUDIES = ("the ladder under realistic and encoder sensing, with the output-error rung",
+                "the arm's history network and window-fit with model error and sensor delay",
+                "Section 6.3's objects-experts study", "the noise curve",
+                "the noisy history network on the weak form's evidence")
 # Section 7's rungs beside each integrated experiment, and its hard cases evaluated on it (manip.study.integrated)
 INTEGRATED = (("cue-off", dict(cue="off")), ("evidence-off", dict(evidence="off")))
 HARD_CASES = (("mislead", "next"), ("unknown-cue", "unknown"))
@@ -80,9 +86,9 @@ def plan(quick: bool = False, full: bool = False) -> list[tuple[str, object, obj
         out += [(f"estimation-{model}-{name}", dataclasses.replace(
             base, **changes, **TUNED[model].get(name, {}), seeds=seeds or base.seeds), scheme2)
             for name, changes, seeds in LADDER]
-    if full or quick:
-        out += [(f"{k}-{suffix}", dataclasses.replace(scheme2.EXPERIMENTS[k], **changes), scheme2)
-                for k in ("integrated-arm", "integrated-cart") for suffix, changes in INTEGRATED]
+    out += [(f"{k}-{suffix}", dataclasses.replace(scheme2.EXPERIMENTS[k], **changes), scheme2)
+            for k in ("integrated-arm", "integrated-cart") if full or quick or k not in FULL_ONLY
+            for suffix, changes in INTEGRATED]
     name, setting = NOISY_DEFAULT
     out.append((f"{name}-{setting}", dataclasses.replace(scheme2.EXPERIMENTS[name], sensor_noise=setting), scheme2))
     if full:
@@ -112,11 +118,36 @@ def plan(quick: bool = False, full: bool = False) -> list[tuple[str, object, obj
 def reproduce(out: Path | None = None, quick: bool = False, quiet: bool = False, full: bool = False) -> Path:
     """Train every experiment and the ladder's rungs (module doc of `plan`), evaluate gating-somatic and the
     single networks on the unknown objects (Sections 4.4, 6.4), write the report and a video of each
-    experiment's test phase (not of the rungs). Returns the folder."""
+    experiment's test phase (not of the rungs). Returns the folder.
+
+    The runs go side by side, one per core (`_job`: a run on one thread, its figures, its evaluations
+    and its video, in a process of its own), the longest first, so no core waits on another's
+    Python; a seed's results do not depend on the thread count, so a run is what `manip train`
+    gives. Each run's folder is complete when its job ends: a crash loses the runs under way only."""
     out = folders.check_new_run_dir(Path(out) if out else folders.default_run_dir("reproduce"))
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    done, filmed, seconds = [], [], {}  # seconds: run name -> wall seconds (training, evaluation, figures)
+    done, videos, seconds = [], {}, {}  # seconds: run name -> wall seconds (training, evaluation, figures)
+    jobs = sorted(plan(quick, full), key=lambda job: -_cost(job[1]))
+    cores = min(len(jobs), os.cpu_count() or 1)
+    # spawned: no fork of a threaded process
+    with ProcessPoolExecutor(cores, mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = [pool.submit(_job, name, cfg, scheme.__name__.rsplit(".", 1)[-1], out, quick)
+                   for name, cfg, scheme in jobs]
+        for i, future in enumerate(futures):
+            runs, filmed, spent = future.result()
+            done += runs
+            for key, sec in spent.items():
+                seconds[key] = seconds.get(key, 0.0) + sec
+            for run, (video, error) in filmed.items():
+                videos[folders.relative(run, out)] = folders.relative(video, out) if video else f"no video: {error}"
+                if error:
+                    print(f"manip: {run.name}: no video ({error})", file=sys.stderr)
+            if not quiet:
+                print(f"manip reproduce: [{i + 1}/{len(jobs)}] {jobs[i][0]} done ({spent[jobs[i][0]]:.0f} s), "
+                      f"{time.perf_counter() - t0:.0f} s in", file=sys.stderr)
+    order = {name: i for i, (name, _, _) in enumerate(plan(quick, full))}  # the report keeps the plan's order
+    done.sort(key=lambda run: (order.get(folders.relative(run, out).split("/")[0], len(order)), str(run)))
 
     def timed(name, make):
         t = time.perf_counter()
@@ -124,46 +155,62 @@ def reproduce(out: Path | None = None, quick: bool = False, quiet: bool = False,
         seconds[name] = seconds.get(name, 0.0) + time.perf_counter() - t
         return run
 
-    for name, cfg, scheme in plan(quick, full):
-        run = timed(name, lambda: scheme.train(cfg, out / name, quiet=quiet))
-        timed(name, lambda: run_figures(run))
-        done.append(run)
-        if name in scheme.EXPERIMENTS:
-            filmed.append(run)
-        if name in EVALUATED:
-            ev = timed(f"{name}/eval-unknown", lambda: scheme1.evaluate(
-                run, object_set("fig12"), "unknown", quiet=quiet, test_seconds=3.0 if quick else None))
-            timed(f"{name}/eval-unknown", lambda: run_figures(ev))
-            filmed.append(ev)
-            done.append(ev)
-        for set_name, shown in HARD_CASES if name in ("integrated-arm", "integrated-cart") else ():
-            ev = timed(f"{name}/eval-{set_name}", lambda: scheme2.evaluate(run, (), set_name, quiet=quiet,
-                                                                           cue_shown=shown))
-            timed(f"{name}/eval-{set_name}", lambda: run_figures(ev))
-            done.append(ev)
-    if full or quick:  # Section 6.3: two sweeps and their evaluations; the noise curve
+    if full or quick:  # Section 6.3: two sweeps and their evaluations; the noise curve (each on every core)
         done.append(timed("objects-experts", lambda: study(out / "objects-experts", quick=quick, quiet=quiet)))
         done.append(timed("noise", lambda: noise.study(out / "noise", quick=quick, quiet=quiet)))
-
-    def record(**more):
-        folders.write_json(out / "reproduce.json", {
-            "runs": [folders.relative(r, out) for r in done], "wall_seconds_per_run": seconds,
-            "wall_seconds": time.perf_counter() - t0, "quick": quick, "full": full, **more, **folders.metadata()})
-
-    record(videos={})  # the report reads the runs' times from it
+    folders.write_json(out / "reproduce.json", {
+        "runs": [folders.relative(r, out) for r in done], "wall_seconds_per_run": seconds, "cores": cores,
+        "wall_seconds": time.perf_counter() - t0, "quick": quick, "full": full, "videos": videos,
+        "full_adds": [] if full else [*FULL_ONLY, *FULL_STUDIES],
+        **folders.metadata()})  # the report reads the runs' times from it
     timed("report", lambda: report.build(done, out, verify_states=100 if quick else 1000))
-    videos = {}  # last: the report stands even if a video fails
-    t_videos = time.perf_counter()
-    # a video renders on one core: one process per core (spawned: no fork of a threaded process)
-    with ProcessPoolExecutor(min(len(filmed), os.cpu_count() or 1) or 1,
-                             mp_context=multiprocessing.get_context("spawn")) as pool:
-        for run, (video, error) in zip(filmed, pool.map(_film, filmed, [1.0 if quick else None] * len(filmed))):
-            videos[folders.relative(run, out)] = folders.relative(video, out) if video else f"no video: {error}"
-            if error:
-                print(f"manip: {run.name}: no video ({error})", file=sys.stderr)
-    seconds["videos"] = time.perf_counter() - t_videos
-    record(videos=videos)
+    folders.write_json(out / "reproduce.json", {**folders.read_json(out / "reproduce.json"),
+                                                "wall_seconds_per_run": seconds,
+                                                "wall_seconds": time.perf_counter() - t0})
     return out
+
+
+def _cost(cfg) -> float:
+    """A run's expected core-seconds, for the order of the jobs (longest first): seed-seconds
+    simulated, five times as many under sensor noise (the output-error evidence)."""
+    simulated = cfg.sim_seconds + getattr(cfg, "test_seconds", 0.0) + getattr(cfg, "test_holds", 0) * getattr(
+        cfg, "test_hold", 0.0) * 10
+    return cfg.seeds * simulated * (5.0 if getattr(cfg, "sensor_noise", "off") != "off" else 1.0)
+
+
+def _job(name: str, cfg, scheme_name: str, out: Path, quick: bool) -> tuple[list[Path], dict, dict]:
+    """One run of the plan on one core: train ``cfg`` (one thread) into out/name, draw its figures,
+    evaluate it where EVALUATED or HARD_CASES say, and film the experiments and evaluations. Returns
+    (its run folders, {filmed folder: (video, error)}, {name: wall seconds}), figures included."""
+    scheme = {"scheme1": scheme1, "scheme2": scheme2}[scheme_name]
+    seconds, runs, filmed = {}, [], []
+
+    def timed(key, make):
+        t = time.perf_counter()
+        result = make()
+        seconds[key] = seconds.get(key, 0.0) + time.perf_counter() - t
+        return result
+
+    run = timed(name, lambda: scheme.train(dataclasses.replace(cfg, threads=1), out / name, quiet=True))
+    timed(name, lambda: run_figures(run))
+    runs.append(run)
+    if name in scheme.EXPERIMENTS:
+        filmed.append(run)
+    if name in EVALUATED:
+        ev = timed(f"{name}/eval-unknown", lambda: scheme1.evaluate(
+            run, object_set("fig12"), "unknown", quiet=True, test_seconds=3.0 if quick else None))
+        timed(f"{name}/eval-unknown", lambda: run_figures(ev))
+        filmed.append(ev)
+        runs.append(ev)
+    for set_name, shown in HARD_CASES if name in ("integrated-arm", "integrated-cart") else ():
+        ev = timed(f"{name}/eval-{set_name}", lambda: scheme2.evaluate(run, (), set_name, quiet=True, cue_shown=shown))
+        timed(f"{name}/eval-{set_name}", lambda: run_figures(ev))
+        runs.append(ev)
+    t = time.perf_counter()
+    videos = {r: _film(r, 1.0 if quick else None) for r in filmed}
+    if videos:
+        seconds["videos"] = time.perf_counter() - t
+    return runs, videos, seconds
 
 
 def _film(run: Path, seconds: float | None) -> tuple[Path | None, str | None]:
