@@ -1,10 +1,11 @@
 """What scheme 2's compiled step works on, in named tuples a reader can follow by name: `Epoch`
 (what one epoch feeds in), `Memory` (buffers carried across samples), `Net` and `Experts`
-(learned weights), `Consts` (settings and learning rates), `Scratch` (work arrays, made once per
-epoch and group) and `StepState`, all of them together: the one argument of manip.kernels.step's
-kernels besides the sample's indices. The live MuJoCo arrays are manip.physics.stepping.PlantIO,
-the weak-form evidence manip.estimators.weakform.Segment, the history network's weights
-manip.estimators.evidence.Evidence, the visual prior in force manip.integrated.look.Look."""
+(learned weights), `Consts` (settings and learning rates), `Scratch` and `Carry` (work arrays, and
+what a sample's stages hand on, made once per epoch and group) and `StepState`, all of them
+together: the one argument of manip.kernels.step's kernels besides the sample's indices. The live
+MuJoCo arrays are manip.physics.stepping.PlantIO, the weak-form evidence
+manip.estimators.weakform.Segment, the history network's weights manip.estimators.evidence.Evidence,
+the visual prior in force manip.integrated.look.Look."""
 from __future__ import annotations
 
 from typing import NamedTuple
@@ -112,56 +113,71 @@ class Consts(NamedTuple):
 
 
 class Scratch(NamedTuple):
-    """Work arrays of one sample, reused from sample to sample (nothing is read before it is written)."""
+    """Work arrays of one stage of one seed, reused from seed to seed (nothing is read before it is
+    written); what a seed's stages hand on to each other is in `Carry`."""
 
-    x: np.ndarray      # (n_in,) the network's input
-    h: np.ndarray      # (n_hid,) its hidden layer
-    dh: np.ndarray     # (n_hid,) back-propagated to it
-    o: np.ndarray      # (P,) its outputs
-    est: np.ndarray    # (P,) the estimate of this sample
-    beta: np.ndarray   # (P,) the network's hold factor
+    dh: np.ndarray     # (n_hid,) back-propagated to the network's hidden layer
     gs: np.ndarray     # (P,) ascent direction on the network's output units
     g: np.ndarray      # (P,) u_fb . Psi_j (the history network's FEL)
-    ps: np.ndarray     # (P, nd) Psi of the estimated parameters at the desired state
-    hh: np.ndarray     # (P, He) the learned Psi experts' hidden layers
     kh: np.ndarray     # (3, Hk) the tip network's hidden layer and its derivatives
     xq: np.ndarray     # (nd,) the desired x, x', x'' (structured Psi)
     xv: np.ndarray
     xa: np.ndarray
-    q: np.ndarray      # (nd,) the measured q, q' the feedback acts on
-    v: np.ndarray
-    u_ff: np.ndarray   # (nd,) the command's parts
-    u_fb: np.ndarray
     err: np.ndarray    # (nd,) the error signal learning uses (u_fb, or the exact command error)
-    Y: np.ndarray      # (rows, nd) the payload's regressor (3 rows, or 6 for a rigid payload)
     tau0: np.ndarray   # (nd,) the bare plant's torque
-    vr: np.ndarray     # (nd,) Slotine-Li reference velocity, acceleration, sliding variable
+    vr: np.ndarray     # (nd,) Slotine-Li reference velocity, acceleration
     ar: np.ndarray
-    s: np.ndarray
-    e: np.ndarray      # (nd,) the command applied; composite: the prediction error
     stats: np.ndarray  # (Q,) one sample's statistics (evidence.sample_stats)
     meas: np.ndarray   # (3, nd) the completed sample's measured (x'', x', x)
     u_s: np.ndarray    # (nd,) ... and its command
     lp: np.ndarray     # (P,) log prior precisions (the look's, the range's)
     lp0: np.ndarray
-    sol: evidence.Solve
     ws: weakform.Scratch
 
 
+class Carry(NamedTuple):
+    """What one sample's stages hand on to each other, per seed (manip.kernels.step runs each
+    stage over every seed before the next)."""
+
+    count: np.ndarray  # (N,) int: the completed sample's count since the reset (-1: none yet)
+    x: np.ndarray      # (N, n_in) the network's input
+    h: np.ndarray      # (N, n_hid) its hidden layer
+    o: np.ndarray      # (N, P) its outputs
+    est: np.ndarray    # (N, P) the estimate of this sample
+    beta: np.ndarray   # (N, P) the network's hold factor
+    ps: np.ndarray     # (N, P, nd) Psi of the estimated parameters at the desired state
+    hh: np.ndarray     # (N, P, He) the learned Psi experts' hidden layers
+    q: np.ndarray      # (N, nd) the measured q, q' the feedback acts on
+    v: np.ndarray
+    u_ff: np.ndarray   # (N, nd) the command's parts
+    u_fb: np.ndarray
+    e: np.ndarray      # (N, nd) the command applied; composite: the prediction error
+    Y: np.ndarray      # (N, rows, nd) the payload's regressor (3 rows, or 6 for a rigid payload)
+    s: np.ndarray      # (N, nd) Slotine-Li sliding variable
+    sol: evidence.Solve  # each array with the seed first: the estimate's solve, which learning reads
+
+
 def new_scratch(n_in: int, n_hid: int, P: int, nd: int, He: int, Hk: int, B: int, rigid: bool) -> Scratch:
-    """A Scratch for P estimated parameters of an nd-joint plant, a network of n_in inputs and
-    n_hid hidden units, experts of He hidden units, a tip network of Hk, B history weights, the
-    regressor of a rigid payload (six rows) or of a point payload (three)."""
+    """A Scratch for P estimated parameters of an nd-joint plant, a network of n_hid hidden units,
+    a tip network of Hk, the regressor of a rigid payload (six rows) or of a point payload (three)."""
     Q = P * P + P + 1
     R, n_inertial = (6, 4) if rigid else (3, 1)
     e = np.empty
-    return Scratch(e(n_in), e(n_hid), e(n_hid), e(P), e(P), e(P), e(P), e(P), e((P, nd)), e((P, He)), e((3, Hk)),
-                   e(nd), e(nd), e(nd), e(nd), e(nd), e(nd), e(nd), e(nd), e((R, nd)), e(nd), e(nd), e(nd), e(nd),
-                   e(nd), e(Q), e((3, nd)), e(nd), e(P), e(P),
-                   evidence.Solve(e((P, P)), e(P), e((P, P)), e(P), e(P), e(B), np.arange(B)),
+    return Scratch(e(n_hid), e(P), e(P), e((3, Hk)), e(nd), e(nd), e(nd), e(nd), e(nd), e(nd), e(nd), e(Q),
+                   e((3, nd)), e(nd), e(P), e(P),
                    weakform.Scratch(e((nd, nd)), e((n_inertial, nd, nd)), e(nd), e((R, nd)), e(nd), e(nd), e(nd),
                                     e((P, nd)), e(Q), e(P), e(P),
                                     evidence.Solve(e((P, P)), e(P), e((P, P)), e(P), e(P), e(1), np.arange(1))))
+
+
+def new_carry(n: int, n_in: int, n_hid: int, P: int, nd: int, He: int, B: int, rigid: bool) -> Carry:
+    """A Carry for n seeds (the sizes of `new_scratch`, B history weights)."""
+    R = 6 if rigid else 3
+    e = np.empty
+    return Carry(np.full(n, -1), e((n, n_in)), e((n, n_hid)), e((n, P)), e((n, P)), e((n, P)), e((n, P, nd)),
+                 e((n, P, He)), e((n, nd)), e((n, nd)), e((n, nd)), e((n, nd)), e((n, nd)), e((n, R, nd)),
+                 e((n, nd)), evidence.Solve(e((n, P, P)), e((n, P)), e((n, P, P)), e((n, P)), e((n, P)), e((n, B)),
+                                            np.tile(np.arange(B), (n, 1))))
 
 
 class StepState(NamedTuple):
@@ -180,5 +196,6 @@ class StepState(NamedTuple):
     status: np.ndarray  # (N, 3) int: [alive, step of divergence, cause] (manip.physics.stepping.CAUSES)
     trace: np.ndarray   # (N, T, 3 nd + P) u_ff, u_fb, x (true) and the estimate used, per sample
     sc: Scratch
+    cy: Carry
     oe_items: np.ndarray  # (N, N_ITEMS, Q) the history network's items on the output-error evidence
                           # (evidence=output-error: manip.kernels.output_error_rung), else unused

@@ -12,8 +12,8 @@ manip.estimators.rungs). A sample is a short pipeline, each stage its own kernel
     learn     adaptation (adaptive, composite: always), or learning (network, supervised,
               history, when Consts.learn)
 
-The stages are inlined into `est_step` (a compiled call reference-counts every array it is
-given, and StepState holds about eighty). `run_samples` is the front door: keyword arguments,
+Each stage runs over every seed of the group before the next (the comment above the stages says
+why). `run_samples` is the front door: keyword arguments,
 checked, one compiled call. The state travels in manip.kernels.state.StepState."""
 from __future__ import annotations
 
@@ -48,17 +48,17 @@ from .state import StepState
 
 
 @numba.njit(inline="always")
-def weak_evidence(c) -> bool:
+def weak_evidence(estimator, weak_on) -> bool:
     """The rung reads the weak form of the measured q (window-fit; history under noise) or its
     switch detector (output-error)."""
-    e = c.estimator
-    return c.weak_on and (e == WINDOW_FIT or e == HISTORY or e == OUTPUT_ERROR)
+    e = estimator
+    return weak_on and (e == WINDOW_FIT or e == HISTORY or e == OUTPUT_ERROR)
 
 
 @numba.njit(inline="always")
-def sample_evidence(c) -> bool:
+def sample_evidence(estimator) -> bool:
     """The rung regresses on each sample's Psi of the measured state (least squares, history)."""
-    e = c.estimator
+    e = estimator
     return not (e == NETWORK or e == SUPERVISED or e == TRUE or e == EXTERNAL or e == OUTPUT_ERROR)
 
 
@@ -97,226 +97,287 @@ def store_sample(m, s, u, meas, mem, c, xp, kin, psi_all, tau0, hh, kh, stats):
 
 
 # ---- the stages of one sample -------------------------------------------------------------
+# Each stage runs over every live seed before the next stage starts (the seeds are independent;
+# what a seed's stages hand on is in s.cy, manip.kernels.state.Carry). A stage binds at its top,
+# once a sample, the arrays and numbers it touches and the named tuples it hands to helpers: numba
+# passes a named tuple by value and counts a reference to each of its arrays where it is bound.
+# StepState is about ten kilobytes of array structs; stages given it once per seed (inlined or
+# called) cost 5-7 us per seed and sample, more than the sample's arithmetic (docs/speed.md).
 @numba.njit(inline="always")
-def sense(m, j, k, k_reset, s) -> int:
-    """Stage 1 for seed m: read the sensors into sc.q, sc.v, and store the completed sample (if
-    any) as the rung's evidence; returns its count since the reset (-1: none yet)."""
-    ep, mem, c, sc = s.ep, s.mem, s.c, s.sc
-    read_sensors(m, j, k, k_reset, ep.noise, s.io, mem.ring, c.sensing, sc.q, sc.v)
-    count = completed_sample(m, k, k_reset, mem.ring, c.sensing, sc.meas, sc.u_s)
-    if count < 0:
-        return count
-    store_somatic(m, k - 1 - c.sensing.delay, sc.meas, sc.u_s, mem.soma)
-    if weak_evidence(c):
-        first = s.seg.first[m, 0]
-        weakform.add_sample(m, count, sc.meas[2], sc.u_s, mem.est[m], s.seg, c, sc.ws)
-        if s.seg.first[m, 0] != first:  # the detector saw a switch the look did not announce: it misled
-            s.look.on[m] = 0
-    elif sample_evidence(c):
-        store_sample(m, count, sc.u_s, sc.meas, mem, c, s.xp, s.kin, sc.Y, sc.tau0, sc.hh, sc.kh, sc.stats)
-    if c.kinematic and j > c.sensing.delay:  # the epoch's samples, for the experts' learning (tip_learning)
-        nd = sc.meas.shape[1]
-        for d in range(nd):
-            for i in range(3):
-                ep.log[m, j - 1 - c.sensing.delay, d, i] = sc.meas[i, d]
-            ep.log[m, j - 1 - c.sensing.delay, d, 3] = sc.u_s[d]
-    return count
+def solve_of(sol, m):
+    """Seed m's solve scratch (evidence.Solve) of the carried one."""
+    return evidence.Solve(sol.A[m], sol.r[m], sol.L[m], sol.dsc[m], sol.pt[m], sol.w[m], sol.idx[m])
+
+
+@numba.njit(cache=True)
+def sense(j, k, k_reset, s) -> None:
+    """Stage 1, every seed: hold still the diverged, read the sensors into cy.q, cy.v, store the
+    completed sample (if any) as the rung's evidence, its count since the reset in cy.count (-1:
+    none yet), and mark diverged a seed whose true state is out of bounds."""
+    q, v, count, meas, u_s, ring, sens = s.cy.q, s.cy.v, s.cy.count, s.sc.meas, s.sc.u_s, s.mem.ring, s.c.sensing
+    status, ctrl, qpos, qvel, qacc, noise = s.status, s.io.ctrl, s.io.qpos, s.io.qvel, s.io.qacc, s.ep.noise
+    soma, mem_est, seg_first, look_on, log = s.mem.soma, s.mem.est, s.seg.first, s.look.on, s.ep.log
+    estimator, weak_on, kinematic = s.c.estimator, s.c.weak_on, s.c.kinematic
+    weak, regress = weak_evidence(estimator, weak_on), sample_evidence(estimator)
+    io, mem, seg, c, xp, kin, ws = s.io, s.mem, s.seg, s.c, s.xp, s.kin, s.sc.ws  # once a sample
+    Y, hh, tau0, kh, stats = s.cy.Y, s.cy.hh, s.sc.tau0, s.sc.kh, s.sc.stats
+    for m in range(status.shape[0]):
+        if status[m, 0] == 0:  # diverged earlier
+            hold_still(m, ctrl, qpos, qvel)
+            continue
+        read_sensors(m, j, k, k_reset, noise, io, ring, sens, q[m], v[m])
+        c_m = completed_sample(m, k, k_reset, ring, sens, meas, u_s)
+        count[m] = c_m
+        if c_m >= 0:
+            store_somatic(m, k - 1 - sens.delay, meas, u_s, soma)
+            if weak:
+                first = seg_first[m, 0]
+                weakform.add_sample(m, c_m, meas[2], u_s, mem_est[m], seg, c, ws)
+                if seg_first[m, 0] != first:  # the detector saw a switch the look did not announce: it misled
+                    look_on[m] = 0
+            elif regress:
+                store_sample(m, c_m, u_s, meas, mem, c, xp, kin, Y[m], tau0, hh[m], kh, stats)
+            if kinematic and j > sens.delay:  # the epoch's samples, for the experts' learning (tip_learning)
+                for d in range(meas.shape[1]):
+                    for i in range(3):
+                        log[m, j - 1 - sens.delay, d, i] = meas[i, d]
+                    log[m, j - 1 - sens.delay, d, 3] = u_s[d]
+        if not state_in_bounds(m, qpos, qvel, qacc):
+            status[m, 0], status[m, 1], status[m, 2] = 0, k, 1
+            hold_still(m, ctrl, qpos, qvel)
 
 
 @numba.njit(inline="always")
-def state_in_bounds(m, io) -> bool:
+def state_in_bounds(m, qpos, qvel, qacc) -> bool:
     """Seed m's true state is finite and within STATE_BOUND."""
-    for d in range(io.qpos.shape[1]):
-        if not (abs(io.qpos[m, d]) < STATE_BOUND and abs(io.qvel[m, d]) < STATE_BOUND
-                and abs(io.qacc[m, d]) < math.inf):
+    for d in range(qpos.shape[1]):
+        if not (abs(qpos[m, d]) < STATE_BOUND and abs(qvel[m, d]) < STATE_BOUND and abs(qacc[m, d]) < math.inf):
             return False
     return True
 
 
-@numba.njit(inline="always")
-def desired_psi(m, j, s) -> None:
-    """Stage 2: sc.u_fb, the PD feedback on what the sensors report, and sc.ps (P, nd), Psi of
-    the estimated parameters at the desired state (analytic, learned, or structured)."""
-    ep, c, sc = s.ep, s.c, s.sc
-    nd, P = sc.q.shape[0], sc.ps.shape[0]
-    for d in range(nd):
-        sc.u_fb[d] = c.kp[d] * (ep.xd[m, j, d, 2] - sc.q[d]) + c.kd[d] * (ep.xd[m, j, d, 1] - sc.v[d])
-    if c.learned_psi:
-        experts_forward(m, s.xp, ep.feat[m, j], sc.hh, sc.ps)
-    elif c.kinematic:
+@numba.njit(cache=True)
+def desired_psi(j, s) -> None:
+    """Stage 2, every live seed: cy.u_fb, the PD feedback on what the sensors report, and cy.ps
+    (P, nd), Psi of the estimated parameters at the desired state (analytic, learned, or structured)."""
+    status, xd, psi, feat, q, v, u_fb, ps, hh = s.status, s.ep.xd, s.ep.psi, s.ep.feat, s.cy.q, s.cy.v, s.cy.u_fb, \
+        s.cy.ps, s.cy.hh
+    kp, kd, est_idx, xq, xv, xa, kh = s.c.kp, s.c.kd, s.c.est_idx, s.sc.xq, s.sc.xv, s.sc.xa, s.sc.kh
+    learned, kinematic, xp, kin = s.c.learned_psi, s.c.kinematic, s.xp, s.kin
+    nd, P = q.shape[1], ps.shape[1]
+    for m in range(status.shape[0]):
+        if status[m, 0] == 0:
+            continue
         for d in range(nd):
-            sc.xq[d], sc.xv[d], sc.xa[d] = ep.xd[m, j, d, 2], ep.xd[m, j, d, 1], ep.xd[m, j, d, 0]
-        kinematic_psi(m, s.kin, sc.xq, sc.xv, sc.xa, c.est_idx, sc.ps, sc.kh)
-    else:
-        for p in range(P):
+            u_fb[m, d] = kp[d] * (xd[m, j, d, 2] - q[m, d]) + kd[d] * (xd[m, j, d, 1] - v[m, d])
+        if learned:
+            experts_forward(m, xp, feat[m, j], hh[m], ps[m])
+        elif kinematic:
             for d in range(nd):
-                sc.ps[p, d] = ep.psi[m, j, p, d]
+                xq[d], xv[d], xa[d] = xd[m, j, d, 2], xd[m, j, d, 1], xd[m, j, d, 0]
+            kinematic_psi(m, kin, xq, xv, xa, est_idx, ps[m], kh)
+        else:
+            for p in range(P):
+                for d in range(nd):
+                    ps[m, p, d] = psi[m, j, p, d]
 
 
 @numba.njit(inline="always")
-def network_estimate(m, k, k_reset, s) -> None:
+def network_estimate(m, k, k_reset, delay, estimator, hold2, soma, scale, center, stride, normalize, net, top, x, h,
+                     o, beta, est, ps, mem_est) -> None:
     """network, supervised: the estimation network on the somatic samples; the network's output
-    is held where the command hardly depends on it (Consts.hold2)."""
-    mem, c, sc = s.mem, s.c, s.sc
-    network_input(m, k - c.sensing.delay, mem.soma, c.scale, c.center, c.stride, c.normalize, sc.x)
-    network_forward(m, s.net, c.top, sc.x, sc.h, sc.o)
-    nd = sc.ps.shape[1]
-    for p in range(sc.o.shape[0]):
-        sc.beta[p] = 1.0
-        sc.est[p] = sc.o[p]
-        if c.estimator == NETWORK and c.hold2[p] > 0.0:
+    is held where the command hardly depends on it (Consts.hold2). x .. ps: seed m's rows."""
+    network_input(m, k - delay, soma, scale, center, stride, normalize, x)
+    network_forward(m, net, top, x, h, o)
+    nd = ps.shape[1]
+    for p in range(o.shape[0]):
+        beta[p] = 1.0
+        est[p] = o[p]
+        if estimator == NETWORK and hold2[p] > 0.0:
             psi2 = 0.0
             for d in range(nd):
-                psi2 += sc.ps[p, d] * sc.ps[p, d]
-            sc.beta[p] = psi2 / (psi2 + c.hold2[p])
+                psi2 += ps[p, d] * ps[p, d]
+            beta[p] = psi2 / (psi2 + hold2[p])
             if k <= k_reset:
-                mem.est[m, p] = sc.o[p]
-            sc.est[p] = mem.est[m, p] + sc.beta[p] * (sc.o[p] - mem.est[m, p])
+                mem_est[m, p] = o[p]
+            est[p] = mem_est[m, p] + beta[p] * (o[p] - mem_est[m, p])
 
 
 @numba.njit(inline="always")
-def weak_history_estimate(m, count, s, sp) -> None:
-    """history on the weak form: the history network's layer over the segment's evidence, its
-    prior the look's while the look holds (manip.integrated.look), else its own; evidence=off:
-    the look's mean alone in the test."""
-    mem, seg, look, ev, c, sc = s.mem, s.seg, s.look, s.ev, s.c, s.sc
-    items = s.oe_items[m] if c.oe_items else seg.items[m]  # the output-error evidence, or the weak form's
-    if not (c.cue_on and look.on[m] == 1 and look_solve(m, count, seg, look, ev, c, sp, mem.est[m], sc.lp, sc.lp0,
-                                                        sc.sol)):
-        evidence.weighted_solve(items, sc.sol.idx, ev.theta[m], ev.log_prec[m], sp, sc.sol)
-    for p in range(sc.est.shape[0]):
-        a = look.mean[m, p] if c.prior_only and not c.learn else sc.sol.pt[p]
-        sc.est[p] = min(max(c.unit[p] * a, c.bottom[p]), c.top[p])
+def weak_history_estimate(m, count, seg, look, ev, c, sp, items, mem_est, lp, lp0, sol, est) -> None:
+    """history on the weak form, seed m: the history network's layer over the segment's evidence
+    (items: the weak form's, or the output-error estimator's), its prior the look's while the look
+    holds (manip.integrated.look), else its own; evidence=off: the look's mean alone in the test.
+    sol, est: seed m's; lp, lp0 scratch."""
+    if not (c.cue_on and look.on[m] == 1 and look_solve(m, count, seg, look, ev, c, sp, mem_est, lp, lp0, sol)):
+        evidence.weighted_solve(items, sol.idx, ev.theta[m], ev.log_prec[m], sp, sol)
+    for p in range(est.shape[0]):
+        a = look.mean[m, p] if c.prior_only and not c.learn else sol.pt[p]
+        est[p] = min(max(c.unit[p] * a, c.bottom[p]), c.top[p])
+
+
+@numba.njit(cache=True)
+def estimate(k, k_reset, s, sp) -> None:
+    """Stage 3, every live seed: the rung's estimate into cy.est."""
+    e, weak_on, delay, hold2 = s.c.estimator, s.c.weak_on, s.c.sensing.delay, s.c.hold2
+    status, count, est, mem_est, true, sol = s.status, s.cy.count, s.cy.est, s.mem.est, s.ep.true, s.cy.sol
+    x, h, o, beta, ps, soma, scale, center, top = s.cy.x, s.cy.h, s.cy.o, s.cy.beta, s.cy.ps, s.mem.soma, s.c.scale, \
+        s.c.center, s.c.top
+    stride, normalize, total, fit, blocks, theta, log_prec = s.c.stride, s.c.normalize, s.mem.total, s.seg.fit, \
+        s.mem.blocks, s.ev.theta, s.ev.log_prec
+    seg, look, ev, c, net, oe_items, lp, lp0 = s.seg, s.look, s.ev, s.c, s.net, s.oe_items, s.sc.lp, s.sc.lp0
+    for m in range(status.shape[0]):
+        if status[m, 0] == 0:
+            continue
+        if e == NETWORK or e == SUPERVISED:
+            network_estimate(m, k, k_reset, delay, e, hold2, soma, scale, center, stride, normalize, net, top, x[m],
+                             h[m], o[m], beta[m], est[m], ps[m], mem_est)
+        elif e == TRUE:
+            est[m] = true[m]
+        elif e == LEAST_SQUARES:
+            if not evidence.window_solve(total[m], sp, solve_of(sol, m), est[m]):
+                est[m] = mem_est[m]  # not yet full rank: keep the previous estimate
+        elif e == WINDOW_FIT:
+            est[m] = fit[m]
+        elif e == HISTORY and weak_on:
+            items = oe_items[m] if c.oe_items else seg.items[m]
+            weak_history_estimate(m, count[m], seg, look, ev, c, sp, items, mem_est[m], lp, lp0, solve_of(sol, m),
+                                  est[m])
+        elif e == HISTORY:
+            evidence.history_forward(blocks[m], theta[m], log_prec[m], k - k_reset, sp, solve_of(sol, m), est[m])
+        else:  # adaptive, composite; external, output-error: written before this sample
+            est[m] = mem_est[m]
+
+
+@numba.njit(cache=True)
+def command(j, k, s) -> None:
+    """Stage 4, every live seed: u_ff into cy.u_ff and u = u_ff + u_fb into ctrl, with the trace
+    and the command ring; a seed whose u is not finite or too large is marked diverged instead."""
+    status, est, ps, u_ff, u_fb, e_s, q, v, Y, sl = s.status, s.cy.est, s.cy.ps, s.cy.u_ff, s.cy.u_fb, s.cy.e, \
+        s.cy.q, s.cy.v, s.cy.Y, s.cy.s
+    ctrl, qpos, trace, tau_known, xd, mem_est, ring = s.io.ctrl, s.io.qpos, s.trace, s.ep.tau_known, s.ep.xd, \
+        s.mem.est, s.mem.ring
+    lam, body, known, est_idx, tau0, vr, ar = s.c.lam, s.c.body, s.c.known, s.c.est_idx, s.sc.tau0, s.sc.vr, s.sc.ar
+    estimator, use_ff = s.c.estimator, s.c.use_ff
+    nd, P = u_fb.shape[1], est.shape[1]
+    for m in range(status.shape[0]):
+        if status[m, 0] == 0:
+            continue
+        if estimator == ADAPTIVE or estimator == COMPOSITE:
+            adaptive.slotine_li_command(xd[m, j], lam, body, known, est_idx, q[m], v[m], est[m], Y[m], tau0, vr, ar,
+                                        sl[m], u_ff[m])
+        else:
+            for d in range(nd):
+                a = tau_known[m, j, d]
+                for p in range(P):
+                    a += est[m, p] * ps[m, p, d]
+                u_ff[m, d] = a
+        bad = False
+        for d in range(nd):
+            if not use_ff:
+                u_ff[m, d] = 0.0
+            if not abs(u_ff[m, d] + u_fb[m, d]) < COMMAND_BOUND:
+                bad = True
+        if bad:
+            status[m, 0], status[m, 1], status[m, 2] = 0, k, 2
+            for d in range(nd):
+                ctrl[m, d] = 0.0
+            continue
+        for d in range(nd):
+            u = u_ff[m, d] + u_fb[m, d]
+            ctrl[m, d] = u
+            e_s[m, d] = u
+            trace[m, j, d], trace[m, j, nd + d], trace[m, j, 2 * nd + d] = u_ff[m, d], u_fb[m, d], qpos[m, d]
+        record_command(m, k, ring, e_s[m])
+        for p in range(P):
+            trace[m, j, 3 * nd + p] = est[m, p]
+            mem_est[m, p] = est[m, p]
 
 
 @numba.njit(inline="always")
-def estimate(m, k, k_reset, count, s, sp) -> None:
-    """Stage 3: the rung's estimate into sc.est."""
-    e, mem, sc = s.c.estimator, s.mem, s.sc
-    if e == NETWORK or e == SUPERVISED:
-        network_estimate(m, k, k_reset, s)
-    elif e == TRUE:
-        sc.est[:] = s.ep.true[m]
-    elif e == LEAST_SQUARES:
-        if not evidence.window_solve(mem.total[m], sp, sc.sol, sc.est):
-            sc.est[:] = mem.est[m]  # not yet full rank: keep the previous estimate
-    elif e == WINDOW_FIT:
-        sc.est[:] = s.seg.fit[m]
-    elif e == HISTORY and s.c.weak_on:
-        weak_history_estimate(m, count, s, sp)
-    elif e == HISTORY:
-        evidence.history_forward(mem.blocks[m], s.ev.theta[m], s.ev.log_prec[m], k - k_reset, sp, sc.sol, sc.est)
-    else:  # adaptive, composite; external, output-error: written before this sample
-        sc.est[:] = mem.est[m]
-
-
-@numba.njit(inline="always")
-def command(m, j, k, s) -> bool:
-    """Stage 4: u_ff into sc.u_ff and u = u_ff + u_fb into ctrl, with the trace and the
-    command ring; False (and the seed marked diverged) where u is not finite or too large."""
-    ep, c, sc, io = s.ep, s.c, s.sc, s.io
-    nd, P = sc.q.shape[0], sc.est.shape[0]
-    if c.estimator == ADAPTIVE or c.estimator == COMPOSITE:
-        adaptive.slotine_li_command(ep.xd[m, j], c.lam, c.body, c.known, c.est_idx, sc.q, sc.v, sc.est, sc.Y,
-                                    sc.tau0, sc.vr, sc.ar, sc.s, sc.u_ff)
+def error_signal(m, j, exact_error, tau_known, true, psi, u_ff, u_fb, err) -> None:
+    """err: what learning reads as the command error, u_fb (feedback-error-learning) or, in
+    Section 6.2's comparison, the exact command error u - u_ff (u_ff, u_fb: seed m's)."""
+    nd = u_fb.shape[0]
+    if exact_error:
+        for d in range(nd):
+            a = tau_known[m, j, d] - u_ff[d]
+            for p in range(true.shape[1]):
+                a += true[m, p] * psi[m, j, p, d]
+            err[d] = a
     else:
         for d in range(nd):
-            a = ep.tau_known[m, j, d]
-            for p in range(P):
-                a += sc.est[p] * sc.ps[p, d]
-            sc.u_ff[d] = a
-    bad = False
-    for d in range(nd):
-        if not c.use_ff:
-            sc.u_ff[d] = 0.0
-        if not abs(sc.u_ff[d] + sc.u_fb[d]) < COMMAND_BOUND:
-            bad = True
-    if bad:
-        s.status[m, 0], s.status[m, 1], s.status[m, 2] = 0, k, 2
-        for d in range(nd):
-            io.ctrl[m, d] = 0.0
-        return False
-    for d in range(nd):
-        u = sc.u_ff[d] + sc.u_fb[d]
-        io.ctrl[m, d] = u
-        sc.e[d] = u
-        s.trace[m, j, d], s.trace[m, j, nd + d], s.trace[m, j, 2 * nd + d] = sc.u_ff[d], sc.u_fb[d], io.qpos[m, d]
-    record_command(m, k, s.mem.ring, sc.e)
-    for p in range(P):
-        s.trace[m, j, 3 * nd + p] = sc.est[p]
-        s.mem.est[m, p] = sc.est[p]
-    return True
+            err[d] = u_fb[d]
 
 
 @numba.njit(inline="always")
-def error_signal(m, j, s) -> None:
-    """sc.err: what learning reads as the command error, u_fb (feedback-error-learning) or, in
-    Section 6.2's comparison, the exact command error u - u_ff."""
-    ep, c, sc = s.ep, s.c, s.sc
-    nd, P = sc.q.shape[0], sc.est.shape[0]
-    if c.exact_error:
-        for d in range(nd):
-            a = ep.tau_known[m, j, d] - sc.u_ff[d]
-            for p in range(P):
-                a += ep.true[m, p] * ep.psi[m, j, p, d]
-            sc.err[d] = a
-    else:
-        for d in range(nd):
-            sc.err[d] = sc.u_fb[d]
-
-
-@numba.njit(inline="always")
-def history_learn(m, k, k_reset, count, s, sp) -> None:
-    """history: FEL through the layer's solve (g = err . Psi_j), and once per block the
-    payload-torque prediction error; on the weak form through manip.estimators.weakform (the
-    look is not shown in learning)."""
-    mem, ev, c, sc = s.mem, s.ev, s.c, s.sc
-    nd = sc.ps.shape[1]
-    for p in range(sc.g.shape[0]):
+def history_learn(m, k, k_reset, count, seg, ev, c, sp, items, blocks, sol, err, ps, g) -> None:
+    """history, seed m: FEL through the layer's solve (g = err . Psi_j), and once per block the
+    payload-torque prediction error; on the weak form (items: its evidence, or the output-error
+    estimator's) through manip.estimators.weakform (the look is not shown in learning). blocks,
+    sol, ps: seed m's; g scratch."""
+    nd = ps.shape[1]
+    for p in range(g.shape[0]):
         gp = 0.0
         for d in range(nd):
-            gp += sc.err[d] * sc.ps[p, d]
-        sc.g[p] = gp
+            gp += err[d] * ps[p, d]
+        g[p] = gp
     if c.weak_on:
-        items = s.oe_items[m] if c.oe_items else s.seg.items[m]
-        weakform.learn_history(m, count, s.seg, items, ev, c, sc.sol, sc.g, not c.oe_items)
+        weakform.learn_history(m, count, seg, items, ev, c, sol, g, not c.oe_items)
         return
     n = k - k_reset
-    evidence.history_learn_fel(mem.blocks[m], ev.theta[m], ev.log_prec[m], n, sp, sc.sol, sc.g, ev.grad[m])
+    theta, log_prec, grad = ev.theta[m], ev.log_prec[m], ev.grad[m]
+    evidence.history_learn_fel(blocks, theta, log_prec, n, sp, sol, g, grad)
     if n > 0 and n % c.tap == 0:
-        evidence.history_learn_prediction(mem.blocks[m], ev.theta[m], ev.log_prec[m], n, sp, sc.sol, c.composite,
-                                          ev.grad[m])
-        evidence.history_step(ev.theta[m], ev.log_prec[m], ev.grad[m], ev.msq[m], c.eta_hist)
+        evidence.history_learn_prediction(blocks, theta, log_prec, n, sp, sol, c.composite, grad)
+        evidence.history_step(theta, log_prec, grad, ev.msq[m], c.eta_hist)
 
 
 @numba.njit(inline="always")
-def learn(m, j, k, k_reset, count, s, sp) -> None:
-    """Stage 5: adaptation (always: that is adaptive control), or, when c.learn, learning."""
-    c, sc, mem = s.c, s.sc, s.mem
-    e = c.estimator
-    if e == ADAPTIVE or e == COMPOSITE:
-        adaptive.adapt(e == COMPOSITE, c.kd_mean, c.composite, c.dt, c.gamma, c.top, c.est_idx, mem.phi[m], mem.y[m],
-                       sc.Y, sc.s, sc.est, sc.e, mem.est[m])
-        return
-    if not c.learn:
-        return
-    error_signal(m, j, s)
-    nd = sc.ps.shape[1]
-    if e == NETWORK:  # FEL: d u_ff / d s_p = Psi_p beta_p o_p (1 - o_p / top_p)
-        for p in range(sc.o.shape[0]):
+def network_gradient(m, e, nd, err, ps, o, beta, top, true, pscale, gs) -> None:
+    """gs, the ascent direction on the network's output units of seed m: FEL (network: d u_ff /
+    d s_p = Psi_p beta_p o_p (1 - o_p / top_p)) or the supervised descent on
+    1/2 sum_p ((o_p - p_p) / pscale_p)^2. ps .. beta: seed m's."""
+    for p in range(o.shape[0]):
+        if e == NETWORK:
             gp = 0.0
             for d in range(nd):
-                gp += sc.err[d] * sc.ps[p, d]
-            sc.gs[p] = gp * sc.beta[p] * sc.o[p] * (1.0 - sc.o[p] / c.top[p])
-        network_backprop(m, s.net, sc.x, sc.h, sc.gs, c.eta_est, sc.dh)
-    elif e == SUPERVISED:  # descent on 1/2 sum_p ((o_p - p_p) / pscale_p)^2
-        for p in range(sc.o.shape[0]):
-            sc.gs[p] = -(sc.o[p] - s.ep.true[m, p]) / c.pscale[p] ** 2 * sc.o[p] * (1.0 - sc.o[p] / c.top[p])
-        network_backprop(m, s.net, sc.x, sc.h, sc.gs, c.eta_est, sc.dh)
-    elif e == HISTORY:
-        history_learn(m, k, k_reset, count, s, sp)
-    if c.learned_psi:
-        experts_learn(m, s.xp, s.ep.feat[m, j], sc.hh, sc.est, sc.err, c.eta_psi)
+                gp += err[d] * ps[p, d]
+            gs[p] = gp * beta[p] * o[p] * (1.0 - o[p] / top[p])
+        else:
+            gs[p] = -(o[p] - true[m, p]) / pscale[p] ** 2 * o[p] * (1.0 - o[p] / top[p])
+
+
+@numba.njit(cache=True)
+def learn(j, k, k_reset, s, sp) -> None:
+    """Stage 5, every live seed: adaptation (always: that is adaptive control), or, when c.learn,
+    learning."""
+    e, learning, learned, exact_error = s.c.estimator, s.c.learn, s.c.learned_psi, s.c.exact_error
+    status, count, est, ps, o, beta, x, h, hh, u_ff, u_fb, e_s, Y, sl, sol = s.status, s.cy.count, s.cy.est, \
+        s.cy.ps, s.cy.o, s.cy.beta, s.cy.x, s.cy.h, s.cy.hh, s.cy.u_ff, s.cy.u_fb, s.cy.e, s.cy.Y, s.cy.s, s.cy.sol
+    err, gs, dh, top, pscale, true, tau_known, psi, feat = s.sc.err, s.sc.gs, s.sc.dh, s.c.top, s.c.pscale, \
+        s.ep.true, s.ep.tau_known, s.ep.psi, s.ep.feat
+    phi, y, mem_est, gamma, est_idx = s.mem.phi, s.mem.y, s.mem.est, s.c.gamma, s.c.est_idx
+    seg, ev, c, net, xp, oe_items, blocks, g = s.seg, s.ev, s.c, s.net, s.xp, s.oe_items, s.mem.blocks, s.sc.g
+    nd = ps.shape[2]
+    for m in range(status.shape[0]):
+        if status[m, 0] == 0:
+            continue
+        if e == ADAPTIVE or e == COMPOSITE:
+            adaptive.adapt(e == COMPOSITE, c.kd_mean, c.composite, c.dt, gamma, top, est_idx, phi[m], y[m], Y[m],
+                           sl[m], est[m], e_s[m], mem_est[m])
+            continue
+        if not learning:
+            continue
+        error_signal(m, j, exact_error, tau_known, true, psi, u_ff[m], u_fb[m], err)
+        if e == NETWORK or e == SUPERVISED:
+            network_gradient(m, e, nd, err, ps[m], o[m], beta[m], top, true, pscale, gs)
+            network_backprop(m, net, x[m], h[m], gs, c.eta_est, dh)
+        elif e == HISTORY:
+            items = oe_items[m] if c.oe_items else seg.items[m]
+            history_learn(m, k, k_reset, count[m], seg, ev, c, sp, items, blocks[m], solve_of(sol, m), err, ps[m], g)
+        if learned:
+            experts_learn(m, xp, feat[m, j], hh[m], est[m], err, c.eta_psi)
 
 
 # ---- one sample, an epoch, and the front door -----------------------------------------------
@@ -326,13 +387,13 @@ def completed_samples(j, k, k_reset, s, meas, u, count):
     it (reading the sensors twice in a step gives the same values): its measured (q'', q', q)
     into meas (N, 3, nd), its command into u (N, nd), its count since the reset into count (N,)
     (-1: none yet, or a diverged seed). What the rungs fed from outside est_step read."""
-    sc = s.sc
-    for m in range(s.status.shape[0]):
-        if s.status[m, 0] == 0:
+    q, v, status, noise, ring, sens = s.cy.q, s.cy.v, s.status, s.ep.noise, s.mem.ring, s.c.sensing
+    for m in range(status.shape[0]):
+        if status[m, 0] == 0:
             count[m] = -1
             continue
-        read_sensors(m, j, k, k_reset, s.ep.noise, s.io, s.mem.ring, s.c.sensing, sc.q, sc.v)
-        count[m] = completed_sample(m, k, k_reset, s.mem.ring, s.c.sensing, meas[m], u[m])
+        read_sensors(m, j, k, k_reset, noise, s.io, ring, sens, q[m], v[m])
+        count[m] = completed_sample(m, k, k_reset, ring, sens, meas[m], u[m])
 
 
 @numba.njit(nogil=True, cache=True)  # strict IEEE order: see manip.scheme1.fel
@@ -340,19 +401,11 @@ def est_step(j, k, k_reset, s):
     """One 2 ms sample of scheme 2 for every seed of the group held in s (a StepState): j the
     sample within the epoch, k the global step count, k_reset the step of the last reset."""
     sp = evidence.space_of(s.c)  # what the evidence solvers read of c
-    for m in range(s.ep.xd.shape[0]):
-        if s.status[m, 0] == 0:  # diverged earlier
-            hold_still(m, s.io.ctrl, s.io.qpos, s.io.qvel)
-            continue
-        count = sense(m, j, k, k_reset, s)
-        if not state_in_bounds(m, s.io):
-            s.status[m, 0], s.status[m, 1], s.status[m, 2] = 0, k, 1
-            hold_still(m, s.io.ctrl, s.io.qpos, s.io.qvel)
-            continue
-        desired_psi(m, j, s)
-        estimate(m, k, k_reset, count, s, sp)
-        if command(m, j, k, s):
-            learn(m, j, k, k_reset, count, s, sp)
+    sense(j, k, k_reset, s)
+    desired_psi(j, s)
+    estimate(k, k_reset, s, sp)
+    command(j, k, s)
+    learn(j, k, k_reset, s, sp)
 
 
 @numba.njit(nogil=True, cache=True)

@@ -121,10 +121,9 @@ class Settings(NamedTuple):
 # bits of every sum) differed between a freshly compiled kernel and the cached one, and the
 # learning dynamics amplify last-bit differences; strict IEEE order keeps every run identical.
 @numba.njit(inline="always")
-def push_somatic(m, mem, qacc):
+def push_somatic(m, soma, last, qacc):
     """The step just taken is now complete: push its (x'', x', x, u) into the somatic buffer
     (eqn 7), newest first."""
-    soma, last = mem.soma, mem.last
     for r in range(N_SOMATIC - 1, 0, -1):
         for c in range(4):
             soma[m, r, c] = soma[m, r - 1, c]
@@ -135,34 +134,36 @@ def push_somatic(m, mem, qacc):
 
 
 @numba.njit(inline="always")
-def sample_begins(m, k, io, mem, status):
+def sample_begins(m, k, ctrl, qpos, qvel, qacc, soma, last, status):
     """The start of sample k for seed m: False for a seed that diverged earlier, or whose state
     is now not finite or beyond STATE_BOUND (marked diverged at step k, cause 1); either is held
-    still. Otherwise (and from k = 1 on) the step just completed is pushed into the somatic buffer."""
+    still. Otherwise (and from k = 1 on) the step just completed is pushed into the somatic buffer.
+    The helpers of a sample take arrays, not the named tuples holding them: numba counts a reference
+    to each array of a tuple an inlined function is given (manip.kernels.step's stages)."""
     if status[m, 0] == 0:  # diverged earlier: hold it still, touch nothing else
-        hold_still(m, io.ctrl, io.qpos, io.qvel)
+        hold_still(m, ctrl, qpos, qvel)
         return False
     if k > 0:
-        push_somatic(m, mem, io.qacc)
-    if abs(io.qpos[m, 0]) < STATE_BOUND and abs(io.qvel[m, 0]) < STATE_BOUND and abs(io.qacc[m, 0]) < math.inf:
+        push_somatic(m, soma, last, qacc)
+    if abs(qpos[m, 0]) < STATE_BOUND and abs(qvel[m, 0]) < STATE_BOUND and abs(qacc[m, 0]) < math.inf:
         return True
     status[m, 0], status[m, 1], status[m, 2] = 0, k, 1
-    hold_still(m, io.ctrl, io.qpos, io.qvel)
+    hold_still(m, ctrl, qpos, qvel)
     return False
 
 
 @numba.njit(inline="always")
-def apply_command(m, j, k, u_ff, u_fb, pos, vel, io, mem, status, trace):
-    """u = u_ff + u_fb into the plant's ctrl, kept as the step's (x, x', u) in ``mem.last`` and
+def apply_command(m, j, k, u_ff, u_fb, pos, vel, ctrl, last, status, trace):
+    """u = u_ff + u_fb into the plant's ctrl, kept as the step's (x, x', u) in ``last`` and
     (u_ff, u_fb, x, x') in trace[m, j, :4]; returns u, or NaN for a command beyond COMMAND_BOUND
     (the seed is marked diverged at step k, cause 2, and gets no command)."""
     u = u_ff + u_fb
     if not abs(u) < COMMAND_BOUND:
         status[m, 0], status[m, 1], status[m, 2] = 0, k, 2
-        io.ctrl[m, 0] = 0.0
+        ctrl[m, 0] = 0.0
         return math.nan
-    io.ctrl[m, 0] = u
-    mem.last[m, 0], mem.last[m, 1], mem.last[m, 2] = pos, vel, u
+    ctrl[m, 0] = u
+    last[m, 0], last[m, 1], last[m, 2] = pos, vel, u
     trace[m, j, 0], trace[m, j, 1], trace[m, j, 2], trace[m, j, 3] = u_ff, u_fb, pos, vel
     return u
 
@@ -205,16 +206,16 @@ def descend_layer(m, W1T, b1, x, d1, n_hid):
 
 
 @numba.njit(inline="always")
-def gate_input_of(m, mem, retina, c, x):
+def gate_input_of(m, soma, retina, gate_input, scale, x):
     """The gate's input X into x[:16 or 32]: the scaled somatic samples (eqn 7) and/or the
     retina (eqn 8); both: eqn 9. Returns the number written."""
     n = 0
-    if c.gate_input != GATE_VISUAL:
+    if gate_input != GATE_VISUAL:
         for r in range(N_SOMATIC):
             for i in range(4):
-                x[n] = mem.soma[m, r, i] / c.scale[i]
+                x[n] = soma[m, r, i] / scale[i]
                 n += 1
-    if c.gate_input != GATE_SOMATIC:
+    if gate_input != GATE_SOMATIC:
         for p in range(retina.shape[1]):
             x[n] = retina[m, p]
             n += 1
@@ -234,6 +235,8 @@ def fel_step(j, k, ep, io, mem, w, c, status, trace):
     n_seeds, n_exp, n_hid, n_in = ep.xd.shape[0], w.W2.shape[1], w.W2.shape[2], w.W1T.shape[1]
     sigma2 = c.sigma * c.sigma
     W1T, b1, W2, b2, We, be = w.W1T, w.b1, w.W2, w.b2, w.We, w.be
+    ctrl, qpos, qvel, qacc, soma, last, retina, scale = io.ctrl, io.qpos, io.qvel, io.qacc, mem.soma, mem.last, \
+        ep.retina, c.scale
     x = np.empty(n_in)
     h = np.empty(n_hid)
     d1 = np.empty(n_hid)
@@ -242,10 +245,10 @@ def fel_step(j, k, ep, io, mem, w, c, status, trace):
     ui = np.empty(n_exp)
     post = np.empty(n_exp)
     for m in range(n_seeds):
-        if not sample_begins(m, k, io, mem, status):
+        if not sample_begins(m, k, ctrl, qpos, qvel, qacc, soma, last, status):
             continue
-        pos, vel = io.qpos[m, 0], io.qvel[m, 0]
-        gate_input_of(m, mem, ep.retina, c, x)
+        pos, vel = qpos[m, 0], qvel[m, 0]
+        gate_input_of(m, soma, retina, c.gate_input, scale, x)
         # gate forward, eqn 3, with log g kept for eqn 6
         sigmoid_layer(m, W1T, b1, x, h)
         smax = -math.inf
@@ -269,7 +272,7 @@ def fel_step(j, k, ep, io, mem, w, c, status, trace):
             ui[e] = We[m, e, 0] * za + We[m, e, 1] * zv + We[m, e, 2] * zx + be[m, e]
             u_ff += g[e] * ui[e]
         u_fb = c.kp * (zx - pos) + c.kd * (zv - vel)
-        u = apply_command(m, j, k, u_ff, u_fb, pos, vel, io, mem, status, trace)
+        u = apply_command(m, j, k, u_ff, u_fb, pos, vel, ctrl, last, status, trace)
         if math.isnan(u):
             continue
         for e in range(n_exp):

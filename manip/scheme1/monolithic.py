@@ -42,14 +42,16 @@ def mono_step(j, k, ep, io, mem, w, c, status, trace):
     `fel_step`'s, c.eta_gate is the network's learning rate and c.u_scale the command scale s_u."""
     n_seeds, n_in, n_hid = ep.xd.shape[0], w.W1T.shape[1], w.W1T.shape[2]
     W1T, b1, W2, b2, su = w.W1T, w.b1, w.W2, w.b2, c.u_scale
+    ctrl, qpos, qvel, qacc, soma, last, retina, scale = io.ctrl, io.qpos, io.qvel, io.qacc, mem.soma, mem.last, \
+        ep.retina, c.scale
     x = np.empty(n_in)
     h = np.empty(n_hid)
     d1 = np.empty(n_hid)
     for m in range(n_seeds):
-        if not sample_begins(m, k, io, mem, status):
+        if not sample_begins(m, k, ctrl, qpos, qvel, qacc, soma, last, status):
             continue
-        pos, vel = io.qpos[m, 0], io.qvel[m, 0]
-        n = gate_input_of(m, mem, ep.retina, c, x)
+        pos, vel = qpos[m, 0], qvel[m, 0]
+        n = gate_input_of(m, soma, retina, c.gate_input, scale, x)
         for i in range(3):  # the desired (x_d'', x_d', x_d), scaled like the somatic samples
             x[n + i] = ep.xd[m, j, i] / c.scale[i]
         sigmoid_layer(m, W1T, b1, x, h)
@@ -58,7 +60,7 @@ def mono_step(j, k, ep, io, mem, w, c, status, trace):
             y += W2[m, 0, i] * h[i]
         u_ff = su * y
         u_fb = c.kp * (ep.xd[m, j, 2] - pos) + c.kd * (ep.xd[m, j, 1] - vel)
-        u = apply_command(m, j, k, u_ff, u_fb, pos, vel, io, mem, status, trace)
+        u = apply_command(m, j, k, u_ff, u_fb, pos, vel, ctrl, last, status, trace)
         if math.isnan(u):
             continue
         trace[m, j, 4] = 1.0  # the one "gate output"

@@ -28,7 +28,7 @@ from ..estimators.evidence import Evidence
 from ..estimators.rungs import ESTIMATORS
 from ..integrated.look import Look, VisualPrior, image, uniform_variance
 from ..kernels import output_error_rung
-from ..kernels.state import Consts, Epoch, Experts, Memory, Net, StepState, new_scratch
+from ..kernels.state import Consts, Epoch, Experts, Memory, Net, StepState, new_carry, new_scratch
 from ..kernels.step import run_samples
 from ..learned_psi.experts import KinematicExperts, PsiExperts, skip_init
 from ..learned_psi.kinematic import Kinematics
@@ -302,7 +302,9 @@ class Scheme2(BatchedPlants):
             self.kin._replace(**{f: getattr(self.kin, f)[g] for f in ("W1", "b1", "W2", "b2", "scale")}),
             Evidence(*(a[g] for a in self.ev)), self.consts, self.status[g], self.trace[g],
             new_scratch(n_in, n_hid, P, nd, self.xp.A1.shape[2], self.kin.W1.shape[1], self.ev.theta.shape[1],
-                        self.consts.rigid), self.oe_items[g])
+                        self.consts.rigid),
+            new_carry(self.status[g].shape[0], n_in, n_hid, P, nd, self.xp.A1.shape[2], self.ev.theta.shape[1],
+                      self.consts.rigid), self.oe_items[g])
 
     def run_epoch(self, payloads: np.ndarray, xd: np.ndarray, learn: bool, use_ff: bool = True,
                   noise_rngs: list | None = None, cues: np.ndarray | None = None) -> None:
