@@ -16,6 +16,7 @@ import numba
 import numpy as np
 import torch
 
+from .. import vmath
 from ..errors import InputError
 from ..paper import N_SOMATIC
 from ..physics.stepping import COMMAND_BOUND, STATE_BOUND, hold_still
@@ -179,10 +180,11 @@ def learning_target(reading, u_exact, u, u_ff, u_fb):
 
 
 @numba.njit(inline="always")
-def sigmoid_layer(m, W1T, b1, x, h):
+def sigmoid_layer(m, W1T, b1, x, h, t):
     """h = sigmoid(W1 x + b1) of seed m: the gate's hidden units (eqn 3), or the single network's.
     Each unit's sum runs over the inputs in order; an input's column is added to every unit at once
-    (W1T input-major: contiguous across units, so in SIMD with no reassociation)."""
+    (W1T input-major: contiguous across units, so in SIMD with no reassociation), and the logistic
+    function is taken over the layer in SIMD (manip.vmath; t scratch)."""
     n_hid = W1T.shape[2]
     for i in range(n_hid):
         h[i] = b1[m, i]
@@ -190,8 +192,7 @@ def sigmoid_layer(m, W1T, b1, x, h):
         xq = x[q]
         for i in range(n_hid):
             h[i] += W1T[m, q, i] * xq
-    for i in range(n_hid):
-        h[i] = 1.0 / (1.0 + math.exp(-h[i]))
+    vmath.sigmoid_layer(h, t, n_hid)
 
 
 @numba.njit(inline="always")
@@ -239,6 +240,7 @@ def fel_step(j, k, ep, io, mem, w, c, status, trace):
         ep.retina, c.scale
     x = np.empty(n_in)
     h = np.empty(n_hid)
+    t = np.empty(n_hid)
     d1 = np.empty(n_hid)
     s = np.empty(n_exp)
     g = np.empty(n_exp)
@@ -250,7 +252,7 @@ def fel_step(j, k, ep, io, mem, w, c, status, trace):
         pos, vel = qpos[m, 0], qvel[m, 0]
         gate_input_of(m, soma, retina, c.gate_input, scale, x)
         # gate forward, eqn 3, with log g kept for eqn 6
-        sigmoid_layer(m, W1T, b1, x, h)
+        sigmoid_layer(m, W1T, b1, x, h, t)
         smax = -math.inf
         for e in range(n_exp):
             a = b2[m, e]

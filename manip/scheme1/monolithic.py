@@ -46,6 +46,7 @@ def mono_step(j, k, ep, io, mem, w, c, status, trace):
         ep.retina, c.scale
     x = np.empty(n_in)
     h = np.empty(n_hid)
+    t = np.empty(n_hid)
     d1 = np.empty(n_hid)
     for m in range(n_seeds):
         if not sample_begins(m, k, ctrl, qpos, qvel, qacc, soma, last, status):
@@ -54,7 +55,7 @@ def mono_step(j, k, ep, io, mem, w, c, status, trace):
         n = gate_input_of(m, soma, retina, c.gate_input, scale, x)
         for i in range(3):  # the desired (x_d'', x_d', x_d), scaled like the somatic samples
             x[n + i] = ep.xd[m, j, i] / c.scale[i]
-        sigmoid_layer(m, W1T, b1, x, h)
+        sigmoid_layer(m, W1T, b1, x, h, t)
         y = b2[m, 0]
         for i in range(n_hid):
             y += W2[m, 0, i] * h[i]
