@@ -12,7 +12,7 @@ import multiprocessing
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 from .. import scheme1, scheme2
@@ -132,9 +132,11 @@ def reproduce(out: Path | None = None, quick: bool = False, quiet: bool = False,
     cores = min(len(jobs), os.cpu_count() or 1)
     # spawned: no fork of a threaded process
     with ProcessPoolExecutor(cores, mp_context=multiprocessing.get_context("spawn")) as pool:
-        futures = [pool.submit(_job, name, cfg, scheme.__name__.rsplit(".", 1)[-1], out, quick)
-                   for name, cfg, scheme in jobs]
-        for i, future in enumerate(futures):
+        futures = {pool.submit(_job, name, cfg, scheme.__name__.rsplit(".", 1)[-1], out, quick): name
+                   for name, cfg, scheme in jobs}
+        if not quiet:
+            print(f"manip reproduce: {len(jobs)} runs, {cores} side by side, the longest first", file=sys.stderr)
+        for i, future in enumerate(as_completed(futures)):
             runs, filmed, spent = future.result()
             done += runs
             for key, sec in spent.items():
@@ -144,7 +146,8 @@ def reproduce(out: Path | None = None, quick: bool = False, quiet: bool = False,
                 if error:
                     print(f"manip: {run.name}: no video ({error})", file=sys.stderr)
             if not quiet:
-                print(f"manip reproduce: [{i + 1}/{len(jobs)}] {jobs[i][0]} done ({spent[jobs[i][0]]:.0f} s), "
+                name = futures[future]
+                print(f"manip reproduce: [{i + 1}/{len(jobs)}] {name} done ({spent[name]:.0f} s), "
                       f"{time.perf_counter() - t0:.0f} s in", file=sys.stderr)
     order = {name: i for i, (name, _, _) in enumerate(plan(quick, full))}  # the report keeps the plan's order
     done.sort(key=lambda run: (order.get(folders.relative(run, out).split("/")[0], len(order)), str(run)))
