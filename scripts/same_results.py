@@ -96,12 +96,6 @@ def _leaves(old, new, out: list) -> bool:
     return old == new
 
 
-def same(old, new, rtol: float = 0.0) -> bool:
-    """``new`` holds everything ``old`` holds, equal (within ``rtol``, relative; NaN equals NaN)."""
-    pairs = []
-    return _leaves(old, new, pairs) and all(relative_difference(a, b) <= rtol for a, b in pairs)
-
-
 def differences(a: Path, b: Path, rtol: float = 0.0) -> tuple[list[str], float]:
     """What of run folder ``a`` (the older) differs in ``b`` beyond ``rtol``: every array of a's .npz
     files, and every number of a's summary.json (wall times aside); and the largest relative

@@ -30,17 +30,22 @@ from ..show.video import render_benchmark
 from ..study.ladder import ladder_config
 
 
-def _per_step(fn, steps: int, repeats: int = 3) -> float:
-    """Microseconds per step of ``fn()``, which runs ``steps`` steps: the fastest of ``repeats``
-    timed calls after one warm-up call (as timeit does: on a shared machine the slower repeats
-    measure the neighbours, not the code)."""
+def _timings(fn, steps: int, repeats: int = 3) -> list[float]:
+    """Microseconds per step of ``fn()``, which runs ``steps`` steps, in each of ``repeats`` timed
+    calls after one warm-up call."""
     fn()
-    best = float("inf")
+    out = []
     for _ in range(repeats):
         t = time.perf_counter()
         fn()
-        best = min(best, time.perf_counter() - t)
-    return best / steps * 1e6
+        out.append((time.perf_counter() - t) / steps * 1e6)
+    return out
+
+
+def _per_step(fn, steps: int, repeats: int = 3) -> float:
+    """The fastest of `_timings` (as timeit does: on a shared machine the slower repeats measure
+    the neighbours, not the code)."""
+    return min(_timings(fn, steps, repeats))
 
 
 @numba.njit(nogil=True, cache=True)
@@ -191,13 +196,7 @@ def floor_repeats(model: str, n: int, steps: int = 2000, repeats: int = 3) -> li
         for j in range(steps):
             ctrl[:] = kp * (xd[:, j, :, 2] - qpos) + kd * (xd[:, j, :, 1] - qvel)
             mujoco.mj_step(m, d)
-    loop()
-    out = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        loop()
-        out.append((time.perf_counter() - t) / steps / n * 1e6)
-    return out
+    return [us / n for us in _timings(loop, steps, repeats)]
 
 
 def _floor_process(model, n, steps, repeats, barrier, results):

@@ -157,7 +157,7 @@ class Carry(NamedTuple):
     sol: evidence.Solve  # each array with the seed first: the estimate's solve, which learning reads
 
 
-def new_scratch(n_in: int, n_hid: int, P: int, nd: int, He: int, Hk: int, B: int, rigid: bool) -> Scratch:
+def new_scratch(n_hid: int, P: int, nd: int, Hk: int, rigid: bool) -> Scratch:
     """A Scratch for P estimated parameters of an nd-joint plant, a network of n_hid hidden units,
     a tip network of Hk, the regressor of a rigid payload (six rows) or of a point payload (three)."""
     Q = P * P + P + 1
@@ -171,7 +171,9 @@ def new_scratch(n_in: int, n_hid: int, P: int, nd: int, He: int, Hk: int, B: int
 
 
 def new_carry(n: int, n_in: int, n_hid: int, P: int, nd: int, He: int, B: int, rigid: bool) -> Carry:
-    """A Carry for n seeds (the sizes of `new_scratch`, B history weights)."""
+    """A Carry for n seeds, a network of n_in inputs and n_hid hidden units, P estimated parameters
+    of an nd-joint plant, learned Psi experts of He hidden units, B history weights, the regressor
+    of a rigid payload (six rows) or of a point payload (three)."""
     R = 6 if rigid else 3
     e = np.empty
     return Carry(np.full(n, -1), e((n, n_in)), e((n, n_hid)), e((n, P)), e((n, P)), e((n, P)), e((n, P, nd)),

@@ -301,8 +301,7 @@ class Scheme2(BatchedPlants):
             Net(*(a[g] for a in self.net)), Experts(*(a[g] for a in self.xp)),
             self.kin._replace(**{f: getattr(self.kin, f)[g] for f in ("W1", "b1", "W2", "b2", "scale")}),
             Evidence(*(a[g] for a in self.ev)), self.consts, self.status[g], self.trace[g],
-            new_scratch(n_in, n_hid, P, nd, self.xp.A1.shape[2], self.kin.W1.shape[1], self.ev.theta.shape[1],
-                        self.consts.rigid),
+            new_scratch(n_hid, P, nd, self.kin.W1.shape[1], self.consts.rigid),
             new_carry(self.status[g].shape[0], n_in, n_hid, P, nd, self.xp.A1.shape[2], self.ev.theta.shape[1],
                       self.consts.rigid), self.oe_items[g])
 
