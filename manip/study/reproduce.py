@@ -39,7 +39,12 @@ LADDER = (("true", dict(estimator="true"), None),
 FULL_ONLY = ("estimation-arm-learned", "estimation-arm-history-learned",  # learned Psi: behind --full
              "estimation-arm-history-structured", "monolithic-both",
              "integrated-cart",  # Section 7 on the cart, with its rungs and hard cases (INTEGRATED)
-             "estimation-arm-rigid", "estimation-arm-rigid-history")  # objects with shape (Section 6.3)
+             "estimation-arm-rigid", "estimation-arm-rigid-history",  # objects with shape (Section 6.3)
+             # so that the default stays within 10 min here with Section 7 on the arm in it (docs/speed.md):
+             "gating-both", "gating-visual", "monolithic-somatic",  # Figs 8, 10 and Section 6.4's single network
+             "estimation-cart",  # the cart's estimation network (its ladder's other rungs stay)
+             "gating-somatic-exact", "estimation-cart-fel-4seeds", "estimation-cart-exact-4seeds",  # Section 6.2
+             "estimation-cart-supervised", "estimation-arm-supervised")  # the ladder's supervised oracle
 # what --full adds beyond FULL_ONLY's experiments (plan, reproduce)
 FULL_STUDIES = ("the ladder under realistic and encoder sensing, with the output-error rung",
                 "the arm's history network and window-fit with model error and sensor delay",
@@ -76,8 +81,8 @@ def plan(quick: bool = False, full: bool = False) -> list[tuple[str, object, obj
     and with ``full`` FULL_ONLY, the ladder again under each setting of SENSING, and the arm's
     history network and window-fit with IMPERFECT models and sensors; ``quick``: tiny budgets (a
     smoke test of every experiment)."""
-    out = [(k, v, scheme1) for k, v in scheme1.EXPERIMENTS.items() if full or quick or k not in FULL_ONLY] + \
-          [(k, v, scheme2) for k, v in scheme2.EXPERIMENTS.items() if full or quick or k not in FULL_ONLY]
+    out = [(k, v, scheme1) for k, v in scheme1.EXPERIMENTS.items()] + \
+          [(k, v, scheme2) for k, v in scheme2.EXPERIMENTS.items()]
     for name, base, changes in EXACT_PAIRS:
         m = scheme1 if base in scheme1.EXPERIMENTS else scheme2
         out.append((name, dataclasses.replace(m.EXPERIMENTS[base], **changes), m))
@@ -87,8 +92,7 @@ def plan(quick: bool = False, full: bool = False) -> list[tuple[str, object, obj
             base, **changes, **TUNED[model].get(name, {}), seeds=seeds or base.seeds), scheme2)
             for name, changes, seeds in LADDER]
     out += [(f"{k}-{suffix}", dataclasses.replace(scheme2.EXPERIMENTS[k], **changes), scheme2)
-            for k in ("integrated-arm", "integrated-cart") if full or quick or k not in FULL_ONLY
-            for suffix, changes in INTEGRATED]
+            for k in ("integrated-arm", "integrated-cart") for suffix, changes in INTEGRATED]
     name, setting = NOISY_DEFAULT
     out.append((f"{name}-{setting}", dataclasses.replace(scheme2.EXPERIMENTS[name], sensor_noise=setting), scheme2))
     if full:
@@ -108,6 +112,8 @@ def plan(quick: bool = False, full: bool = False) -> list[tuple[str, object, obj
         # the noisy history network on its evidence before issue 30, the weak form
         out.append(("estimation-arm-history-realistic-weak", dataclasses.replace(
             scheme2.EXPERIMENTS["estimation-arm-history"], sensor_noise="realistic", evidence="weak"), scheme2))
+    if not (full or quick):
+        out = [job for job in out if job[0].removesuffix("-cue-off").removesuffix("-evidence-off") not in FULL_ONLY]
     if quick:
         small1 = dict(seeds=2, sim_seconds=4.0, test_seconds=3.0, trace_seconds=2.0)
         small2 = dict(seeds=2, sim_seconds=4.0, test_holds=1, test_hold=0.6, trace_seconds=2.0)
@@ -128,7 +134,8 @@ def reproduce(out: Path | None = None, quick: bool = False, quiet: bool = False,
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     done, videos, seconds = [], {}, {}  # seconds: run name -> wall seconds (training, evaluation, figures)
-    jobs = sorted(plan(quick, full), key=lambda job: -_cost(job[1]))
+    planned = plan(quick, full)
+    jobs = sorted(planned, key=lambda job: -_cost(job[1]))
     cores = min(len(jobs), os.cpu_count() or 1)
     # spawned: no fork of a threaded process
     with ProcessPoolExecutor(cores, mp_context=multiprocessing.get_context("spawn")) as pool:
@@ -149,14 +156,11 @@ def reproduce(out: Path | None = None, quick: bool = False, quiet: bool = False,
                 name = futures[future]
                 print(f"manip reproduce: [{i + 1}/{len(jobs)}] {name} done ({spent[name]:.0f} s), "
                       f"{time.perf_counter() - t0:.0f} s in", file=sys.stderr)
-    order = {name: i for i, (name, _, _) in enumerate(plan(quick, full))}  # the report keeps the plan's order
+    order = {name: i for i, (name, _, _) in enumerate(planned)}  # the report keeps the plan's order
     done.sort(key=lambda run: (order.get(folders.relative(run, out).split("/")[0], len(order)), str(run)))
 
     def timed(name, make):
-        t = time.perf_counter()
-        run = make()
-        seconds[name] = seconds.get(name, 0.0) + time.perf_counter() - t
-        return run
+        return _timed(seconds, name, make)
 
     if full or quick:  # Section 6.3: two sweeps and their evaluations; the noise curve (each on every core)
         done.append(timed("objects-experts", lambda: study(out / "objects-experts", quick=quick, quiet=quiet)))
@@ -171,6 +175,14 @@ def reproduce(out: Path | None = None, quick: bool = False, quiet: bool = False,
                                                 "wall_seconds_per_run": seconds,
                                                 "wall_seconds": time.perf_counter() - t0})
     return out
+
+
+def _timed(seconds: dict, key: str, make):
+    """make()'s result, its wall seconds added to seconds[key]."""
+    t = time.perf_counter()
+    result = make()
+    seconds[key] = seconds.get(key, 0.0) + time.perf_counter() - t
+    return result
 
 
 def _cost(cfg) -> float:
@@ -189,10 +201,7 @@ def _job(name: str, cfg, scheme_name: str, out: Path, quick: bool) -> tuple[list
     seconds, runs, filmed = {}, [], []
 
     def timed(key, make):
-        t = time.perf_counter()
-        result = make()
-        seconds[key] = seconds.get(key, 0.0) + time.perf_counter() - t
-        return result
+        return _timed(seconds, key, make)
 
     run = timed(name, lambda: scheme.train(dataclasses.replace(cfg, threads=1), out / name, quiet=True))
     timed(name, lambda: run_figures(run))
