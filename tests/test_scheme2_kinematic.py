@@ -14,6 +14,8 @@ from manip.physics import twolink
 from manip.physics.plant import Plant
 from manip.runs import folders
 from manip.scheme2 import EXPERIMENTS
+from manip.scheme2.config import config_from_json, config_to_json
+from manip.scheme2.training import weak_unit_equations
 
 
 def _experts(n=3, hidden=12, seed=0, sine=False):
@@ -130,6 +132,35 @@ def test_the_calibration_object_recovers_each_experts_unit():
     log[0, 7] = np.nan  # an incomplete sample is left out
     A, b = unit_equations(k, arm, log, p)
     np.testing.assert_allclose(np.linalg.solve(A, b[..., None])[..., 0], s, rtol=1e-9)
+
+
+def test_the_weak_forms_calibration_recovers_each_experts_unit():
+    """Equations y = sum_j p_j s_j Phi_j of a segment, held as its statistics in the solvers' units
+    (S of Phi~ = unit Phi, c = Phi~ y): weak_unit_equations on the known p gives back s."""
+    rng = np.random.default_rng(5)
+    unit, p, s = np.array([0.3, 2.0, 0.7]), np.array([[5.0, 4.5, 5.0], [2.0, 7.0, 3.0]]), \
+        np.array([[0.5, 2.0, 1.3], [3.0, 0.2, 0.9]])
+    phi = rng.normal(0, 1, (2, 3, 4))  # (N, P, equations)
+    y = np.einsum("nj,nje->ne", p * s, phi)
+    pt = phi * unit[None, :, None]
+    items = np.concatenate([np.einsum("nje,nke->njk", pt, pt).reshape(2, 9), np.einsum("nje,ne->nj", pt, y),
+                            (y**2).sum(1, keepdims=True)], 1)
+    A, b = weak_unit_equations(items, unit, p)
+    np.testing.assert_allclose(np.linalg.solve(A, b[..., None])[..., 0], s, rtol=1e-9)
+
+
+def test_structured_psi_reads_the_weak_form_and_runs_made_before_keep_their_evidence():
+    """psi=structured reads its experts' weak form with the switch detector, noise-free too; a run of
+    it made before (no psi_model_error in its config) keeps the per-sample evidence it had;
+    psi=learned under noise has no regressor for the weak form: one clear error."""
+    cfg = EXPERIMENTS["estimation-arm-history-structured"].resolved()
+    assert cfg.weak_evidence and cfg.history_evidence == "weak"
+    old = {k: v for k, v in config_to_json(cfg).items() if k != "psi_model_error"}
+    assert config_from_json(old).history_evidence == "sample"
+    noisy = {**old, "sensor_noise": "realistic"}
+    assert config_from_json(noisy).history_evidence == "weak"
+    with pytest.raises(InputError, match="psi=learned"):
+        dataclasses.replace(EXPERIMENTS["estimation-arm-history-learned"], sensor_noise="realistic").resolved()
 
 
 def test_train_calibrates_the_structured_experts_and_eval_keeps_their_units(cli, tmp_path):

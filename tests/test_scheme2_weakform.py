@@ -7,6 +7,7 @@ import pytest
 
 from manip.estimators import weakform
 from manip.kernels.state import Epoch, Memory
+from manip.learned_psi.kinematic import Kinematics, kinematic_regressor
 from manip.physics import twolink
 from manip.physics.measure import MEAS_Q, MEAS_V, RING_FIELDS, Sensing, read_sensors, ring_slots
 from manip.physics.stepping import PlantIO
@@ -56,7 +57,7 @@ def test_sample_terms_equal_the_numpy_reference():
     got = []
     scratch = [np.empty((2, 2)), np.empty((1, 2, 2)), np.empty(2), np.empty((3, 2)), np.empty(2), np.empty(2)]
     for k in range(T):
-        weakform.sample_terms(False, c.body, q[k], u[k], prev, c.known, c.est_idx, c.dt, f, extra, *scratch)
+        weakform.sample_terms(False, c.body, q[k], u[k], prev, c.known, c.est_idx, c.dt, f, extra, *scratch, False)
         got.append(f.copy())
     got = np.array(got)[1:].reshape(T - 1, 2, 8)  # per joint: y_a, y_b, Phi_a (3), Phi_b (3)
     ya, yb, pa, pb = _reference_terms(q, u, sim.arm, c.dt)
@@ -64,6 +65,45 @@ def test_sample_terms_equal_the_numpy_reference():
     np.testing.assert_allclose(got[:, :, 1], yb, rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(got[:, :, 2:5].transpose(0, 2, 1), pa, rtol=1e-10, atol=1e-10)
     np.testing.assert_allclose(got[:, :, 5:8].transpose(0, 2, 1), pb, rtol=1e-10, atol=1e-12)
+
+
+def _arms_tip(arm, n=2):
+    """Kinematics whose tip network is the arm's own tip (sine units: cos q1, cos q12, sin q1, sin q12)."""
+    center, std = np.array([0.3, 1.2]), np.array([0.4, 0.5])
+    rows = np.array([[1.0, 0.0], [1.0, 1.0], [1.0, 0.0], [1.0, 1.0]])
+    W1 = rows * std
+    b1 = rows @ center + np.array([np.pi / 2, np.pi / 2, 0.0, 0.0])
+    W2 = np.array([[arm.l1, arm.l2, 0.0, 0.0], [0.0, 0.0, arm.l1, arm.l2]])
+    rep = lambda a: np.ascontiguousarray(np.broadcast_to(a, (n, *a.shape)))  # noqa: E731
+    return Kinematics(rep(W1), rep(b1), rep(W2), np.zeros((n, 2)), np.ones((n, 3)), center, std, True)
+
+
+def test_the_structured_experts_weak_form_is_the_analytic_one_where_their_tip_is_the_arms():
+    """sample_terms given the experts' regressor (kinematic_regressor) of a tip network equal to the
+    arm's tip gives the analytic terms: the weak form reads only the experts' model of the payload."""
+    cfg, sim = _sim()
+    c, kin = sim.consts, _arms_tip(sim.arm)
+    rng = np.random.default_rng(3)
+    T = 30
+    q = np.cumsum(rng.normal(0, 0.01, (T, 2)), 0) + np.array([0.3, 1.2])
+    u = rng.normal(0, 1, (T, 2))
+    F = weakform.n_terms(2, 3)
+    out = []
+    for given in (False, True):
+        prev, f, extra = np.zeros(2 + 8), np.zeros(F), np.zeros(3)
+        H, G, col, Y, zero, e = np.empty((2, 2)), np.empty((1, 2, 2)), np.empty(2), np.empty((3, 2)), np.empty(2), \
+            np.empty(2)
+        rows = []
+        for k in range(T):
+            if given:
+                weakform.backward_velocity(q[k], prev, c.dt, col)
+                kinematic_regressor(1, kin, q[k], col, c.est_idx, G, Y, np.empty((3, 4)), zero, e)
+            weakform.sample_terms(False, c.body, q[k], u[k], prev, c.known, c.est_idx, c.dt, f, extra, H, G, col, Y,
+                                  zero, e, given)
+            rows.append(np.concatenate([f, extra]))
+        out.append(np.array(rows[1:]))
+    np.testing.assert_allclose(out[1], out[0], rtol=1e-9, atol=1e-9)
+    assert np.abs(out[0]).max() > 1.0  # the terms are not all near zero
 
 
 def test_window_statistics_from_moments_equal_direct_weighted_sums():

@@ -80,6 +80,7 @@ class WeakForm(NamedTuple):
     refractory: int      # samples of a new segment before the detector tests
     back: int            # a switch restarts the segment at the last ``back`` samples
     fit_c: float         # the segment weights' largest noise factor sum_i (Delta^2 w_i)^2 / dt^4 at FIT_REF samples
+    model_error: float   # the detector's allowance for the payload model's error, relative to the torque (0: exact)
 
 
 FIT_REF = 256  # samples at which the segment weights' noise factor is tabulated (it scales as (FIT_REF / n)^3)
@@ -95,16 +96,17 @@ def _segment_noise_factor(dt: float, n_functions: int) -> float:
     return out
 
 
-def weak_form(sigma_q: float, tap: int, dt: float, n_functions: int = N_FUNCTIONS) -> WeakForm:
+def weak_form(sigma_q: float, tap: int, dt: float, n_functions: int = N_FUNCTIONS,
+              model_error: float = 0.0) -> WeakForm:
     """The settings for q error std sigma_q [rad or m], blocks of tap samples of dt [s], n_functions
-    weights over the segment."""
+    weights over the segment, a payload model good to model_error of its torque (0: exact)."""
     w, dw, c = detector_weights(DETECT_BLOCKS * tap, dt)
     w2, dw2, c2 = detector_weights(DETECT_SHORT * tap, dt)
     D = degree(n_functions) + 1
     binom = np.array([[math.comb(m, i) for i in range(D)] for m in range(D)], dtype=float)
     return WeakForm(_weight_polynomials(n_functions), binom, w, dw, c, w2, dw2, c2, dt, float(sigma_q), KAPPA,
                     MIN_BLOCKS * tap, (DETECT_BLOCKS + REFRACTORY) * tap, BACK_BLOCKS * tap,
-                    _segment_noise_factor(dt, n_functions))
+                    _segment_noise_factor(dt, n_functions), float(model_error))
 
 
 def n_terms(nd: int, P: int) -> int:
@@ -119,34 +121,39 @@ def n_extra(n_in: int) -> int:
 
 
 @numba.njit(cache=True)
-def sample_terms(rigid, body, q, u, prev, known, est_idx, dt, f, ring_extra, H, G, col, Y, zero, e):
+def sample_terms(rigid, body, q, u, prev, known, est_idx, dt, f, ring_extra, H, G, col, Y, zero, e, given):
     """f (F,) of a sample with measured q (nd) and command u (nd), the previous sample's q, H and
     the G_j in ``prev`` (updated to this sample's); ring_extra (n_extra) the inner products of H
     and the G_j (n_extra). The payload's regressor (manip.physics.dynamics.regressor: the point
     payload's M, B, K, or with ``rigid`` M, M cx, M cy, I, B, K) gives each parameter j its mass
     matrix G_j (its rows with an acceleration, the inertial ones, come first) and its torque at
     (q, v) without acceleration, h_j; then Phi_a_j = -(G_j - G_j,prev) v / dt + h_j, Phi_b_j =
-    -G_j,prev v (module doc, G = G_M for the point mass). H (nd, nd), G (n_in, nd, nd), col (nd),
-    Y (rows, nd), zero (nd), e (nd) are scratch. Layout per joint d, at d (2 + 2P): y_a, y_b,
-    Phi_a[0..P), Phi_b[0..P)."""
+    -G_j,prev v (module doc, G = G_M for the point mass). ``given``: G and Y already hold the
+    G_j and h_j at (q, v = `backward_velocity`) of another model of the payload (the learned
+    experts, manip.learned_psi.kinematic.kinematic_regressor), the bare arm's stays analytic.
+    H (nd, nd), G (n_in, nd, nd), col (nd), Y (rows, nd), zero (nd), e (nd) are scratch. Layout
+    per joint d, at d (2 + 2P): y_a, y_b, Phi_a[0..P), Phi_b[0..P)."""
     nd = q.shape[0]
     P, n_in, R = est_idx.shape[0], G.shape[0], Y.shape[0]
     v = np.empty(nd)
     pa, pb = np.empty(R), np.empty(R)
+    backward_velocity(q, prev, dt, v)
     for i in range(nd):
-        v[i] = (q[i] - prev[i]) / dt
         zero[i] = 0.0
     for i in range(nd):  # columns of H and the G_j: the accelerations' coefficients
         for k in range(nd):
             e[k] = 1.0 if k == i else 0.0
         bare_torque(body, q, zero, zero, e, col)
-        regressor(rigid, body, q, zero, zero, e, Y)
+        if not given:
+            regressor(rigid, body, q, zero, zero, e, Y)
         for d in range(nd):
             H[d, i] = col[d]
-            for j in range(n_in):
-                G[j, d, i] = Y[j, d]
+            if not given:
+                for j in range(n_in):
+                    G[j, d, i] = Y[j, d]
     bare_torque(body, q, v, v, zero, col)      # c(q, v) of the bare arm
-    regressor(rigid, body, q, v, v, zero, Y)   # h_j: J^T J' v, ..., Psi_B, Psi_K at (q, v)
+    if not given:
+        regressor(rigid, body, q, v, v, zero, Y)   # h_j: J^T J' v, ..., Psi_B, Psi_K at (q, v)
     for d in range(nd):
         dHv, Hpv = 0.0, 0.0
         for i in range(nd):
@@ -180,6 +187,14 @@ def sample_terms(rigid, body, q, u, prev, known, est_idx, dt, f, ring_extra, H, 
             prev[nd + i * nd + k] = H[i, k]
             for j in range(n_in):
                 prev[nd + (1 + j) * nd * nd + i * nd + k] = G[j, i, k]
+
+
+@numba.njit(cache=True)
+def backward_velocity(q, prev, dt, v):
+    """v (nd): the weak form's velocity of a sample, (q - q_prev) / dt [rad/s or m/s], q_prev the
+    first nd entries of its ``prev`` row (Segment.prev)."""
+    for i in range(q.shape[0]):
+        v[i] = (q[i] - prev[i]) / dt
 
 
 @numba.njit(cache=True)
@@ -391,6 +406,11 @@ def detector_z(m, s, seg, c, est, ws, n_window, det_c):
         rr += r * r
     a2 = q_noise(c, seg.ring[m, (s - n_window // 2) % seg.ring.shape[1]], est)
     var = det_c * a2
+    if wf.model_error > 0.0:  # a model of the payload's torque good to that fraction of it (learned Psi)
+        yy = 0.0
+        for d in range(nd):
+            yy += ws.y[d] * ws.y[d]
+        var += wf.model_error * wf.model_error * yy
     sol = ws.sol
     for p in range(P):  # the segment's normal matrix S (unit-scaled)
         for q in range(P):
@@ -502,14 +522,15 @@ def window_fit(m, s, seg, c, ws):
 
 
 @numba.njit(cache=True)
-def add_sample(m, s, q, u, est, seg, c, ws):
+def add_sample(m, s, q, u, est, seg, c, ws, given=False):
     """Sample s with measured q and command u: its terms into the segment's moments, and at a
     block's end the detector (under the current estimate est), the segment's statistics
-    (seg.items) and the window fit (seg.fit)."""
+    (seg.items) and the window fit (seg.fit). ``given``: ws.G and ws.Y hold the payload's
+    regressor of another model (sample_terms)."""
     F = seg.moments.shape[2]
     row = seg.ring[m, s % seg.ring.shape[1]]
     sample_terms(c.rigid, c.body, q, u, seg.prev[m], c.known, c.est_idx, c.dt, row[:F], row[F:], ws.H, ws.G, ws.col,
-                 ws.Y, ws.zero, ws.e)
+                 ws.Y, ws.zero, ws.e, given)
     first = seg.first[m, 0]
     if s == 0 or s < first:  # no difference yet (the segment starts at sample 1), or before a segment announced
         return

@@ -38,7 +38,7 @@ from ..estimators.rungs import (
     WINDOW_FIT,
 )
 from ..integrated.look import look_solve
-from ..learned_psi.kinematic import experts_forward, experts_learn, kinematic_psi
+from ..learned_psi.kinematic import experts_forward, experts_learn, kinematic_psi, kinematic_regressor
 from ..physics import stepping
 from ..physics.dynamics import bare_torque, regressor
 from ..physics.measure import completed_sample, read_sensors, record_command
@@ -132,7 +132,10 @@ def sense(j, k, k_reset, s) -> None:
             store_somatic(m, k - 1 - sens.delay, meas, u_s, soma)
             if weak:
                 first = seg_first[m, 0]
-                weakform.add_sample(m, c_m, meas[2], u_s, mem_est[m], seg, c, ws)
+                if kinematic:  # the payload's regressor of the structured experts, not the arm's kinematics
+                    weakform.backward_velocity(meas[2], seg.prev[m], c.dt, ws.col)
+                    kinematic_regressor(m, kin, meas[2], ws.col, c.est_idx, ws.G, ws.Y, kh, ws.zero, ws.e)
+                weakform.add_sample(m, c_m, meas[2], u_s, mem_est[m], seg, c, ws, kinematic)
                 if seg_first[m, 0] != first:  # the detector saw a switch the look did not announce: it misled
                     look_on[m] = 0
             elif regress:

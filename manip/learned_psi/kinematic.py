@@ -78,6 +78,24 @@ def kinematic_psi(m, kin, q, v, a, est_idx, out, h):
 
 
 @numba.njit(cache=True)
+def kinematic_regressor(m, kin, q, v, est_idx, G, Y, h, zero, e):
+    """The experts as the weak form reads a payload's regressor (manip.estimators.weakform.sample_terms):
+    G (1, nd, nd) the mass matrix of M, s_M J^T J, and Y (3, nd) the torques without acceleration
+    at (q, q') [rad, rad/s], s_M J^T J' q', s_B J_x^T J_x q', s_K J_x^T x_x. est_idx: 0, 1, 2 (M, B, K
+    estimated); h (3, H), zero and e (nd) scratch."""
+    nd = q.shape[0]
+    for i in range(nd):
+        zero[i] = 0.0
+    for i in range(nd):  # column i of J^T J: Psi^_M at q'' = e_i, q' = 0
+        for k in range(nd):
+            e[k] = 1.0 if k == i else 0.0
+        kinematic_psi(m, kin, q, zero, e, est_idx, Y, h)
+        for d in range(nd):
+            G[0, d, i] = Y[0, d]
+    kinematic_psi(m, kin, q, v, zero, est_idx, Y, h)
+
+
+@numba.njit(cache=True)
 def experts_forward(m, xp, f, hh, ps):
     """Learned Psi experts (Fig. 14): per parameter a tanh MLP of the trajectory features f."""
     P, He, F, nd = xp.A1.shape[1], xp.A1.shape[2], xp.A1.shape[3], xp.A2.shape[2]

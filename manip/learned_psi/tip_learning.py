@@ -2,7 +2,8 @@
 projection on the measured payload torque of recent segments (one object held each).
 
 Each learning epoch's measured samples (q, q', q'', and the torque y = u - tau_idm(q, q', q'')
-that the bare arm's model leaves for the payload) join a ring of the last BUFFER segments. After
+that the bare arm's model leaves for the payload; under sensor noise the means of STRIDE
+consecutive samples) join a ring of the last BUFFER segments. After
 each epoch, STEPS times: BATCH segments are drawn, each gets the parameters that explain its
 torque best given the current experts (least squares, held fixed), and the experts take an Adam
 step on what remains, the relative mean square of y - sum_j p*_j Psi^_j, at a rate that decays
@@ -58,8 +59,10 @@ class TipLearner:
     """Variable projection for N seeds' KinematicExperts (module doc)."""
 
     def __init__(self, experts: KinematicExperts, arm: twolink.ArmParams, lr: float, n_seeds: int, T: int, nd: int,
-                 seed_seqs):
-        self.experts, self.arm = experts, arm
+                 seed_seqs, average: bool = False):
+        """``average``: a kept sample is the mean of STRIDE consecutive ones (a noisy measurement's
+        low-pass; the torque's content is slow), else every STRIDE-th sample."""
+        self.experts, self.arm, self.average = experts, arm, average
         self.opt = torch.optim.Adam([experts.W1, experts.b1, experts.W2, experts.b2], lr=lr)
         self.lr = lr
         self.buf = np.full((BUFFER, n_seeds, len(range(0, T, STRIDE)), nd, 4), np.nan)  # (q, q', q'', y) per sample
@@ -69,7 +72,13 @@ class TipLearner:
     def add(self, log: np.ndarray) -> None:
         """An epoch's measured samples log (N, T, nd, 4): (q'', q', q, u) per joint."""
         q, v, a, y = payload_torque(log, self.arm)
-        self.buf[self.count % BUFFER] = np.stack([q, v, a, y], -1)[:, ::STRIDE]
+        rows = np.stack([q, v, a, y], -1)
+        if self.average:  # rows of STRIDE samples, one incomplete (NaN) sample making its row incomplete
+            n = self.buf.shape[2] * STRIDE
+            rows = np.concatenate([rows, np.full((rows.shape[0], n - rows.shape[1], *rows.shape[2:]), np.nan)], 1)
+            self.buf[self.count % BUFFER] = rows.reshape(rows.shape[0], -1, STRIDE, *rows.shape[2:]).mean(2)
+        else:
+            self.buf[self.count % BUFFER] = rows[:, ::STRIDE]
         self.count += 1
 
     def step(self, progress: float) -> float:

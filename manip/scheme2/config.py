@@ -177,14 +177,16 @@ class EstimationConfig:
         if self.estimator != "history":
             return False
         noisy = not sensors.parse(self.sensor_noise, self.model).exact
-        return self.evidence in ("weak", "output-error") or (self.evidence in ("auto", "off") and noisy)
+        structured = self.psi == "structured"  # its experts' regressor in the weak form, noise-free too
+        return self.evidence in ("weak", "output-error") or (self.evidence in ("auto", "off") and (noisy or structured))
 
     @property
     def history_evidence(self) -> str:
         """The history network's evidence: sample, weak or output-error. ``auto`` is sample without
         sensor noise, and under noise the output-error evidence, the nearest the bound
         (docs/information-limit.md), except where the weak form is what is read: the look (cue=on,
-        evidence=off) and learned Psi (no model of the payload to replay)."""
+        evidence=off) and learned Psi (no model of the payload to replay; psi=structured reads the
+        weak form of its experts, with its switch detector, with or without noise)."""
         if self.evidence in ("sample", "weak", "output-error"):
             return self.evidence
         if not self.weak_evidence:
@@ -261,6 +263,9 @@ class EstimationConfig:
         if self.evidence == "output-error" and self.estimator != "history":
             raise InputError("evidence=output-error is the history network's (estimator=history); the rung itself is "
                              "estimator=output-error")
+        if self.psi == "learned" and self.weak_evidence:
+            raise InputError("psi=learned gives the weak form no regressor of the payload (it would read the analytic "
+                             "Psi): use psi=structured or evidence=sample")
         if self.output_error and self.psi != "analytic":
             raise InputError("estimator=output-error replays the plant with the true payload model: use psi=analytic")
         if self.psi == "learned" and self.estimator not in ("network", "supervised", "history"):
@@ -373,6 +378,9 @@ def config_from_json(d: dict) -> EstimationConfig:
     elif "switch" not in d and d.get("evidence") == "auto" and not sensors.parse(d.get("sensor_noise", "off"),
                                                                                    d.get("model", "cart")).exact:
         d = {**d, "evidence": "weak"}  # made before the output-error evidence: auto under noise was the weak form
+    if d.get("psi") == "structured" and "psi_model_error" not in d and d.get("evidence") == "auto" and \
+            sensors.parse(d.get("sensor_noise", "off"), "arm").exact:
+        d = {**d, "evidence": "sample"}  # made before its weak-form evidence: noise-free it regressed on samples
     d = {k: v for k, v in d.items() if k in names}
     try:
         for k in ("objects", "test_objects"):

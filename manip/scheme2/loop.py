@@ -145,8 +145,8 @@ class Scheme2(BatchedPlants):
         self.xp = expert_arrays(self.experts, n, P, nd)
         self.kin = kinematics_arrays(self.kinematics, n, nd)
         self.ev = evidence_arrays(self.history, n, P)
-        self.tip_learner = TipLearner(self.kinematics, self.arm, cfg.eta_psi, n, self.T, nd, seed_seqs) \
-            if self.kinematics is not None else None
+        self.tip_learner = TipLearner(self.kinematics, self.arm, cfg.eta_psi, n, self.T, nd, seed_seqs,
+                                      average=not self.sensor.exact) if self.kinematics is not None else None
 
     def _buffers(self) -> tuple[Memory, weakform.Segment]:
         """The buffers carried from sample to sample (manip.kernels.state.Memory) and the weak-form
@@ -190,7 +190,8 @@ class Scheme2(BatchedPlants):
             exact_error=cfg.error_signal == "exact",
             oe_items=cfg.estimator == "history" and cfg.history_evidence == "output-error",
             rigid=cfg.rigid, n_inertial=inertial_rows(cfg.rigid), sensing=sensing_of(self.sensor, self.dt, delay),
-            weak=weakform.weak_form(max(self.sensor.q_error_std, SIGMA_FLOOR), tap, self.dt, weak_functions(cfg)),
+            weak=weakform.weak_form(max(self.sensor.q_error_std, SIGMA_FLOOR), tap, self.dt, weak_functions(cfg),
+                                    cfg.psi_model_error if cfg.psi == "structured" else 0.0),
             weak_on=self.weak_on,
             cue_on=cfg.cue == "on", prior_only=cfg.evidence == "off",
             prior_var=uniform_variance(self.lin_ranges))

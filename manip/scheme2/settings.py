@@ -93,7 +93,7 @@ class HistorySettings:
     history_horizon: int = 8      # blocks over which its prediction error is measured
     evidence: str = "auto"        # sample (each sample's Psi of the measured q, q', q'') | weak (the weak form of
                                   # the measured q, manip.estimators.weakform) | auto: sample without sensor noise,
-                                  # under noise output-error (weak with the look or learned Psi)
+                                  # under noise output-error (weak with the look); psi=structured: weak
                                   # | off (cue=on: learn as auto, test on the visual prior alone)
                                   # | output-error (the output-error estimator's evidence over the segment, its
                                   # switches the weak form's detector's: manip.kernels.output_error_rung)
@@ -132,6 +132,8 @@ class LearnedPsiSettings:
     calibration: str = "middle"     # structured: the calibration object, held after learning: middle (of
                                     # the ranges) | M,B,K [kg, N s/m, N/m] | none (the outputs up to a scale)
     calibration_seconds: float = 10.0  # how long it is held [s]; its torque over the hold sets the units
+    psi_model_error: float = 0.02   # structured: the experts' error, as a fraction of the payload's torque, that
+                                    # the weak form's switch detector allows beside the sensor's noise
 
     def check(self) -> None:
         if self.psi_activation not in ("tanh", "sin"):
@@ -140,6 +142,7 @@ class LearnedPsiSettings:
             raise InputError(f"calibration_seconds={self.calibration_seconds!r}: expected more than 0 and at most 10 s")
         _at_least(self, ("eta_psi",), 0.0, False)
         _at_least(self, ("psi_hidden",), 1, False)
+        _at_least(self, ("psi_model_error",), 0.0, False)
 
 
 @dataclass(frozen=True)

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..estimators import weakform
 from ..integrated.look import image
 from ..learned_psi import tip_learning
 from ..physics.payloads import Payload
@@ -108,13 +109,24 @@ def _calibration_epoch(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, i: i
     factors s_j of the least-squares fit y ~ sum_j p_j s_j Psi^_j over the whole hold multiply
     the experts' scale (recorded as cal_scale), so that the estimates are M, B, K, and the
     history network's prior precision by s_j^2 (its evidence S_jk scales by s_j s_k), so that its
-    balance of prior and evidence is the one it learned."""
+    balance of prior and evidence is the one it learned. The fit is on the evidence the run
+    reads: each sample's measured state, or the weak form's equations of the segment since the
+    last detected switch (`weak_unit_equations`; a measured q'' under noise would bias it)."""
     obj = cfg.calibration_object()
     payloads = np.tile(obj.params, (sim.n, 1))
+    if sim.weak_on and i == 0:  # the object is put on now: its segment starts here
+        for m in range(sim.n):
+            weakform.announce_switch(sim.seg, m, sim.step_count - sim.k_reset)
     sim.run_epoch(payloads, sim.traj.sample(sim.T), learn=False)
-    A, b = tip_learning.unit_equations(sim.kinematics, sim.arm, sim.log, payloads[:, cfg.est_index])
-    rec.a["cal_A"] += A
-    rec.a["cal_b"] += b
+    p = payloads[:, cfg.est_index]
+    if sim.weak_on:
+        if i + 1 == sim.n_calibration:
+            rec.a["cal_A"][:], rec.a["cal_b"][:] = weak_unit_equations(sim.seg.items[:, weakform.SEGMENT],
+                                                                       sim.consts.unit, p)
+    else:
+        A, b = tip_learning.unit_equations(sim.kinematics, sim.arm, sim.log, p)
+        rec.a["cal_A"] += A
+        rec.a["cal_b"] += b
     if i + 1 == sim.n_calibration:
         factor = np.array([np.linalg.lstsq(A_m, b_m, rcond=None)[0]
                            for A_m, b_m in zip(rec.a["cal_A"], rec.a["cal_b"])])
@@ -123,6 +135,16 @@ def _calibration_epoch(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, i: i
         sim.ev.log_prec[:] += 2.0 * np.log(factor)  # the prior's weight against the evidence, kept in the new units
         rec.a["cal_scale"][:] = factor
     return f"calibration {obj.name}"
+
+
+def weak_unit_equations(items: np.ndarray, unit: np.ndarray, p: np.ndarray):
+    """Normal equations (N, P, P), (N, P) of the factors s that fit the weak form's equations
+    y ~ sum_j s_j p_j Phi_j of a known object p (N, P), from a segment's statistics items (N, Q)
+    (S of Phi~ = unit Phi and c = Phi~ y, manip.estimators.evidence.sample_stats's layout)."""
+    P = p.shape[1]
+    S, c = items[:, :P * P].reshape(-1, P, P), items[:, P * P:P * P + P]
+    D = p / unit  # p_j Phi_j = D_j Phi~_j
+    return D[:, :, None] * S * D[:, None, :], D * c
 
 
 KIND = Kind(config_to_json, config_from_json, _build, _epoch, summarise, _epoch_seconds)

@@ -14,14 +14,14 @@ import numpy as np
 from .. import scheme1, scheme2
 from ..errors import InputError
 from ..ladder import table
-from ..paper import PAPER, SECTION5_LEARNED_PSI, SECTION6
+from ..paper import PAPER, SECTION6
 from ..physics import verify
 from ..physics.payloads import RIGID_PARAMS
 from ..runs import folders
 from ..scheme2.config import config_from_json, regression_condition
 from ..show.figures import bound_median_curve, condition_curves, recognition_curves, recognition_median_curve
 from ..show.sweep_figure import headline
-from . import claims, integrated, sweep
+from . import claims, integrated, learned_psi, sweep
 
 
 def _mean_sd(values) -> str:
@@ -79,7 +79,7 @@ LADDER_ORDER = ("true", "least-squares", "window-fit", "output-error", "adaptive
                 "history", "external")
 # the headings of the report's sections that its summary links to
 LADDER_TITLE = "Scheme 2: the ladder of estimators"
-LEARNED_PSI_TITLE = "Learned Ψ (Section 5)"
+LEARNED_PSI_TITLE = learned_psi.TITLE
 NOISE_TITLE = "Recognition against sensor noise"
 INTEGRATED_TITLE = "Integrated scheme (Section 7)"  # manip.study.integrated's section
 CLAIMS_TITLE = "Discussion claims (Section 6)"  # manip.study.claims's section
@@ -317,57 +317,6 @@ def _learned_weights(members: list[tuple[Path, dict, dict]], out: Path) -> list[
                   f"{', '.join(f'{v:.1f}' for v in shown)} | "
                   f"{', '.join(f'{p} {v:.1f}' for p, v in zip(names, lp))} |")
     return md + [""]
-
-
-def _learned_psi(members: list[tuple[Path, dict, dict]], out: Path) -> tuple[list[str], tuple[str, str] | None]:
-    """Section 5's expectation for learned Psi, measured: per run with learned experts (trained
-    runs), each expert against the analytic Psi (residual after its best scale, after the best mix
-    of all experts, medians over seeds), the estimates' error 0.5 s after a switch (calibrated
-    where a calibration object was held; else after the best scale), and the verdict. Returns the
-    lines and, for the summary, (headline, verdict): the headline the row of the estimation
-    network with the best-fitting experts (None: no such runs)."""
-    rows = [(run, s) for run, s, cfg in members
-            if s.get("psi", "analytic") != "analytic" and cfg.get("command") != "eval" and s["status"] == "complete"
-            and all("psi_fit" in r for r in s["per_seed"])]
-    if not rows:
-        return [], None
-    md = ["## " + LEARNED_PSI_TITLE, "", f"The paper: {SECTION5_LEARNED_PSI}", "",
-          "| run | experts, estimator | residual after the best scale: M / B / K | after the best mix "
-          "| error 0.5 s after a switch: M / B / K | calibration |", "|---|---|---|---|---|---|"]
-    verdicts, best = {}, None
-    for run, s in rows:
-        est = s["estimate"]
-        scale = {p: np.median([r["psi_fit"][p]["rel_residual"] for r in s["per_seed"]]) for p in est}
-        mix = {p: np.median([r["psi_fit"][p]["mix_residual"] for r in s["per_seed"]]) for p in est}
-        cal = s.get("calibration")
-        if cal:
-            err = {p: table.row(s)["error"]["0.5"][p]["median"] for p in est}
-        else:  # outputs up to a scale: the hold's mean estimate after the best scale (estimated_rescaled)
-            err = {p: np.median([abs(t["estimated_rescaled"][p] - t["true"][p]) / t["true"][p] for r in s["per_seed"]
-                                 for t in r["test"] if t["in_range"] and t["estimated_rescaled"][p] is not None])
-                   for p in est}
-        md.append(f"| `{folders.relative(run, out)}` | {s['psi']}, {s['estimator']} | "
-                  f"{' / '.join(f'{scale[p]:.3f}' for p in est)} | "
-                  f"{' / '.join(f'{mix[p]:.3f}' for p in est)} | {' / '.join(table.fmt(err[p], True) for p in est)} | "
-                  + (f"{cal['object']['M']:g}, {cal['object']['B']:g}, {cal['object']['K']:g} for {cal['seconds']:g} s"
-                     if cal else "none: each hold's mean estimate after the best scale") + " |")
-        missed = [f"{p}'s expert {scale[p]:.3f} from Ψ" for p in est if scale[p] > 0.05]
-        missed += [f"a mix better than {p}'s scale by {scale[p] - mix[p]:.3f}" for p in est if scale[p] - mix[p] > 0.02]
-        missed += [f"{p} {table.fmt(err[p], True)} off" for p in est if not err[p] <= (0.02 if p == "M" else 0.05)]
-        if s["estimator"] != "least-squares":  # the claim is the estimation network's; least squares a rung beside it
-            verdicts.setdefault(s["psi"], []).extend(f"`{folders.relative(run, out)}`: {m}" for m in missed)
-            fit = max(scale.values())
-            if best is None or fit < best[0]:
-                best = (fit, f"{s['experiment']}: experts {' / '.join(f'{scale[p]:.3f}' for p in est)} from Ψ, "
-                             f"{' / '.join(table.fmt(err[p], True) for p in est)} off at 0.5 s")
-    verdict = "holds as stated" if verdicts.get("learned") == [] else \
-        "holds with structure and one calibration object" if verdicts.get("structured") == [] else "does not hold"
-    why = "; ".join(sum(verdicts.values(), []))
-    md += [""] + [f"![{folders.relative(run, out)}/psi_fit.png]({folders.relative(run / 'psi_fit.png', out)})"
-                  for run, _ in rows if (run / "psi_fit.png").exists()]
-    return md + ["", f"Verdict: {verdict}. It holds when each expert is within 0.05 of Ψ after one scale, no mix of "
-                 "the experts fits better by more than 0.02, and the estimates are within 2 / 5 / 5 % 0.5 s after a "
-                 f"switch{f'; missed: {why}' if why else ''}.", ""], (best[1] if best else "—", verdict)
 
 
 def _noise_section(folder: Path, out: Path) -> list[str]:
@@ -619,7 +568,7 @@ def build(run_dirs: list[Path], out: Path, verify_states: int = 1000) -> tuple[P
     integrated_lines, pngs = integrated.section(members, out)
     md[4:4] = integrated_lines
     figures += pngs
-    psi_lines, psi_row = _learned_psi(members, out)
+    psi_lines, psi_row = learned_psi.section(members, out)
     md[4:4] = psi_lines
     claim_lines = claims.section(members, lambda r, c: _command(r, c, out), studies)
     md[4:4] = claim_lines

@@ -1,0 +1,105 @@
+"""The report's section "Learned Ψ (Section 5)": per run with learned experts (trained runs), each
+expert against the analytic Ψ, the estimates' error 0.5 s after a switch and the tracking gain,
+and the verdict on Section 5's sentence per sensing setting, from the runs' summary.json."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..ladder import table
+from ..paper import SECTION5_LEARNED_PSI
+from ..runs import folders
+
+TITLE = "Learned Ψ (Section 5)"
+# per sensing setting: the largest error of M, B, K 0.5 s after a switch, each in-range object's median over seeds
+ERROR_TARGETS = {"off": (0.02, 0.05, 0.05), "realistic": (0.02, 0.08, 0.08), "encoder": (0.02, 0.08, 0.08)}
+RESIDUAL_TARGET = {"off": 0.05, "realistic": 0.05, "encoder": 0.05}  # each expert from Psi after its best scale
+MIX_MARGIN = 0.02  # no mix of the experts better than an expert's own scale by more than this
+GAIN_TARGET = 10.0  # tracking gain of every in-range object
+
+
+def _per_object(s: dict, est) -> dict:
+    """Per in-range test object: its median over seeds of each parameter's error 0.5 s after a
+    switch, and of the tracking gain."""
+    objs: dict = {}
+    for r in s["per_seed"]:
+        for t in r["test"]:
+            if t["in_range"]:
+                o = objs.setdefault(t["object"], ([], []))
+                o[0].append([t["error_vs_time"]["0.5"][p] for p in est])
+                o[1].append(t["rmse_feedback_only"] / t["rmse_learned"])
+    return {k: (np.nanmedian(np.array(e, float), 0), float(np.nanmedian(g))) for k, (e, g) in objs.items()}
+
+
+def _errors(s: dict, est) -> tuple[dict, dict | None]:
+    """The pooled error 0.5 s after a switch per parameter and, calibrated, the worst object's
+    (None: outputs up to a scale, judged by each hold's mean estimate after the best scale)."""
+    if s.get("calibration"):
+        worst = np.nanmax(np.array([e for e, _ in _per_object(s, est).values()]), 0)
+        return ({p: table.row(s)["error"]["0.5"][p]["median"] for p in est}, dict(zip(est, worst)))
+    return ({p: np.median([abs(t["estimated_rescaled"][p] - t["true"][p]) / t["true"][p] for r in s["per_seed"]
+                           for t in r["test"] if t["in_range"] and t["estimated_rescaled"][p] is not None])
+             for p in est}, None)
+
+
+def section(members: list[tuple[Path, dict, dict]], out: Path) -> tuple[list[str], tuple[str, str] | None]:
+    """The section's lines and, for the summary, (headline, verdict): the headline the row of the
+    estimation network with the best-fitting experts (None: no such runs)."""
+    rows = [(run, s) for run, s, cfg in members
+            if s.get("psi", "analytic") != "analytic" and cfg.get("command") != "eval" and s["status"] == "complete"
+            and all("psi_fit" in r for r in s["per_seed"])]
+    if not rows:
+        return [], None
+    md = ["## " + TITLE, "", f"The paper: {SECTION5_LEARNED_PSI}", "",
+          "| run | experts, estimator, sensing | residual after the best scale: M / B / K | after the best mix "
+          "| error 0.5 s after a switch: M / B / K (worst object) | tracking gain (worst object) | calibration |",
+          "|---|---|---|---|---|---|---|"]
+    verdicts, best = {}, None
+    for run, s in rows:
+        est, sensing = s["estimate"], s.get("sensor_noise", "off")
+        scale = {p: np.median([r["psi_fit"][p]["rel_residual"] for r in s["per_seed"]]) for p in est}
+        mix = {p: np.median([r["psi_fit"][p]["mix_residual"] for r in s["per_seed"]]) for p in est}
+        err, worst = _errors(s, est)
+        gains = [g for _, g in _per_object(s, est).values()]
+        gain, low = table.row(s)["gain"]["median"], min(gains) if gains else None
+        cal = s.get("calibration")
+        worst_cell = f" ({' / '.join(table.fmt(worst[p], True) for p in est)})" if worst else ""
+        md.append(f"| `{folders.relative(run, out)}` | {s['psi']}, {s['estimator']}, {sensing} | "
+                  f"{' / '.join(f'{scale[p]:.3f}' for p in est)} | {' / '.join(f'{mix[p]:.3f}' for p in est)} | "
+                  f"{' / '.join(table.fmt(err[p], True) for p in est)}{worst_cell} | "
+                  f"{table.fmt(gain)}× ({table.fmt(low)}×) | "
+                  + (f"{cal['object']['M']:g}, {cal['object']['B']:g}, {cal['object']['K']:g} for {cal['seconds']:g} s"
+                     if cal else "none: each hold's mean estimate after the best scale") + " |")
+        limits = dict(zip(est, ERROR_TARGETS.get(sensing, ERROR_TARGETS["realistic"])))
+        judged = worst or err
+        missed = [f"{p}'s expert {scale[p]:.3f} from Ψ" for p in est if scale[p] > RESIDUAL_TARGET.get(sensing, 0.05)]
+        missed += [f"a mix better than {p}'s scale by {scale[p] - mix[p]:.3f}" for p in est
+                   if scale[p] - mix[p] > MIX_MARGIN]
+        missed += [f"{p} {table.fmt(judged[p], True)} off" for p in est if not judged[p] <= limits[p]]
+        missed += [f"gain {table.fmt(low)}×" for _ in [0] if worst and not (low or 0.0) >= GAIN_TARGET]
+        if s["estimator"] != "least-squares":  # the claim is the estimation network's; least squares a rung beside it
+            verdicts.setdefault((sensing, s["psi"]), []).extend(f"`{folders.relative(run, out)}`: {m}"
+                                                                for m in missed)
+            fit = max(scale.values())
+            if sensing == "off" and (best is None or fit < best[0]):
+                best = (fit, f"{s['experiment']}: experts {' / '.join(f'{scale[p]:.3f}' for p in est)} from Ψ, "
+                             f"{' / '.join(table.fmt(err[p], True) for p in est)} off at 0.5 s")
+    said = []
+    for sensing in dict.fromkeys(k[0] for k in verdicts):
+        v = {psi: m for (sn, psi), m in verdicts.items() if sn == sensing}
+        verdict = "holds as stated" if v.get("learned") == [] else \
+            "holds with structure and one calibration object" if v.get("structured") == [] else "does not hold"
+        why = "; ".join(sum(v.values(), []))
+        lim = ERROR_TARGETS.get(sensing, ERROR_TARGETS["realistic"])
+        said.append((sensing, verdict, f"sensing {sensing}: {verdict} (within {' / '.join(f'{x:.0%}' for x in lim)} "
+                     f"0.5 s after a switch{f'; missed: {why}' if why else ''})"))
+    md += [""] + [f"![{folders.relative(run, out)}/psi_fit.png]({folders.relative(run / 'psi_fit.png', out)})"
+                  for run, _ in rows if (run / "psi_fit.png").exists()]
+    md += ["", f"It holds when each expert is within {RESIDUAL_TARGET['off']} of Ψ after one scale, no mix of the "
+           f"experts fits better by more than {MIX_MARGIN}, and each parameter of every in-range object (its median "
+           "over seeds; the pooled median where the outputs are judged up to a scale) is within the sensing "
+           f"setting's errors 0.5 s after a switch, with a tracking gain of at least {GAIN_TARGET:g}× on every object "
+           "(calibrated runs). Verdict per sensing setting:", ""] + [f"- {line}" for _, _, line in said] + [""]
+    summary = "; ".join(f"{sn}: {v}" for sn, v, _ in said) or "—"
+    return md, ((best[1] if best else "—"), summary)
