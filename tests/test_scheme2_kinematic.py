@@ -9,7 +9,7 @@ import torch
 from manip.errors import InputError
 from manip.learned_psi.experts import KinematicExperts
 from manip.learned_psi.kinematic import Kinematics, kinematic_psi
-from manip.learned_psi.tip_learning import TipLearner, unit_equations
+from manip.learned_psi.tip_learning import TipLearner, smooth_weights, smoothed, unit_equations
 from manip.physics import twolink
 from manip.physics.plant import Plant
 from manip.runs import folders
@@ -105,6 +105,28 @@ def test_variable_projection_learns_the_arm_from_payload_torque_alone():
     after = residual()
     assert before > 0.3 and after < 0.5 * before, (before, after)
     assert learner.count == 300 and np.isfinite(k.scale.numpy()).all()
+
+
+def test_a_smoothed_sample_reads_q_double_prime_from_q_alone():
+    """On a trajectory of MuJoCo's Euler step (v_k+1 = v_k + dt a_k, q_k+1 = q_k + dt v_k+1) the
+    smoothed q'' is the window's weighted mean of the true q'' whatever the measured q'' says, and
+    q, q', u are the weighted means of theirs; samples whose window leaves the epoch are NaN."""
+    rng = np.random.default_rng(6)
+    dt, T, n = 0.002, 120, 16
+    a = rng.normal(0, 2, (2, T, 2))
+    v = np.cumsum(np.concatenate([rng.normal(0, 1, (2, 1, 2)), dt * a[:, :-1]], 1), 1)
+    q = np.cumsum(np.concatenate([rng.normal(0, 1, (2, 1, 2)), dt * v[:, 1:]], 1), 1)
+    u = rng.normal(0, 1, (2, T, 2))
+    log = np.stack([a + rng.normal(0, 5, a.shape), v, q, u], -1)  # a measured q'' far off: not read
+    out = smoothed(log, dt, n)
+    K, _ = smooth_weights(n)
+    for c in (n // 2, 50, T - 1 - n // 2):
+        w = slice(c - n // 2, c + n // 2 + 1)
+        np.testing.assert_allclose(out[:, c, :, 0], np.einsum("i,nid->nd", K, a[:, w]), rtol=1e-6, atol=1e-6)
+        for i, x in ((1, v), (2, q), (3, u)):
+            np.testing.assert_allclose(out[:, c, :, i], np.einsum("i,nid->nd", K, x[:, w]), rtol=1e-12)
+    assert np.isnan(out[:, :n // 2]).all() and np.isnan(out[:, T - n // 2:]).all()
+    assert np.isfinite(out[:, n // 2:T - n // 2]).all()
 
 
 def test_calibration_needs_an_object_in_range():

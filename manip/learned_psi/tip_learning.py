@@ -2,8 +2,8 @@
 projection on the measured payload torque of recent segments (one object held each).
 
 Each learning epoch's measured samples (q, q', q'', and the torque y = u - tau_idm(q, q', q'')
-that the bare arm's model leaves for the payload; under sensor noise the means of STRIDE
-consecutive samples) join a ring of the last BUFFER segments. After
+that the bare arm's model leaves for the payload; under sensor noise each `smoothed` over 64 ms,
+q'' from q alone) join a ring of the last BUFFER segments. After
 each epoch, STEPS times: BATCH segments are drawn, each gets the parameters that explain its
 torque best given the current experts (least squares, held fixed), and the experts take an Adam
 step on what remains, the relative mean square of y - sum_j p*_j Psi^_j, at a rate that decays
@@ -34,6 +34,7 @@ STEPS = 2         # steps per learning epoch
 STRIDE = 4        # every STRIDE-th sample of a segment is kept (the torque's content is slow)
 FINAL_RATE = 0.01  # the Adam rate decays exponentially to this fraction of eta_psi by the end of learning
 ANCHOR_RATE = 0.1  # fraction of the batch's anchor estimate a step moves x^_x by
+SMOOTH = 32       # samples (64 ms) of the window a noisy sample is smoothed over (`smoothed`)
 
 
 def payload_torque(log: np.ndarray, arm: twolink.ArmParams):
@@ -55,14 +56,41 @@ def unit_equations(experts: KinematicExperts, arm: twolink.ArmParams, log: np.nd
     return np.einsum("ntjd,ntkd->njk", phi, phi), np.einsum("ntjd,ntd->nj", phi, y)
 
 
+def smooth_weights(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The weights K_i = 16 s^2 (1 - s)^2 (s = i / n, i = 0 .. n, summing to 1) of a window of n
+    samples and their second differences (K_{i-1} - 2 K_i + K_{i+1})."""
+    s = np.arange(n + 1) / n
+    K = 16 * s**2 * (1 - s) ** 2
+    K /= K.sum()
+    return K, np.diff(np.concatenate([[0.0], K, [0.0]]), 2)
+
+
+def smoothed(log: np.ndarray, dt: float, n: int = SMOOTH) -> np.ndarray:
+    """Measured samples log (N, T, nd, 4), (q'', q', q, u) per joint, as the weighted means over
+    the window of n samples centred on each (NaN where the window leaves the epoch): q, q' and u
+    by the weights K (`smooth_weights`), q'' from q alone as sum_i (second differences of K)_i q_i
+    / dt^2, which is the same weighted mean of the true q'' (MuJoCo's Euler step makes dt^2 q''_k
+    the second difference of q at k), so that the torque u = tau(q, q', q'') keeps holding to the
+    second order of the window (its content is slow) while q'' carries a measured q's noise times
+    |second differences of K| / dt^2 (3e-5 rad: 0.03 rad/s^2, against 0.5 measured)."""
+    K, d2 = smooth_weights(n)
+    win = np.lib.stride_tricks.sliding_window_view(log, n + 1, axis=1)  # (N, T - n, nd, 4, n + 1)
+    out = np.full(log.shape, np.nan)
+    mid = slice(n // 2, n // 2 + win.shape[1])
+    out[:, mid, :, 1:] = win[:, :, :, 1:] @ K
+    out[:, mid, :, 0] = win[:, :, :, 2] @ d2 / dt**2
+    return out
+
+
 class TipLearner:
     """Variable projection for N seeds' KinematicExperts (module doc)."""
 
     def __init__(self, experts: KinematicExperts, arm: twolink.ArmParams, lr: float, n_seeds: int, T: int, nd: int,
-                 seed_seqs, average: bool = False):
-        """``average``: a kept sample is the mean of STRIDE consecutive ones (a noisy measurement's
-        low-pass; the torque's content is slow), else every STRIDE-th sample."""
-        self.experts, self.arm, self.average = experts, arm, average
+                 seed_seqs, dt: float = 0.0):
+        """dt [s] > 0: the sensing is noisy, and each kept sample is `smoothed` from the measured q,
+        q' and u over a window of SMOOTH samples (the measured q'' is not read); 0: every STRIDE-th
+        measured sample as it is."""
+        self.experts, self.arm, self.dt = experts, arm, dt
         self.opt = torch.optim.Adam([experts.W1, experts.b1, experts.W2, experts.b2], lr=lr)
         self.lr = lr
         self.buf = np.full((BUFFER, n_seeds, len(range(0, T, STRIDE)), nd, 4), np.nan)  # (q, q', q'', y) per sample
@@ -71,14 +99,10 @@ class TipLearner:
 
     def add(self, log: np.ndarray) -> None:
         """An epoch's measured samples log (N, T, nd, 4): (q'', q', q, u) per joint."""
+        if self.dt > 0.0:
+            log = smoothed(log, self.dt)
         q, v, a, y = payload_torque(log, self.arm)
-        rows = np.stack([q, v, a, y], -1)
-        if self.average:  # rows of STRIDE samples, one incomplete (NaN) sample making its row incomplete
-            n = self.buf.shape[2] * STRIDE
-            rows = np.concatenate([rows, np.full((rows.shape[0], n - rows.shape[1], *rows.shape[2:]), np.nan)], 1)
-            self.buf[self.count % BUFFER] = rows.reshape(rows.shape[0], -1, STRIDE, *rows.shape[2:]).mean(2)
-        else:
-            self.buf[self.count % BUFFER] = rows[:, ::STRIDE]
+        self.buf[self.count % BUFFER] = np.stack([q, v, a, y], -1)[:, ::STRIDE]
         self.count += 1
 
     def step(self, progress: float) -> float:

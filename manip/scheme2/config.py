@@ -423,7 +423,8 @@ for _name in ("estimation-cart", "estimation-arm", "estimation-arm-learned"):
 # Issue "learned Psi made to hold": experts whose form rules out a mix of the Psi_j (manip.learned_psi.kinematic)
 EXPERIMENTS["estimation-arm-history-structured"] = dataclasses.replace(
     EXPERIMENTS["estimation-arm-history"], experiment="estimation-arm-history-structured", psi="structured",
-    psi_hidden=8, psi_activation="sin", eta_psi=1e-2, sim_seconds=3000.0)
+    psi_hidden=8, psi_activation="sin", eta_psi=1e-2, sim_seconds=3000.0,
+    weak_functions=4)  # the experts' error averages out over more equations of a segment (docs/learned-psi.md)
 # Section 6.3: the cart with M, B and K all estimated, over the ranges of manip.physics.payloads.SPREAD_RANGES,
 # tested on held-out objects inside them (manip.study.objects_experts)
 EXPERIMENTS["estimation-cart-mbk-history"] = dataclasses.replace(

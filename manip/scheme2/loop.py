@@ -146,7 +146,7 @@ class Scheme2(BatchedPlants):
         self.kin = kinematics_arrays(self.kinematics, n, nd)
         self.ev = evidence_arrays(self.history, n, P)
         self.tip_learner = TipLearner(self.kinematics, self.arm, cfg.eta_psi, n, self.T, nd, seed_seqs,
-                                      average=not self.sensor.exact) if self.kinematics is not None else None
+                                      dt=0.0 if self.sensor.exact else self.dt) if self.kinematics is not None else None
 
     def _buffers(self) -> tuple[Memory, weakform.Segment]:
         """The buffers carried from sample to sample (manip.kernels.state.Memory) and the weak-form
@@ -390,9 +390,9 @@ class Scheme2(BatchedPlants):
 
 
 def weak_functions(cfg: EstimationConfig) -> int:
-    """Weights over a weak-form segment: two give 2 nd equations, enough for M, B, K; a rigid
-    payload's six parameters take four (manip.estimators.weakform)."""
-    return weakform.N_FUNCTIONS_RIGID if cfg.rigid else weakform.N_FUNCTIONS
+    """Weights over a weak-form segment: ``weak_functions``, by default two (2 nd equations, enough
+    for M, B, K), four for a rigid payload's six parameters (manip.estimators.weakform)."""
+    return cfg.weak_functions or (weakform.N_FUNCTIONS_RIGID if cfg.rigid else weakform.N_FUNCTIONS)
 
 
 def controller_arm(cfg: EstimationConfig, model) -> twolink.ArmParams | None:

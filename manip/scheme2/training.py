@@ -110,19 +110,19 @@ def _calibration_epoch(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, i: i
     the experts' scale (recorded as cal_scale), so that the estimates are M, B, K, and the
     history network's prior precision by s_j^2 (its evidence S_jk scales by s_j s_k), so that its
     balance of prior and evidence is the one it learned. The fit is on the evidence the run
-    reads: each sample's measured state, or the weak form's equations of the segment since the
-    last detected switch (`weak_unit_equations`; a measured q'' under noise would bias it)."""
+    reads: each sample's measured state, or the weak form's equations of each epoch's segment
+    (`weak_unit_equations`; a measured q'' under noise would bias a fit per sample)."""
     obj = cfg.calibration_object()
     payloads = np.tile(obj.params, (sim.n, 1))
-    if sim.weak_on and i == 0:  # the object is put on now: its segment starts here
+    if sim.weak_on:  # a segment per epoch: one over the whole hold would weigh its fast torques by slow weights
         for m in range(sim.n):
             weakform.announce_switch(sim.seg, m, sim.step_count - sim.k_reset)
     sim.run_epoch(payloads, sim.traj.sample(sim.T), learn=False)
     p = payloads[:, cfg.est_index]
     if sim.weak_on:
-        if i + 1 == sim.n_calibration:
-            rec.a["cal_A"][:], rec.a["cal_b"][:] = weak_unit_equations(sim.seg.items[:, weakform.SEGMENT],
-                                                                       sim.consts.unit, p)
+        A, b = weak_unit_equations(sim.seg.items[:, weakform.SEGMENT], sim.consts.unit, p)
+        rec.a["cal_A"] += A
+        rec.a["cal_b"] += b
     else:
         A, b = tip_learning.unit_equations(sim.kinematics, sim.arm, sim.log, p)
         rec.a["cal_A"] += A
