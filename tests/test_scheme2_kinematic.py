@@ -99,9 +99,9 @@ def test_variable_projection_learns_the_arm_from_payload_torque_alone():
                 worst = max(worst, np.linalg.norm(c * x - y) / np.linalg.norm(y))
         return worst
     before = residual()
-    for _ in range(300):
+    for i in range(300):
         learner.add(segment()[0])
-        learner.step(0.0)
+        learner.step(i / 300)  # the rate decays as in a run's learning
     after = residual()
     assert before > 0.3 and after < 0.5 * before, (before, after)
     assert learner.count == 300 and np.isfinite(k.scale.numpy()).all()

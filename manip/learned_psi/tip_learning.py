@@ -30,7 +30,7 @@ from .experts import KinematicExperts
 
 BUFFER = 256      # segments kept
 BATCH = 16        # segments per step
-STEPS = 2         # steps per learning epoch
+STEPS = 4         # steps per learning epoch (2: noise-free experts 4-5 times further from Psi, docs/learned-psi.md)
 STRIDE = 4        # every STRIDE-th sample of a segment is kept (the torque's content is slow)
 FINAL_RATE = 0.01  # the Adam rate decays exponentially to this fraction of eta_psi by the end of learning
 ANCHOR_RATE = 0.1  # fraction of the batch's anchor estimate a step moves x^_x by
