@@ -77,7 +77,8 @@ def section(members: list[tuple[Path, dict, dict]], out: Path) -> tuple[list[str
         missed += [f"a mix better than {p}'s scale by {scale[p] - mix[p]:.3f}" for p in est
                    if scale[p] - mix[p] > MIX_MARGIN]
         missed += [f"{p} {table.fmt(judged[p], True)} off" for p in est if not judged[p] <= limits[p]]
-        missed += [f"gain {table.fmt(low)}×" for _ in [0] if worst and not (low or 0.0) >= GAIN_TARGET]
+        if worst and not (low or 0.0) >= GAIN_TARGET:
+            missed.append(f"gain {table.fmt(low)}×")
         if s["estimator"] != "least-squares":  # the claim is the estimation network's; least squares a rung beside it
             verdicts.setdefault((sensing, s["psi"]), []).extend(f"`{folders.relative(run, out)}`: {m}"
                                                                 for m in missed)
