@@ -119,14 +119,10 @@ def _calibration_epoch(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, i: i
             weakform.announce_switch(sim.seg, m, sim.step_count - sim.k_reset)
     sim.run_epoch(payloads, sim.traj.sample(sim.T), learn=False)
     p = payloads[:, cfg.est_index]
-    if sim.weak_on:
-        A, b = weak_unit_equations(sim.seg.items[:, weakform.SEGMENT], sim.consts.unit, p)
-        rec.a["cal_A"] += A
-        rec.a["cal_b"] += b
-    else:
-        A, b = tip_learning.unit_equations(sim.kinematics, sim.arm, sim.log, p)
-        rec.a["cal_A"] += A
-        rec.a["cal_b"] += b
+    A, b = weak_unit_equations(sim.seg.items[:, weakform.SEGMENT], sim.consts.unit, p) if sim.weak_on else \
+        tip_learning.unit_equations(sim.kinematics, sim.arm, sim.log, p)
+    rec.a["cal_A"] += A
+    rec.a["cal_b"] += b
     if i + 1 == sim.n_calibration:
         factor = np.array([np.linalg.lstsq(A_m, b_m, rcond=None)[0]
                            for A_m, b_m in zip(rec.a["cal_A"], rec.a["cal_b"])])

@@ -14,30 +14,19 @@ from ..runs import folders
 TITLE = "Learned Ψ (Section 5)"
 # per sensing setting: the largest error of M, B, K 0.5 s after a switch, each in-range object's median over seeds
 ERROR_TARGETS = {"off": (0.02, 0.05, 0.05), "realistic": (0.02, 0.08, 0.08), "encoder": (0.02, 0.08, 0.08)}
-RESIDUAL_TARGET = {"off": 0.05, "realistic": 0.05, "encoder": 0.05}  # each expert from Psi after its best scale
+RESIDUAL_TARGET = 0.05  # each expert from Psi after its best scale, whatever the sensing
 MIX_MARGIN = 0.02  # no mix of the experts better than an expert's own scale by more than this
 GAIN_TARGET = 10.0  # tracking gain of every in-range object
 
 
-def _per_object(s: dict, est) -> dict:
-    """Per in-range test object: its median over seeds of each parameter's error 0.5 s after a
-    switch, and of the tracking gain."""
-    objs: dict = {}
-    for r in s["per_seed"]:
-        for t in r["test"]:
-            if t["in_range"]:
-                o = objs.setdefault(t["object"], ([], []))
-                o[0].append([t["error_vs_time"]["0.5"][p] for p in est])
-                o[1].append(t["rmse_feedback_only"] / t["rmse_learned"])
-    return {k: (np.nanmedian(np.array(e, float), 0), float(np.nanmedian(g))) for k, (e, g) in objs.items()}
-
-
-def _errors(s: dict, est) -> tuple[dict, dict | None]:
-    """The pooled error 0.5 s after a switch per parameter and, calibrated, the worst object's
-    (None: outputs up to a scale, judged by each hold's mean estimate after the best scale)."""
+def _errors(s: dict, r: dict, est) -> tuple[dict, dict | None]:
+    """The pooled error 0.5 s after a switch per parameter (r: the run's ladder row, table.row) and,
+    calibrated, the worst in-range object's median over seeds (None: outputs up to a scale, judged
+    by each hold's mean estimate after the best scale)."""
     if s.get("calibration"):
-        worst = np.nanmax(np.array([e for e, _ in _per_object(s, est).values()]), 0)
-        return ({p: table.row(s)["error"]["0.5"][p]["median"] for p in est}, dict(zip(est, worst)))
+        per = table.by_object(s, lambda seed, t: [t["error_vs_time"]["0.5"][p] for p in est])
+        worst = np.nanmax([np.nanmedian(np.array(e, float), 0) for e in per.values()], 0)
+        return ({p: r["error"]["0.5"][p]["median"] for p in est}, dict(zip(est, worst)))
     return ({p: np.median([abs(t["estimated_rescaled"][p] - t["true"][p]) / t["true"][p] for r in s["per_seed"]
                            for t in r["test"] if t["in_range"] and t["estimated_rescaled"][p] is not None])
              for p in est}, None)
@@ -60,9 +49,11 @@ def section(members: list[tuple[Path, dict, dict]], out: Path) -> tuple[list[str
         est, sensing = s["estimate"], s.get("sensor_noise", "off")
         scale = {p: np.median([r["psi_fit"][p]["rel_residual"] for r in s["per_seed"]]) for p in est}
         mix = {p: np.median([r["psi_fit"][p]["mix_residual"] for r in s["per_seed"]]) for p in est}
-        err, worst = _errors(s, est)
-        gains = [g for _, g in _per_object(s, est).values()]
-        gain, low = table.row(s)["gain"]["median"], min(gains) if gains else None
+        r = table.row(s)
+        err, worst = _errors(s, r, est)
+        gains = [float(np.nanmedian(g)) for g in table.by_object(
+            s, lambda seed, t: t["rmse_feedback_only"] / t["rmse_learned"]).values()]
+        gain, low = r["gain"]["median"], min(gains) if gains else None
         cal = s.get("calibration")
         worst_cell = f" ({' / '.join(table.fmt(worst[p], True) for p in est)})" if worst else ""
         md.append(f"| `{folders.relative(run, out)}` | {s['psi']}, {s['estimator']}, {sensing} | "
@@ -73,7 +64,7 @@ def section(members: list[tuple[Path, dict, dict]], out: Path) -> tuple[list[str
                      if cal else "none: each hold's mean estimate after the best scale") + " |")
         limits = dict(zip(est, ERROR_TARGETS.get(sensing, ERROR_TARGETS["realistic"])))
         judged = worst or err
-        missed = [f"{p}'s expert {scale[p]:.3f} from Ψ" for p in est if scale[p] > RESIDUAL_TARGET.get(sensing, 0.05)]
+        missed = [f"{p}'s expert {scale[p]:.3f} from Ψ" for p in est if scale[p] > RESIDUAL_TARGET]
         missed += [f"a mix better than {p}'s scale by {scale[p] - mix[p]:.3f}" for p in est
                    if scale[p] - mix[p] > MIX_MARGIN]
         missed += [f"{p} {table.fmt(judged[p], True)} off" for p in est if not judged[p] <= limits[p]]
@@ -97,7 +88,7 @@ def section(members: list[tuple[Path, dict, dict]], out: Path) -> tuple[list[str
                      f"0.5 s after a switch{f'; missed: {why}' if why else ''})"))
     md += [""] + [f"![{folders.relative(run, out)}/psi_fit.png]({folders.relative(run / 'psi_fit.png', out)})"
                   for run, _ in rows if (run / "psi_fit.png").exists()]
-    md += ["", f"It holds when each expert is within {RESIDUAL_TARGET['off']} of Ψ after one scale, no mix of the "
+    md += ["", f"It holds when each expert is within {RESIDUAL_TARGET} of Ψ after one scale, no mix of the "
            f"experts fits better by more than {MIX_MARGIN}, and each parameter of every in-range object (its median "
            "over seeds; the pooled median where the outputs are judged up to a scale) is within the sensing "
            f"setting's errors 0.5 s after a switch, with a tracking gain of at least {GAIN_TARGET:g}× on every object "
