@@ -199,19 +199,23 @@ def floor_repeats(model: str, n: int, steps: int = 2000, repeats: int = 3) -> li
     return [us / n for us in _timings(loop, steps, repeats)]
 
 
-def _floor_process(model, n, steps, repeats, barrier, results):
-    """One process's floor_repeats, started with the others at ``barrier``, into ``results``."""
+def _floor_process(jobs, steps, repeats, barrier, results):
+    """One process's floor_repeats of each (model, n) of ``jobs`` in turn, started with the others
+    at ``barrier``, into ``results``."""
     torch.set_num_threads(1)
     barrier.wait()
-    results.put(floor_repeats(model, n, steps, repeats))
+    results.put([floor_repeats(model, n, steps, repeats) for model, n in jobs])
 
 
-def floor_in_processes(model: str, n: int, steps: int, repeats: int, processes: int) -> list[list[float]]:
-    """floor_repeats in ``processes`` fresh processes at once (spawned: nothing else of this
-    process runs in them, no thread pool, no compiled kernel), one list per process."""
+def floor_in_processes(jobs: list[tuple[str, int]], steps: int, repeats: int,
+                       processes: int) -> list[list[list[float]]]:
+    """floor_repeats of each (model, n) of ``jobs`` in ``processes`` fresh processes at once
+    (spawned: nothing else of this process runs in them, no thread pool, no compiled kernel):
+    per process, one list of repeats per job. One process measures every job, so that a
+    benchmark pays for few process starts (each imports the package, about 5 s here)."""
     ctx = multiprocessing.get_context("spawn")
     barrier, results = ctx.Barrier(processes), ctx.Queue()
-    procs = [ctx.Process(target=_floor_process, args=(model, n, steps, repeats, barrier, results))
+    procs = [ctx.Process(target=_floor_process, args=(jobs, steps, repeats, barrier, results))
              for _ in range(processes)]
     for p in procs:
         p.start()
@@ -221,16 +225,23 @@ def floor_in_processes(model: str, n: int, steps: int, repeats: int, processes: 
     return out
 
 
-def floor_spread(model: str, n: int, steps: int, repeats: int = 7) -> dict:
-    """The floor of ``model`` at n copies measured alone in a fresh process, ``repeats`` times, and
-    on every core at once (one such process per core): us per seed-step, the best, median and
-    worst of the repeats alone, the best per core at once, and floor_two_core_slowdown, the median
-    over cores of their best against the best alone (on this VM two busy cores each run slower
-    than one alone: a kernel's ratio to the floor is only as good as this)."""
-    alone = floor_in_processes(model, n, steps, repeats, 1)[0]
-    both = [min(r) for r in floor_in_processes(model, n, steps, repeats, os.cpu_count() or 1)]
-    return {"best": min(alone), "median": float(np.median(alone)), "worst": max(alone), "repeats": repeats,
-            "all_cores_best": both, "floor_two_core_slowdown": float(np.median(both)) / min(alone)}
+def floor_spread(models: tuple[str, ...], n: int, steps: int, repeats: int = 7) -> dict:
+    """For each of ``models``, its floor at n copies measured alone in a fresh process, ``repeats``
+    times, and on every core at once (one such process per core): us per seed-step, the best,
+    median and worst of the repeats alone, the best per core at once, and
+    floor_two_core_slowdown, the median over cores of their best against the best alone (on this
+    VM two busy cores each run slower than one alone: a kernel's ratio to the floor is only as
+    good as this)."""
+    jobs = [(model, n) for model in models]
+    alone = floor_in_processes(jobs, steps, repeats, 1)[0]
+    both = floor_in_processes(jobs, steps, repeats, os.cpu_count() or 1)
+    out = {}
+    for i, model in enumerate(models):
+        cores = [min(process[i]) for process in both]
+        out[model] = {"best": min(alone[i]), "median": float(np.median(alone[i])), "worst": max(alone[i]),
+                      "repeats": repeats, "all_cores_best": cores,
+                      "floor_two_core_slowdown": float(np.median(cores)) / min(alone[i])}
+    return out
 
 
 FLOOR_SEEDS = (16, 32, 64, 256)  # the batched floor's sizes
@@ -257,8 +268,12 @@ LOOPS = {
 def floors(steps: int, repeats: int = 5) -> dict:
     """The batched physics floor (physics_floor) of the cart and the arm at FLOOR_SEEDS copies, each
     the fastest of ``repeats`` in a fresh process on one core, the other idle."""
-    return {model: {str(n): min(floor_in_processes(model, n, steps, repeats, 1)[0]) for n in FLOOR_SEEDS}
-            for model in ("cart", "arm")}
+    jobs = [(model, n) for model in ("cart", "arm") for n in FLOOR_SEEDS]
+    timed = floor_in_processes(jobs, steps, repeats, 1)[0]
+    out = {"cart": {}, "arm": {}}
+    for (model, n), repeated in zip(jobs, timed):
+        out[model][str(n)] = min(repeated)
+    return out
 
 
 def against_floor(floor: dict, threads: int, epochs: int, repeats: int = 5) -> dict:
@@ -347,8 +362,7 @@ def run(quick: bool = False) -> dict:
     phys = physics_loops(5000 if quick else 50000)
     ep = 1 if quick else 10
     floor = floors(200 if quick else 2000, 2 if quick else 5)
-    spread = {model: floor_spread(model, LOOP_SEEDS // 2, 200 if quick else 2000, 3 if quick else 7)
-              for model in ("cart", "arm")}
+    spread = floor_spread(("cart", "arm"), LOOP_SEEDS // 2, 200 if quick else 2000, 3 if quick else 7)
     threads = os.cpu_count() or 1
     loops = against_floor(floor, threads, 1 if quick else 4, 1 if quick else 5)
     at_64 = {name: v["us_per_seed_step"] for name, v in loops.items()}  # LOOP_SEEDS seeds on every core
