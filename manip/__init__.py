@@ -10,7 +10,7 @@ folders), envs (Gymnasium environments over the plants, registered here as manip
 and manip/PayloadCart-v0; it sits above show, whose scene it renders), study (experiments,
 sweeps, claims, report, reproduce), bench (manip bench); the command line (cli) on top. paper
 holds the paper's numbers and words, errors the input error, vmath the kernels' SIMD exp, tanh and
-logistic function. docs/architecture.md has the map."""
+logistic function, jit a kernel's first call (compiled by one process at a time). docs/architecture.md has the map."""
 __version__ = "0.1.0"
 
 from .envs.registration import register_envs  # noqa: E402

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import torch
 
+from manip import jit
 from manip.estimators import evidence
 from manip.kernels.state import Epoch
 from manip.kernels.step import est_step
@@ -43,7 +44,7 @@ def _epoch(sim, xd, payloads, noise=None):
 
 
 def _step(sim, ep, j, k, k_reset=0):
-    est_step(j, k, k_reset, sim.step_args(ep, slice(0, sim.n), sim.plants[0]))
+    jit.call(est_step, j, k, k_reset, sim.step_args(ep, slice(0, sim.n), sim.plants[0]))
 
 
 def _perturbed(name, estimator="network", **kw):

@@ -18,6 +18,7 @@ import numba
 import numpy as np
 import torch
 
+from .. import jit
 from ..errors import InputError
 from ..estimators import output_error, output_error_members
 from ..estimators.output_error import OutputError
@@ -205,12 +206,12 @@ def run_samples(*, plant, k0: int, k_reset: int, state: StepState, rung: Rung, c
     step, set_const = rung.oe.step_fn, rung.oe.set_const_fn
     if compiled:
         mj_step, model_ptr, data_ptr = stepping.pointers(plant.model, plant.data)
-        oe_epoch(mj_step, set_const, model_ptr, data_ptr, k0, k_reset, state, rung.estimator(), rung.ring,
+        jit.call(oe_epoch, mj_step, set_const, model_ptr, data_ptr, k0, k_reset, state, rung.estimator(), rung.ring,
                  rung.meas, rung.u, rung.count)
         return
     e = rung.estimator()
     for j in range(state.ep.xd.shape[1]):
-        completed_samples(j, k0 + j, k_reset, state, rung.meas, rung.u, rung.count)
-        feed(step, set_const, state, e, rung.ring, rung.meas, rung.u, rung.count, state.c.dt)
-        est_step(j, k0 + j, k_reset, state)
+        jit.call(completed_samples, j, k0 + j, k_reset, state, rung.meas, rung.u, rung.count)
+        jit.call(feed, step, set_const, state, e, rung.ring, rung.meas, rung.u, rung.count, state.c.dt)
+        jit.call(est_step, j, k0 + j, k_reset, state)
         mujoco.mj_step(plant.model, plant.data)

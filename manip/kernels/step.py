@@ -23,6 +23,7 @@ import mujoco
 import numba
 import numpy as np
 
+from .. import jit
 from ..errors import InputError
 from ..estimators import adaptive, evidence, weakform
 from ..estimators.rungs import (
@@ -440,8 +441,8 @@ def run_samples(*, plant, k0: int, k_reset: int, state: StepState, compiled: boo
     check_state(state, k0, k_reset)
     if compiled:
         mj_step, model_ptr, data_ptr = stepping.pointers(plant.model, plant.data)
-        est_epoch(mj_step, model_ptr, data_ptr, k0, k_reset, state)
+        jit.call(est_epoch, mj_step, model_ptr, data_ptr, k0, k_reset, state)
         return
     for j in range(state.ep.xd.shape[1]):
-        est_step(j, k0 + j, k_reset, state)
+        jit.call(est_step, j, k0 + j, k_reset, state)
         mujoco.mj_step(plant.model, plant.data)

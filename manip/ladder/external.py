@@ -41,6 +41,7 @@ import mujoco
 import numba
 import numpy as np
 
+from .. import jit
 from ..errors import InputError
 from ..estimators import recognition
 from ..kernels.step import check_state, completed_samples, est_step
@@ -283,13 +284,14 @@ class _Driver:
 
         if sim.compiled:
             mj_step, model_ptr, data_ptr = stepping.pointers(plant.model, plant.data)
-            external_hold(mj_step, model_ptr, data_ptr, FEED(feed), k0, k_reset, state, self.meas, self.u, self.count)
+            jit.call(external_hold, mj_step, model_ptr, data_ptr, FEED(feed), k0, k_reset, state, self.meas, self.u,
+                     self.count)
         else:  # no MuJoCo library to call from compiled code: the same samples from Python
             for j in range(T):
-                completed_samples(j, k0 + j, k_reset, state, self.meas, self.u, self.count)
+                jit.call(completed_samples, j, k0 + j, k_reset, state, self.meas, self.u, self.count)
                 if feed():
                     break
-                est_step(j, k0 + j, k_reset, state)
+                jit.call(est_step, j, k0 + j, k_reset, state)
                 mujoco.mj_step(plant.model, plant.data)
         if error:
             raise error[0]
