@@ -7,6 +7,7 @@ import math
 
 import numba
 
+from .. import vmath
 from ..paper import N_SOMATIC
 
 
@@ -49,10 +50,11 @@ def network_input(m, k, soma, scale, center, stride, normalize, x):
 
 
 @numba.njit(cache=True)
-def network_forward(m, net, top, x, h, o):
+def network_forward(m, net, top, x, h, o, t):
     """Fig. 14's estimation network: tanh hidden layer, sigmoid outputs bounded to (0, top). Each
     hidden unit's sum runs over the inputs in order, an input's column added to every unit at once
-    (net.V1T input-major: in SIMD with no reassociation)."""
+    (net.V1T input-major: in SIMD with no reassociation); the layer's tanh at once
+    (manip.vmath.tanh_layer: SIMD, within 1e-15 of libm's), t (n_hid) its scratch."""
     n_in, n_hid, P = net.V1T.shape[1], net.V1T.shape[2], net.V2.shape[1]
     for i in range(n_hid):
         h[i] = net.c1[m, i]
@@ -60,8 +62,7 @@ def network_forward(m, net, top, x, h, o):
         xq = x[q]
         for i in range(n_hid):
             h[i] += net.V1T[m, q, i] * xq
-    for i in range(n_hid):
-        h[i] = math.tanh(h[i])
+    vmath.tanh_layer(h, t, n_hid)
     for p in range(P):
         a = net.c2[m, p]
         for i in range(n_hid):

@@ -188,11 +188,12 @@ def desired_psi(j, s) -> None:
 
 @numba.njit(inline="always")
 def network_estimate(m, k, k_reset, delay, estimator, hold2, soma, scale, center, stride, normalize, net, top, x, h,
-                     o, beta, est, ps, mem_est) -> None:
+                     o, beta, est, ps, mem_est, t) -> None:
     """network, supervised: the estimation network on the somatic samples; the network's output
-    is held where the command hardly depends on it (Consts.hold2). x .. ps: seed m's rows."""
+    is held where the command hardly depends on it (Consts.hold2). x .. ps: seed m's rows; t
+    (n_hid) scratch."""
     network_input(m, k - delay, soma, scale, center, stride, normalize, x)
-    network_forward(m, net, top, x, h, o)
+    network_forward(m, net, top, x, h, o, t)
     nd = ps.shape[1]
     for p in range(o.shape[0]):
         beta[p] = 1.0
@@ -235,7 +236,7 @@ def estimate(k, k_reset, s, sp) -> None:
             continue
         if e == NETWORK or e == SUPERVISED:
             network_estimate(m, k, k_reset, delay, e, hold2, soma, scale, center, stride, normalize, net, top, x[m],
-                             h[m], o[m], beta[m], est[m], ps[m], mem_est)
+                             h[m], o[m], beta[m], est[m], ps[m], mem_est, s.sc.dh)  # dh: written before read
         elif e == TRUE:
             est[m] = true[m]
         elif e == LEAST_SQUARES:
