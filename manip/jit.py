@@ -24,7 +24,15 @@ def call(kernel, *args):
     holding LOCK. Arguments of a type not compiled before go straight to numba."""
     if not kernel.signatures:
         signature = tuple(kernel.typeof_pyval(a) for a in args)
-        with open(LOCK, "a") as lock:
-            fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+        try:
+            lock = open(LOCK, "a")
+        except OSError:  # e.g. another user's lock file: compile without it (slower, not wrong)
+            lock = None
+        try:
+            if lock:
+                fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
             kernel.compile(signature)
+        finally:
+            if lock:
+                lock.close()
     return kernel(*args)
