@@ -8,6 +8,7 @@ all of them: they share those stages, which a second process then loads from the
 compiling them again. The lock is held for the compile only, never for the kernel's run."""
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import hashlib
 import tempfile
@@ -24,15 +25,10 @@ def call(kernel, *args):
     holding LOCK. Arguments of a type not compiled before go straight to numba."""
     if not kernel.signatures:
         signature = tuple(kernel.typeof_pyval(a) for a in args)
-        try:
-            lock = open(LOCK, "a")
-        except OSError:  # e.g. another user's lock file: compile without it (slower, not wrong)
-            lock = None
-        try:
-            if lock:
-                fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+        with contextlib.ExitStack() as stack:  # the lock is released when its file closes
+            try:
+                fcntl.flock(stack.enter_context(open(LOCK, "a")), fcntl.LOCK_EX)
+            except OSError:  # e.g. another user's lock file: compile without it (slower, not wrong)
+                pass
             kernel.compile(signature)
-        finally:
-            if lock:
-                lock.close()
     return kernel(*args)

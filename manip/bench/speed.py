@@ -270,9 +270,9 @@ def floors(steps: int, repeats: int = 5) -> dict:
     the fastest of ``repeats`` in a fresh process on one core, the other idle."""
     jobs = [(model, n) for model in ("cart", "arm") for n in FLOOR_SEEDS]
     timed = floor_in_processes(jobs, steps, repeats, 1)[0]
-    out = {"cart": {}, "arm": {}}
+    out: dict = {}
     for (model, n), repeated in zip(jobs, timed):
-        out[model][str(n)] = min(repeated)
+        out.setdefault(model, {})[str(n)] = min(repeated)
     return out
 
 
