@@ -49,9 +49,14 @@ def example():
     return load
 
 
-# The longest files first: under `-n auto --dist loadfile` a worker takes a file whole, so the
-# reproduction's end-to-end test (about 4 min here) starts at once instead of running alone at the end.
-FIRST = ("test_study_report.py", "test_study_sweep.py", "test_runs_hardening.py", "test_scheme1_runs.py")
+# The order of the files (pyproject's addopts keep it: --no-loadscope-reorder). Under `-n auto
+# --dist loadfile` a worker takes a file whole and queues the next one. From an empty numba cache
+# scheme 2's first test file compiles its shared stages (est_step, about 2.5 min, then oe_epoch)
+# holding manip.jit's lock while the other worker runs the scheme-1 files, which need no scheme-2
+# kernel, so it does not wait on the lock; the reproduction's end-to-end test (3-4 min) follows
+# rather than running alone at the end.
+FIRST = ("test_scheme2_estimators.py", "test_runs_hardening.py", "test_scheme1_runs.py", "test_study_sweep.py",
+         "test_study_report.py", "test_registry.py", "test_cli.py", "test_scheme2_kinematic.py")
 
 
 def pytest_collection_modifyitems(items):

@@ -53,7 +53,7 @@ def test_resume_equals_uninterrupted(tmp_path):
 
 def test_sigint_writes_valid_partial_run_and_resume_completes(tmp_path, cli):
     out = tmp_path / "run"
-    opts = ["--seeds", "2", "--sim-seconds", "3000", "--set", "test_seconds=4", "--set", "checkpoint_every=100",
+    opts = ["--seeds", "2", "--sim-seconds", "1000", "--set", "test_seconds=4", "--set", "checkpoint_every=100",
             "--quiet"]
     proc = subprocess.Popen([sys.executable, "-m", "manip", "train", "gating-somatic", *opts, "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -64,7 +64,7 @@ def test_sigint_writes_valid_partial_run_and_resume_completes(tmp_path, cli):
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["status"] == "interrupted" and 0 < summary["sim_seconds"] < 3000
+    assert summary["status"] == "interrupted" and 0 < summary["sim_seconds"] < 1000
     assert {"config.json", "seeds.json", "checkpoint.pt", "metrics.npz",
             "summary.json"} <= {p.name for p in out.iterdir()}
     r = cli("train", "--resume", out, "--quiet")

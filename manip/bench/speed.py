@@ -225,22 +225,22 @@ def floor_in_processes(jobs: list[tuple[str, int]], steps: int, repeats: int,
     return out
 
 
-def floor_spread(models: tuple[str, ...], n: int, steps: int, repeats: int = 7) -> dict:
-    """For each of ``models``, its floor at n copies measured alone in a fresh process, ``repeats``
-    times, and on every core at once (one such process per core): us per seed-step, the best,
-    median and worst of the repeats alone, the best per core at once, and
-    floor_two_core_slowdown, the median over cores of their best against the best alone (on this
-    VM two busy cores each run slower than one alone: a kernel's ratio to the floor is only as
-    good as this)."""
+def floor_spread(alone: dict, models: tuple[str, ...], n: int, steps: int, repeats: int = 7) -> dict:
+    """For each of ``models``, its floor at n copies: the repeats measured alone in a fresh process
+    (``alone``: floors' repeats, keyed (model, n)) and ``repeats`` on every core at once (one such
+    process per core): us per seed-step, the best, median and worst of the repeats alone, the best
+    per core at once, and floor_two_core_slowdown, the median over cores of their best against the
+    best alone (on this VM two busy cores each run slower than one alone: a kernel's ratio to the
+    floor is only as good as this)."""
     jobs = [(model, n) for model in models]
-    alone = floor_in_processes(jobs, steps, repeats, 1)[0]
     both = floor_in_processes(jobs, steps, repeats, os.cpu_count() or 1)
     out = {}
     for i, model in enumerate(models):
+        one = alone[(model, n)]
         cores = [min(process[i]) for process in both]
-        out[model] = {"best": min(alone[i]), "median": float(np.median(alone[i])), "worst": max(alone[i]),
-                      "repeats": repeats, "all_cores_best": cores,
-                      "floor_two_core_slowdown": float(np.median(cores)) / min(alone[i])}
+        out[model] = {"best": min(one), "median": float(np.median(one)), "worst": max(one),
+                      "repeats": len(one), "all_cores_best": cores,
+                      "floor_two_core_slowdown": float(np.median(cores)) / min(one)}
     return out
 
 
@@ -265,15 +265,16 @@ LOOPS = {
 }
 
 
-def floors(steps: int, repeats: int = 5) -> dict:
+def floors(steps: int, repeats: int = 7) -> tuple[dict, dict]:
     """The batched physics floor (physics_floor) of the cart and the arm at FLOOR_SEEDS copies, each
-    the fastest of ``repeats`` in a fresh process on one core, the other idle."""
+    measured ``repeats`` times in one fresh process on one core, the other idle. Returns (the fastest
+    of each, {model: {str(n): us per seed-step}}; every repeat, {(model, n): [us per seed-step]})."""
     jobs = [(model, n) for model in ("cart", "arm") for n in FLOOR_SEEDS]
-    timed = floor_in_processes(jobs, steps, repeats, 1)[0]
+    repeated = dict(zip(jobs, floor_in_processes(jobs, steps, repeats, 1)[0]))
     out: dict = {}
-    for (model, n), repeated in zip(jobs, timed):
-        out.setdefault(model, {})[str(n)] = min(repeated)
-    return out
+    for (model, n), us in repeated.items():
+        out.setdefault(model, {})[str(n)] = min(us)
+    return out, repeated
 
 
 def against_floor(floor: dict, threads: int, epochs: int, repeats: int = 5) -> dict:
@@ -361,8 +362,8 @@ def run(quick: bool = False) -> dict:
     warmup = time.perf_counter() - t0
     phys = physics_loops(5000 if quick else 50000)
     ep = 1 if quick else 10
-    floor = floors(200 if quick else 2000, 2 if quick else 5)
-    spread = floor_spread(("cart", "arm"), LOOP_SEEDS // 2, 200 if quick else 2000, 3 if quick else 7)
+    floor, alone = floors(200 if quick else 2000, 3 if quick else 7)
+    spread = floor_spread(alone, ("cart", "arm"), LOOP_SEEDS // 2, 200 if quick else 2000, 3 if quick else 7)
     threads = os.cpu_count() or 1
     loops = against_floor(floor, threads, 1 if quick else 4, 1 if quick else 5)
     at_64 = {name: v["us_per_seed_step"] for name, v in loops.items()}  # LOOP_SEEDS seeds on every core

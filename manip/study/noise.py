@@ -8,6 +8,7 @@ its experiment's budget), all on the same seeds and test holds. `study` writes t
 from __future__ import annotations
 
 import math
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import matplotlib
@@ -35,28 +36,38 @@ def _folder(model: str, rung: str) -> str:
 
 def study(out: Path, quick: bool = False, quiet: bool = False) -> Path:
     """Run (or continue) the sweeps into ``out`` and write noise.json and recognition-noise.png;
-    ``quick``: the scale 1 on tiny budgets (a smoke test of every rung and model)."""
+    ``quick``: the scale 1 on tiny budgets (a smoke test of every rung and model). The sweeps go
+    side by side, one per core, each running its cells one at a time on one thread (a quick
+    sweep has one cell: one at a time, each would leave the other cores idle)."""
     out = Path(out)
     small = dict(seeds=2, sim_seconds=4.0) if quick else {}
     extra = ("test_holds=1", "test_hold=0.6", "trace_seconds=2") if quick else ()
     scales = (1,) if quick else SCALES
     grid = ("sensor_noise=" + ",".join(f"realistic:{s:g}" for s in scales),)
+    jobs = [(model, rung) for model in MODELS for rung in RUNGS]
+
+    def one(job):
+        model, rung = job
+        experiment, sets = RUNGS[rung]
+        spec = sweep.SweepSpec(experiment.format(model=model), grid, set=sets + extra + ("threads=1",), workers=1,
+                               **small)
+        return sweep.sweep(spec, out / _folder(model, rung), quiet)
+
+    with ThreadPoolExecutor(min(len(jobs), sweep.cores())) as pool:
+        records = list(pool.map(one, jobs))
     rows, commands = [], []
-    for model in MODELS:
-        for rung, (experiment, sets) in RUNGS.items():
-            folder = out / _folder(model, rung)
-            rec = sweep.sweep(sweep.SweepSpec(experiment.format(model=model), grid, set=sets + extra, **small),
-                              folder, quiet)
-            commands.append(sweep.command(rec, _folder(model, rung)))
-            for c in rec["cells"]:
-                scale = float(c["fields"]["sensor_noise"].split(":")[1])
-                m = c["metrics"] or {}
-                rows.append({"model": model, "rung": rung, "scale": scale, "status": c["status"],
-                             "run": folders.relative(folder / c["run"], out),
-                             "error_0.5": {k.split("_")[0]: [m.get(k), m.get(k.replace("_median", "_q25")),
-                                                             m.get(k.replace("_median", "_q75"))]
-                                           for k in m if k.endswith("_err_0.5_median")},
-                             "gain": m.get("gain_median")})
+    for (model, rung), rec in zip(jobs, records):
+        folder = out / _folder(model, rung)
+        commands.append(sweep.command(rec, _folder(model, rung)))
+        for c in rec["cells"]:
+            scale = float(c["fields"]["sensor_noise"].split(":")[1])
+            m = c["metrics"] or {}
+            rows.append({"model": model, "rung": rung, "scale": scale, "status": c["status"],
+                         "run": folders.relative(folder / c["run"], out),
+                         "error_0.5": {k.split("_")[0]: [m.get(k), m.get(k.replace("_median", "_q25")),
+                                                         m.get(k.replace("_median", "_q75"))]
+                                       for k in m if k.endswith("_err_0.5_median")},
+                         "gain": m.get("gain_median")})
     record = {"scales": list(scales), "preset": "realistic", "rows": rows, "commands": commands}
     folders.write_json(out / "noise.json", record)
     figure(record, out / "recognition-noise.png")

@@ -274,7 +274,8 @@ class SweepSpec:
     slurm_cpus: int = 1
 
 
-def _cores() -> int:
+def cores() -> int:
+    """The cores this process may run on."""
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
@@ -283,9 +284,9 @@ def plan_workers(spec: SweepSpec, threads: int) -> tuple[int, int]:
     if spec.executor == "slurm":
         return 1, threads or spec.slurm_cpus
     if spec.workers:
-        return spec.workers, threads or max(1, _cores() // spec.workers)
+        return spec.workers, threads or max(1, cores() // spec.workers)
     threads = threads or 1
-    return max(1, _cores() // threads), threads
+    return max(1, cores() // threads), threads
 
 
 def sweep(spec: SweepSpec, out: Path, quiet: bool = False) -> dict:
