@@ -165,14 +165,21 @@ def _cmd_eval(args) -> int:
 
     scheme = _scheme_of_run(args.run)
     folders.read_summary(args.run)
-    look = "next" if args.mislead else "unknown" if args.unknown_cue else "own"
-    if look != "own":  # Section 7: the run's own test objects, seen with a misleading or an unknown cue
+    # Section 7: the run's own test objects seen with a misleading or an unknown cue, or tested
+    # without the cue or without the evidence: name, cue shown, the test's change, what it is
+    case = {"mislead": ("next", {}, "the next class's cue"), "unknown_cue": ("unknown", {}, "the unknown cue"),
+            "cue_off": ("own", {"cue": "off"}, "the somatic evidence alone"),
+            "evidence_off": ("own", {"evidence": "off"}, "the visual prior alone")}
+    chosen = [k for k in case if getattr(args, k)]
+    if chosen:
         if scheme is not scheme2 or args.object or args.objects:
-            raise InputError("--mislead and --unknown-cue test an estimation run's own test objects: no --object(s)")
-        out = scheme2.evaluate(args.run, (), "mislead" if args.mislead else "unknown-cue", args.out,
-                               quiet=args.quiet, cue_shown=look)
+            raise InputError("--mislead, --unknown-cue, --cue-off and --evidence-off test an estimation run's own "
+                             "test objects: no --object(s)")
+        shown, test, what = case[chosen[0]]
+        out = scheme2.evaluate(args.run, (), chosen[0].replace("_", "-"), args.out, quiet=args.quiet,
+                               cue_shown=shown, test=test)
         run_figures(out)
-        print(f"wrote {out} (test holds with the {'next class' if args.mislead else 'unknown'} cue)")
+        print(f"wrote {out} (test holds with {what})")
         return 0
     if args.object:
         objs, name = parse_objects(args.object), "custom"
@@ -394,6 +401,11 @@ def _add_eval(sub) -> None:
                                                              "the next class's cue (the correction)")
     look.add_argument("--unknown-cue", action="store_true", help="Section 7: the run's own test objects, each shown "
                                                                  "with the cue no class uses (the fallback)")
+    look.add_argument("--cue-off", action="store_true", help="Section 7: an integrated run's own test objects on "
+                                                             "the somatic evidence alone (as if trained with cue=off)")
+    look.add_argument("--evidence-off", action="store_true", help="Section 7: an integrated run's own test objects on "
+                                                                  "the visual prior alone (as if trained with "
+                                                                  "evidence=off)")
     p.add_argument("--out", help="folder to create (default RUN/eval-<set>)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_eval)

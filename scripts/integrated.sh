@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # Section 7's integrated scheme on one root seed (README, "The integrated scheme (Section 7)"): for
-# the arm and the cart, the integrated run, its rungs cue=off and evidence=off, the hard cases
-# --mislead and --unknown-cue evaluated on the integrated run, and the report whose section
+# the arm and the cart, the integrated run, its rungs cue=off and evidence=off and the hard cases
+# --mislead and --unknown-cue, each evaluated on the integrated run, and the report whose section
 # "Integrated scheme (Section 7)" puts every target beside its measured value.
-# Usage: scripts/integrated.sh ROOT_SEED OUT_DIR   (about 6 min here)
+# Usage: scripts/integrated.sh ROOT_SEED OUT_DIR   (two trainings, eight evaluations)
 set -euo pipefail
 seed=${1:?usage: $0 ROOT_SEED OUT_DIR}
 out=${2:?usage: $0 ROOT_SEED OUT_DIR}
@@ -12,10 +12,9 @@ runs=()
 for model in arm cart; do
   run=$out/integrated-$model
   $manip train integrated-$model --seed "$seed" --out "$run" --quiet
-  $manip train integrated-$model --seed "$seed" --set cue=off --out "$run-cue-off" --quiet
-  $manip train integrated-$model --seed "$seed" --set evidence=off --out "$run-evidence-off" --quiet
-  $manip eval "$run" --mislead --quiet
-  $manip eval "$run" --unknown-cue --quiet
-  runs+=("$run" "$run-cue-off" "$run-evidence-off" "$run/eval-mislead" "$run/eval-unknown-cue")
+  for case in cue-off evidence-off mislead unknown-cue; do
+    $manip eval "$run" --$case --quiet
+  done
+  runs+=("$run" "$run/eval-cue-off" "$run/eval-evidence-off" "$run/eval-mislead" "$run/eval-unknown-cue")
 done
 $manip report "${runs[@]}" --out "$out/report"

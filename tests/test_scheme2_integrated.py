@@ -158,7 +158,7 @@ def test_the_switch_detector_ends_a_misleading_prior():
     assert (np.abs(est[:, -1] / true - 1).max(axis=1) < 0.5 * np.abs(est[:, 0] / true - 1).max(axis=1)).all()
 
 
-def test_eval_mislead_and_unknown_cue_record_the_cues_shown(tmp_path, cli):
+def test_eval_hard_cases_record_the_cues_shown_and_the_rungs_equal_their_trained_runs(tmp_path, cli):
     run = tmp_path / "ia"
     assert cli("train", "integrated-cart", "--seeds", "1", "--sim-seconds", "3", "--set", "test_holds=1",
                "--set", "test_hold=0.6", "--out", run, "--quiet").returncode == 0
@@ -184,6 +184,17 @@ def test_eval_mislead_and_unknown_cue_record_the_cues_shown(tmp_path, cli):
     assert all(np.array_equal(on_h[k].numpy(), off_h[k].numpy()) for k in ("theta", "log_prec"))
     with np.load(run / "trace_learn.npz") as a, np.load(off / "trace_learn.npz") as b:
         np.testing.assert_array_equal(a["trace"], b["trace"])
+    # so a rung is the integrated run's test with the cue or the evidence off, bit for bit
+    prior = tmp_path / "prior"
+    assert cli("train", "integrated-cart", "--seeds", "1", "--sim-seconds", "3", "--set", "test_holds=1",
+               "--set", "test_hold=0.6", "--set", "evidence=off", "--out", prior, "--quiet").returncode == 0
+    for flag, trained in (("--cue-off", off), ("--evidence-off", prior)):
+        assert cli("eval", run, flag, "--quiet").returncode == 0
+        tested, want = (json.loads((d / "summary.json").read_text())["per_seed"]
+                        for d in (run / f"eval-{flag[2:]}", trained))
+        assert [r["test"] for r in tested] == [r["test"] for r in want], flag
+    r = cli("eval", off, "--evidence-off")
+    assert r.returncode == 2 and "integrated run (cue=on)" in r.stderr and not (off / "eval-evidence-off").exists()
 
 
 def test_the_section_reads_run_folders_made_before_the_probe_at_0():

@@ -48,7 +48,7 @@ def test_reproduce_quick_writes_report_with_every_table_and_videos(cli, tmp_path
     videos = record["videos"]
     # the wall time of every run, the report and the videos, in reproduce.json and in the report
     names = [name for name, _, _ in reproduce.plan(quick=True)]
-    hard = {f"integrated-{m}/eval-{case}" for m in ("arm", "cart") for case, _ in reproduce.HARD_CASES}
+    hard = {f"integrated-{m}/eval-{case}" for m in ("arm", "cart") for case, _, _ in reproduce.SECTION_7}
     assert set(record["wall_seconds_per_run"]) == {*names, *(f"{e}/eval-unknown" for e in reproduce.EVALUATED),
                                                    *hard, "objects-experts", "noise", "report", "videos"}
     assert all(v > 0 for v in record["wall_seconds_per_run"].values())

@@ -144,6 +144,7 @@ def weak_unit_equations(items: np.ndarray, unit: np.ndarray, p: np.ndarray):
 
 
 KIND = Kind(config_to_json, config_from_json, _build, _epoch, summarise, _epoch_seconds)
+TEST_FIELDS = ("cue", "evidence")  # what `evaluate` may change of an integrated run's test phase
 
 
 def train(cfg: EstimationConfig | None = None, out: Path | None = None, resume: Path | None = None,
@@ -153,12 +154,14 @@ def train(cfg: EstimationConfig | None = None, out: Path | None = None, resume: 
 
 
 def evaluate(run: Path, objects: tuple[Payload, ...], set_name: str = "custom", out: Path | None = None,
-             quiet: bool = False, cue_shown: str = "own") -> Path:
+             quiet: bool = False, cue_shown: str = "own", test: dict | None = None) -> Path:
     """The frozen test phase of a trained scheme-2 run on other objects: holds cycling through
     ``objects`` (and the run's own test objects when fewer than two are given, so that every
     hold is entered from another object; none: the run's own), each shown with the cue
-    ``cue_shown`` says (EstimationConfig.cue_shown). Writes a folder with the fields of
-    `train`'s summary."""
+    ``cue_shown`` says (EstimationConfig.cue_shown). ``test``: fields of the test phase to change,
+    of TEST_FIELDS (Section 7's rungs: cue="off", the somatic evidence alone; evidence="off", the
+    visual prior alone; both learn as the integrated run, so a run of either is this evaluation of
+    it). Writes a folder with the fields of `train`'s summary."""
     run = Path(run)
     ckpt = folders.load_checkpoint(run / "checkpoint.pt")
     trained = folders.read_summary(run)
@@ -168,7 +171,13 @@ def evaluate(run: Path, objects: tuple[Payload, ...], set_name: str = "custom", 
     objs = tuple(objects)
     if len(objs) < 2:
         objs += tuple(o for o in base.test_objects if o.name not in {x.name for x in objs})
-    cfg = dataclasses.replace(base, test_objects=objs, cue_shown=cue_shown).resolved()  # checks the objects
+    test = dict(test or {})
+    unknown = sorted(set(test) - set(TEST_FIELDS))
+    if unknown:
+        raise InputError(f"test fields {unknown}: expected some of {', '.join(TEST_FIELDS)}")
+    if test and base.cue != "on":
+        raise InputError(f"{run}: cue and evidence change the test of an integrated run (cue=on), not of this one")
+    cfg = dataclasses.replace(base, test_objects=objs, cue_shown=cue_shown, **test).resolved()  # checks the objects
     out = folders.check_new_run_dir(Path(out) if out else run / f"eval-{set_name}")
     sim = Scheme2(cfg, folders.seed_sequences(cfg.seed, cfg.seeds)[0])
     sim.load_state_dict(ckpt["sim"])

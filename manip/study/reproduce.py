@@ -1,6 +1,7 @@
 """`manip reproduce`: every experiment at its default budget and the scheme-2 ladder beside it,
 the arm's history network under realistic sensor noise, Section 7's integrated scheme on the arm
-with its two rungs and hard cases, then the report and one video per experiment, into one folder;
+with its two rungs and hard cases (tests of the integrated run), then the report and one video per
+experiment, into one folder;
 ``--full`` adds the learned-Psi experiments, the ladder under each noisy sensing setting (the
 output-error rung with it), what model error and sensor delay cost, the noise curve, the
 integrated scheme on the cart, objects with shape (Section 6.3) and the noisy history network on
@@ -38,7 +39,7 @@ LADDER = (("true", dict(estimator="true"), None),
           ("supervised", dict(estimator="supervised", sim_seconds=2000.0), 2))
 FULL_ONLY = ("estimation-arm-learned", "estimation-arm-history-learned",  # learned Psi: behind --full
              "estimation-arm-history-structured", "monolithic-both",
-             "integrated-cart",  # Section 7 on the cart, with its rungs and hard cases (INTEGRATED)
+             "integrated-cart",  # Section 7 on the cart, with its rungs and hard cases (SECTION_7)
              "estimation-arm-rigid", "estimation-arm-rigid-history",  # objects with shape (Section 6.3)
              # so that the default stays within 10 min here with Section 7 on the arm in it (docs/speed.md):
              "gating-both", "gating-visual", "monolithic-somatic",  # Figs 8, 10 and Section 6.4's single network
@@ -50,9 +51,12 @@ FULL_STUDIES = ("the ladder under realistic and encoder sensing, with the output
                 "the arm's history network and window-fit with model error and sensor delay",
                 "Section 6.3's objects-experts study", "the noise curve",
                 "the noisy history network on the weak form's evidence")
-# Section 7's rungs beside each integrated experiment, and its hard cases evaluated on it (manip.study.integrated)
-INTEGRATED = (("cue-off", dict(cue="off")), ("evidence-off", dict(evidence="off")))
-HARD_CASES = (("mislead", "next"), ("unknown-cue", "unknown"))
+# Section 7's rungs and hard cases (manip.study.integrated), each a test of the integrated run: name, the cue
+# shown (EstimationConfig.cue_shown), and what the test changes. cue=off (the somatic evidence alone) and
+# evidence=off (the visual prior alone) learn as the integrated run does, bit for bit (the look is not shown
+# while learning), so they are its test phase with the cue or the evidence off, not runs of their own.
+SECTION_7 = (("cue-off", "own", dict(cue="off")), ("evidence-off", "own", dict(evidence="off")),
+             ("mislead", "next", {}), ("unknown-cue", "unknown", {}))
 # Section 6.2's pairs (manip.study.claims): the same runs with the exact target. Scheme 1 beside
 # gating-somatic itself; scheme 2 a cart pair of 4 seeds and 2000 s (criterion reached in
 # about 100 s) to keep the default within 15 min.
@@ -91,8 +95,6 @@ def plan(quick: bool = False, full: bool = False) -> list[tuple[str, object, obj
         out += [(f"estimation-{model}-{name}", dataclasses.replace(
             base, **changes, **TUNED[model].get(name, {}), seeds=seeds or base.seeds), scheme2)
             for name, changes, seeds in LADDER]
-    out += [(f"{k}-{suffix}", dataclasses.replace(scheme2.EXPERIMENTS[k], **changes), scheme2)
-            for k in ("integrated-arm", "integrated-cart") for suffix, changes in INTEGRATED]
     name, setting = NOISY_DEFAULT
     out.append((f"{name}-{setting}", dataclasses.replace(scheme2.EXPERIMENTS[name], sensor_noise=setting), scheme2))
     if full:
@@ -113,7 +115,7 @@ def plan(quick: bool = False, full: bool = False) -> list[tuple[str, object, obj
         out.append(("estimation-arm-history-realistic-weak", dataclasses.replace(
             scheme2.EXPERIMENTS["estimation-arm-history"], sensor_noise="realistic", evidence="weak"), scheme2))
     if not (full or quick):
-        out = [job for job in out if job[0].removesuffix("-cue-off").removesuffix("-evidence-off") not in FULL_ONLY]
+        out = [job for job in out if job[0] not in FULL_ONLY]
     if quick:
         small1 = dict(seeds=2, sim_seconds=4.0, test_seconds=3.0, trace_seconds=2.0)
         small2 = dict(seeds=2, sim_seconds=4.0, test_holds=1, test_hold=0.6, trace_seconds=2.0)
@@ -195,7 +197,7 @@ def _cost(cfg) -> float:
 
 def _job(name: str, cfg, scheme_name: str, out: Path, quick: bool) -> tuple[list[Path], dict, dict]:
     """One run of the plan on one core: train ``cfg`` (one thread) into out/name, draw its figures,
-    evaluate it where EVALUATED or HARD_CASES say, and film the experiments and evaluations. Returns
+    evaluate it where EVALUATED or SECTION_7 say, and film the experiments and evaluations. Returns
     (its run folders, {filmed folder: (video, error)}, {name: wall seconds}), figures included."""
     scheme = {"scheme1": scheme1, "scheme2": scheme2}[scheme_name]
     seconds, runs, filmed = {}, [], []
@@ -214,8 +216,9 @@ def _job(name: str, cfg, scheme_name: str, out: Path, quick: bool) -> tuple[list
         timed(f"{name}/eval-unknown", lambda: run_figures(ev))
         filmed.append(ev)
         runs.append(ev)
-    for set_name, shown in HARD_CASES if name in ("integrated-arm", "integrated-cart") else ():
-        ev = timed(f"{name}/eval-{set_name}", lambda: scheme2.evaluate(run, (), set_name, quiet=True, cue_shown=shown))
+    for set_name, shown, test in SECTION_7 if name in ("integrated-arm", "integrated-cart") else ():
+        ev = timed(f"{name}/eval-{set_name}", lambda: scheme2.evaluate(run, (), set_name, quiet=True, cue_shown=shown,
+                                                                       test=test))
         timed(f"{name}/eval-{set_name}", lambda: run_figures(ev))
         runs.append(ev)
     t = time.perf_counter()
