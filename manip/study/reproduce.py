@@ -189,8 +189,10 @@ def _timed(seconds: dict, key: str, make):
 
 def _cost(cfg) -> float:
     """A run's expected core-seconds, for the order of the jobs (longest first): seed-seconds
-    simulated, five times as many under sensor noise (the output-error evidence)."""
-    simulated = cfg.sim_seconds + getattr(cfg, "test_seconds", 0.0) + getattr(cfg, "test_holds", 0) * getattr(
+    simulated (no learning phase for a scheme-2 rung that learns nothing: it skips it), five times
+    as many under sensor noise (the output-error evidence)."""
+    learning = cfg.sim_seconds if getattr(cfg, "learns", True) else 0.0
+    simulated = learning + getattr(cfg, "test_seconds", 0.0) + getattr(cfg, "test_holds", 0) * getattr(
         cfg, "test_hold", 0.0) * 10
     return cfg.seeds * simulated * (5.0 if getattr(cfg, "sensor_noise", "off") != "off" else 1.0)
 
