@@ -38,6 +38,7 @@ def test_reproduce_quick_writes_report_with_every_table_and_videos(cli, tmp_path
     assert str(tmp_path) not in md
     assert md.count("| claim") >= 7 and "| psi32 | 17 |" in md
     assert "manip train gating-both --seeds 2 --seed 0 --sim-seconds 4" in md
+    assert all(f"manip eval integrated-arm --{case}\n" in md for case, _, _ in reproduce.SECTION_7)  # its flags
     page = (out / "report.html").read_text()
     assert page.count("data:image/png;base64,") >= 10 and "<table>" in page
     # the report's numbers are the runs' numbers

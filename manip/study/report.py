@@ -46,6 +46,8 @@ def _command(run: Path, cfg: dict, out: Path) -> str:
         if cfg["set"] == "custom":
             objs = " ".join(f"--object {o['name']}={o['M']:g},{o['B']:g},{o['K']:g}" for o in cfg["test_objects"])
             return f"manip eval {trained} {objs}"
+        if cfg["set"] in EVAL_FLAGS:
+            return f"manip eval {trained} --{cfg['set']}"
         return f"manip eval {trained} --objects {cfg['set']}"
     return (f"manip train {cfg['experiment']} --seeds {cfg['seeds']} --seed {cfg['seed']} "
             f"--sim-seconds {cfg['sim_seconds']:g}{_variant(cfg)}")
@@ -82,6 +84,7 @@ LADDER_TITLE = "Scheme 2: the ladder of estimators"
 LEARNED_PSI_TITLE = learned_psi.TITLE
 NOISE_TITLE = "Recognition against sensor noise"
 INTEGRATED_TITLE = "Integrated scheme (Section 7)"  # manip.study.integrated's section
+EVAL_FLAGS = ("mislead", "unknown-cue", "cue-off", "evidence-off")  # `manip eval` flags, each its eval's set name
 CLAIMS_TITLE = "Discussion claims (Section 6)"  # manip.study.claims's section
 SHAPE_TITLE = "Section 6.3: objects with shape"
 SHAPE_SENTENCE = "it may be difficult to estimate many physical parameters for complicated objects"  # Section 6.3
