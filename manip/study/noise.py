@@ -38,7 +38,7 @@ def study(out: Path, quick: bool = False, quiet: bool = False) -> Path:
     """Run (or continue) the sweeps into ``out`` and write noise.json and recognition-noise.png;
     ``quick``: the scale 1 on tiny budgets (a smoke test of every rung and model). The sweeps go
     side by side, one per core, each running its cells one at a time on one thread (a quick
-    sweep has one cell: one at a time, each would leave the other cores idle)."""
+    sweep has a single cell, so sweeps one after another would leave the other cores idle)."""
     out = Path(out)
     small = dict(seeds=2, sim_seconds=4.0) if quick else {}
     extra = ("test_holds=1", "test_hold=0.6", "trace_seconds=2") if quick else ()
