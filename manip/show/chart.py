@@ -2,8 +2,10 @@
 time, drawn by matplotlib (Agg) into an RGB array below the rendered scene.
 
 Speed: the figure is drawn once (axes, ticks, labels, limits fixed from the whole signal) and
-kept as a background; each frame restores it and redraws only the lines and the object label
-(blitting). The time axis is time relative to the frame's own time, so nothing else moves.
+kept as a background, with each object label drawn on a copy of it the first time it is shown;
+each frame restores the label's copy and redraws only the lines (blitting), at most ~200 points
+each (a panel is about 150-250 pixels wide). The time axis is time relative to the frame's own
+time, so nothing else moves.
 
 Units: times [s]; sizes [pixels]; each panel's values in the unit its label names.
 """
@@ -51,7 +53,7 @@ class StripChart:
         self.width, self.height, self.dt = width, height, sample_dt
         self.labels, self.colours = labels, np.asarray(colours, float)
         n_view = max(2, int(round(window / sample_dt)))
-        self.step = max(1, n_view // 400)  # at most ~400 points of a line in view
+        self.step = max(1, n_view // 200)  # at most ~200 points of a line in view
         self.n_view = n_view // self.step
         with rc_context(RC):
             self.fig = Figure(figsize=(width / DPI, height / DPI), dpi=DPI)
@@ -78,11 +80,22 @@ class StripChart:
                                       fontweight="bold")
             self.canvas.draw()
             self.background = self.canvas.copy_from_bbox(self.fig.bbox)
+        self.labelled = {}  # label number -> the background with that label drawn (a label changes rarely)
+
+    def _background(self, label: int):
+        """The still part of the chart with label number ``label`` drawn on it, drawn once."""
+        if label not in self.labelled:
+            self.canvas.restore_region(self.background)
+            self.text.set_text(self.labels[label])
+            self.text.set_color(self.colours[label])
+            self.text.draw(self.canvas.get_renderer())
+            self.labelled[label] = self.canvas.copy_from_bbox(self.fig.bbox)
+        return self.labelled[label]
 
     def render_index(self, i: int, label: int) -> np.ndarray:
         """The chart as it stands at sample ``i`` with label number ``label`` (of ``labels``,
         in ``colours``); a view into the canvas: copy it before the next call."""
-        self.canvas.restore_region(self.background)
+        self.canvas.restore_region(self._background(label))
         j1 = i // self.step + 1
         j0 = max(0, j1 - self.n_view)
         x = (np.arange(j0, j1) * self.step - i) * self.dt
@@ -90,9 +103,6 @@ class StripChart:
         for art, v in self.lines:
             art.set_data(x, v[j0:j1])
             art.draw(renderer)
-        self.text.set_text(self.labels[label])
-        self.text.set_color(self.colours[label])
-        self.text.draw(renderer)
         return np.asarray(self.canvas.buffer_rgba())[:, :, :3]
 
 

@@ -86,12 +86,15 @@ def scene_file(model: str) -> Path:
     return models_dir() / "scenes" / f"{model}_scene.xml"
 
 
+_ZERO3, _EYE3 = np.zeros(3), np.eye(3).ravel()  # mjv_initGeom's size, position and orientation: set by mjv_connector
+
+
 def _add_connector(scn, kind, radius: float, p0, p1, rgba) -> None:
     """Append a connector geom (line, capsule, cylinder) from p0 to p1 [m] to the scene's user geoms."""
     if scn.ngeom >= scn.maxgeom:
         return
     g = scn.geoms[scn.ngeom]
-    mujoco.mjv_initGeom(g, kind, np.zeros(3), np.zeros(3), np.eye(3).ravel(), rgba)
+    mujoco.mjv_initGeom(g, kind, _ZERO3, _ZERO3, _EYE3, rgba)
     mujoco.mjv_connector(g, kind, radius, np.asarray(p0, float), np.asarray(p1, float))
     scn.ngeom += 1
 
