@@ -166,18 +166,14 @@ def _cmd_eval(args) -> int:
     scheme = _scheme_of_run(args.run)
     folders.read_summary(args.run)
     # Section 7: the run's own test objects seen with a misleading or an unknown cue, or tested
-    # without the cue or without the evidence: name, cue shown, the test's change, what it is
-    case = {"mislead": ("next", {}, "the next class's cue"), "unknown_cue": ("unknown", {}, "the unknown cue"),
-            "cue_off": ("own", {"cue": "off"}, "the somatic evidence alone"),
-            "evidence_off": ("own", {"evidence": "off"}, "the visual prior alone")}
-    chosen = [k for k in case if getattr(args, k)]
+    # without the cue or without the evidence
+    chosen = [name for name in scheme2.SECTION_7_TESTS if getattr(args, name.replace("-", "_"))]
     if chosen:
         if scheme is not scheme2 or args.object or args.objects:
             raise InputError("--mislead, --unknown-cue, --cue-off and --evidence-off test an estimation run's own "
                              "test objects: no --object(s)")
-        shown, test, what = case[chosen[0]]
-        out = scheme2.evaluate(args.run, (), chosen[0].replace("_", "-"), args.out, quiet=args.quiet,
-                               cue_shown=shown, test=test)
+        shown, test, what = scheme2.SECTION_7_TESTS[chosen[0]]
+        out = scheme2.evaluate(args.run, (), chosen[0], args.out, quiet=args.quiet, cue_shown=shown, test=test)
         run_figures(out)
         print(f"wrote {out} (test holds with {what})")
         return 0

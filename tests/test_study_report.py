@@ -38,7 +38,7 @@ def test_reproduce_quick_writes_report_with_every_table_and_videos(cli, tmp_path
     assert str(tmp_path) not in md
     assert md.count("| claim") >= 7 and "| psi32 | 17 |" in md
     assert "manip train gating-both --seeds 2 --seed 0 --sim-seconds 4" in md
-    assert all(f"manip eval integrated-arm --{case}\n" in md for case, _, _ in reproduce.SECTION_7)  # its flags
+    assert all(f"manip eval integrated-arm --{case}\n" in md for case in scheme2.SECTION_7_TESTS)  # its flags
     page = (out / "report.html").read_text()
     assert page.count("data:image/png;base64,") >= 10 and "<table>" in page
     # the report's numbers are the runs' numbers
@@ -49,7 +49,7 @@ def test_reproduce_quick_writes_report_with_every_table_and_videos(cli, tmp_path
     videos = record["videos"]
     # the wall time of every run, the report and the videos, in reproduce.json and in the report
     names = [name for name, _, _ in reproduce.plan(quick=True)]
-    hard = {f"integrated-{m}/eval-{case}" for m in ("arm", "cart") for case, _, _ in reproduce.SECTION_7}
+    hard = {f"integrated-{m}/eval-{case}" for m in ("arm", "cart") for case in scheme2.SECTION_7_TESTS}
     assert set(record["wall_seconds_per_run"]) == {*names, *(f"{e}/eval-unknown" for e in reproduce.EVALUATED),
                                                    *hard, "objects-experts", "noise", "report", "videos"}
     assert all(v > 0 for v in record["wall_seconds_per_run"].values())

@@ -7,6 +7,7 @@ closed loop (`loop`), the test holds (`record`), summaries (`summary`) and `trai
 (`training`). May import manip.integrated, manip.learned_psi, manip.estimators, manip.runs,
 manip.physics, manip.paper, manip.errors."""
 from .config import EXPERIMENTS, PARAMS, EstimationConfig, config_from_json, config_to_json
-from .training import evaluate, train
+from .training import SECTION_7_TESTS, evaluate, train
 
-__all__ = ["EXPERIMENTS", "PARAMS", "EstimationConfig", "config_from_json", "config_to_json", "evaluate", "train"]
+__all__ = ["EXPERIMENTS", "PARAMS", "EstimationConfig", "config_from_json", "config_to_json", "evaluate", "train",
+           "SECTION_7_TESTS"]

@@ -145,6 +145,15 @@ def weak_unit_equations(items: np.ndarray, unit: np.ndarray, p: np.ndarray):
 
 KIND = Kind(config_to_json, config_from_json, _build, _epoch, summarise, _epoch_seconds)
 TEST_FIELDS = ("cue", "evidence")  # what `evaluate` may change of an integrated run's test phase
+# Section 7's tests of an integrated run (manip.study.integrated), `manip eval RUN --NAME` making RUN/eval-NAME:
+# NAME -> (the cue each test object is shown, EstimationConfig.cue_shown; what the test changes, of TEST_FIELDS;
+# what it tests). cue=off (the somatic evidence alone) and evidence=off (the visual prior alone) learn as the
+# integrated run does, bit for bit (the look is not shown while learning): they are its test with the cue or
+# the evidence off, not runs of their own.
+SECTION_7_TESTS = {"cue-off": ("own", {"cue": "off"}, "the somatic evidence alone"),
+                   "evidence-off": ("own", {"evidence": "off"}, "the visual prior alone"),
+                   "mislead": ("next", {}, "the next class's cue"),
+                   "unknown-cue": ("unknown", {}, "the unknown cue")}
 
 
 def train(cfg: EstimationConfig | None = None, out: Path | None = None, resume: Path | None = None,

@@ -46,7 +46,7 @@ def _command(run: Path, cfg: dict, out: Path) -> str:
         if cfg["set"] == "custom":
             objs = " ".join(f"--object {o['name']}={o['M']:g},{o['B']:g},{o['K']:g}" for o in cfg["test_objects"])
             return f"manip eval {trained} {objs}"
-        if cfg["set"] in EVAL_FLAGS:
+        if cfg["set"] in scheme2.SECTION_7_TESTS:  # manip eval's flag of that name
             return f"manip eval {trained} --{cfg['set']}"
         return f"manip eval {trained} --objects {cfg['set']}"
     return (f"manip train {cfg['experiment']} --seeds {cfg['seeds']} --seed {cfg['seed']} "
@@ -84,7 +84,6 @@ LADDER_TITLE = "Scheme 2: the ladder of estimators"
 LEARNED_PSI_TITLE = learned_psi.TITLE
 NOISE_TITLE = "Recognition against sensor noise"
 INTEGRATED_TITLE = "Integrated scheme (Section 7)"  # manip.study.integrated's section
-EVAL_FLAGS = ("mislead", "unknown-cue", "cue-off", "evidence-off")  # `manip eval` flags, each its eval's set name
 CLAIMS_TITLE = "Discussion claims (Section 6)"  # manip.study.claims's section
 SHAPE_TITLE = "Section 6.3: objects with shape"
 SHAPE_SENTENCE = "it may be difficult to estimate many physical parameters for complicated objects"  # Section 6.3

@@ -39,7 +39,7 @@ LADDER = (("true", dict(estimator="true"), None),
           ("supervised", dict(estimator="supervised", sim_seconds=2000.0), 2))
 FULL_ONLY = ("estimation-arm-learned", "estimation-arm-history-learned",  # learned Psi: behind --full
              "estimation-arm-history-structured", "monolithic-both",
-             "integrated-cart",  # Section 7 on the cart, with its rungs and hard cases (SECTION_7)
+             "integrated-cart",  # Section 7 on the cart, with its rungs and hard cases (scheme2.SECTION_7_TESTS)
              "estimation-arm-rigid", "estimation-arm-rigid-history",  # objects with shape (Section 6.3)
              # so that the default stays within 10 min here with Section 7 on the arm in it (docs/speed.md):
              "gating-both", "gating-visual", "monolithic-somatic",  # Figs 8, 10 and Section 6.4's single network
@@ -51,12 +51,6 @@ FULL_STUDIES = ("the ladder under realistic and encoder sensing, with the output
                 "the arm's history network and window-fit with model error and sensor delay",
                 "Section 6.3's objects-experts study", "the noise curve",
                 "the noisy history network on the weak form's evidence")
-# Section 7's rungs and hard cases (manip.study.integrated), each a test of the integrated run: name, the cue
-# shown (EstimationConfig.cue_shown), and what the test changes. cue=off (the somatic evidence alone) and
-# evidence=off (the visual prior alone) learn as the integrated run does, bit for bit (the look is not shown
-# while learning), so they are its test phase with the cue or the evidence off, not runs of their own.
-SECTION_7 = (("cue-off", "own", dict(cue="off")), ("evidence-off", "own", dict(evidence="off")),
-             ("mislead", "next", {}), ("unknown-cue", "unknown", {}))
 # Section 6.2's pairs (manip.study.claims): the same runs with the exact target. Scheme 1 beside
 # gating-somatic itself; scheme 2 a cart pair of 4 seeds and 2000 s (criterion reached in
 # about 100 s) to keep the default within 15 min.
@@ -199,7 +193,7 @@ def _cost(cfg) -> float:
 
 def _job(name: str, cfg, scheme_name: str, out: Path, quick: bool) -> tuple[list[Path], dict, dict]:
     """One run of the plan on one core: train ``cfg`` (one thread) into out/name, draw its figures,
-    evaluate it where EVALUATED or SECTION_7 say, and film the experiments and evaluations. Returns
+    evaluate it where EVALUATED or scheme2.SECTION_7_TESTS say, and film the experiments and evaluations. Returns
     (its run folders, {filmed folder: (video, error)}, {name: wall seconds}), figures included."""
     scheme = {"scheme1": scheme1, "scheme2": scheme2}[scheme_name]
     seconds, runs, filmed = {}, [], []
@@ -218,7 +212,8 @@ def _job(name: str, cfg, scheme_name: str, out: Path, quick: bool) -> tuple[list
         timed(f"{name}/eval-unknown", lambda: run_figures(ev))
         filmed.append(ev)
         runs.append(ev)
-    for set_name, shown, test in SECTION_7 if name in ("integrated-arm", "integrated-cart") else ():
+    section_7 = scheme2.SECTION_7_TESTS if name in ("integrated-arm", "integrated-cart") else {}
+    for set_name, (shown, test, _) in section_7.items():
         ev = timed(f"{name}/eval-{set_name}", lambda: scheme2.evaluate(run, (), set_name, quiet=True, cue_shown=shown,
                                                                        test=test))
         timed(f"{name}/eval-{set_name}", lambda: run_figures(ev))
