@@ -7,6 +7,7 @@ import pytest
 import torch
 
 from manip.errors import InputError
+from manip.learned_psi import tip_learning
 from manip.learned_psi.experts import KinematicExperts
 from manip.learned_psi.kinematic import Kinematics, kinematic_psi
 from manip.learned_psi.tip_learning import TipLearner, smooth_weights, smoothed, unit_equations
@@ -65,6 +66,19 @@ def test_the_mass_expert_is_the_learned_tips_acceleration_and_the_others_its_vel
     np.testing.assert_allclose(psi[:, 2], J[:, 0] * x[1][:, :1], rtol=1e-12)
 
 
+def _segment(arm, rng, n, T):
+    """A segment's samples (n, T, 2, 4) of the real arm moving sinusoidally with a random payload
+    each, u = tau_arm + sum_j p_j Psi_j, and its (q, q', q'')."""
+    t = np.arange(T) * 0.002
+    ph = rng.uniform(0, 6, (n, 1, 2))
+    q = np.array([0.3, 1.2]) + 0.3 * np.sin(2.0 * t[None, :, None] + ph)
+    v = 0.6 * np.cos(2.0 * t[None, :, None] + ph)
+    a = -1.2 * np.sin(2.0 * t[None, :, None] + ph)
+    p = rng.uniform([1, 1, 1], [9, 8, 9], (n, 3))
+    u = twolink.arm_inverse_dynamics(q, v, a, arm) + np.einsum("nj,ntjd->ntd", p, twolink.psi(q, v, a, arm.l1, arm.l2))
+    return np.stack([a, v, q, u], -1), (q, v, a)
+
+
 def test_variable_projection_learns_the_arm_from_payload_torque_alone():
     """Segments of one payload each, the torque of M J^T x'' + B J^T e_x x'_x + K J^T e_x x_x of the
     real arm and no labels: a few hundred steps bring the experts' residual after the best scale per
@@ -75,19 +89,8 @@ def test_variable_projection_learns_the_arm_from_payload_torque_alone():
     learner = TipLearner(k, arm, 1e-2, n, T, 2, None)
     rng = np.random.default_rng(3)
 
-    def segment():
-        t = np.arange(T) * 0.002
-        ph = rng.uniform(0, 6, (n, 1, 2))
-        q = np.array([0.3, 1.2]) + 0.3 * np.sin(2.0 * t[None, :, None] + ph)
-        v = 0.6 * np.cos(2.0 * t[None, :, None] + ph)
-        a = -1.2 * np.sin(2.0 * t[None, :, None] + ph)
-        p = rng.uniform([1, 1, 1], [9, 8, 9], (n, 3))
-        u = twolink.arm_inverse_dynamics(q, v, a, arm) + np.einsum(
-            "nj,ntjd->ntd", p, twolink.psi(q, v, a, arm.l1, arm.l2))
-        return np.stack([a, v, q, u], -1), (q, v, a)
-
     def residual():
-        _, (q, v, a) = segment()
+        _, (q, v, a) = _segment(arm, rng, n, T)
         with torch.no_grad():
             learned = k(*(torch.from_numpy(z.transpose(1, 0, 2).copy()) for z in (q, v, a))).numpy()  # (T, N, 3, 2)
         true = twolink.psi(q, v, a, arm.l1, arm.l2).transpose(1, 0, 2, 3)
@@ -100,11 +103,38 @@ def test_variable_projection_learns_the_arm_from_payload_torque_alone():
         return worst
     before = residual()
     for i in range(300):
-        learner.add(segment()[0])
+        learner.add(_segment(arm, rng, n, T)[0])
         learner.step(i / 300)  # the rate decays as in a run's learning
     after = residual()
     assert before > 0.3 and after < 0.5 * before, (before, after)
     assert learner.count == 300 and np.isfinite(k.scale.numpy()).all()
+
+
+def test_learning_ends_on_the_experts_weights_averaged_over_its_last_steps(monkeypatch):
+    """From AVERAGE_FROM of learning on, the learner averages the experts' weights after each step;
+    `finish` writes the mean into the experts' own memory (the compiled loop reads it there), and
+    the average survives a checkpoint."""
+    monkeypatch.setattr(tip_learning, "STEPS", 1)
+    arm = twolink.arm_params(Plant("arm", 1).model)
+    n, T, n_epochs = 2, 100, 60
+    k = KinematicExperts(n, 8, [0.3, 1.2], [0.3, 0.3]).init_([np.random.default_rng(i) for i in range(n)])
+    learner = TipLearner(k, arm, 1e-2, n, T, 2, None)
+    weights = [k.W1, k.b1, k.W2, k.b2]
+    memory = [w.data_ptr() for w in weights]
+    rng, seen = np.random.default_rng(4), []
+    for e in range(n_epochs):
+        learner.add(_segment(arm, rng, n, T)[0])
+        learner.step(e / n_epochs)
+        if e / n_epochs >= tip_learning.AVERAGE_FROM and e >= tip_learning.BATCH - 1:
+            seen.append([w.detach().numpy().copy() for w in weights])
+    last = [w.detach().numpy().copy() for w in weights]
+    resumed = TipLearner(k, arm, 1e-2, n, T, 2, None)
+    resumed.load_state_dict(learner.state_dict())
+    resumed.finish()
+    assert len(seen) >= 5 and [w.data_ptr() for w in weights] == memory
+    for w, mean, end in zip(weights, (np.mean(x, 0) for x in zip(*seen)), last):
+        np.testing.assert_allclose(w.detach().numpy(), mean, rtol=1e-12, atol=1e-15)
+        assert np.abs(mean - end).max() > 1e-9  # the mean is not the last step's weights
 
 
 def test_a_smoothed_sample_reads_q_double_prime_from_q_alone():

@@ -104,9 +104,10 @@ class KinematicExperts(nn.Module):
         J = torch.einsum("nah,...nh,nhd->...nad", self.W2, g, self.W1 / self.std)
         return x, J, t, g
 
-    def forward(self, q: torch.Tensor, qd: torch.Tensor, qdd: torch.Tensor) -> torch.Tensor:
-        """Psi^ (..., N, 3, nd) of M, B, K at (q, q', q'') (..., N, nd)."""
-        x, J, t, g = self.tip(q)
+    def forward(self, q: torch.Tensor, qd: torch.Tensor, qdd: torch.Tensor, tip: tuple | None = None) -> torch.Tensor:
+        """Psi^ (..., N, 3, nd) of M, B, K at (q, q', q'') (..., N, nd); ``tip``: `tip(q)` when the
+        caller has it."""
+        x, J, t, g = self.tip(q) if tip is None else tip
         r = torch.einsum("nhd,...nd->...nh", self.W1 / self.std, qd)
         f2 = -t if self.sine else -2.0 * t * g  # f''
         jdv = torch.einsum("nah,...nh->...na", self.W2, f2 * r * r)

@@ -2,7 +2,7 @@
 projection on the measured payload torque of recent segments (one object held each).
 
 Each learning epoch's measured samples (q, q', q'', and the torque y = u - tau_idm(q, q', q'')
-that the bare arm's model leaves for the payload; under sensor noise each `smoothed` over 64 ms,
+that the bare arm's model leaves for the payload; under sensor noise each `smoothed` over 96 ms,
 q'' from q alone) join a ring of the last BUFFER segments. After
 each epoch, STEPS times: BATCH segments are drawn, each gets the parameters that explain its
 torque best given the current experts (least squares, held fixed), and the experts take an Adam
@@ -13,7 +13,12 @@ The spring's anchor (where x^_x = 0) is nearly invisible to that gradient once f
 anchor x0 away adds K x0 J^_x^T, a constant force along x, to the spring expert, and its effect
 on the residual flattens as x0 grows (a plateau; measured, README). So the fit has a fourth
 regressor, -J^_x^T (the derivative of Psi^_K by a shift of x^_x), whose coefficient per segment
-is K x0; x0 of the batch by least squares, x^_x moves by ANCHOR_RATE of it per step.
+is K x0; x0 of the batch by least squares, x^_x moves by ANCHOR_RATE of it per step, a fraction
+that decays with the rate (under noise a batch's x0 scatters by ~30 mm: at a constant fraction the
+anchor ended 8-110 mm off, K's expert 0.061 from Psi; docs/learned-psi.md).
+
+Under noise the weights jitter with the batches to the end; learning ends on their mean over its
+last steps (from AVERAGE_FROM on; `finish`).
 
 A scale per expert is left free by the loss (p* absorbs it): one calibration object after
 learning fixes it (``unit_equations``, manip.scheme2.training).
@@ -34,7 +39,8 @@ STEPS = 4         # steps per learning epoch (2: noise-free experts 4-5 times fu
 STRIDE = 4        # every STRIDE-th sample of a segment is kept (the torque's content is slow)
 FINAL_RATE = 0.01  # the Adam rate decays exponentially to this fraction of eta_psi by the end of learning
 ANCHOR_RATE = 0.1  # fraction of the batch's anchor estimate a step moves x^_x by
-SMOOTH = 32       # samples (64 ms) of the window a noisy sample is smoothed over (`smoothed`)
+SMOOTH = 48       # samples (96 ms) of the window a noisy sample is smoothed over (`smoothed`; 32 and 64: docs/learned-psi.md)
+AVERAGE_FROM = 0.8  # learning ends on the experts' weights averaged over its steps from this fraction of it on
 
 
 def payload_torque(log: np.ndarray, arm: twolink.ArmParams):
@@ -72,7 +78,7 @@ def smoothed(log: np.ndarray, dt: float, n: int = SMOOTH) -> np.ndarray:
     / dt^2, which is the same weighted mean of the true q'' (MuJoCo's Euler step makes dt^2 q''_k
     the second difference of q at k), so that the torque u = tau(q, q', q'') keeps holding to the
     second order of the window (its content is slow) while q'' carries a measured q's noise times
-    |second differences of K| / dt^2 (3e-5 rad: 0.03 rad/s^2, against 0.5 measured)."""
+    |second differences of K| / dt^2 (3e-5 rad over 96 ms: 0.012 rad/s^2, against 0.5 measured)."""
     K, d2 = smooth_weights(n)
     win = np.lib.stride_tricks.sliding_window_view(log, n + 1, axis=1)  # (N, T - n, nd, 4, n + 1)
     out = np.full(log.shape, np.nan)
@@ -95,6 +101,7 @@ class TipLearner:
         self.lr = lr
         self.buf = np.full((BUFFER, n_seeds, len(range(0, T, STRIDE)), nd, 4), np.nan)  # (q, q', q'', y) per sample
         self.count = 0
+        self.avg, self.n_avg = None, 0  # the experts' weights averaged since AVERAGE_FROM (`finish`)
         self.rng = np.random.default_rng(seed_seqs[0].spawn(1)[0]) if seed_seqs else np.random.default_rng(0)
 
     def add(self, log: np.ndarray) -> None:
@@ -119,8 +126,9 @@ class TipLearner:
             seg = torch.from_numpy(self.buf[pick].transpose(0, 2, 1, 3, 4))  # (B, T, N, nd, 4)
             ok = torch.isfinite(seg).all(-1).all(-1)  # samples of a complete row (not a seed that diverged)
             seg = torch.nan_to_num(seg)
-            phi = self.experts(seg[..., 0], seg[..., 1], seg[..., 2])  # (B, T, N, 3, nd)
-            J = self.experts.tip(seg[..., 0])[1]
+            tip = self.experts.tip(seg[..., 0])
+            phi = self.experts(seg[..., 0], seg[..., 1], seg[..., 2], tip)  # (B, T, N, 3, nd)
+            J = tip[1]
             # d Psi^_K / d(x^_x): a shift of the spring's anchor
             anchor = -J[..., 0, :] * self.experts.scale[:, 2, None]
             phi = torch.cat([phi, anchor[..., None, :]], -2) * ok[..., None, None]  # (B, T, N, 4, nd)
@@ -136,16 +144,37 @@ class TipLearner:
             self.opt.step()
             with torch.no_grad():  # the anchor x0 where the spring is slack, least squares over the batch: x^_x from it
                 x0 = (p[..., 2] * p[..., 3]).sum(0) / (p[..., 2] ** 2).sum(0).clamp_min(1e-30)
-                self.experts.b2[:, 0] -= ANCHOR_RATE * x0
+                self.experts.b2[:, 0] -= ANCHOR_RATE * decay * x0
+                if progress >= AVERAGE_FROM:  # the running mean of the weights after each step
+                    self.n_avg += 1
+                    if self.avg is None:
+                        self.avg = [torch.zeros_like(w) for w in self._weights()]
+                    for a, w in zip(self.avg, self._weights()):
+                        a += (w - a) / self.n_avg
             total += float(loss.detach()) / STEPS / self.buf.shape[1]
         return total
 
+    def _weights(self) -> list:
+        """The experts' weights that learning moves."""
+        return [self.experts.W1, self.experts.b1, self.experts.W2, self.experts.b2]
+
+    def finish(self) -> None:
+        """The end of learning: the experts take their weights averaged since AVERAGE_FROM (in place:
+        the compiled loop reads their memory)."""
+        if self.avg is not None:
+            with torch.no_grad():
+                for x, a in zip(self._weights(), self.avg):
+                    x.copy_(a)
+            self.avg = None
+
     def state_dict(self) -> dict:
         return {"buf": torch.from_numpy(self.buf.copy()), "count": self.count, "opt": self.opt.state_dict(),
+                **({"avg": [a.clone() for a in self.avg], "n_avg": self.n_avg} if self.avg is not None else {}),
                 "rng": json.dumps(self.rng.bit_generator.state)}
 
     def load_state_dict(self, s: dict) -> None:
         self.buf[:] = s["buf"].numpy()
         self.count = s["count"]
+        self.avg, self.n_avg = ([a.clone() for a in s["avg"]], s["n_avg"]) if "avg" in s else (None, 0)
         self.opt.load_state_dict(s["opt"])
         self.rng.bit_generator.state = json.loads(s["rng"])

@@ -61,6 +61,8 @@ def _epoch(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, e: int, n_learn:
         if sim.tip_learner is not None:  # the structured experts' variable projection (manip.learned_psi.tip_learning)
             sim.tip_learner.add(sim.log)
             sim.tip_learner.step(e / n_learn)
+            if e == n_learn - 1:
+                sim.tip_learner.finish()
         if e % 10:
             return ""
         with np.errstate(divide="ignore", invalid="ignore"):
