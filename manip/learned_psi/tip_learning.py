@@ -39,7 +39,7 @@ STEPS = 4         # steps per learning epoch (2: noise-free experts 4-5 times fu
 STRIDE = 4        # every STRIDE-th sample of a segment is kept (the torque's content is slow)
 FINAL_RATE = 0.01  # the Adam rate decays exponentially to this fraction of eta_psi by the end of learning
 ANCHOR_RATE = 0.1  # fraction of the batch's anchor estimate a step moves x^_x by
-SMOOTH = 48       # samples (96 ms) of the window a noisy sample is smoothed over (`smoothed`; 32 and 64: docs/learned-psi.md)
+SMOOTH = 48       # samples (96 ms) a noisy sample is smoothed over (`smoothed`; 32 and 64: docs/learned-psi.md)
 AVERAGE_FROM = 0.8  # learning ends on the experts' weights averaged over its steps from this fraction of it on
 
 
