@@ -14,8 +14,8 @@ anchor x0 away adds K x0 J^_x^T, a constant force along x, to the spring expert,
 on the residual flattens as x0 grows (a plateau; measured, README). So the fit has a fourth
 regressor, -J^_x^T (the derivative of Psi^_K by a shift of x^_x), whose coefficient per segment
 is K x0; x0 of the batch by least squares, x^_x moves by ANCHOR_RATE of it per step, a fraction
-that decays with the rate (under noise a batch's x0 scatters by ~30 mm: at a constant fraction the
-anchor ended 8-110 mm off, K's expert 0.061 from Psi; docs/learned-psi.md).
+that decays with the rate (under noise a batch's x0 scatters: at a constant fraction the anchor
+ended 8-110 mm off, K's expert 0.061 from Psi; scripts/anchor_shift.py, docs/learned-psi.md).
 
 Under noise the weights jitter with the batches to the end; learning ends on their mean over its
 last steps (from AVERAGE_FROM on; `finish`).
