@@ -66,6 +66,24 @@ def test_the_mass_expert_is_the_learned_tips_acceleration_and_the_others_its_vel
     np.testing.assert_allclose(psi[:, 2], J[:, 0] * x[1][:, :1], rtol=1e-12)
 
 
+def test_the_exact_tip_kinematics_make_the_experts_the_analytic_psi():
+    """KinematicExperts.exact_: four sin units are the two-link tip, so the experts (torch and
+    compiled) are eqns 12-17's Psi at any state; tanh units or too few of them are refused."""
+    k = _experts(n=2, hidden=6, sine=True).exact_(0.4, 0.35)
+    rng = np.random.default_rng(4)
+    q, v, a = rng.normal(0.6, 0.8, (2, 2)), rng.normal(0, 1.5, (2, 2)), rng.normal(0, 3, (2, 2))
+    want = twolink.psi(q, v, a, 0.4, 0.35)
+    with torch.no_grad():
+        np.testing.assert_allclose(k(*(torch.from_numpy(x) for x in (q, v, a))).numpy(), want, rtol=1e-12, atol=1e-14)
+    kin = Kinematics(*(t.detach().numpy() for t in (k.W1, k.b1, k.W2, k.b2, k.scale, k.center, k.std)), True)
+    out, h = np.empty((3, 2)), np.empty((3, 6))
+    kinematic_psi(1, kin, q[1], v[1], a[1], np.array([0, 1, 2]), out, h)
+    np.testing.assert_allclose(out, want[1], rtol=1e-12, atol=1e-14)
+    for bad in (_experts(n=1, hidden=6, sine=False), _experts(n=1, hidden=3, sine=True)):
+        with pytest.raises(ValueError, match="exact tip kinematics"):
+            bad.exact_(0.4, 0.35)
+
+
 def _segment(arm, rng, n, T):
     """A segment's samples (n, T, 2, 4) of the real arm moving sinusoidally with a random payload
     each, u = tau_arm + sum_j p_j Psi_j, and its (q, q', q'')."""

@@ -95,6 +95,23 @@ class KinematicExperts(nn.Module):
         init_layers(rngs, self.W1, self.b1, self.W2, out_std)
         return self
 
+    def exact_(self, l1: float, l2: float) -> "KinematicExperts":
+        """The oracle: weights that make x^ the two-link arm's tip, x = l1 cos q1 + l2 cos(q1 + q2),
+        y = l1 sin q1 + l2 sin(q1 + q2), links l1, l2 [m], exactly (four sin units, cos u = sin(u + pi/2);
+        the others silent), the scale 1, so that the experts are the analytic Psi (eqns 12-17)."""
+        if not self.sine or self.W1.shape[1] < 4 or self.W1.shape[2] != 2:
+            raise ValueError("the exact tip kinematics needs sin units, at least 4 of them, and 2 joints")
+        c, s = self.center, self.std
+        with torch.no_grad():
+            for w in (self.W1, self.b1, self.W2, self.b2):
+                w.zero_()
+            for i, (both, phase) in enumerate(((0, math.pi / 2), (1, math.pi / 2), (0, 0.0), (1, 0.0))):
+                self.W1[:, i, 0], self.W1[:, i, 1] = s[0], s[1] * both  # the unit's angle: q1 or q1 + q2
+                self.b1[:, i] = c[0] + both * c[1] + phase
+            self.W2[:, 0, 0], self.W2[:, 0, 1], self.W2[:, 1, 2], self.W2[:, 1, 3] = l1, l2, l1, l2
+            self.scale.fill_(1.0)
+        return self
+
     def tip(self, q: torch.Tensor):
         """x^ (..., N, 2) [m], J^ (..., N, 2, nd) and the hidden layer's (f, f') at q (..., N, nd)."""
         z = (q - self.center) / self.std
