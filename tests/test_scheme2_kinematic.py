@@ -155,6 +155,30 @@ def test_learning_ends_on_the_experts_weights_averaged_over_its_last_steps(monke
         assert np.abs(mean - end).max() > 1e-9  # the mean is not the last step's weights
 
 
+def test_a_checkpoint_made_with_another_stride_keeps_its_samples_and_its_stride(monkeypatch):
+    """A run made when STRIDE was another value resumes (or is evaluated) with the buffer it had,
+    and keeps adding every stride-th sample; a buffer of other seeds or joints is refused."""
+    arm = twolink.arm_params(Plant("arm", 1).model)
+    n, T = 2, 100
+    k = KinematicExperts(n, 8, [0.3, 1.2], [0.3, 0.3]).init_([np.random.default_rng(i) for i in range(n)])
+    monkeypatch.setattr(tip_learning, "STRIDE", 4)
+    old = TipLearner(k, arm, 1e-2, n, T, 2, None)
+    log = _segment(arm, np.random.default_rng(5), n, T)[0]
+    old.add(log)
+    monkeypatch.setattr(tip_learning, "STRIDE", 8)
+    new = TipLearner(k, arm, 1e-2, n, T, 2, None)
+    assert new.buf.shape[2] == 13 and old.buf.shape[2] == 25
+    new.load_state_dict(old.state_dict())
+    new.add(log)
+    assert new.stride == 4 and new.count == 2
+    np.testing.assert_array_equal(new.buf[1], old.buf[0])
+    other = TipLearner(k, arm, 1e-2, n, T, 2, None)
+    state = old.state_dict()
+    state["buf"] = state["buf"][:, :1]
+    with pytest.raises(ValueError, match="does not fit"):
+        other.load_state_dict(state)
+
+
 def test_a_smoothed_sample_reads_q_double_prime_from_q_alone():
     """On a trajectory of MuJoCo's Euler step (v_k+1 = v_k + dt a_k, q_k+1 = q_k + dt v_k+1) the
     smoothed q'' is the window's weighted mean of the true q'' whatever the measured q'' says, and

@@ -36,7 +36,8 @@ from .experts import KinematicExperts
 BUFFER = 256      # segments kept
 BATCH = 16        # segments per step
 STEPS = 4         # steps per learning epoch (2: noise-free experts 4-5 times further from Psi, docs/learned-psi.md)
-STRIDE = 4        # every STRIDE-th sample of a segment is kept (the torque's content is slow)
+STRIDE = 8        # every STRIDE-th sample of a segment is kept (the torque's content is slow; 4: the same
+                  # experts, the steps twice as long, docs/learned-psi.md)
 FINAL_RATE = 0.01  # the Adam rate decays exponentially to this fraction of eta_psi by the end of learning
 ANCHOR_RATE = 0.1  # fraction of the batch's anchor estimate a step moves x^_x by
 SMOOTH = 48       # samples (96 ms) a noisy sample is smoothed over (`smoothed`; 32 and 64: docs/learned-psi.md)
@@ -99,6 +100,7 @@ class TipLearner:
         self.experts, self.arm, self.dt = experts, arm, dt
         self.opt = torch.optim.Adam([experts.W1, experts.b1, experts.W2, experts.b2], lr=lr)
         self.lr = lr
+        self.T, self.stride = T, STRIDE
         self.buf = np.full((BUFFER, n_seeds, len(range(0, T, STRIDE)), nd, 4), np.nan)  # (q, q', q'', y) per sample
         self.count = 0
         self.avg, self.n_avg = None, 0  # the experts' weights averaged since AVERAGE_FROM (`finish`)
@@ -109,7 +111,7 @@ class TipLearner:
         if self.dt > 0.0:
             log = smoothed(log, self.dt)
         q, v, a, y = payload_torque(log, self.arm)
-        self.buf[self.count % BUFFER] = np.stack([q, v, a, y], -1)[:, ::STRIDE]
+        self.buf[self.count % BUFFER] = np.stack([q, v, a, y], -1)[:, ::self.stride]
         self.count += 1
 
     def step(self, progress: float) -> float:
@@ -173,7 +175,15 @@ class TipLearner:
                 "rng": json.dumps(self.rng.bit_generator.state)}
 
     def load_state_dict(self, s: dict) -> None:
-        self.buf[:] = s["buf"].numpy()
+        """A checkpoint's state; one made with another STRIDE keeps its buffer and its stride."""
+        buf = s["buf"].numpy()
+        if buf.shape != self.buf.shape:
+            kept = buf.shape[2]
+            stride = next((k for k in range(1, self.T + 1) if len(range(0, self.T, k)) == kept), None)
+            if stride is None or buf.shape[:2] + buf.shape[3:] != self.buf.shape[:2] + self.buf.shape[3:]:
+                raise ValueError(f"tip learner: a buffer of shape {buf.shape} does not fit {self.buf.shape}")
+            self.buf, self.stride = np.empty_like(buf), stride
+        self.buf[:] = buf
         self.count = s["count"]
         self.avg, self.n_avg = ([a.clone() for a in s["avg"]], s["n_avg"]) if "avg" in s else (None, 0)
         self.opt.load_state_dict(s["opt"])
