@@ -1,6 +1,8 @@
 """The structured Psi experts on a learned tip kinematics (manip.learned_psi.kinematic) and how they learn."""
 import dataclasses
+import importlib.util
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -82,6 +84,38 @@ def test_the_exact_tip_kinematics_make_the_experts_the_analytic_psi():
     for bad in (_experts(n=1, hidden=6, sine=False), _experts(n=1, hidden=3, sine=True)):
         with pytest.raises(ValueError, match="exact tip kinematics"):
             bad.exact_(0.4, 0.35)
+
+
+def test_the_bare_arm_with_the_exact_experts_payload_steps_as_mujoco_does():
+    """scripts/learned_members.py's replay: the bare arm's known dynamics plus the experts' payload
+    (its mass term through the mass matrix), stepped as MuJoCo's Euler, is MuJoCo's arm holding the
+    payload when the experts are exact, and its fit recovers the payload; a wrong payload does not
+    replay."""
+    spec = importlib.util.spec_from_file_location(
+        "learned_members", Path(__file__).resolve().parents[1] / "scripts" / "learned_members.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    plant = Plant("arm", 2)
+    arm = twolink.arm_params(plant.model)
+    k = _experts(n=2, hidden=4, sine=True).exact_(arm.l1, arm.l2)
+    p = np.array([[8.0, 3.0, 1.0], [2.0, 3.0, 7.0]])
+    plant.set_payloads(p)
+    plant.reset(np.array([[0.3, 1.2], [0.5, 0.9]]), np.array([[0.4, -0.6], [-1.0, 0.5]]))
+    q0, v0 = plant.qpos.copy(), plant.qvel.copy()
+    t = np.arange(60)[:, None, None] * plant.dt
+    u = 2.0 * np.sin(7.0 * t + np.array([[0.0, 1.0], [2.0, 3.0]]))  # (T, N, nd) [N m]
+    y = np.empty_like(u)
+    for i in range(len(u)):
+        plant.step(u[i])
+        y[i] = plant.qpos
+    one = lambda x: torch.from_numpy(np.ascontiguousarray(x[..., None, :, :]))  # noqa: E731
+    with torch.no_grad():
+        q = mod.replay(k, arm, plant.dt, one(p), one(q0), one(v0), one(u))
+        np.testing.assert_allclose(q[:, 0].numpy(), y, rtol=0, atol=1e-12)
+        wrong = mod.replay(k, arm, plant.dt, one(p * 1.1), one(q0), one(v0), one(u))
+        assert np.abs(wrong[:, 0].numpy() - y).max() > 1e-5
+        np.testing.assert_allclose(mod.fit(k, arm, plant.dt, one(p * 1.3), one(q0), one(v0), one(u), one(y))[0],
+                                   p, rtol=1e-7)
 
 
 def _segment(arm, rng, n, T):
