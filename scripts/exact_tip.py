@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from manip.errors import InputError
-from manip.ladder.table import by_object, quartiles, row
+from manip.ladder.table import by_object, row
 from manip.runs import folders
 from manip.scheme2 import training
 from manip.scheme2.config import config_from_json
@@ -77,16 +77,18 @@ def main() -> None:
     summary = summarise(cfg, sim, rec, 0.0, "complete", 0.0)
     with folders.staged_dir(out) as tmp:
         folders.write_json(tmp / "summary.json", summary)
-    r = row(summary)
+    est = list(row(summary)["error"]["0.5"])
+    alive = lambda s, t, v: v if s["status"] == "ok" else np.nan  # noqa: E731
+    err = by_object(summary, lambda s, t: [alive(s, t, t["error_vs_time"]["0.5"][p]) for p in est])
+    bnd = by_object(summary, lambda s, t: [(t.get("bound_vs_time") or {}).get("0.5", {}).get(p, np.nan) for p in est])
+    med = {o: np.nanmedian(np.array(v, float), 0) for o, v in err.items()}  # over seeds, as the report takes it
+    worst = np.nanmax(list(med.values()), 0)
     print(f"{a.run} tip {a.tip}{', no prior' if a.no_prior else ''}{', switch known' if a.switch_known else ''}: "
-          "worst object at 0.5 s " + " / ".join(f"{p} {100 * v:.1f} %" for p, v in r["worst_at_0.5"].items()))
-    for p in r["worst_at_0.5"]:
-        err = by_object(summary, lambda s, t: t["error_vs_time"]["0.5"][p] if s["status"] == "ok" else None)
-        bnd = by_object(summary, lambda s, t: (t.get("bound_vs_time") or {}).get("0.5", {}).get(p))
-        print(f"  {p} at 0.5 s, error / 0.674 bound std [%]: " + ", ".join(
-            f"{o} {100 * quartiles(v)['median']:.1f} / {100 * 0.674 * (quartiles(bnd[o])['median'] or np.nan):.1f}"
-            for o, v in err.items()))
-
+          "worst object at 0.5 s " + " / ".join(f"{p} {100 * v:.2g} %" for p, v in zip(est, worst)))
+    for i, p in enumerate(est):
+        b = {o: 0.674 * np.nanmedian(np.array(v, float)[:, i]) for o, v in bnd.items()}
+        print(f"  {p} at 0.5 s, error / 0.674 bound std [%]: "
+              + ", ".join(f"{o} {100 * med[o][i]:.2g} / {100 * b[o]:.2g}" for o in med))
 
 if __name__ == "__main__":
     main()
