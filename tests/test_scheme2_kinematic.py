@@ -279,14 +279,21 @@ def test_the_weak_forms_calibration_recovers_each_experts_unit():
 
 def test_structured_psi_reads_the_weak_form_and_runs_made_before_keep_their_evidence():
     """psi=structured reads its experts' weak form with the switch detector, noise-free too; a run of
-    it made before (no psi_model_error in its config) keeps the per-sample evidence it had;
-    psi=learned under noise has no regressor for the weak form: one clear error."""
+    it made before (no psi_model_error in its config) keeps the per-sample evidence it had, one made
+    before weak_weights its equal weights; psi=learned under noise has no regressor for the weak
+    form: one clear error."""
     cfg = EXPERIMENTS["estimation-arm-history-structured"].resolved()
     assert cfg.weak_evidence and cfg.history_evidence == "weak"
     old = {k: v for k, v in config_to_json(cfg).items() if k != "psi_model_error"}
     assert config_from_json(old).history_evidence == "sample"
     noisy = {**old, "sensor_noise": "realistic"}
     assert config_from_json(noisy).history_evidence == "weak"
+    whitened = dataclasses.replace(cfg, weak_weights="noise", weak_functions=6)
+    assert config_from_json(config_to_json(whitened)).weak_weights == "noise"
+    before = {k: v for k, v in config_to_json(whitened).items() if k != "weak_weights"}
+    assert cfg.weak_weights == "equal" and config_from_json(before).weak_weights == "equal"
+    with pytest.raises(InputError, match="weak_weights"):
+        dataclasses.replace(cfg, weak_weights="gls").resolved()
     with pytest.raises(InputError, match="psi=learned"):
         dataclasses.replace(EXPERIMENTS["estimation-arm-history-learned"], sensor_noise="realistic").resolved()
 

@@ -135,6 +135,30 @@ def test_window_statistics_from_moments_equal_direct_weighted_sums():
             np.testing.assert_allclose(out, want, rtol=1e-9, atol=1e-9 * np.abs(want).max())
 
 
+@pytest.mark.parametrize("n_functions", [2, 4, 8])
+def test_weights_whitened_against_the_noise_span_the_same_functions_with_equal_uncorrelated_noise(n_functions):
+    """weak_weights=noise: the weights' noise Gram matrix sum_i Delta^2 w_f Delta^2 w_g is the first
+    weight's noise times the identity, each whitened weight is a combination of the plain ones (the
+    same span: the generalised least squares over it), the first unchanged, and every weight still
+    zero at both ends of the segment with a zero slope there; the detector's fit noise factor is
+    theirs; equal weights are as before."""
+    plain = weakform._weight_polynomials(n_functions)
+    white = weakform._weight_polynomials(n_functions, whiten=True)
+    d2 = np.array([weakform.second_differences(c) for c in white])
+    gram = d2 @ d2.T
+    np.testing.assert_allclose(gram, gram[0, 0] * np.eye(n_functions), rtol=1e-9, atol=1e-7 * gram[0, 0])
+    mix = np.linalg.lstsq(plain.T, white.T, rcond=None)[0]
+    np.testing.assert_allclose(plain.T @ mix, white.T, atol=1e-9 * np.abs(white).max())
+    np.testing.assert_array_equal(white[0], plain[0])
+    poly = np.polynomial.polynomial
+    for c in white:
+        for s in (0.0, 1.0):
+            assert abs(poly.polyval(s, c)) < 1e-9 and abs(poly.polyval(s, poly.polyder(c))) < 1e-8
+    wf = weakform.weak_form(3e-5, 8, 0.002, n_functions, whiten=True)
+    np.testing.assert_allclose(wf.fit_c, gram[0, 0] / 0.002**4, rtol=1e-9)
+    np.testing.assert_array_equal(weakform.weak_form(3e-5, 8, 0.002, n_functions).coef, plain)
+
+
 def test_window_fit_of_exact_sensing_is_exact_after_each_switch(tmp_path):
     """Noise-free, the weak form of q is the equation of motion to rounding: from 0.25 s after
     a switch window-fit's estimates are the payload's (the detector restarts at every switch)."""

@@ -32,6 +32,7 @@ REFRACTORY = 4       # blocks of a new segment before the detector tests again
 KAPPA = 60.0         # detector threshold on z (z without a switch: README, "Recognition under sensor noise")
 MIN_BLOCKS = 2       # window-fit: blocks of a segment before its first estimate
 BACK_BLOCKS = 2      # a switch restarts the segment this many blocks before the end of the tested window
+FIT_REF = 256        # samples at which the segment weights' noise factor is tabulated (it scales as (FIT_REF / n)^3)
 
 
 def degree(n_functions: int) -> int:
@@ -39,8 +40,9 @@ def degree(n_functions: int) -> int:
     return 3 + n_functions
 
 
-def _weight_polynomials(n_functions: int = N_FUNCTIONS) -> np.ndarray:
-    """(n_functions, degree + 1) monomial coefficients in sigma of the segment's weights."""
+def _weight_polynomials(n_functions: int = N_FUNCTIONS, whiten: bool = False) -> np.ndarray:
+    """(n_functions, degree + 1) monomial coefficients in sigma of the segment's weights; ``whiten``:
+    made orthonormal under the noise each adds to its equations (`whitened`)."""
     out = np.zeros((n_functions, degree(n_functions) + 1))
     base = np.polynomial.polynomial.polymul([0, 0, 16.0], np.polynomial.polynomial.polypow([1.0, -1.0], 2))
     grid = np.linspace(0, 1, 2001)
@@ -48,7 +50,24 @@ def _weight_polynomials(n_functions: int = N_FUNCTIONS) -> np.ndarray:
         c = np.polynomial.polynomial.polymul(base, np.polynomial.polynomial.polypow([1.0, -2.0], f))
         c = c / np.abs(np.polynomial.polynomial.polyval(grid, c)).max()
         out[f, :len(c)] = c
-    return out
+    return whitened(out) if whiten else out
+
+
+def second_differences(c: np.ndarray) -> np.ndarray:
+    """Delta^2 w_i of the weight with coefficients c over FIT_REF samples (w_0 = w_n = 0 outside):
+    a weak-form equation's q noise is sigma_q^2 sum_i (Delta^2 w_i)^2 / dt^4 times |A|^2."""
+    s = np.arange(FIT_REF + 1) / FIT_REF
+    return np.diff(np.concatenate([[0.0], np.diff(np.polynomial.polynomial.polyval(s, c)), [0.0]]))
+
+
+def whitened(coef: np.ndarray) -> np.ndarray:
+    """The weights coef (n, degree + 1) made orthonormal under the noise of their equations,
+    sum_i (Delta^2 w_f)_i (Delta^2 w_g)_i (Gram-Schmidt in order, each scaled to the first's noise;
+    the first unchanged), so that the plain least squares over their equations is the generalised
+    least squares over the span of coef (docs/learned-psi.md)."""
+    d2 = np.array([second_differences(c) for c in coef])
+    L = np.linalg.cholesky(d2 @ d2.T)
+    return np.linalg.solve(L, coef) * L[0, 0]
 
 
 def detector_weights(n: int, dt: float) -> tuple[np.ndarray, np.ndarray, float]:
@@ -83,30 +102,24 @@ class WeakForm(NamedTuple):
     model_error: float   # the detector's allowance for the payload model's error, relative to the torque (0: exact)
 
 
-FIT_REF = 256  # samples at which the segment weights' noise factor is tabulated (it scales as (FIT_REF / n)^3)
-
-
-def _segment_noise_factor(dt: float, n_functions: int) -> float:
+def _segment_noise_factor(dt: float, coef: np.ndarray) -> float:
     """The largest of the segment weights' sum_i (Delta^2 w_i)^2 / dt^4 over FIT_REF samples."""
-    s = np.arange(FIT_REF + 1) / FIT_REF
-    out = 0.0
-    for c in _weight_polynomials(n_functions):
-        d2 = np.diff(np.concatenate([[0.0], np.diff(np.polynomial.polynomial.polyval(s, c)), [0.0]]))
-        out = max(out, float(np.sum(d2**2)) / dt**4)
-    return out
+    return max(float(np.sum(second_differences(c) ** 2)) / dt**4 for c in coef)
 
 
 def weak_form(sigma_q: float, tap: int, dt: float, n_functions: int = N_FUNCTIONS,
-              model_error: float = 0.0) -> WeakForm:
+              model_error: float = 0.0, whiten: bool = False) -> WeakForm:
     """The settings for q error std sigma_q [rad or m], blocks of tap samples of dt [s], n_functions
-    weights over the segment, a payload model good to model_error of its torque (0: exact)."""
+    weights over the segment (``whiten``: orthonormal under their noise), a payload model good to
+    model_error of its torque (0: exact)."""
     w, dw, c = detector_weights(DETECT_BLOCKS * tap, dt)
     w2, dw2, c2 = detector_weights(DETECT_SHORT * tap, dt)
     D = degree(n_functions) + 1
     binom = np.array([[math.comb(m, i) for i in range(D)] for m in range(D)], dtype=float)
-    return WeakForm(_weight_polynomials(n_functions), binom, w, dw, c, w2, dw2, c2, dt, float(sigma_q), KAPPA,
+    coef = _weight_polynomials(n_functions, whiten)
+    return WeakForm(coef, binom, w, dw, c, w2, dw2, c2, dt, float(sigma_q), KAPPA,
                     MIN_BLOCKS * tap, (DETECT_BLOCKS + REFRACTORY) * tap, BACK_BLOCKS * tap,
-                    _segment_noise_factor(dt, n_functions), float(model_error))
+                    _segment_noise_factor(dt, coef), float(model_error))
 
 
 def n_terms(nd: int, P: int) -> int:

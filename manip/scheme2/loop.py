@@ -191,7 +191,8 @@ class Scheme2(BatchedPlants):
             oe_items=cfg.estimator == "history" and cfg.history_evidence == "output-error",
             rigid=cfg.rigid, n_inertial=inertial_rows(cfg.rigid), sensing=sensing_of(self.sensor, self.dt, delay),
             weak=weakform.weak_form(max(self.sensor.q_error_std, SIGMA_FLOOR), tap, self.dt, weak_functions(cfg),
-                                    cfg.psi_model_error if cfg.psi == "structured" else 0.0),
+                                    cfg.psi_model_error if cfg.psi == "structured" else 0.0,
+                                    whiten=cfg.weak_weights == "noise"),
             weak_on=self.weak_on,
             cue_on=cfg.cue == "on", prior_only=cfg.evidence == "off",
             prior_var=uniform_variance(self.lin_ranges))

@@ -92,6 +92,8 @@ class HistorySettings:
     history_tap: float = 0.016    # block length [s]
     history_horizon: int = 8      # blocks over which its prediction error is measured
     weak_functions: int = 0       # weights over a weak-form segment (0: 2 for a point payload, 4 with shape)
+    weak_weights: str = "equal"   # equal | noise: the weights orthonormal under the noise each adds (the
+                                  # segment's least squares generalised, manip.estimators.weakform.whitened)
     evidence: str = "auto"        # sample (each sample's Psi of the measured q, q', q'') | weak (the weak form of
                                   # the measured q, manip.estimators.weakform) | auto: sample without sensor noise,
                                   # under noise output-error (weak with the look); psi=structured: weak
@@ -105,8 +107,10 @@ class HistorySettings:
         _at_least(self, ("history_tap",), 0.0, True)
         _at_least(self, ("eta_hist",), 0.0, False)
         _at_least(self, ("history_blocks", "history_horizon"), 1, False)
-        if not 0 <= self.weak_functions <= 6:
-            raise InputError(f"weak_functions={self.weak_functions!r}: expected 0 (the default) to 6")
+        if not 0 <= self.weak_functions <= 10:
+            raise InputError(f"weak_functions={self.weak_functions!r}: expected 0 (the default) to 10")
+        if self.weak_weights not in ("equal", "noise"):
+            raise InputError(f"weak_weights {self.weak_weights!r}: expected equal or noise")
 
 
 @dataclass(frozen=True)
