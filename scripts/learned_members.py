@@ -36,9 +36,8 @@ def replay(experts, arm, dt: float, p: torch.Tensor, q0, v0, u) -> torch.Tensor:
     [N m], payload p (O, N, 3) [kg, N s/m, N/m] of the experts, by MuJoCo's Euler step."""
     q, v, out = q0.clone(), v0.clone(), []
     nd = q.shape[-1]
-    eye = torch.eye(nd, dtype=q.dtype)
+    eye, zero = torch.eye(nd, dtype=q.dtype), torch.zeros_like(q)
     for k in range(u.shape[0]):
-        zero = torch.zeros_like(q)
         cols_arm, cols_pay = [], []
         for i in range(nd):
             e = eye[i].expand_as(q)

@@ -206,6 +206,9 @@ def test_a_checkpoint_made_with_another_stride_keeps_its_samples_and_its_stride(
     new.add(log)
     assert new.stride == 4 and new.count == 2
     np.testing.assert_array_equal(new.buf[1], old.buf[0])
+    legacy = TipLearner(k, arm, 1e-2, n, T, 2, None)  # a checkpoint from before the stride was kept: 4
+    legacy.load_state_dict({key: v for key, v in old.state_dict().items() if key != "stride"})
+    assert legacy.stride == 4
     other = TipLearner(k, arm, 1e-2, n, T, 2, None)
     state = old.state_dict()
     state["buf"] = state["buf"][:, :1]

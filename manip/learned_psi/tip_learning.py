@@ -170,18 +170,19 @@ class TipLearner:
             self.avg = None
 
     def state_dict(self) -> dict:
-        return {"buf": torch.from_numpy(self.buf.copy()), "count": self.count, "opt": self.opt.state_dict(),
+        return {"buf": torch.from_numpy(self.buf.copy()), "stride": self.stride, "count": self.count,
+                "opt": self.opt.state_dict(),
                 **({"avg": [a.clone() for a in self.avg], "n_avg": self.n_avg} if self.avg is not None else {}),
                 "rng": json.dumps(self.rng.bit_generator.state)}
 
     def load_state_dict(self, s: dict) -> None:
-        """A checkpoint's state; one made with another STRIDE keeps its buffer and its stride."""
-        buf = s["buf"].numpy()
-        if buf.shape != self.buf.shape:
-            kept = buf.shape[2]
-            stride = next((k for k in range(1, self.T + 1) if len(range(0, self.T, k)) == kept), None)
-            if stride is None or buf.shape[:2] + buf.shape[3:] != self.buf.shape[:2] + self.buf.shape[3:]:
-                raise ValueError(f"tip learner: a buffer of shape {buf.shape} does not fit {self.buf.shape}")
+        """A checkpoint's state; one made with another STRIDE keeps its buffer and its stride (a
+        checkpoint without one was made at 4, STRIDE until 1256774)."""
+        buf, stride = s["buf"].numpy(), s.get("stride", 4)
+        want = (BUFFER, self.buf.shape[1], len(range(0, self.T, stride)), *self.buf.shape[3:])
+        if buf.shape != want:
+            raise ValueError(f"tip learner: a buffer of shape {buf.shape} at stride {stride} does not fit {want}")
+        if stride != self.stride:
             self.buf, self.stride = np.empty_like(buf), stride
         self.buf[:] = buf
         self.count = s["count"]
