@@ -5,6 +5,7 @@ import json
 import numpy as np
 import pytest
 
+from manip.errors import InputError
 from manip.estimators import weakform
 from manip.kernels.state import Epoch, Memory
 from manip.learned_psi.kinematic import Kinematics, kinematic_regressor
@@ -212,3 +213,29 @@ def test_model_error_scales_the_controllers_arm_only():
     for name in ("a", "b", "d"):
         assert getattr(off.consts.body, name) == pytest.approx(1.05 * getattr(exact.consts.body, name))
     assert off.plants[0].model.body_mass.sum() == exact.plants[0].model.body_mass.sum()  # the plant is exact
+
+
+def test_the_range_prior_is_not_learned_and_weakens_as_the_segment_grows():
+    """history_prior=range: learning moves the carried evidence's weight but neither the segment's
+    nor the prior's, whose precision is the training range's against the segment's noise, so that it
+    falls as the segment since the switch grows (its equations' noise goes as n^-3); the learned prior
+    moves with learning. Anything but learned or range, or the range prior off the weak form, is one
+    clear error."""
+    one, two = np.tile([5.0, 7.0, 4.0], (2, 1)), np.tile([8.0, 3.0, 1.0], (2, 1))
+    lp, theta = {}, {}
+    for prior in ("learned", "range"):
+        _, sim = _sim("estimation-arm-history-structured", sensor_noise="realistic", history_prior=prior)
+        theta0, lp[prior] = sim.ev.theta.copy(), []
+        for obj in (one, one, one, two, two):  # a switch after 3 s: the carried evidence is the old segment
+            sim.run_epoch(obj, sim.traj.sample(sim.T), learn=True)
+            lp[prior].append(sim.ev.log_prec.copy())
+        theta[prior] = sim.ev.theta - theta0
+    assert (theta["range"][:, weakform.SEGMENT] == 0).all() and (theta["range"][:, weakform.CARRIED] != 0).all()
+    assert (theta["learned"][:, weakform.SEGMENT] != 0).all()
+    assert (lp["range"][2] < lp["range"][1] - 0.5).all(), lp["range"]
+    assert (lp["learned"][2] != lp["learned"][1]).all()
+    cfg = EXPERIMENTS["estimation-arm-history-structured"]
+    with pytest.raises(InputError, match="history_prior"):
+        dataclasses.replace(cfg, history_prior="flat").resolved()
+    with pytest.raises(InputError, match="history_prior=range"):
+        dataclasses.replace(EXPERIMENTS["estimation-arm-history"], history_prior="range").resolved()

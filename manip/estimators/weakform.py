@@ -576,4 +576,7 @@ def learn_history(m, count, seg, items, ev, c, sol, g, predict):
         evidence.weighted_solve(old, sol.idx, ev.theta[m], ev.log_prec[m], sp, sol)
         evidence.predict_gradient(old, sol.idx, seg.target[m], ev.theta[m], ev.log_prec[m], sp, sol, c.composite,
                                   ev.grad[m])
+    if c.range_prior:  # the prior: the range's against the segment's noise; it and the segment's weight do not learn
+        ev.grad[m, SEGMENT] = 0.0
+        ev.grad[m, N_ITEMS:] = 0.0
     evidence.history_step(ev.theta[m], ev.log_prec[m], ev.grad[m], ev.msq[m], c.eta_hist)

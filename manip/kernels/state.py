@@ -110,6 +110,7 @@ class Consts(NamedTuple):
     prior_only: bool      # with learning off, the visual prior's mean alone is the estimate (evidence=off)
     prior_var: np.ndarray  # (P,) cue_on: variance of the prior when the look says nothing, that of a uniform draw
                            # over the training range [kg^2, (N s/m)^2, (N/m)^2]
+    range_prior: bool     # history on the weak form: its prior that of prior_var against the segment's noise
 
 
 class Scratch(NamedTuple):

@@ -212,9 +212,13 @@ def network_estimate(m, k, k_reset, delay, estimator, hold2, soma, scale, center
 def weak_history_estimate(m, count, seg, look, ev, c, sp, items, mem_est, lp, lp0, sol, est) -> None:
     """history on the weak form, seed m: the history network's layer over the segment's evidence
     (items: the weak form's, or the output-error estimator's), its prior the look's while the look
-    holds (manip.integrated.look), else its own; evidence=off: the look's mean alone in the test.
+    holds (manip.integrated.look), else its own (history_prior=range: the range's, written to
+    ev.log_prec); evidence=off: the look's mean alone in the test.
     sol, est: seed m's; lp, lp0 scratch."""
     if not (c.cue_on and look.on[m] == 1 and look_solve(m, count, seg, look, ev, c, sp, mem_est, lp, lp0, sol)):
+        if c.range_prior:  # history_prior=range: the prior's precision now, which learning then reads too
+            v = weakform.segment_noise(m, count, seg, c, mem_est, ev.theta[m, weakform.SEGMENT])
+            weakform.prior_log_precision(v, c.unit, c.prior_var, ev.log_prec[m])
         evidence.weighted_solve(items, sol.idx, ev.theta[m], ev.log_prec[m], sp, sol)
     for p in range(est.shape[0]):
         a = look.mean[m, p] if c.prior_only and not c.learn else sol.pt[p]

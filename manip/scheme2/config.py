@@ -316,6 +316,9 @@ class EstimationConfig:
         self.look.check()
         self.run.check()
         self._check_look()
+        if self.history_prior == "range" and not (self.estimator == "history" and self.history_evidence == "weak"):
+            raise InputError("history_prior=range: the history network on the weak form (estimator=history; "
+                             "psi=structured, the look, or evidence=weak)")
         self._check_objects()
         scale = self.somatic_scale or auto_somatic_scale(self)
         if len(scale) != 4 * nd or min(scale) <= 0:

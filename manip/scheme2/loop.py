@@ -195,7 +195,7 @@ class Scheme2(BatchedPlants):
                                     whiten=cfg.weak_weights == "noise"),
             weak_on=self.weak_on,
             cue_on=cfg.cue == "on", prior_only=cfg.evidence == "off",
-            prior_var=uniform_variance(self.lin_ranges))
+            prior_var=uniform_variance(self.lin_ranges), range_prior=cfg.history_prior == "range")
 
     def _build_look(self, seed_seqs) -> None:
         """Section 7: the object classes, what each seed saw last, and the visual prior

@@ -94,6 +94,9 @@ class HistorySettings:
     weak_functions: int = 0       # weights over a weak-form segment (0: 2 for a point payload, 4 with shape)
     weak_weights: str = "equal"   # equal | noise: the weights orthonormal under the noise each adds (the
                                   # segment's least squares generalised, manip.estimators.weakform.whitened)
+    history_prior: str = "learned"  # learned (its precision learned with the weights) | range (on the weak form: the
+                                  # Bayesian prior of a uniform draw over the training range, against the segment's
+                                  # noise, manip.estimators.weakform.segment_noise; not learned)
     evidence: str = "auto"        # sample (each sample's Psi of the measured q, q', q'') | weak (the weak form of
                                   # the measured q, manip.estimators.weakform) | auto: sample without sensor noise,
                                   # under noise output-error (weak with the look); psi=structured: weak
@@ -111,6 +114,8 @@ class HistorySettings:
             raise InputError(f"weak_functions={self.weak_functions!r}: expected 0 (the default) to 10")
         if self.weak_weights not in ("equal", "noise"):
             raise InputError(f"weak_weights {self.weak_weights!r}: expected equal or noise")
+        if self.history_prior not in ("learned", "range"):
+            raise InputError(f"history_prior {self.history_prior!r}: expected learned or range")
 
 
 @dataclass(frozen=True)
