@@ -6,7 +6,7 @@ the run's calibration object held again to fix the units), optionally without th
 prior (its log precisions set to PRIOR_OFF) and with each switch told (switch=known, an oracle).
 Writes DIR/summary.json (`manip.ladder.table.row` reads it) and prints, per in-range object, the
 median error 0.5 s after a switch and 0.674 of the bound's std (docs/learned-psi.md, "Where the
-rest of the error is")."""
+rest of the error was" and "third pass")."""
 from __future__ import annotations
 
 import argparse

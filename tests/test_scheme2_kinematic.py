@@ -89,8 +89,8 @@ def test_the_exact_tip_kinematics_make_the_experts_the_analytic_psi():
 def test_the_bare_arm_with_the_exact_experts_payload_steps_as_mujoco_does():
     """scripts/learned_members.py's replay: the bare arm's known dynamics plus the experts' payload
     (its mass term through the mass matrix), stepped as MuJoCo's Euler, is MuJoCo's arm holding the
-    payload when the experts are exact, and its fit recovers the payload; a wrong payload does not
-    replay."""
+    payload when the experts are exact, and its fit recovers the payload, with the hold's start state
+    fitted too; a wrong payload does not replay."""
     spec = importlib.util.spec_from_file_location(
         "learned_members", Path(__file__).resolve().parents[1] / "scripts" / "learned_members.py")
     mod = importlib.util.module_from_spec(spec)
@@ -116,6 +116,8 @@ def test_the_bare_arm_with_the_exact_experts_payload_steps_as_mujoco_does():
         assert np.abs(wrong[:, 0].numpy() - y).max() > 1e-5
         np.testing.assert_allclose(mod.fit(k, arm, plant.dt, one(p * 1.3), one(q0), one(v0), one(u), one(y))[0],
                                    p, rtol=1e-7)
+        start = mod.fit(k, arm, plant.dt, one(p * 1.3), one(q0 + 1e-4), one(v0 - 1e-2), one(u), one(y), state=True)
+        np.testing.assert_allclose(start[0], p, rtol=1e-6)  # the start state fitted too
 
 
 def _segment(arm, rng, n, T):
@@ -283,7 +285,8 @@ def test_the_weak_forms_calibration_recovers_each_experts_unit():
 def test_structured_psi_reads_the_weak_form_and_runs_made_before_keep_their_evidence():
     """psi=structured reads its experts' weak form with the switch detector, noise-free too; a run of
     it made before (no psi_model_error in its config) keeps the per-sample evidence it had, one made
-    before weak_weights its equal weights; psi=learned under noise has no regressor for the weak
+    before weak_weights its equal weights, one made before history_prior its learned prior; psi=learned
+    under noise has no regressor for the weak
     form: one clear error."""
     cfg = EXPERIMENTS["estimation-arm-history-structured"].resolved()
     assert cfg.weak_evidence and cfg.history_evidence == "weak"
@@ -294,7 +297,10 @@ def test_structured_psi_reads_the_weak_form_and_runs_made_before_keep_their_evid
     whitened = dataclasses.replace(cfg, weak_weights="noise", weak_functions=6)
     assert config_from_json(config_to_json(whitened)).weak_weights == "noise"
     before = {k: v for k, v in config_to_json(whitened).items() if k != "weak_weights"}
-    assert cfg.weak_weights == "equal" and config_from_json(before).weak_weights == "equal"
+    assert cfg.weak_weights == "auto" and config_from_json(before).weak_weights == "equal"
+    assert cfg.history_prior == "range"
+    assert config_from_json({k: v for k, v in config_to_json(cfg).items() if k != "history_prior"}).history_prior \
+        == "learned"
     with pytest.raises(InputError, match="weak_weights"):
         dataclasses.replace(cfg, weak_weights="gls").resolved()
     with pytest.raises(InputError, match="psi=learned"):

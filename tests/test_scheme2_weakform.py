@@ -225,14 +225,17 @@ def test_the_range_prior_is_not_learned_and_weakens_as_the_segment_grows():
     lp, theta = {}, {}
     for prior in ("learned", "range"):
         _, sim = _sim("estimation-arm-history-structured", sensor_noise="realistic", history_prior=prior)
-        theta0, lp[prior] = sim.ev.theta.copy(), []
+        sim.kinematics.exact_(sim.arm.l1, sim.arm.l2)  # the experts Psi: the detector sees no switch within an object
+        theta0, lp[prior], first = sim.ev.theta.copy(), [], []
         for obj in (one, one, one, two, two):  # a switch after 3 s: the carried evidence is the old segment
             sim.run_epoch(obj, sim.traj.sample(sim.T), learn=True)
             lp[prior].append(sim.ev.log_prec.copy())
+            first.append(sim.seg.first[:, 0].copy())
         theta[prior] = sim.ev.theta - theta0
+    assert (first[2] == first[1]).all()  # one segment over the first object's last two epochs
     assert (theta["range"][:, weakform.SEGMENT] == 0).all() and (theta["range"][:, weakform.CARRIED] != 0).all()
     assert (theta["learned"][:, weakform.SEGMENT] != 0).all()
-    assert (lp["range"][2] < lp["range"][1] - 0.5).all(), lp["range"]
+    assert (lp["range"][2] < lp["range"][1] - 0.5).all(), lp["range"]  # n from 2 s to 3 s: 3 log 1.5 = 1.2
     assert (lp["learned"][2] != lp["learned"][1]).all()
     cfg = EXPERIMENTS["estimation-arm-history-structured"]
     with pytest.raises(InputError, match="history_prior"):

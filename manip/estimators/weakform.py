@@ -26,6 +26,7 @@ from . import evidence
 
 N_FUNCTIONS = 2      # weights over the segment (a point payload's three parameters)
 N_FUNCTIONS_RIGID = 4  # a rigid payload's six need more than the 2 nd equations of two (nd = 2 joints)
+N_FUNCTIONS_WHITENED = 6  # the structured experts' with whitened weights (4: worse under noise, docs/learned-psi.md)
 DETECT_BLOCKS = 4    # blocks of the detector's window
 DETECT_SHORT = 2     # blocks of its short window, which sees a large switch sooner
 REFRACTORY = 4       # blocks of a new segment before the detector tests again

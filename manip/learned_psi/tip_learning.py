@@ -35,7 +35,7 @@ from .experts import KinematicExperts
 
 BUFFER = 256      # segments kept
 BATCH = 16        # segments per step
-STEPS = 4         # steps per learning epoch (2: noise-free experts 4-5 times further from Psi, docs/learned-psi.md)
+STEPS = 8         # steps per learning epoch (4: the experts about twice as far from Psi; docs/learned-psi.md)
 STRIDE = 8        # every STRIDE-th sample of a segment is kept (the torque's content is slow; 4: the same
                   # experts, the steps twice as long, docs/learned-psi.md)
 FINAL_RATE = 0.01  # the Adam rate decays exponentially to this fraction of eta_psi by the end of learning

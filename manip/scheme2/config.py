@@ -427,7 +427,8 @@ for _name in ("estimation-cart", "estimation-arm", "estimation-arm-learned"):
 EXPERIMENTS["estimation-arm-history-structured"] = dataclasses.replace(
     EXPERIMENTS["estimation-arm-history"], experiment="estimation-arm-history-structured", psi="structured",
     psi_hidden=8, psi_activation="sin", eta_psi=1e-2, sim_seconds=3000.0,
-    weak_functions=4)  # the experts' error averages out over more equations of a segment (docs/learned-psi.md)
+    weak_weights="auto",  # whitened under white q noise, with 6 functions; else 4 equal (docs/learned-psi.md)
+    history_prior="range")  # a learned prior pulls the range's edges to its middle (docs/learned-psi.md)
 # Section 6.3: the cart with M, B and K all estimated, over the ranges of manip.physics.payloads.SPREAD_RANGES,
 # tested on held-out objects inside them (manip.study.objects_experts)
 EXPERIMENTS["estimation-cart-mbk-history"] = dataclasses.replace(

@@ -192,7 +192,7 @@ class Scheme2(BatchedPlants):
             rigid=cfg.rigid, n_inertial=inertial_rows(cfg.rigid), sensing=sensing_of(self.sensor, self.dt, delay),
             weak=weakform.weak_form(max(self.sensor.q_error_std, SIGMA_FLOOR), tap, self.dt, weak_functions(cfg),
                                     cfg.psi_model_error if cfg.psi == "structured" else 0.0,
-                                    whiten=cfg.weak_weights == "noise"),
+                                    whiten=weak_whitened(cfg)),
             weak_on=self.weak_on,
             cue_on=cfg.cue == "on", prior_only=cfg.evidence == "off",
             prior_var=uniform_variance(self.lin_ranges), range_prior=cfg.history_prior == "range")
@@ -390,10 +390,21 @@ class Scheme2(BatchedPlants):
             load_rng_states((*self.test_traj.rngs, *self.test_noise_rngs), s["test_rngs"])
 
 
+def weak_whitened(cfg: EstimationConfig) -> bool:
+    """Whether the weak form's weights are orthonormal under the noise each adds: weak_weights=noise,
+    or auto under the white q noise they assume (sensor_noise realistic or three stds; not the
+    encoder's rounding, nor exact sensing)."""
+    spec = sensors.parse(cfg.sensor_noise, cfg.model)
+    return cfg.weak_weights == "noise" or (cfg.weak_weights == "auto" and not spec.encoder and spec.std[0] > 0)
+
+
 def weak_functions(cfg: EstimationConfig) -> int:
     """Weights over a weak-form segment: ``weak_functions``, by default two (2 nd equations, enough
-    for M, B, K), four for a rigid payload's six parameters (manip.estimators.weakform)."""
-    return cfg.weak_functions or (weakform.N_FUNCTIONS_RIGID if cfg.rigid else weakform.N_FUNCTIONS)
+    for M, B, K), four for a rigid payload's six parameters or the structured experts (their error
+    averages out over more equations), six for those with whitened weights (manip.estimators.weakform)."""
+    structured = cfg.psi == "structured"
+    return cfg.weak_functions or (weakform.N_FUNCTIONS_RIGID if cfg.rigid or structured and not weak_whitened(cfg)
+                                  else weakform.N_FUNCTIONS_WHITENED if structured else weakform.N_FUNCTIONS)
 
 
 def controller_arm(cfg: EstimationConfig, model) -> twolink.ArmParams | None:

@@ -91,9 +91,11 @@ class HistorySettings:
     history_blocks: int = 24      # complete blocks of past samples it sees
     history_tap: float = 0.016    # block length [s]
     history_horizon: int = 8      # blocks over which its prediction error is measured
-    weak_functions: int = 0       # weights over a weak-form segment (0: 2 for a point payload, 4 with shape)
+    weak_functions: int = 0       # weights over a weak-form segment (0: 2 for a point payload, 4 with shape or
+                                  # structured experts, 6 for those whitened: manip.scheme2.loop.weak_functions)
     weak_weights: str = "equal"   # equal | noise: the weights orthonormal under the noise each adds (the
                                   # segment's least squares generalised, manip.estimators.weakform.whitened)
+                                  # | auto: noise under white q noise (realistic, three stds), else equal
     history_prior: str = "learned"  # learned (its precision learned with the weights) | range (on the weak form: the
                                   # Bayesian prior of a uniform draw over the training range, against the segment's
                                   # noise, manip.estimators.weakform.segment_noise; not learned)
@@ -112,8 +114,8 @@ class HistorySettings:
         _at_least(self, ("history_blocks", "history_horizon"), 1, False)
         if not 0 <= self.weak_functions <= 10:
             raise InputError(f"weak_functions={self.weak_functions!r}: expected 0 (the default) to 10")
-        if self.weak_weights not in ("equal", "noise"):
-            raise InputError(f"weak_weights {self.weak_weights!r}: expected equal or noise")
+        if self.weak_weights not in ("equal", "noise", "auto"):
+            raise InputError(f"weak_weights {self.weak_weights!r}: expected equal, noise or auto")
         if self.history_prior not in ("learned", "range"):
             raise InputError(f"history_prior {self.history_prior!r}: expected learned or range")
 
