@@ -18,6 +18,7 @@ from manip.physics.plant import Plant
 from manip.runs import folders
 from manip.scheme2 import EXPERIMENTS
 from manip.scheme2.config import config_from_json, config_to_json
+from manip.scheme2.loop import weak_functions, weak_whitened
 from manip.scheme2.training import weak_unit_equations
 
 
@@ -299,6 +300,12 @@ def test_structured_psi_reads_the_weak_form_and_runs_made_before_keep_their_evid
     before = {k: v for k, v in config_to_json(whitened).items() if k != "weak_weights"}
     assert cfg.weak_weights == "auto" and config_from_json(before).weak_weights == "equal"
     assert cfg.history_prior == "range"
+    for noise, want in (("off", (4, False)), ("realistic", (6, True)), ("3e-5,0,0", (6, True)),
+                        ("encoder", (4, False))):
+        c = dataclasses.replace(cfg, sensor_noise=noise).resolved()
+        assert (weak_functions(c), weak_whitened(c)) == want, noise  # auto: whitened under white q noise alone
+    analytic = EXPERIMENTS["estimation-arm-history"].resolved()
+    assert (weak_functions(analytic), weak_whitened(analytic)) == (2, False)
     assert config_from_json({k: v for k, v in config_to_json(cfg).items() if k != "history_prior"}).history_prior \
         == "learned"
     with pytest.raises(InputError, match="weak_weights"):
