@@ -90,5 +90,6 @@ def main() -> None:
         print(f"  {p} at 0.5 s, error / 0.674 bound std [%]: "
               + ", ".join(f"{o} {100 * med[o][i]:.2g} / {100 * b[o]:.2g}" for o in med))
 
+
 if __name__ == "__main__":
     main()

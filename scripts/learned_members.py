@@ -64,9 +64,13 @@ def fit(experts, arm, dt, p0, q0, v0, u, y, state: bool = False) -> torch.Tensor
     ``state`` the hold's start q0, v0 fitted too, from the values given."""
     z = torch.cat([p0, q0, v0], -1) if state else p0.clone()
     nd = q0.shape[-1]
+
+    def run(z):
+        if state:
+            return replay(experts, arm, dt, z[..., :3], z[..., 3:3 + nd], z[..., 3 + nd:], u)
+        return replay(experts, arm, dt, z, q0, v0, u)
+
     for _ in range(ITERATIONS):
-        run = (lambda z: replay(experts, arm, dt, z[..., :3], z[..., 3:3 + nd], z[..., 3 + nd:], u)) if state else \
-            (lambda z: replay(experts, arm, dt, z, q0, v0, u))
         base = run(z)
         J = []
         for j in range(z.shape[-1]):
@@ -102,9 +106,10 @@ def main() -> None:
     learned = sim.kinematics if a.tip == "learned" else sim.kinematics.exact_(sim.arm.l1, sim.arm.l2)
     exact = copy.deepcopy(sim.kinematics).exact_(sim.arm.l1, sim.arm.l2)
 
-    def experts(q, v, acc):  # (..., N, 3, nd): those asked exact from `exact`, the others from `learned`
-        lq, eq = learned(q, v, acc), exact(q, v, acc) if exact_set else None
+    def mixed(q, v, acc):  # (..., N, 3, nd): those asked exact from `exact`, the others from `learned`
+        lq, eq = learned(q, v, acc), exact(q, v, acc)
         return torch.stack([eq[..., j, :] if p in exact_set else lq[..., j, :] for j, p in enumerate("MBK")], -2)
+    experts = mixed if exact_set else learned
     objs = [o for o in cfg.test_objects if in_range(o, cfg.ranges())]
     n_obj, N, nd = len(objs), sim.n, cfg.ndof  # O = n_obj in the shapes
     seqs = [np.random.SeedSequence(cfg.seed, spawn_key=(i, 4)) for i in range(N * n_obj)]

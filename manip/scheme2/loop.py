@@ -402,9 +402,11 @@ def weak_functions(cfg: EstimationConfig) -> int:
     """Weights over a weak-form segment: ``weak_functions``, by default two (2 nd equations, enough
     for M, B, K), four for a rigid payload's six parameters or the structured experts (their error
     averages out over more equations), six for those with whitened weights (manip.estimators.weakform)."""
-    structured = cfg.psi == "structured"
-    return cfg.weak_functions or (weakform.N_FUNCTIONS_RIGID if cfg.rigid or structured and not weak_whitened(cfg)
-                                  else weakform.N_FUNCTIONS_WHITENED if structured else weakform.N_FUNCTIONS)
+    if cfg.weak_functions:
+        return cfg.weak_functions
+    if cfg.psi == "structured" and not cfg.rigid:
+        return weakform.N_FUNCTIONS_WHITENED if weak_whitened(cfg) else weakform.N_FUNCTIONS_RIGID
+    return weakform.N_FUNCTIONS_RIGID if cfg.rigid else weakform.N_FUNCTIONS
 
 
 def controller_arm(cfg: EstimationConfig, model) -> twolink.ArmParams | None:
