@@ -219,6 +219,26 @@ def test_a_checkpoint_made_with_another_stride_keeps_its_samples_and_its_stride(
         other.load_state_dict(state)
 
 
+def test_a_checkpoint_made_with_a_smaller_buffer_keeps_its_ring(monkeypatch):
+    """A run made when BUFFER was smaller (256 until the segment fit) resumes with its own ring: the
+    next segments wrap around at its length."""
+    arm = twolink.arm_params(Plant("arm", 1).model)
+    n, T = 2, 100
+    k = KinematicExperts(n, 8, [0.3, 1.2], [0.3, 0.3]).init_([np.random.default_rng(i) for i in range(n)])
+    logs = [_segment(arm, np.random.default_rng(s), n, T)[0] for s in range(4)]
+    monkeypatch.setattr(tip_learning, "BUFFER", 3)
+    old = TipLearner(k, arm, 1e-2, n, T, 2, None)
+    for log in logs[:3]:
+        old.add(log)
+    monkeypatch.setattr(tip_learning, "BUFFER", 1024)
+    new = TipLearner(k, arm, 1e-2, n, T, 2, None)
+    new.load_state_dict(old.state_dict())
+    new.add(logs[3])
+    assert new.buf.shape[0] == 3 and new.count == 4
+    np.testing.assert_array_equal(new.buf[1:], old.buf[1:])
+    assert not np.array_equal(np.nan_to_num(new.buf[0]), np.nan_to_num(old.buf[0]))  # the fourth wrapped onto the first
+
+
 def test_a_smoothed_sample_reads_q_double_prime_from_q_alone():
     """On a trajectory of MuJoCo's Euler step (v_k+1 = v_k + dt a_k, q_k+1 = q_k + dt v_k+1) the
     smoothed q'' is the window's weighted mean of the true q'' whatever the measured q'' says, and

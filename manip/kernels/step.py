@@ -117,7 +117,7 @@ def sense(j, k, k_reset, s) -> None:
     none yet), and mark diverged a seed whose true state is out of bounds."""
     q, v, count, meas, u_s, ring, sens = s.cy.q, s.cy.v, s.cy.count, s.sc.meas, s.sc.u_s, s.mem.ring, s.c.sensing
     status, ctrl, qpos, qvel, qacc, noise = s.status, s.io.ctrl, s.io.qpos, s.io.qvel, s.io.qacc, s.ep.noise
-    soma, mem_est, seg_first, look_on, log = s.mem.soma, s.mem.est, s.seg.first, s.look.on, s.ep.log
+    soma, mem_est, seg_first, look_on, log, age = s.mem.soma, s.mem.est, s.seg.first, s.look.on, s.ep.log, s.ep.age
     estimator, weak_on, kinematic = s.c.estimator, s.c.weak_on, s.c.kinematic
     weak, regress = weak_evidence(estimator, weak_on), sample_evidence(estimator)
     io, mem, seg, c, xp, kin, ws = s.io, s.mem, s.seg, s.c, s.xp, s.kin, s.sc.ws  # once a sample
@@ -146,6 +146,8 @@ def sense(j, k, k_reset, s) -> None:
                     for i in range(3):
                         log[m, j - 1 - sens.delay, d, i] = meas[i, d]
                     log[m, j - 1 - sens.delay, d, 3] = u_s[d]
+                if weak:
+                    age[m, j - 1 - sens.delay] = c_m - seg_first[m, 0]
         if not state_in_bounds(m, qpos, qvel, qacc):
             status[m, 0], status[m, 1], status[m, 2] = 0, k, 1
             hold_still(m, ctrl, qpos, qvel)

@@ -33,7 +33,8 @@ import torch
 from ..physics import twolink
 from .experts import KinematicExperts
 
-BUFFER = 256      # segments kept
+BUFFER = 1024     # segments kept (256: the experts' M 0.00069 from Psi, gamma's K 10 % at 0.5 s, against
+                  # 0.00071 and 8.2 % under realistic; docs/learned-psi.md)
 BATCH = 16        # segments per step
 STEPS = 8         # steps per learning epoch (4: the experts about twice as far from Psi; docs/learned-psi.md)
 STRIDE = 8        # every STRIDE-th sample of a segment is kept (the torque's content is slow; 4: the same
@@ -111,12 +112,12 @@ class TipLearner:
         if self.dt > 0.0:
             log = smoothed(log, self.dt)
         q, v, a, y = payload_torque(log, self.arm)
-        self.buf[self.count % BUFFER] = np.stack([q, v, a, y], -1)[:, ::self.stride]
+        self.buf[self.count % len(self.buf)] = np.stack([q, v, a, y], -1)[:, ::self.stride]
         self.count += 1
 
     def step(self, progress: float) -> float:
         """STEPS variable-projection steps at the rate of ``progress`` (0 to 1) through learning; the mean loss."""
-        n = min(self.count, BUFFER)
+        n = min(self.count, len(self.buf))
         if n < BATCH:
             return float("nan")
         decay = FINAL_RATE ** progress
@@ -176,13 +177,13 @@ class TipLearner:
                 "rng": json.dumps(self.rng.bit_generator.state)}
 
     def load_state_dict(self, s: dict) -> None:
-        """A checkpoint's state; one made with another STRIDE keeps its buffer and its stride (a
-        checkpoint without one was made at 4, STRIDE until 1256774)."""
+        """A checkpoint's state; one made with another STRIDE or BUFFER keeps its buffer and its stride
+        (a checkpoint without one was made at 4, STRIDE until 1256774; BUFFER was 256 until this change)."""
         buf, stride = s["buf"].numpy(), s.get("stride", 4)
-        want = (BUFFER, self.buf.shape[1], len(range(0, self.T, stride)), *self.buf.shape[3:])
+        want = (buf.shape[0], self.buf.shape[1], len(range(0, self.T, stride)), *self.buf.shape[3:])
         if buf.shape != want:
             raise ValueError(f"tip learner: a buffer of shape {buf.shape} at stride {stride} does not fit {want}")
-        if stride != self.stride:
+        if buf.shape != self.buf.shape:
             self.buf, self.stride = np.empty_like(buf), stride
         self.buf[:] = buf
         self.count = s["count"]

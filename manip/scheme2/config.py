@@ -194,6 +194,14 @@ class EstimationConfig:
         return "weak" if self.evidence == "off" or self.cue == "on" or self.psi != "analytic" else "output-error"
 
     @property
+    def fits_segment(self) -> bool:
+        """The test holds fit the segment since the detected switch by output error on the structured
+        experts (``segment_fit``; auto: under sensor noise, where it applies)."""
+        noisy = not sensors.parse(self.sensor_noise, self.model).exact
+        applies = self.psi == "structured" and self.estimate == "MBK" and self.history_evidence == "weak"
+        return self.segment_fit == "output-error" or (self.segment_fit == "auto" and noisy and applies)
+
+    @property
     def output_error(self) -> bool:
         """The run keeps the output-error estimator: the rung itself, or the history network on its evidence."""
         return self.estimator == "output-error" or (self.estimator == "history"
@@ -319,6 +327,10 @@ class EstimationConfig:
         if self.history_prior == "range" and not (self.estimator == "history" and self.history_evidence == "weak"):
             raise InputError("history_prior=range: the history network on the weak form (estimator=history; "
                              "psi=structured, the look, or evidence=weak)")
+        if self.segment_fit == "output-error" and not (self.psi == "structured" and self.estimate == "MBK"
+                                                       and self.history_evidence == "weak"):
+            raise InputError("segment_fit=output-error: the structured experts' history network on the weak form, "
+                             "M, B and K estimated (psi=structured, estimator=history, estimate=MBK)")
         self._check_objects()
         scale = self.somatic_scale or auto_somatic_scale(self)
         if len(scale) != 4 * nd or min(scale) <= 0:
@@ -428,7 +440,8 @@ EXPERIMENTS["estimation-arm-history-structured"] = dataclasses.replace(
     EXPERIMENTS["estimation-arm-history"], experiment="estimation-arm-history-structured", psi="structured",
     psi_hidden=8, psi_activation="sin", eta_psi=1e-2, sim_seconds=3000.0,
     weak_weights="auto",  # whitened under white q noise, with 6 functions; else 4 equal (docs/learned-psi.md)
-    history_prior="range")  # a learned prior pulls the range's edges to its middle (docs/learned-psi.md)
+    history_prior="range",  # a learned prior pulls the range's edges to its middle (docs/learned-psi.md)
+    segment_fit="auto")  # under noise, the segment's output-error fit at 0.5 s (docs/learned-psi.md)
 # Section 6.3: the cart with M, B and K all estimated, over the ranges of manip.physics.payloads.SPREAD_RANGES,
 # tested on held-out objects inside them (manip.study.objects_experts)
 EXPERIMENTS["estimation-cart-mbk-history"] = dataclasses.replace(

@@ -113,6 +113,7 @@ class Scheme2(BatchedPlants):
         self.test_traj: OUTrajectory | None = None
         self.test_noise_rngs: list | None = None
         self.log = np.zeros((n, 1, cfg.ndof, 4))  # structured Psi: the measured samples of the epoch just run
+        self.age = np.zeros((n, 1), dtype=np.int64)  # ... and their segment's age (Epoch.age)
         self.n_calibration = 0  # epochs of the calibration object after learning (manip.scheme2.training sets it)
 
     def _build_learners(self, init: list[np.random.Generator], rms: np.ndarray, seed_seqs) -> None:
@@ -282,8 +283,8 @@ class Scheme2(BatchedPlants):
         noise = (sensors.draw(noise_rngs or self.noise_rngs, T, cfg.ndof, self.noise_std) if any(self.noise_std)
                  else np.zeros(xd.shape))
         if cfg.psi == "structured":
-            self.log = np.full((n, T, cfg.ndof, 4), np.nan)
-        ep = Epoch(xd, psi, tau_known, feat, noise, cfg.true_params(payloads), self.log)
+            self.log, self.age = np.full((n, T, cfg.ndof, 4), np.nan), np.full((n, T), -1, dtype=np.int64)
+        ep = Epoch(xd, psi, tau_known, feat, noise, cfg.true_params(payloads), self.log, self.age)
         if self.step_count == 0:
             self.reset(xd[:, 0, :, POS], xd[:, 0, :, VEL])
         self.consts = self.consts._replace(learn=learn, use_ff=use_ff)

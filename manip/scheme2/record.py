@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from ..estimators import bound, recognition
+from ..learned_psi import segment_fit
 from ..physics import sensors
 from ..physics.payloads import Payload, class_set, in_shape_range
 from ..physics.retina import UNKNOWN_CUE
@@ -69,6 +70,9 @@ class Recorder2(ArrayRecorder):
             # under noisy sensing, the Cramer-Rao bound std of each parameter at each probe (manip.estimators.bound)
             "hold_bound": np.full((n, H, len(probe_times(cfg, T_hold)), P), np.nan),
             **({"hold_err_late": np.full((n, H, P), np.nan)} if self.late else {}),
+            # segment_fit: the output-error fit's error 0.5 s after the switch, and the samples it fitted
+            **({"hold_err_fit": np.full((n, H, P), np.nan), "hold_fit_samples": np.zeros((n, H), dtype=np.int64)}
+               if cfg.fits_segment else {}),
             "hold_sq_learned": np.full((n, H), np.nan), "hold_sq_fb": np.full((n, H), np.nan),
             "test_trace": np.full((H + 1, T_hold, C), np.nan), "test_desired": np.full((H + 1, T_hold, nd, 3), np.nan),
             "test_fb_trace": np.full((H + 1, T_hold, C), np.nan),  # the feedback-only pass (side-by-side video)
@@ -122,6 +126,13 @@ class Recorder2(ArrayRecorder):
         a["hold_sq_learned"][:, i] = sim.tracking_sq_error(xd)
         if self.sigma > 0:
             a["hold_bound"][:, i] = self.hold_bound(sim, payloads)
+        if self.cfg.fits_segment:
+            p0 = sim.p_hat()[:, int(round(segment_fit.PROBE / dt))]
+            seg = segment_fit.segment_before(sim.log, sim.age, int(round(segment_fit.PROBE / dt)),
+                                             sim.consts.sensing.delay)
+            fitted = segment_fit.fit(kin=sim.kin, body=sim.consts.body, dt=sim.dt, p0=p0, seg=seg)
+            a["hold_err_fit"][:, i] = reported_error(self.cfg, fitted[:, None], payloads)[:, 0]
+            a["hold_fit_samples"][:, i] = seg.n
 
     def hold_bound(self, sim: Scheme2, payloads: np.ndarray) -> np.ndarray:
         """(N, probe times, P): the bound std of each reported parameter (relative; cx, cy in metres)
@@ -150,7 +161,8 @@ class Recorder2(ArrayRecorder):
             folders.write_npz(out / "metrics.npz", **{k: a[k] for k in ("window_end_s", "ufb_ms", "est_rel_err")},
                            estimate=np.array(list(cfg.reported)))
         true = np.array([reported_true(cfg, o) for o in cfg.test_objects])
-        keys = ("hold_err", "hold_rec", "hold_curve", "hold_bound", *(("hold_err_late",) if self.late else ()))
+        keys = ("hold_err", "hold_rec", "hold_curve", "hold_bound", *(("hold_err_late",) if self.late else ()),
+                *(("hold_err_fit", "hold_fit_samples") if cfg.fits_segment else ()))
         folders.write_npz(out / "recognition.npz", **{k: a[k] for k in keys},
                        hold_object=self.seq[1:], probes=np.array(recognition.PROBES), curve_dt=recognition.CURVE_DT,
                        true=true, estimate=np.array(list(cfg.reported)),

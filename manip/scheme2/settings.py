@@ -99,6 +99,10 @@ class HistorySettings:
     history_prior: str = "learned"  # learned (its precision learned with the weights) | range (on the weak form: the
                                   # Bayesian prior of a uniform draw over the training range, against the segment's
                                   # noise, manip.estimators.weakform.segment_noise; not learned)
+    segment_fit: str = "off"      # off | output-error (psi=structured on the weak form: 0.5 s after a switch, the
+                                  # segment since the detected switch fitted by output error on the experts,
+                                  # manip.learned_psi.segment_fit, reported beside the network's estimate; the
+                                  # command keeps the network's) | auto: output-error under sensor noise
     evidence: str = "auto"        # sample (each sample's Psi of the measured q, q', q'') | weak (the weak form of
                                   # the measured q, manip.estimators.weakform) | auto: sample without sensor noise,
                                   # under noise output-error (weak with the look); psi=structured: weak
@@ -116,6 +120,8 @@ class HistorySettings:
             raise InputError(f"weak_functions={self.weak_functions!r}: expected 0 (the default) to 10")
         if self.weak_weights not in ("equal", "noise", "auto"):
             raise InputError(f"weak_weights {self.weak_weights!r}: expected equal, noise or auto")
+        if self.segment_fit not in ("off", "output-error", "auto"):
+            raise InputError(f"segment_fit {self.segment_fit!r}: expected off, output-error or auto")
         if self.history_prior not in ("learned", "range"):
             raise InputError(f"history_prior {self.history_prior!r}: expected learned or range")
 

@@ -7,6 +7,7 @@ import numpy as np
 import torch
 
 from ..estimators import recognition
+from ..learned_psi import segment_fit
 from ..physics.feedforward import known_and_psi, psi_features
 from ..physics.payloads import COM_RANGE, GYRATION_RANGE
 from ..physics.stepping import CAUSES
@@ -135,6 +136,10 @@ def summarise(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, wall: float, 
                  "recognition_time": recognition.median_time(a["hold_rec"][m, hs]) if alive else None,
                  "rmse_learned": _num(np.sqrt(a["hold_sq_learned"][m, hs].sum() / n)),
                  "rmse_feedback_only": _num(np.sqrt(a["hold_sq_fb"][m, hs].sum() / n))}
+            if "hold_err_fit" in a:  # segment_fit: the output-error fit 0.5 s after the switch (median over holds)
+                fit = np.median(a["hold_err_fit"][m, hs], axis=0)
+                t["output_error_fit"] = {f"{segment_fit.PROBE:g}": {p: _num(fit[j])
+                                                                    for j, p in enumerate(cfg.reported)}}
             if fits is not None:
                 t["estimated_rescaled"] = {p: v / fits[m][p]["scale"] if v is not None else None
                                            for p, v in est.items()}

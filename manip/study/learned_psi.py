@@ -32,6 +32,15 @@ def _errors(s: dict, r: dict, est) -> tuple[dict, dict | None]:
              for p in est}, None)
 
 
+def _fit_worst(s: dict, est) -> dict | None:
+    """The segment's output-error fit 0.5 s after a switch (segment_fit): the worst in-range object's
+    median over seeds per parameter (None: the run made no fit)."""
+    if not all("output_error_fit" in t for r in s["per_seed"] for t in r["test"]):
+        return None
+    per = table.by_object(s, lambda seed, t: [t["output_error_fit"]["0.5"][p] for p in est])
+    return dict(zip(est, np.nanmax([np.nanmedian(np.array(e, float), 0) for e in per.values()], 0)))
+
+
 def section(members: list[tuple[Path, dict, dict]], out: Path) -> tuple[list[str], tuple[str, str] | None]:
     """The section's lines and, for the summary, (headline, verdict): the headline the row of the
     estimation network with the best-fitting experts (None: no such runs)."""
@@ -42,8 +51,9 @@ def section(members: list[tuple[Path, dict, dict]], out: Path) -> tuple[list[str
         return [], None
     md = ["## " + TITLE, "", f"The paper: {SECTION5_LEARNED_PSI}", "",
           "| run | experts, estimator, sensing | residual after the best scale: M / B / K | after the best mix "
-          "| error 0.5 s after a switch: M / B / K (worst object) | tracking gain (worst object) | calibration |",
-          "|---|---|---|---|---|---|---|"]
+          "| error 0.5 s after a switch: M / B / K (worst object) "
+          "| the segment's output-error fit at 0.5 s: worst object | tracking gain (worst object) | calibration |",
+          "|---|---|---|---|---|---|---|---|"]
     verdicts, best = {}, None
     for run, s in rows:
         est, sensing = s["estimate"], s.get("sensor_noise", "off")
@@ -51,6 +61,7 @@ def section(members: list[tuple[Path, dict, dict]], out: Path) -> tuple[list[str
         mix = {p: np.median([r["psi_fit"][p]["mix_residual"] for r in s["per_seed"]]) for p in est}
         r = table.row(s)
         err, worst = _errors(s, r, est)
+        seg_fit = _fit_worst(s, est)
         gains = [float(np.nanmedian(g)) for g in table.by_object(
             s, lambda seed, t: t["rmse_feedback_only"] / t["rmse_learned"]).values()]
         gain, low = r["gain"]["median"], min(gains) if gains else None
@@ -59,11 +70,12 @@ def section(members: list[tuple[Path, dict, dict]], out: Path) -> tuple[list[str
         md.append(f"| `{folders.relative(run, out)}` | {s['psi']}, {s['estimator']}, {sensing} | "
                   f"{' / '.join(f'{scale[p]:.3f}' for p in est)} | {' / '.join(f'{mix[p]:.3f}' for p in est)} | "
                   f"{' / '.join(table.fmt(err[p], True) for p in est)}{worst_cell} | "
+                  f"{' / '.join(table.fmt(seg_fit[p], True) for p in est) if seg_fit else '—'} | "
                   f"{table.fmt(gain)}× ({table.fmt(low)}×) | "
                   + (f"{cal['object']['M']:g}, {cal['object']['B']:g}, {cal['object']['K']:g} for {cal['seconds']:g} s"
                      if cal else "none: each hold's mean estimate after the best scale") + " |")
         limits = dict(zip(est, ERROR_TARGETS.get(sensing, ERROR_TARGETS["realistic"])))
-        judged = worst or err
+        judged = seg_fit or worst or err  # the run's estimate at 0.5 s: the segment's fit where it made one
         missed = [f"{p}'s expert {scale[p]:.3f} from Ψ" for p in est if scale[p] > RESIDUAL_TARGET]
         missed += [f"a mix better than {p}'s scale by {scale[p] - mix[p]:.3f}" for p in est
                    if scale[p] - mix[p] > MIX_MARGIN]
@@ -90,8 +102,9 @@ def section(members: list[tuple[Path, dict, dict]], out: Path) -> tuple[list[str
                   for run, _ in rows if (run / "psi_fit.png").exists()]
     md += ["", f"It holds when each expert is within {RESIDUAL_TARGET} of Ψ after one scale, no mix of the "
            f"experts fits better by more than {MIX_MARGIN}, and each parameter of every in-range object (its median "
-           "over seeds; the pooled median where the outputs are judged up to a scale) is within the sensing "
-           f"setting's errors 0.5 s after a switch, with a tracking gain of at least {GAIN_TARGET:g}× on every object "
+           "over seeds; the pooled median where the outputs are judged up to a scale; the segment's output-error "
+           "fit where the run made one) is within the sensing setting's errors 0.5 s after a switch, with a "
+           f"tracking gain of at least {GAIN_TARGET:g}× on every object "
            "(calibrated runs). Verdict per sensing setting:", ""] + [f"- {line}" for _, _, line in said] + [""]
     summary = "; ".join(f"{sn}: {v}" for sn, v, _ in said) or "—"
     return md, ((best[1] if best else "—"), summary)
