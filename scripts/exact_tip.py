@@ -3,7 +3,8 @@
 experts or the evidence they feed? The run's frozen test phase again (as `manip eval` runs it), with
 the tip network as learned or set to the arm's exact tip kinematics (KinematicExperts.exact_, then
 the run's calibration object held again to fix the units), optionally without the history network's
-prior (its log precisions set to PRIOR_OFF) and with each switch told (switch=known, an oracle).
+prior (its log precisions set to PRIOR_OFF), with each switch told (switch=known, an oracle), and with
+the segment's output-error fit at 0.5 s (--segment-fit, manip.learned_psi.segment_fit).
 Writes DIR/summary.json (`manip.ladder.table.row` reads it) and prints, per in-range object, the
 median error 0.5 s after a switch and 0.674 of the bound's std (docs/learned-psi.md, "Where the
 rest of the error was" and "third pass")."""
@@ -49,6 +50,7 @@ def main() -> None:
     ap.add_argument("--tip", choices=("learned", "exact"), default="learned")
     ap.add_argument("--no-prior", action="store_true", help="the history network's prior off")
     ap.add_argument("--switch-known", action="store_true", help="each test switch told (an oracle)")
+    ap.add_argument("--segment-fit", action="store_true", help="the segment's output-error fit at 0.5 s too")
     a = ap.parse_args()
     ckpt = folders.load_checkpoint(a.run / "checkpoint.pt")
     cfg = config_from_json(json.loads(ckpt["config"]))
@@ -56,6 +58,8 @@ def main() -> None:
         ap.error(f"{a.run}: psi={cfg.psi}, not structured")
     if a.switch_known:
         cfg = dataclasses.replace(cfg, switch="known")
+    if a.segment_fit:
+        cfg = dataclasses.replace(cfg, segment_fit="output-error")
     cfg = cfg.resolved()
     try:
         out = folders.check_new_run_dir(a.out)
@@ -85,6 +89,12 @@ def main() -> None:
     worst = np.nanmax(list(med.values()), 0)
     print(f"{a.run} tip {a.tip}{', no prior' if a.no_prior else ''}{', switch known' if a.switch_known else ''}: "
           "worst object at 0.5 s " + " / ".join(f"{p} {100 * v:.2g} %" for p, v in zip(est, worst)))
+    if a.segment_fit:
+        fit = by_object(summary, lambda s, t: [alive(s, t, t["output_error_fit"]["0.5"][p]) for p in est])
+        fmed = {o: np.nanmedian(np.array(v, float), 0) for o, v in fit.items()}
+        print("  the segment's fit at 0.5 s, worst object " + " / ".join(
+            f"{p} {100 * v:.2g} %" for p, v in zip(est, np.nanmax(list(fmed.values()), 0))) + "; per object "
+            + ", ".join(f"{o} " + " / ".join(f"{100 * v:.2g}" for v in m) for o, m in fmed.items()))
     for i, p in enumerate(est):
         b = {o: 0.674 * np.nanmedian(np.array(v, float)[:, i]) for o, v in bnd.items()}
         print(f"  {p} at 0.5 s, error / 0.674 bound std [%]: "

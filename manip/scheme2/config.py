@@ -438,7 +438,7 @@ for _name in ("estimation-cart", "estimation-arm", "estimation-arm-learned"):
 # Issue "learned Psi made to hold": experts whose form rules out a mix of the Psi_j (manip.learned_psi.kinematic)
 EXPERIMENTS["estimation-arm-history-structured"] = dataclasses.replace(
     EXPERIMENTS["estimation-arm-history"], experiment="estimation-arm-history-structured", psi="structured",
-    psi_hidden=8, psi_activation="sin", eta_psi=1e-2, sim_seconds=3000.0,
+    psi_hidden=4, psi_activation="sin", eta_psi=1e-2, sim_seconds=3000.0,  # 4: just the arm's tip (exact_)
     weak_weights="auto",  # whitened under white q noise, with 6 functions; else 4 equal (docs/learned-psi.md)
     history_prior="range",  # a learned prior pulls the range's edges to its middle (docs/learned-psi.md)
     segment_fit="auto")  # under noise, the segment's output-error fit at 0.5 s (docs/learned-psi.md)

@@ -68,7 +68,7 @@ def section(members: list[tuple[Path, dict, dict]], out: Path) -> tuple[list[str
         cal = s.get("calibration")
         worst_cell = f" ({' / '.join(table.fmt(worst[p], True) for p in est)})" if worst else ""
         md.append(f"| `{folders.relative(run, out)}` | {s['psi']}, {s['estimator']}, {sensing} | "
-                  f"{' / '.join(f'{scale[p]:.3f}' for p in est)} | {' / '.join(f'{mix[p]:.3f}' for p in est)} | "
+                  f"{' / '.join(f'{scale[p]:.2g}' for p in est)} | {' / '.join(f'{mix[p]:.2g}' for p in est)} | "
                   f"{' / '.join(table.fmt(err[p], True) for p in est)}{worst_cell} | "
                   f"{' / '.join(table.fmt(seg_fit[p], True) for p in est) if seg_fit else '—'} | "
                   f"{table.fmt(gain)}× ({table.fmt(low)}×) | "
@@ -87,7 +87,7 @@ def section(members: list[tuple[Path, dict, dict]], out: Path) -> tuple[list[str
                                                                 for m in missed)
             fit = max(scale.values())
             if sensing == "off" and (best is None or fit < best[0]):
-                best = (fit, f"{s['experiment']}: experts {' / '.join(f'{scale[p]:.3f}' for p in est)} from Ψ, "
+                best = (fit, f"{s['experiment']}: experts {' / '.join(f'{scale[p]:.2g}' for p in est)} from Ψ, "
                              f"{' / '.join(table.fmt(err[p], True) for p in est)} off at 0.5 s")
     said = []
     for sensing in dict.fromkeys(k[0] for k in verdicts):
