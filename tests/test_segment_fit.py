@@ -77,10 +77,11 @@ def test_the_segment_runs_from_the_detected_switch_to_the_last_sample_before_the
         segment_fit.segment_before(log, age, probe=1, delay=0)
 
 
-def test_the_segment_fit_is_the_structured_runs_and_auto_means_under_noise():
+def test_the_segment_fit_is_the_structured_runs_and_auto_means_under_white_q_noise():
     base = EXPERIMENTS["estimation-arm-history-structured"]
     assert not dataclasses.replace(base, segment_fit="auto").resolved().fits_segment
     assert dataclasses.replace(base, segment_fit="auto", sensor_noise="realistic").resolved().fits_segment
+    assert not dataclasses.replace(base, segment_fit="auto", sensor_noise="encoder").resolved().fits_segment
     assert not dataclasses.replace(EXPERIMENTS["estimation-arm-history"], segment_fit="auto",
                                    sensor_noise="realistic").resolved().fits_segment
     with pytest.raises(InputError, match="segment_fit=output-error"):
@@ -110,3 +111,4 @@ def test_the_learned_psi_verdict_judges_the_segments_fit_where_the_run_made_one(
         assert verdict in said
         row = next(line for line in md if line.startswith("| `run`"))
         assert ("4 %" in row) == (k_fit is not None or k_net == 0.04)
+

@@ -196,10 +196,12 @@ class EstimationConfig:
     @property
     def fits_segment(self) -> bool:
         """The test holds fit the segment since the detected switch by output error on the structured
-        experts (``segment_fit``; auto: under sensor noise, where it applies)."""
-        noisy = not sensors.parse(self.sensor_noise, self.model).exact
+        experts (``segment_fit``; auto: under the white q noise its least squares assumes, sensor_noise
+        realistic or three stds, not the encoder's rounding, where it applies)."""
+        spec = sensors.parse(self.sensor_noise, self.model)
+        white = not spec.encoder and spec.std[0] > 0
         applies = self.psi == "structured" and self.estimate == "MBK" and self.history_evidence == "weak"
-        return self.segment_fit == "output-error" or (self.segment_fit == "auto" and noisy and applies)
+        return self.segment_fit == "output-error" or (self.segment_fit == "auto" and white and applies)
 
     @property
     def output_error(self) -> bool:
@@ -441,7 +443,7 @@ EXPERIMENTS["estimation-arm-history-structured"] = dataclasses.replace(
     psi_hidden=4, psi_activation="sin", eta_psi=1e-2, sim_seconds=3000.0,  # 4: just the arm's tip (exact_)
     weak_weights="auto",  # whitened under white q noise, with 6 functions; else 4 equal (docs/learned-psi.md)
     history_prior="range",  # a learned prior pulls the range's edges to its middle (docs/learned-psi.md)
-    segment_fit="auto")  # under noise, the segment's output-error fit at 0.5 s (docs/learned-psi.md)
+    segment_fit="auto")  # under white q noise, the segment's output-error fit at 0.5 s (docs/learned-psi.md)
 # Section 6.3: the cart with M, B and K all estimated, over the ranges of manip.physics.payloads.SPREAD_RANGES,
 # tested on held-out objects inside them (manip.study.objects_experts)
 EXPERIMENTS["estimation-cart-mbk-history"] = dataclasses.replace(

@@ -127,9 +127,9 @@ class Recorder2(ArrayRecorder):
         if self.sigma > 0:
             a["hold_bound"][:, i] = self.hold_bound(sim, payloads)
         if self.cfg.fits_segment:
-            p0 = sim.p_hat()[:, int(round(segment_fit.PROBE / dt))]
-            seg = segment_fit.segment_before(sim.log, sim.age, int(round(segment_fit.PROBE / dt)),
-                                             sim.consts.sensing.delay)
+            probe = int(round(segment_fit.PROBE / dt))
+            p0 = sim.p_hat()[:, probe]  # the network's estimate there
+            seg = segment_fit.segment_before(sim.log, sim.age, probe, sim.consts.sensing.delay)
             fitted = segment_fit.fit(kin=sim.kin, body=sim.consts.body, dt=sim.dt, p0=p0, seg=seg)
             a["hold_err_fit"][:, i] = reported_error(self.cfg, fitted[:, None], payloads)[:, 0]
             a["hold_fit_samples"][:, i] = seg.n

@@ -102,7 +102,8 @@ class HistorySettings:
     segment_fit: str = "off"      # off | output-error (psi=structured on the weak form: 0.5 s after a switch, the
                                   # segment since the detected switch fitted by output error on the experts,
                                   # manip.learned_psi.segment_fit, reported beside the network's estimate; the
-                                  # command keeps the network's) | auto: output-error under sensor noise
+                                  # command keeps the network's) | auto: output-error under white q noise
+                                  # (realistic, three stds; not encoder)
     evidence: str = "auto"        # sample (each sample's Psi of the measured q, q', q'') | weak (the weak form of
                                   # the measured q, manip.estimators.weakform) | auto: sample without sensor noise,
                                   # under noise output-error (weak with the look); psi=structured: weak
