@@ -13,7 +13,8 @@ from manip.physics import twolink
 from manip.physics.dynamics import body_of
 from manip.physics.plant import Plant
 from manip.scheme2 import EXPERIMENTS
-from manip.scheme2.loop import kinematics_arrays
+from manip.runs import folders
+from manip.scheme2.loop import LOG_HEAD, Scheme2, kinematics_arrays
 from manip.study import learned_psi
 
 
@@ -112,3 +113,32 @@ def test_the_learned_psi_verdict_judges_the_segments_fit_where_the_run_made_one(
         row = next(line for line in md if line.startswith("| `run`"))
         assert ("4 %" in row) == (k_fit is not None or k_net == 0.04)
 
+
+
+def test_the_log_keeps_the_epoch_befores_last_samples_and_completes_them():
+    """A structured run's log of measured samples starts with the last LOG_HEAD samples of the epoch
+    before, the one completed only in this epoch included, so that a segment reaching back across
+    the switch reads contiguous samples; epoch_log is this epoch's own rows."""
+    cfg = dataclasses.replace(EXPERIMENTS["estimation-arm-history-structured"], sensor_noise="realistic",
+                              sensor_delay=0.004).resolved()
+    sim = Scheme2(cfg, folders.seed_sequences(0, 2)[0], threads=1)
+    payloads = np.tile(cfg.payload_row(cfg.test_objects[0]), (2, 1))
+    sim.run_epoch(payloads, sim.traj.sample(100), learn=False)
+    first = sim.epoch_log()
+    assert first.shape == (2, 100, 2, 4) and np.isnan(first[:, -3:]).all() and np.isfinite(first[:, 2:-3]).all()
+    sim.run_epoch(payloads, sim.traj.sample(100), learn=False)
+    head = sim.log[:, :LOG_HEAD]
+    np.testing.assert_array_equal(head[:, :-3], first[:, -LOG_HEAD:-3])
+    assert np.isfinite(head[:, -3:]).all()  # the delay's 2 samples and the last: completed in this epoch
+    assert (np.diff(sim.age[:, LOG_HEAD - 4:LOG_HEAD + 4], axis=1) == 1).all()  # one segment across the boundary
+
+
+def test_a_replay_that_blows_up_stops_its_seed_quietly(recwarn):
+    """A seed whose replay overflows (commands of 1e300 N m) keeps its best iterate, finite, and
+    nothing warns; the other seed fits as before."""
+    kin, body, dt, p, seg = _exact_hold()
+    u = seg.u.copy()
+    u[0] = 1e300
+    got = segment_fit.fit(kin=kin, body=body, dt=dt, p0=p * 1.1, seg=seg._replace(u=u))
+    assert np.isfinite(got).all() and not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]
+    np.testing.assert_allclose(got[1], p[1], rtol=1e-6)

@@ -30,9 +30,10 @@ class Epoch(NamedTuple):
     feat: np.ndarray       # (N, T, F) inputs of learned Psi experts
     noise: np.ndarray      # (N, T, nd, 3) sensor noise on the measured (x'', x', x); zeros when off
     true: np.ndarray       # (N, P) the payload's estimated parameters (read by `true` and `supervised` only)
-    log: np.ndarray        # (N, T, nd, 4) structured Psi: the measured (x'', x', x, u) of the epoch's samples
-    age: np.ndarray        # (N, T) int64 structured Psi on the weak form: samples since the segment's first, at each
-                           # of log's samples (manip.learned_psi.segment_fit fits the segment)
+    log: np.ndarray        # (N, H + T, nd, 4) structured Psi: the measured (x'', x', x, u) of the epoch's samples,
+                           # after the last H of the epoch before (manip.scheme2.loop.LOG_HEAD)
+    age: np.ndarray        # (N, H + T) int64 structured Psi on the weak form: samples since the segment's first, at
+                           # each of log's samples (manip.learned_psi.segment_fit fits the segment)
 
 
 class Memory(NamedTuple):

@@ -118,6 +118,7 @@ def sense(j, k, k_reset, s) -> None:
     q, v, count, meas, u_s, ring, sens = s.cy.q, s.cy.v, s.cy.count, s.sc.meas, s.sc.u_s, s.mem.ring, s.c.sensing
     status, ctrl, qpos, qvel, qacc, noise = s.status, s.io.ctrl, s.io.qpos, s.io.qvel, s.io.qacc, s.ep.noise
     soma, mem_est, seg_first, look_on, log, age = s.mem.soma, s.mem.est, s.seg.first, s.look.on, s.ep.log, s.ep.age
+    head = log.shape[1] - s.ep.xd.shape[1]  # rows of the epoch before at the log's front
     estimator, weak_on, kinematic = s.c.estimator, s.c.weak_on, s.c.kinematic
     weak, regress = weak_evidence(estimator, weak_on), sample_evidence(estimator)
     io, mem, seg, c, xp, kin, ws = s.io, s.mem, s.seg, s.c, s.xp, s.kin, s.sc.ws  # once a sample
@@ -141,13 +142,14 @@ def sense(j, k, k_reset, s) -> None:
                     look_on[m] = 0
             elif regress:
                 store_sample(m, c_m, u_s, meas, mem, c, xp, kin, Y[m], tau0, hh[m], kh, stats)
-            if kinematic and j > sens.delay:  # the epoch's samples, for the experts' learning (tip_learning)
-                for d in range(meas.shape[1]):
+            row = head + j - 1 - sens.delay  # sample j - 1 - delay of the epoch
+            if kinematic and row >= 0:  # the epoch's samples, for the experts' learning (tip_learning), and the
+                for d in range(meas.shape[1]):  # head's last, completed in this epoch (segment_fit)
                     for i in range(3):
-                        log[m, j - 1 - sens.delay, d, i] = meas[i, d]
-                    log[m, j - 1 - sens.delay, d, 3] = u_s[d]
+                        log[m, row, d, i] = meas[i, d]
+                    log[m, row, d, 3] = u_s[d]
                 if weak:
-                    age[m, j - 1 - sens.delay] = c_m - seg_first[m, 0]
+                    age[m, row] = c_m - seg_first[m, 0]
         if not state_in_bounds(m, qpos, qvel, qacc):
             status[m, 0], status[m, 1], status[m, 2] = 0, k, 1
             hold_still(m, ctrl, qpos, qvel)

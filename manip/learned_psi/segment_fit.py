@@ -121,24 +121,27 @@ def fit(*, kin: Kinematics, body: Body, dt: float, p0: np.ndarray, seg: Segment)
     E = z.shape[1]
     best, best_cost = z.copy(), np.full(N, np.inf)
     out = np.zeros((N, E + 1, S, nd))
-    for it in range(ITERATIONS + 1):
-        step = np.concatenate([REL_STEP * np.abs(z[:, :3]), np.full((N, E - 3), STATE_STEP)], 1)  # (N, E)
-        Z = np.repeat(z[:, None], E + 1, 1)
-        Z[:, 1:] += step[:, None, :] * np.eye(E)[None]
-        replay(kin, body, dt, Z, u, n, out)
-        r = np.where(w, y - out[:, 0], 0.0)
-        cost = (r**2).sum((1, 2))
-        better = cost < best_cost
-        best[better], best_cost[better] = z[better], cost[better]
-        if it == ITERATIONS:
-            break
-        J = np.where(w[:, None], (out[:, 1:] - out[:, :1]) / step[:, :, None, None], 0.0)  # (N, E, S, nd)
-        A = np.einsum("nasd,nbsd->nab", J, J)
-        b = np.einsum("nasd,nsd->na", J, r)
-        D = np.sqrt(np.maximum(np.einsum("naa->na", A), 1e-300))  # Jacobi scaling
-        A_s = A / D[:, :, None] / D[:, None, :] + 1e-12 * np.eye(E)
-        z = z + np.linalg.solve(A_s, (b / D)[..., None])[..., 0] / D
-        z[:, :3] = np.maximum(z[:, :3], PAYLOAD_FLOOR)
+    with np.errstate(invalid="ignore", over="ignore"):  # a replay that blew up: its seed stops (`live`)
+        for it in range(ITERATIONS + 1):
+            step = np.concatenate([REL_STEP * np.abs(z[:, :3]), np.full((N, E - 3), STATE_STEP)], 1)  # (N, E)
+            Z = np.repeat(z[:, None], E + 1, 1)
+            Z[:, 1:] += step[:, None, :] * np.eye(E)[None]
+            replay(kin, body, dt, Z, u, n, out)
+            r = np.where(w, y - out[:, 0], 0.0)
+            cost = (r**2).sum((1, 2))
+            better = cost < best_cost
+            best[better], best_cost[better] = z[better], cost[better]
+            if it == ITERATIONS:
+                break
+            J = np.where(w[:, None], (out[:, 1:] - out[:, :1]) / step[:, :, None, None], 0.0)  # (N, E, S, nd)
+            A = np.einsum("nasd,nbsd->nab", J, J)
+            b = np.einsum("nasd,nsd->na", J, r)
+            live = np.isfinite(A).all((1, 2)) & np.isfinite(b).all(1)  # a replay that blew up stops its seed
+            A, b = np.where(live[:, None, None], A, np.eye(E)), np.where(live[:, None], b, 0.0)
+            D = np.sqrt(np.maximum(np.einsum("naa->na", A), 1e-300))  # Jacobi scaling
+            A_s = A / D[:, :, None] / D[:, None, :] + 1e-12 * np.eye(E)
+            z = z + np.linalg.solve(A_s, (b / D)[..., None])[..., 0] / D
+            z[:, :3] = np.maximum(z[:, :3], PAYLOAD_FLOOR)
     return np.where(ok[:, None], best[:, :3], p0)
 
 
@@ -146,7 +149,7 @@ def segment_before(log: np.ndarray, age: np.ndarray, probe: int, delay: int) -> 
     """Each seed's segment as the estimate at sample ``probe`` of an epoch knows it: the samples of
     log (N, T, nd, 4; (q'', q', q, u) per joint) from the detected switch (age (N, T): samples since
     the segment's first, Epoch.age) to the last completed before the command at ``probe`` (sensor
-    ``delay`` [samples]). A segment that began before the epoch's first logged sample starts there."""
+    ``delay`` [samples]). A segment that began before the log's first row starts there."""
     last = probe - 1 - delay
     if not 0 < last < log.shape[1]:
         raise InputError(f"segment_before: probe {probe}, delay {delay}: expected a completed sample in the epoch")

@@ -48,6 +48,8 @@ from .networks import EstimationNetwork, HistoryNetwork
 HISTORY_INIT_LOG_WEIGHT = math.log(1e-3)  # initial block weight of the history network: the prior rules at first
 WEAK_INIT_LOG_WEIGHT = math.log(1e-6)     # the same on the weak-form evidence, whose statistics are larger
 OE_INIT_LOG_WEIGHT = 0.0                  # on the output-error evidence: the Fisher information itself
+LOG_HEAD = 64  # samples of the epoch before at the front of a structured run's log (a detected segment's start
+               # lies at most 32 behind its detection: manip.kernels.output_error_rung.RING)
 SIGMA_FLOOR = 1e-9  # [rad or m] the q error the switch detector assumes of exact sensing (the weak form's rounding)
 
 
@@ -112,8 +114,8 @@ class Scheme2(BatchedPlants):
         self.k_reset = 0
         self.test_traj: OUTrajectory | None = None
         self.test_noise_rngs: list | None = None
-        self.log = np.zeros((n, 1, cfg.ndof, 4))  # structured Psi: the measured samples of the epoch just run
-        self.age = np.zeros((n, 1), dtype=np.int64)  # ... and their segment's age (Epoch.age)
+        self.log = np.zeros((n, 1, cfg.ndof, 4))  # structured Psi: the measured samples of the epoch just run,
+        self.age = np.zeros((n, 1), dtype=np.int64)  # and their segment's age, after LOG_HEAD of the one before
         self.n_calibration = 0  # epochs of the calibration object after learning (manip.scheme2.training sets it)
 
     def _build_learners(self, init: list[np.random.Generator], rms: np.ndarray, seed_seqs) -> None:
@@ -282,8 +284,11 @@ class Scheme2(BatchedPlants):
         feat = psi_features(xd, self.consts.scale, self.consts.center) if cfg.psi == "learned" else np.zeros((n, T, 1))
         noise = (sensors.draw(noise_rngs or self.noise_rngs, T, cfg.ndof, self.noise_std) if any(self.noise_std)
                  else np.zeros(xd.shape))
-        if cfg.psi == "structured":
-            self.log, self.age = np.full((n, T, cfg.ndof, 4), np.nan), np.full((n, T), -1, dtype=np.int64)
+        if cfg.psi == "structured":  # the last epoch's LOG_HEAD samples at the front (segment_fit reaches back)
+            log, age = np.full((n, LOG_HEAD + T, cfg.ndof, 4), np.nan), np.full((n, LOG_HEAD + T), -1, dtype=np.int64)
+            if self.log.shape[1] >= LOG_HEAD:
+                log[:, :LOG_HEAD], age[:, :LOG_HEAD] = self.log[:, -LOG_HEAD:], self.age[:, -LOG_HEAD:]
+            self.log, self.age = log, age
         ep = Epoch(xd, psi, tau_known, feat, noise, cfg.true_params(payloads), self.log, self.age)
         if self.step_count == 0:
             self.reset(xd[:, 0, :, POS], xd[:, 0, :, VEL])
@@ -327,6 +332,11 @@ class Scheme2(BatchedPlants):
             self.run(lambda g, p: run_samples(plant=p, k0=k0, k_reset=k_reset, state=self.step_args(ep, g, p),
                                               compiled=self.compiled), xd.shape[1])
         self.epochs_done += 1
+
+    def epoch_log(self) -> np.ndarray:
+        """(N, T, nd, 4) the measured (q'', q', q, u) of the epoch just run (structured Psi; its sample
+        j at row j, the last 1 + delay rows NaN: they complete in the next epoch)."""
+        return np.ascontiguousarray(self.log[:, LOG_HEAD:])
 
     def p_hat(self) -> np.ndarray:
         """Estimates used in the command (N, T, P) in the epoch just run."""

@@ -14,7 +14,7 @@ from ..physics.retina import UNKNOWN_CUE
 from ..runs import folders
 from ..runs.loop import ArrayRecorder
 from .config import EstimationConfig
-from .loop import Scheme2
+from .loop import LOG_HEAD, Scheme2
 
 FIT_STEPS = 2000  # samples of the trajectory learned Psi is measured on (psi_fit) [2 ms]
 
@@ -129,7 +129,7 @@ class Recorder2(ArrayRecorder):
         if self.cfg.fits_segment:
             probe = int(round(segment_fit.PROBE / dt))
             p0 = sim.p_hat()[:, probe]  # the network's estimate there
-            seg = segment_fit.segment_before(sim.log, sim.age, probe, sim.consts.sensing.delay)
+            seg = segment_fit.segment_before(sim.log, sim.age, LOG_HEAD + probe, sim.consts.sensing.delay)
             fitted = segment_fit.fit(kin=sim.kin, body=sim.consts.body, dt=sim.dt, p0=p0, seg=seg)
             a["hold_err_fit"][:, i] = reported_error(self.cfg, fitted[:, None], payloads)[:, 0]
             a["hold_fit_samples"][:, i] = seg.n

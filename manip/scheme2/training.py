@@ -59,7 +59,7 @@ def _epoch(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, e: int, n_learn:
             learn_look(cfg, sim, sim.class_cues(), decay)
         rec.learning_epoch(e, sim, payloads, xd)
         if sim.tip_learner is not None:  # the structured experts' variable projection (manip.learned_psi.tip_learning)
-            sim.tip_learner.add(sim.log)
+            sim.tip_learner.add(sim.epoch_log())
             sim.tip_learner.step(e / n_learn)
             if e == n_learn - 1:
                 sim.tip_learner.finish()
@@ -122,7 +122,7 @@ def _calibration_epoch(cfg: EstimationConfig, sim: Scheme2, rec: Recorder2, i: i
     sim.run_epoch(payloads, sim.traj.sample(sim.T), learn=False)
     p = payloads[:, cfg.est_index]
     A, b = weak_unit_equations(sim.seg.items[:, weakform.SEGMENT], sim.consts.unit, p) if sim.weak_on else \
-        tip_learning.unit_equations(sim.kinematics, sim.arm, sim.log, p)
+        tip_learning.unit_equations(sim.kinematics, sim.arm, sim.epoch_log(), p)
     rec.a["cal_A"] += A
     rec.a["cal_b"] += b
     if i + 1 == sim.n_calibration:
