@@ -12,8 +12,8 @@ from manip.learned_psi.experts import KinematicExperts
 from manip.physics import twolink
 from manip.physics.dynamics import body_of
 from manip.physics.plant import Plant
-from manip.scheme2 import EXPERIMENTS
 from manip.runs import folders
+from manip.scheme2 import EXPERIMENTS
 from manip.scheme2.loop import LOG_HEAD, Scheme2, kinematics_arrays
 from manip.study import learned_psi
 
