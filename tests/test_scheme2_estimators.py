@@ -40,7 +40,8 @@ def _epoch(sim, xd, payloads, noise=None):
     feat = psi_features(xd, sim.consts.scale,
                         sim.consts.center) if cfg.psi == "learned" else np.zeros(xd.shape[:2] + (1,))
     return Epoch(xd, psi, tau_known, feat, np.zeros(xd.shape) if noise is None else noise,
-                 np.ascontiguousarray(payloads[:, cfg.est_index]), np.zeros(xd.shape[:3] + (4,)))
+                 np.ascontiguousarray(payloads[:, cfg.est_index]), np.zeros(xd.shape[:3] + (4,)),
+                 np.zeros(xd.shape[:2], dtype=np.int64))
 
 
 def _step(sim, ep, j, k, k_reset=0):
