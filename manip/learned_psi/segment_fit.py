@@ -81,9 +81,7 @@ def replay(kin, body, dt, z, u, n, out):
             for d in range(nd):
                 q[d], v[d] = z[m, r, 3 + d], z[m, r, 3 + nd + d]
             for i in range(n[m]):
-                kinematic_regressor(m, kin, q, v, ALL, G, Y, h, zero, e)
-                for k in range(nd):
-                    zero[k] = 0.0
+                kinematic_regressor(m, kin, q, v, ALL, G, Y, h, zero, e)  # leaves `zero` at zero
                 for j in range(nd):  # column j of H(q) + p_M s_M J^T J
                     for k in range(nd):
                         e[k] = 1.0 if k == j else 0.0

@@ -194,14 +194,23 @@ class EstimationConfig:
         return "weak" if self.evidence == "off" or self.cue == "on" or self.psi != "analytic" else "output-error"
 
     @property
+    def white_q_noise(self) -> bool:
+        """The sensors add white noise to q (sensor_noise realistic or three stds): not the encoder's
+        rounding, nor exact sensing."""
+        spec = sensors.parse(self.sensor_noise, self.model)
+        return not spec.encoder and spec.std[0] > 0
+
+    @property
+    def _segment_fit_applies(self) -> bool:
+        """The structured experts' history network on the weak form, M, B and K estimated."""
+        return self.psi == "structured" and self.estimate == "MBK" and self.history_evidence == "weak"
+
+    @property
     def fits_segment(self) -> bool:
         """The test holds fit the segment since the detected switch by output error on the structured
-        experts (``segment_fit``; auto: under the white q noise its least squares assumes, sensor_noise
-        realistic or three stds, not the encoder's rounding, where it applies)."""
-        spec = sensors.parse(self.sensor_noise, self.model)
-        white = not spec.encoder and spec.std[0] > 0
-        applies = self.psi == "structured" and self.estimate == "MBK" and self.history_evidence == "weak"
-        return self.segment_fit == "output-error" or (self.segment_fit == "auto" and white and applies)
+        experts (``segment_fit``; auto: under the white q noise its least squares assumes, where it applies)."""
+        return self.segment_fit == "output-error" or (self.segment_fit == "auto" and self.white_q_noise
+                                                       and self._segment_fit_applies)
 
     @property
     def output_error(self) -> bool:
@@ -329,8 +338,7 @@ class EstimationConfig:
         if self.history_prior == "range" and not (self.estimator == "history" and self.history_evidence == "weak"):
             raise InputError("history_prior=range: the history network on the weak form (estimator=history; "
                              "psi=structured, the look, or evidence=weak)")
-        if self.segment_fit == "output-error" and not (self.psi == "structured" and self.estimate == "MBK"
-                                                       and self.history_evidence == "weak"):
+        if self.segment_fit == "output-error" and not self._segment_fit_applies:
             raise InputError("segment_fit=output-error: the structured experts' history network on the weak form, "
                              "M, B and K estimated (psi=structured, estimator=history, estimate=MBK)")
         self._check_objects()

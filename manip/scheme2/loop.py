@@ -405,8 +405,7 @@ def weak_whitened(cfg: EstimationConfig) -> bool:
     """Whether the weak form's weights are orthonormal under the noise each adds: weak_weights=noise,
     or auto under the white q noise they assume (sensor_noise realistic or three stds; not the
     encoder's rounding, nor exact sensing)."""
-    spec = sensors.parse(cfg.sensor_noise, cfg.model)
-    return cfg.weak_weights == "noise" or (cfg.weak_weights == "auto" and not spec.encoder and spec.std[0] > 0)
+    return cfg.weak_weights == "noise" or (cfg.weak_weights == "auto" and cfg.white_q_noise)
 
 
 def weak_functions(cfg: EstimationConfig) -> int:

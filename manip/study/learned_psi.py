@@ -24,9 +24,7 @@ def _errors(s: dict, r: dict, est) -> tuple[dict, dict | None]:
     calibrated, the worst in-range object's median over seeds (None: outputs up to a scale, judged
     by each hold's mean estimate after the best scale)."""
     if s.get("calibration"):
-        per = table.by_object(s, lambda seed, t: [t["error_vs_time"]["0.5"][p] for p in est])
-        worst = np.nanmax([np.nanmedian(np.array(e, float), 0) for e in per.values()], 0)
-        return ({p: r["error"]["0.5"][p]["median"] for p in est}, dict(zip(est, worst)))
+        return ({p: r["error"]["0.5"][p]["median"] for p in est}, _worst_object(s, "error_vs_time", est))
     return ({p: np.median([abs(t["estimated_rescaled"][p] - t["true"][p]) / t["true"][p] for r in s["per_seed"]
                            for t in r["test"] if t["in_range"] and t["estimated_rescaled"][p] is not None])
              for p in est}, None)
@@ -37,7 +35,13 @@ def _fit_worst(s: dict, est) -> dict | None:
     median over seeds per parameter (None: the run made no fit)."""
     if not all("output_error_fit" in t for r in s["per_seed"] for t in r["test"]):
         return None
-    per = table.by_object(s, lambda seed, t: [t["output_error_fit"]["0.5"][p] for p in est])
+    return _worst_object(s, "output_error_fit", est)
+
+
+def _worst_object(s: dict, key: str, est) -> dict:
+    """Per parameter, the largest over in-range objects of each object's median over seeds of its
+    error 0.5 s after a switch in the test rows' ``key``."""
+    per = table.by_object(s, lambda seed, t: [t[key]["0.5"][p] for p in est])
     return dict(zip(est, np.nanmax([np.nanmedian(np.array(e, float), 0) for e in per.values()], 0)))
 
 
